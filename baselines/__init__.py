@@ -1,0 +1,1 @@
+"""Baseline controllers (RL and imitation learning) for morph-gym."""

@@ -1,0 +1,72 @@
+# The default configuration of MorphEntrance-v0: every physical constant, actuator limit, reward
+# weight and randomisation range lives here (and nowhere in code). The NMPC expert builds its CasADi
+# model from the same `vehicle` and `limits` sections. Paper values from ../shared/PAPER.md, sec. 1-2.
+#
+# Load it (or a copy with overrides) with `morph_gym.load_config(path, **overrides)`.
+
+vehicle:
+  gravity: 9.81                 # m/s^2
+  drag: [0.1, 0.1, 0.2]         # Ax, Ay, Az (1/s), linear drag on world-frame velocity
+  tau_roll: 0.5                 # s, first-order attitude lag
+  tau_pitch: 0.5
+  gain_roll: 1.0                # K_phi
+  gain_pitch: 1.0               # K_theta
+  body_length: 0.25             # m, along the direction of travel (drawing y, world x): 2 l
+  body_width: 0.25              # m, lateral (drawing x, world y): 2 w
+  body_height: 0.15             # m
+  arm_length: 0.30              # m, servo axis (body corner) to arm tip
+  prop_radius: 0.0              # m, arms are checked as capsules of this radius (0: segments)
+
+limits:
+  thrust: [0.0, 19.62]          # mass-normalised thrust T (m/s^2); [0, 2 g] [choice]
+  roll_max: 0.21                # |phi_d| (rad)
+  pitch_max: 0.21               # |theta_d| (rad)
+  roll_step: 0.1                # max change of phi_d per control step (rad)
+  pitch_step: 0.1               # max change of theta_d per control step (rad)
+  arm_range: [0.0, 1.5707963267948966]   # servo angle range (rad): 0 .. pi/2
+  servo_rate: 5.0               # rad/s, servo slew rate [choice]
+
+sim:
+  dt: 0.05                      # s, control period (one RK4 step)
+  episode_seconds: 10.0         # time limit used by the vector env (gym.register uses 200 steps)
+  goal_tolerance: 0.2           # m, the final goal counts as reached within this distance
+  flight_box_low: [-2.0, -4.0, 0.0]
+  flight_box_high: [16.0, 4.0, 5.0]
+  stop_speed: 0.3               # m/s, a "held" vehicle in front of an impassable wall is slower than this
+  hold_distance: 0.7            # m, target point this far in front of an impassable wall's face
+  substep_fraction: 0.5         # a vehicle point moves at most this share of the thinnest wall per sub-step
+  max_substeps: 1024            # cap on collision sub-steps per control step
+
+reward:
+  progress: 10.0                # per metre of progress towards the active target
+  pass_bonus: 5.0               # per entrance passed
+  goal_bonus: 20.0              # on reaching the final goal
+  collision: 50.0               # penalty on collision, ground contact or leaving the flight box
+  morph: 0.05                   # cost per rad^2 (mean over arms) away from the X configuration
+  effort: 0.01                  # cost on |action|^2 (normalised action)
+  smooth: 0.05                  # cost on |action - previous action|^2 (normalised action)
+  hold: 0.5                     # per step while safely held in front of an impassable wall
+
+randomization:
+  difficulty: 1.0               # curriculum knob in [0, 1]: 0 = wide openings, small offsets, no impassable
+  n_entrances: [1, 1]           # inclusive range
+  cylinder_share: 0.5
+  impassable_share: 0.2         # at difficulty 1
+  radius: [0.16, 0.45]          # passable cylinder radius (m)
+  impassable_radius: [0.05, 0.14]
+  rect_width: [0.28, 0.9]       # passable rectangle width along y (m)
+  impassable_rect_width: [0.08, 0.24]
+  rect_height: [0.3, 0.8]       # rectangle height along z (m)
+  thickness: [0.05, 0.2]        # wall thickness (m)
+  start_lateral: [-0.5, 0.5]    # start y (m); start x is 0
+  start_height: [0.8, 1.8]      # start z (m)
+  entrance_distance: [1.5, 3.0] # x distance from the start (or the previous goal) to the next wall (m)
+  entrance_lateral: [-0.5, 0.5] # entrance centre y relative to the start's y (m)
+  entrance_height: [0.8, 1.8]   # entrance centre z (m)
+  goal_distance: [0.8, 1.5]     # goal x behind its wall (m)
+  goal_lateral: [-0.5, 0.5]     # goal y relative to its entrance centre (m)
+  goal_vertical: [-0.3, 0.3]    # goal z relative to its entrance centre (m)
+
+noise:
+  observation_std: 0.0          # Gaussian noise (in observation units) added to every observation entry
+  tau_spread: 0.0               # attitude time constants drawn in tau * [1 - s, 1 + s] at each reset

@@ -1,0 +1,479 @@
+"""The batched simulator core: state in arrays, one compiled step over the batch dimension.
+
+No Gymnasium in here. :class:`Simulator` holds the state of ``num_envs`` vehicles and their
+scenarios; both the single env (``num_envs=1``) and the native vector env drive it, so their
+per-env results are the same code and bit-identical under the same seeds.
+
+Observation layout (float32, relative to the vehicle; ``OBS_FIELDS`` is the one definition):
+
+=====  =====================  =====================================================================
+index  name                   meaning
+=====  =====================  =====================================================================
+0-2    goal_offset            active goal minus position (m), world frame
+3-5    velocity               world-frame velocity (m/s)
+6-7    attitude               roll phi, pitch theta (rad)
+8-11   arms                   servo angles ths1..ths4 (rad): pi/4 = X, pi/2 = H
+12-14  entrance_offset        next entrance's centre minus position (m); 0 when none is left
+15-16  entrance_type          one-hot (cylinder, rectangle); both 0 when none is left
+17-18  opening_size           opening width along y and height along z (m); 2 r for a cylinder
+19     wall_thickness         thickness of the next wall (m)
+20-26  last_command           the command applied at the previous step, in action units [-1, 1]
+=====  =====================  =====================================================================
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numba
+from numba import njit, prange
+
+from morph_gym.arms import N_POINTS
+from morph_gym.collision import sweep_clearance
+from morph_gym.dynamics import (P_ARM, P_G, P_L, P_PROP, P_TAU_P, P_TAU_R, P_W, rk4_step,
+                                vehicle_param_vector)
+from morph_gym.entrances import (E_A, E_B, E_PASSABLE, E_T, E_TYPE, E_X, E_Y, E_Z, N_ECOLS,
+                                 Scenario, draws_per_scenario, pack_entrances, pack_goals,
+                                 randomization_vector, sample_into, scenario_from_arrays)
+from morph_gym.params import EnvConfig
+
+__all__ = ["Simulator", "OBS_FIELDS", "OBS_DIM", "OBS_LOW", "OBS_HIGH", "INFO_FIELDS",
+           "ACTION_DIM", "action_to_command", "command_to_action", "config_vector"]
+
+OBS_FIELDS: tuple[tuple[str, int], ...] = (
+    ("goal_offset", 3), ("velocity", 3), ("attitude", 2), ("arms", 4), ("entrance_offset", 3),
+    ("entrance_type", 2), ("opening_size", 2), ("wall_thickness", 1), ("last_command", 7),
+)
+OBS_DIM = sum(n for _, n in OBS_FIELDS)
+ACTION_DIM = 7
+_OFFSET_MAX, _VEL_MAX, _SIZE_MAX, _THICK_MAX = 50.0, 30.0, 20.0, 5.0
+OBS_LOW = np.array([-_OFFSET_MAX] * 3 + [-_VEL_MAX] * 3 + [-math.pi] * 2 + [0.0] * 4
+                   + [-_OFFSET_MAX] * 3 + [0.0] * 2 + [0.0] * 2 + [0.0] + [-1.0] * 7,
+                   dtype=np.float32)
+OBS_HIGH = np.array([_OFFSET_MAX] * 3 + [_VEL_MAX] * 3 + [math.pi] * 2 + [math.pi / 2] * 4
+                    + [_OFFSET_MAX] * 3 + [1.0] * 2 + [_SIZE_MAX] * 2 + [_THICK_MAX] + [1.0] * 7,
+                    dtype=np.float32)
+
+# Per-env info columns written by the kernel.
+INFO_FIELDS = ("is_success", "collision", "ground_contact", "out_of_bounds", "passable",
+               "entrances_passed", "clearance", "width_front", "width_rear", "distance_to_goal",
+               "distance_to_entrance", "substeps", "held", "goal_index")
+(I_SUCCESS, I_COLLISION, I_GROUND, I_OUT, I_PASSABLE, I_PASSED, I_CLEARANCE, I_WF, I_WR,
+ I_DGOAL, I_DENT, I_SUBSTEPS, I_HELD, I_GOAL) = range(len(INFO_FIELDS))
+N_INFO = len(INFO_FIELDS)
+
+# Layout of the config vector read by the kernels.
+(C_DT, C_TMIN, C_TMAX, C_RMAX, C_PMAX, C_RSTEP, C_PSTEP, C_ALO, C_AHI, C_SERVO, C_GTOL,
+ C_BXL, C_BYL, C_BZL, C_BXH, C_BYH, C_BZH, C_STOP, C_HOLD, C_FRAC, C_MAXSUB,
+ W_PROGRESS, W_PASS, W_GOAL, W_COLLISION, W_MORPH, W_EFFORT, W_SMOOTH, W_HOLD, N_CONFIG) = range(30)
+
+_QUARTER = math.pi / 4
+# Batches at least this large are stepped on all of numba's threads (numba.set_num_threads, or the
+# NUMBA_NUM_THREADS environment variable, bounds them); smaller ones on one.
+PARALLEL_MIN_ENVS = 64
+
+
+def config_vector(cfg: EnvConfig) -> np.ndarray:
+    """Pack the limits, sim settings and reward weights into the kernels' config vector."""
+    lim, sim, rw = cfg.limits, cfg.sim, cfg.reward
+    if not lim.thrust[0] <= cfg.vehicle.gravity <= lim.thrust[1]:
+        raise ValueError(f"limits.thrust: {lim.thrust} must contain hover thrust "
+                         f"{cfg.vehicle.gravity} (the zero action is hover)")
+    c = np.zeros(N_CONFIG)
+    c[C_DT] = sim.dt
+    c[C_TMIN], c[C_TMAX] = lim.thrust
+    c[C_RMAX], c[C_PMAX], c[C_RSTEP], c[C_PSTEP] = (lim.roll_max, lim.pitch_max, lim.roll_step,
+                                                     lim.pitch_step)
+    c[C_ALO], c[C_AHI] = lim.arm_range
+    c[C_SERVO] = lim.servo_rate
+    c[C_GTOL] = sim.goal_tolerance
+    c[C_BXL:C_BZL + 1] = sim.flight_box_low
+    c[C_BXH:C_BZH + 1] = sim.flight_box_high
+    c[C_STOP], c[C_HOLD] = sim.stop_speed, sim.hold_distance
+    c[C_FRAC], c[C_MAXSUB] = sim.substep_fraction, sim.max_substeps
+    c[W_PROGRESS], c[W_PASS], c[W_GOAL], c[W_COLLISION] = (rw.progress, rw.pass_bonus,
+                                                            rw.goal_bonus, rw.collision)
+    c[W_MORPH], c[W_EFFORT], c[W_SMOOTH], c[W_HOLD] = rw.morph, rw.effort, rw.smooth, rw.hold
+    return c
+
+
+@njit(cache=True)
+def _thrust_from_action(a, g, tmin, tmax):
+    return g + a * (tmax - g) if a >= 0.0 else g + a * (g - tmin)
+
+
+@njit(cache=True)
+def _action_from_thrust(t, g, tmin, tmax):
+    if t >= g:
+        return (t - g) / (tmax - g) if tmax > g else 0.0
+    return (t - g) / (g - tmin) if g > tmin else 0.0
+
+
+def action_to_command(action: np.ndarray, cfg: EnvConfig) -> np.ndarray:
+    """Map a normalised action (7,) to ``[T, phi_d, theta_d, ths1..ths4]`` (before rate limits)."""
+    a = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
+    lim, g = cfg.limits, cfg.vehicle.gravity
+    out = np.empty(7)
+    out[0] = _thrust_from_action(a[0], g, lim.thrust[0], lim.thrust[1])
+    out[1], out[2] = a[1] * lim.roll_max, a[2] * lim.pitch_max
+    out[3:] = np.clip(_QUARTER * (1.0 + a[3:]), lim.arm_range[0], lim.arm_range[1])
+    return out
+
+
+def command_to_action(command: np.ndarray, cfg: EnvConfig) -> np.ndarray:
+    """Inverse of :func:`action_to_command`: physical command (7,) to a normalised action."""
+    u = np.asarray(command, dtype=float)
+    lim, g = cfg.limits, cfg.vehicle.gravity
+    a = np.empty(7)
+    a[0] = _action_from_thrust(u[0], g, lim.thrust[0], lim.thrust[1])
+    a[1], a[2] = u[1] / lim.roll_max, u[2] / lim.pitch_max
+    a[3:] = u[3:] / _QUARTER - 1.0
+    return np.clip(a, -1.0, 1.0)
+
+
+@njit(cache=True)
+def _target(i, S, ents, n_ent, goals, ent_idx, goal_idx, hold, out):
+    """The point progress is measured towards: the active goal, or the hold point in front of an
+    impassable next wall."""
+    k = ent_idx[i]
+    if k < n_ent[i] and ents[i, k, E_PASSABLE] == 0.0:
+        out[0] = ents[i, k, E_X] - 0.5 * ents[i, k, E_T] - hold
+        out[1] = ents[i, k, E_Y]
+        out[2] = ents[i, k, E_Z]
+    else:
+        g = goal_idx[i]
+        out[0], out[1], out[2] = goals[i, g, 0], goals[i, g, 1], goals[i, g, 2]
+
+
+@njit(cache=True)
+def _dist(S, i, q):
+    dx, dy, dz = q[0] - S[i, 0], q[1] - S[i, 1], q[2] - S[i, 2]
+    return math.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+@njit(cache=True)
+def _observe(i, S, cmd, ents, n_ent, goals, ent_idx, goal_idx, obs):
+    g = goal_idx[i]
+    for c in range(3):
+        obs[i, c] = goals[i, g, c] - S[i, c]
+        obs[i, 3 + c] = S[i, 3 + c]
+    obs[i, 6], obs[i, 7] = S[i, 6], S[i, 7]
+    for c in range(4):
+        obs[i, 8 + c] = S[i, 8 + c]
+    k = ent_idx[i]
+    if k < n_ent[i]:
+        obs[i, 12] = ents[i, k, E_X] - S[i, 0]
+        obs[i, 13] = ents[i, k, E_Y] - S[i, 1]
+        obs[i, 14] = ents[i, k, E_Z] - S[i, 2]
+        cyl = ents[i, k, E_TYPE] == 0.0
+        obs[i, 15] = 1.0 if cyl else 0.0
+        obs[i, 16] = 0.0 if cyl else 1.0
+        obs[i, 17] = 2.0 * ents[i, k, E_A]
+        obs[i, 18] = 2.0 * ents[i, k, E_B]
+        obs[i, 19] = ents[i, k, E_T]
+    else:
+        for c in range(12, 20):
+            obs[i, c] = 0.0
+    for c in range(7):
+        obs[i, 20 + c] = cmd[i, c]
+    for c in range(obs.shape[1]):
+        obs[i, c] = min(max(obs[i, c], OBS_LOW[c]), OBS_HIGH[c])
+
+
+@njit(cache=True)
+def _evaluate(i, S, P, C, ents, n_ent, goals, n_goal, ent_idx, goal_idx, sweep, info):
+    """Flags, passing, goal switching and success of env ``i`` at its current state.
+
+    Returns ``(entrances passed now, final goal reached, failed, held)``.
+    """
+    p = P[i]
+    clearance = sweep[0]
+    collided = clearance < 0.0
+    ground = sweep[1] <= 0.0
+    out = False
+    for c in range(3):
+        if S[i, c] < C[C_BXL + c] or S[i, c] > C[C_BXH + c]:
+            out = True
+    failed = collided or ground or out
+    front = p[P_L] + p[P_ARM] + p[P_PROP]
+    k = ent_idx[i]
+    passed = 0
+    while (not failed) and k < n_ent[i] and \
+            S[i, 0] > ents[i, k, E_X] + 0.5 * ents[i, k, E_T] + front:
+        k += 1
+        passed += 1
+    ent_idx[i] = k
+    last = n_goal[i] - 1
+    g = max(goal_idx[i], min(k, last))
+    dg = _dist(S, i, goals[i, g])
+    while k >= n_ent[i] and g < last and dg <= C[C_GTOL]:
+        g += 1
+        dg = _dist(S, i, goals[i, g])
+    goal_idx[i] = g
+    reached = (not failed) and k >= n_ent[i] and g == last and dg <= C[C_GTOL]
+    held = False
+    passable = True
+    dent = np.inf
+    if k < n_ent[i]:
+        passable = ents[i, k, E_PASSABLE] != 0.0
+        dx = ents[i, k, E_X] - S[i, 0]
+        dy = ents[i, k, E_Y] - S[i, 1]
+        dz = ents[i, k, E_Z] - S[i, 2]
+        dent = math.sqrt(dx * dx + dy * dy + dz * dz)
+        if not passable and not failed:
+            speed = math.sqrt(S[i, 3] ** 2 + S[i, 4] ** 2 + S[i, 5] ** 2)
+            held = speed < C[C_STOP] and S[i, 0] < ents[i, k, E_X] - 0.5 * ents[i, k, E_T]
+    info[i, I_SUCCESS] = 1.0 if (reached or held) else 0.0
+    info[i, I_COLLISION] = 1.0 if collided else 0.0
+    info[i, I_GROUND] = 1.0 if ground else 0.0
+    info[i, I_OUT] = 1.0 if out else 0.0
+    info[i, I_PASSABLE] = 1.0 if passable else 0.0
+    info[i, I_PASSED] = k
+    info[i, I_CLEARANCE] = clearance
+    info[i, I_WF] = sweep[3]
+    info[i, I_WR] = sweep[4]
+    info[i, I_DGOAL] = dg
+    info[i, I_DENT] = dent
+    info[i, I_SUBSTEPS] = sweep[2]
+    info[i, I_HELD] = 1.0 if held else 0.0
+    info[i, I_GOAL] = g
+    return passed, reached, failed, held
+
+
+@njit(cache=True)
+def _step_range(lo, hi, P, C, S, cmd, last_action, ents, n_ent, goals, n_goal, ent_idx,
+                goal_idx, active, actions, obs, reward, terminated, info):
+    """Step envs ``lo..hi-1`` (scratch allocated once per call, nothing per env)."""
+    s0 = np.empty(12)
+    s1 = np.empty(12)
+    pts0 = np.empty((N_POINTS, 3))
+    pts1 = np.empty((N_POINTS, 3))
+    sweep = np.empty(5)
+    tgt = np.empty(3)
+    a = np.empty(7)
+    work = np.empty((5, 8))
+    dt = C[C_DT]
+    for i in range(lo, hi):
+        if not active[i]:
+            continue
+        p = P[i]
+        g = p[P_G]
+        for c in range(7):
+            a[c] = min(max(actions[i, c], -1.0), 1.0)
+        # commands with the paper's per-step rate bounds on roll/pitch and the servo slew rate
+        thrust = _thrust_from_action(a[0], g, C[C_TMIN], C[C_TMAX])
+        prev_phi = cmd[i, 1] * C[C_RMAX]
+        prev_theta = cmd[i, 2] * C[C_PMAX]
+        phi_d = min(max(a[1] * C[C_RMAX], prev_phi - C[C_RSTEP]), prev_phi + C[C_RSTEP])
+        theta_d = min(max(a[2] * C[C_PMAX], prev_theta - C[C_PSTEP]), prev_theta + C[C_PSTEP])
+        for c in range(12):
+            s0[c] = S[i, c]
+        rk4_step(s0[:8], thrust, phi_d, theta_d, p, dt, s1[:8], work)
+        max_move = C[C_SERVO] * dt
+        for m in range(4):
+            target = min(max(_QUARTER * (1.0 + a[3 + m]), C[C_ALO]), C[C_AHI])
+            s1[8 + m] = s0[8 + m] + min(max(target - s0[8 + m], -max_move), max_move)
+            cmd[i, 3 + m] = target / _QUARTER - 1.0
+        cmd[i, 0] = a[0]
+        cmd[i, 1] = phi_d / C[C_RMAX]
+        cmd[i, 2] = theta_d / C[C_PMAX]
+        sweep_clearance(s0, s1, dt, p, ents[i], n_ent[i], C[C_FRAC], int(C[C_MAXSUB]),
+                        pts0, pts1, sweep)
+        _target(i, S, ents, n_ent, goals, ent_idx, goal_idx, C[C_HOLD], tgt)
+        d0 = _dist(S, i, tgt)
+        for c in range(12):
+            S[i, c] = s1[c]
+        d1 = _dist(S, i, tgt)
+        passed, reached, failed, held = _evaluate(i, S, P, C, ents, n_ent, goals, n_goal,
+                                                  ent_idx, goal_idx, sweep, info)
+        morph = 0.0
+        for m in range(4):
+            morph += (s1[8 + m] - _QUARTER) ** 2
+        effort = 0.0
+        smooth = 0.0
+        for c in range(7):
+            effort += a[c] * a[c]
+            smooth += (a[c] - last_action[i, c]) ** 2
+            last_action[i, c] = a[c]
+        r = C[W_PROGRESS] * (d0 - d1) + C[W_PASS] * passed
+        if reached:
+            r += C[W_GOAL]
+        if failed:
+            r -= C[W_COLLISION]
+        if held:
+            r += C[W_HOLD]
+        r -= C[W_MORPH] * morph / 4.0 + C[W_EFFORT] * effort / 7.0 + C[W_SMOOTH] * smooth / 7.0
+        reward[i] = r
+        terminated[i] = failed or reached
+        if terminated[i]:
+            active[i] = False
+        _observe(i, S, cmd, ents, n_ent, goals, ent_idx, goal_idx, obs)
+
+
+@njit(cache=True)
+def _step_serial(P, C, S, cmd, last_action, ents, n_ent, goals, n_goal, ent_idx, goal_idx,
+                 active, actions, obs, reward, terminated, info):
+    _step_range(0, S.shape[0], P, C, S, cmd, last_action, ents, n_ent, goals, n_goal, ent_idx,
+                goal_idx, active, actions, obs, reward, terminated, info)
+
+
+@njit(cache=True, parallel=True)
+def _step_parallel(P, C, S, cmd, last_action, ents, n_ent, goals, n_goal, ent_idx, goal_idx,
+                   active, actions, obs, reward, terminated, info, n_chunks):
+    # envs are independent: chunks give the same numbers whatever the thread count
+    n = S.shape[0]
+    for k in prange(n_chunks):
+        _step_range(k * n // n_chunks, (k + 1) * n // n_chunks, P, C, S, cmd, last_action, ents,
+                    n_ent, goals, n_goal, ent_idx, goal_idx, active, actions, obs, reward,
+                    terminated, info)
+
+
+@njit(cache=True)
+def _reset_eval(i, P, C, S, cmd, ents, n_ent, goals, n_goal, ent_idx, goal_idx, obs, info):
+    """Observation and info of env ``i`` right after it was (re)placed at its start."""
+    s = S[i].copy()
+    pts0 = np.empty((N_POINTS, 3))
+    pts1 = np.empty((N_POINTS, 3))
+    sweep = np.empty(5)
+    sweep_clearance(s, s, C[C_DT], P[i], ents[i], n_ent[i], C[C_FRAC], 1, pts0, pts1, sweep)
+    _evaluate(i, S, P, C, ents, n_ent, goals, n_goal, ent_idx, goal_idx, sweep, info)
+    _observe(i, S, cmd, ents, n_ent, goals, ent_idx, goal_idx, obs)
+
+
+@njit(cache=True)
+def _place(i, base, tau, start, P, S, cmd, last_action, ent_idx, goal_idx, active, terminated,
+           reward):
+    for c in range(base.shape[0]):
+        P[i, c] = base[c]
+    P[i, P_TAU_R] *= tau[0]
+    P[i, P_TAU_P] *= tau[1]
+    for c in range(6):
+        S[i, c] = start[c]
+    S[i, 6] = 0.0
+    S[i, 7] = 0.0
+    for m in range(4):
+        S[i, 8 + m] = start[6 + m]
+    for c in range(7):
+        cmd[i, c] = 0.0 if c < 3 else start[3 + c] / _QUARTER - 1.0
+        last_action[i, c] = cmd[i, c]
+    ent_idx[i] = 0
+    goal_idx[i] = 0
+    active[i] = True
+    terminated[i] = False
+    reward[i] = 0.0
+
+
+@njit(cache=True)
+def _reset_sampled(idx, U, TAU, R, base, C, P, S, start, cmd, last_action, ents, n_ent, goals,
+                   n_goal, ent_idx, goal_idx, active, terminated, reward, obs, info):
+    """Draw a random scenario for each env in ``idx`` from its row of uniforms and place it."""
+    pos = np.empty(3)
+    for j in range(idx.shape[0]):
+        i = idx[j]
+        n, ng = sample_into(U[j], R, ents[i], goals[i], pos)
+        n_ent[i] = n
+        n_goal[i] = ng
+        for c in range(3):
+            start[i, c] = pos[c]
+            start[i, 3 + c] = 0.0
+        for m in range(4):
+            start[i, 6 + m] = _QUARTER
+        _place(i, base, TAU[j], start[i], P, S, cmd, last_action, ent_idx, goal_idx, active,
+               terminated, reward)
+        _reset_eval(i, P, C, S, cmd, ents, n_ent, goals, n_goal, ent_idx, goal_idx, obs, info)
+
+
+class Simulator:
+    """State and scenarios of ``num_envs`` vehicles; :meth:`step` advances all active ones."""
+
+    def __init__(self, cfg: EnvConfig, num_envs: int, max_entrances: int = 4, max_goals: int = 4):
+        if num_envs < 1:
+            raise ValueError(f"num_envs: must be >= 1, got {num_envs}")
+        n_max = cfg.randomization.n_entrances[1]
+        if n_max > max_entrances or n_max > max_goals:
+            raise ValueError(f"randomization.n_entrances: up to {n_max} entrances do not fit "
+                             f"max_entrances={max_entrances} / max_goals={max_goals}")
+        self.cfg = cfg
+        self.num_envs = num_envs
+        self.base_params = vehicle_param_vector(cfg.vehicle)
+        self.C = config_vector(cfg)
+        self.R = randomization_vector(cfg.randomization, cfg.vehicle)
+        self.draws = draws_per_scenario(cfg.randomization)
+        self.P = np.tile(self.base_params, (num_envs, 1))
+        self.S = np.zeros((num_envs, 12))
+        self.start = np.zeros((num_envs, 10))
+        self.cmd = np.zeros((num_envs, 7))
+        self.last_action = np.zeros((num_envs, 7))
+        self.ents = np.zeros((num_envs, max_entrances, N_ECOLS))
+        self.n_ent = np.zeros(num_envs, dtype=np.int64)
+        self.goals = np.zeros((num_envs, max_goals, 3))
+        self.n_goal = np.ones(num_envs, dtype=np.int64)
+        self.ent_idx = np.zeros(num_envs, dtype=np.int64)
+        self.goal_idx = np.zeros(num_envs, dtype=np.int64)
+        self.active = np.zeros(num_envs, dtype=np.bool_)
+        self.obs = np.zeros((num_envs, OBS_DIM), dtype=np.float32)
+        self.reward = np.zeros(num_envs)
+        self.terminated = np.zeros(num_envs, dtype=np.bool_)
+        self.info = np.zeros((num_envs, N_INFO))
+        self._scenarios: list[Scenario | None] = [None] * num_envs
+
+    def scenario(self, i: int) -> Scenario:
+        """The scenario of env ``i``'s current episode (rebuilt from the arrays if it was drawn)."""
+        sc = self._scenarios[i]
+        if sc is None:
+            sc = scenario_from_arrays(self.start[i], self.ents[i], int(self.n_ent[i]),
+                                      self.goals[i], int(self.n_goal[i]))
+            self._scenarios[i] = sc
+        return sc
+
+    def set_scenario(self, i: int, sc: Scenario, tau_scale=(1.0, 1.0)) -> None:
+        """Place env ``i`` at the start of ``sc``; ``tau_scale`` scales its attitude lags."""
+        self.n_ent[i] = pack_entrances(sc, self.cfg.vehicle, self.ents[i])
+        self.n_goal[i] = pack_goals(sc, self.goals[i])
+        st = sc.start
+        self.start[i] = (*st.position, *st.velocity, *st.arms)
+        _place(i, self.base_params, np.asarray(tau_scale, dtype=float), self.start[i], self.P,
+               self.S, self.cmd, self.last_action, self.ent_idx, self.goal_idx, self.active,
+               self.terminated, self.reward)
+        self._scenarios[i] = sc
+        _reset_eval(i, self.P, self.C, self.S, self.cmd, self.ents, self.n_ent, self.goals,
+                    self.n_goal, self.ent_idx, self.goal_idx, self.obs, self.info)
+        if self.info[i, I_CLEARANCE] < 0.0 or self.info[i, I_GROUND] or self.info[i, I_OUT]:
+            raise ValueError(f"start.position: the vehicle starts in collision "
+                             f"(clearance {self.info[i, I_CLEARANCE]:.3f} m) or outside the "
+                             f"flight box")
+
+    def reset_random(self, idx: np.ndarray, uniforms: np.ndarray, tau_scale: np.ndarray) -> None:
+        """Place envs ``idx`` in random scenarios drawn from rows of ``uniforms`` (len(idx) x
+        ``self.draws``), with attitude-lag scales ``tau_scale`` (len(idx) x 2)."""
+        idx = np.ascontiguousarray(idx, dtype=np.int64)
+        _reset_sampled(idx, uniforms, tau_scale, self.R, self.base_params, self.C, self.P, self.S,
+                       self.start, self.cmd, self.last_action, self.ents, self.n_ent, self.goals,
+                       self.n_goal, self.ent_idx, self.goal_idx, self.active, self.terminated,
+                       self.reward, self.obs, self.info)
+        for i in idx:
+            self._scenarios[i] = None
+
+    def step(self, actions: np.ndarray) -> None:
+        """Advance every active env by one control period; results land in the arrays."""
+        args = (self.P, self.C, self.S, self.cmd, self.last_action, self.ents, self.n_ent,
+                self.goals, self.n_goal, self.ent_idx, self.goal_idx, self.active, actions,
+                self.obs, self.reward, self.terminated, self.info)
+        if self.num_envs >= PARALLEL_MIN_ENVS and numba.get_num_threads() > 1:
+            _step_parallel(*args, 4 * numba.get_num_threads())
+        else:
+            _step_serial(*args)
+
+    def info_dict(self, i: int) -> dict[str, float | bool | int]:
+        """The info of env ``i`` as a plain dict (booleans and ints where they are flags/counts)."""
+        row = self.info[i]
+        return {
+            "is_success": bool(row[I_SUCCESS]), "collision": bool(row[I_COLLISION]),
+            "ground_contact": bool(row[I_GROUND]), "out_of_bounds": bool(row[I_OUT]),
+            "passable": bool(row[I_PASSABLE]), "entrances_passed": int(row[I_PASSED]),
+            "clearance": float(row[I_CLEARANCE]), "width_front": float(row[I_WF]),
+            "width_rear": float(row[I_WR]), "distance_to_goal": float(row[I_DGOAL]),
+            "distance_to_entrance": float(row[I_DENT]), "substeps": int(row[I_SUBSTEPS]),
+            "held": bool(row[I_HELD]), "goal_index": int(row[I_GOAL]),
+        }

@@ -1,0 +1,367 @@
+"""Configuration dataclasses: the one source of truth for every constant.
+
+The numbers live in YAML (``configs/env/default.yaml``, shipped inside the package as
+``morph_gym.configs``); these dataclasses give them names, types and validation. The simulator, the
+environment and the NMPC expert all read the same :class:`EnvConfig` object.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field, fields
+from importlib import resources
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+import yaml
+
+__all__ = [
+    "VehicleParams",
+    "Limits",
+    "SimParams",
+    "RewardWeights",
+    "Randomization",
+    "Noise",
+    "EnvConfig",
+    "load_config",
+    "default_config_path",
+]
+
+
+def _finite(name: str, value: Any) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected a number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ValueError(f"{name}: must be finite, got {value!r}")
+    return v
+
+
+def _vector(name: str, value: Any, n: int) -> tuple[float, ...]:
+    if not isinstance(value, (list, tuple, np.ndarray)) or len(value) != n:
+        raise ValueError(f"{name}: expected a list of {n} numbers, got {value!r}")
+    return tuple(_finite(f"{name}[{i}]", v) for i, v in enumerate(value))
+
+
+def _range(name: str, value: Any, low: float = -math.inf) -> tuple[float, float]:
+    lo, hi = _vector(name, value, 2)
+    if lo > hi:
+        raise ValueError(f"{name}: lower bound {lo} exceeds upper bound {hi}")
+    if lo < low:
+        raise ValueError(f"{name}: lower bound {lo} is below {low}")
+    return lo, hi
+
+
+class _Section:
+    """Shared strict loading: every field required, unknown keys rejected, values validated."""
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], where: str = "") -> "_Section":
+        prefix = f"{where}." if where else ""
+        if not isinstance(data, Mapping):
+            raise ValueError(f"{where or cls.__name__}: expected a mapping, got {type(data).__name__}")
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise ValueError(f"{prefix}{unknown[0]}: unknown key (expected one of {sorted(names)})")
+        missing = sorted(names - set(data))
+        if missing:
+            raise ValueError(f"{prefix}{missing[0]}: missing key")
+        return cls(**{k: data[k] for k in names})._validated(prefix)
+
+    def _validated(self, prefix: str):  # pragma: no cover - overridden
+        return self
+
+    def to_dict(self) -> dict[str, Any]:
+        return {f.name: (list(v) if isinstance(v := getattr(self, f.name), tuple) else v)
+                for f in fields(self)}
+
+
+def _positive(prefix: str, obj: Any, *names: str, allow_zero: bool = False) -> None:
+    for n in names:
+        v = _finite(prefix + n, getattr(obj, n))
+        if v < 0 or (v == 0 and not allow_zero):
+            raise ValueError(f"{prefix}{n}: must be {'>= 0' if allow_zero else '> 0'}, got {v}")
+        object.__setattr__(obj, n, v)
+
+
+@dataclass(frozen=True)
+class VehicleParams(_Section):
+    """Physical parameters of the morphing quadrotor (PAPER.md sec. 1)."""
+
+    gravity: float
+    drag: tuple[float, float, float]
+    tau_roll: float
+    tau_pitch: float
+    gain_roll: float
+    gain_pitch: float
+    body_length: float
+    body_width: float
+    body_height: float
+    arm_length: float
+    prop_radius: float
+
+    def _validated(self, prefix: str) -> "VehicleParams":
+        _positive(prefix, self, "gravity", "tau_roll", "tau_pitch", "gain_roll", "gain_pitch",
+                  "body_length", "body_width", "body_height", "arm_length")
+        _positive(prefix, self, "prop_radius", allow_zero=True)
+        drag = _vector(prefix + "drag", self.drag, 3)
+        if min(drag) < 0:
+            raise ValueError(f"{prefix}drag: must be >= 0, got {drag}")
+        object.__setattr__(self, "drag", drag)
+        return self
+
+    @property
+    def half_width(self) -> float:
+        """``w`` of the paper: half the body along the drawing's x (world y)."""
+        return 0.5 * self.body_width
+
+    @property
+    def half_length(self) -> float:
+        """``l`` of the paper: half the body along the drawing's y (world x, the front)."""
+        return 0.5 * self.body_length
+
+    @property
+    def min_width(self) -> float:
+        """Narrowest lateral span (H configuration), including the propeller radius."""
+        return self.body_width + 2.0 * self.prop_radius
+
+    @property
+    def x_width(self) -> float:
+        """Lateral span of the nominal X configuration (0.674 m for the paper's vehicle)."""
+        return self.body_width + 2.0 * self.arm_length * math.cos(math.pi / 4) + 2.0 * self.prop_radius
+
+    @property
+    def reach(self) -> float:
+        """Radius of a sphere about the centre that contains the vehicle in every configuration."""
+        hw, hl, hh = self.half_width, self.half_length, 0.5 * self.body_height
+        arm = math.hypot(hw + self.arm_length, hl + self.arm_length) + self.prop_radius
+        return max(arm, math.sqrt(hw * hw + hl * hl + hh * hh))
+
+    @property
+    def front_extent(self) -> float:
+        """Largest distance, along the direction of travel, of any vehicle point from the centre."""
+        return self.half_length + self.arm_length + self.prop_radius
+
+
+@dataclass(frozen=True)
+class Limits(_Section):
+    """Actuator limits applied by the environment (PAPER.md sec. 2, bounds)."""
+
+    thrust: tuple[float, float]
+    roll_max: float
+    pitch_max: float
+    roll_step: float
+    pitch_step: float
+    arm_range: tuple[float, float]
+    servo_rate: float
+
+    def _validated(self, prefix: str) -> "Limits":
+        object.__setattr__(self, "thrust", _range(prefix + "thrust", self.thrust, low=0.0))
+        _positive(prefix, self, "roll_max", "pitch_max", "roll_step", "pitch_step", "servo_rate")
+        lo, hi = _range(prefix + "arm_range", self.arm_range, low=0.0)
+        if hi > math.pi / 2 + 1e-12:
+            raise ValueError(f"{prefix}arm_range: upper bound {hi} exceeds pi/2")
+        if not lo <= math.pi / 4 <= hi:
+            raise ValueError(f"{prefix}arm_range: must contain pi/4 (the X configuration)")
+        object.__setattr__(self, "arm_range", (lo, hi))
+        return self
+
+
+@dataclass(frozen=True)
+class SimParams(_Section):
+    """Simulation settings: control period, termination and collision sub-stepping."""
+
+    dt: float
+    episode_seconds: float
+    goal_tolerance: float
+    flight_box_low: tuple[float, float, float]
+    flight_box_high: tuple[float, float, float]
+    stop_speed: float
+    hold_distance: float
+    substep_fraction: float
+    max_substeps: int
+
+    def _validated(self, prefix: str) -> "SimParams":
+        _positive(prefix, self, "dt", "episode_seconds", "goal_tolerance", "stop_speed",
+                  "hold_distance", "substep_fraction")
+        lo = _vector(prefix + "flight_box_low", self.flight_box_low, 3)
+        hi = _vector(prefix + "flight_box_high", self.flight_box_high, 3)
+        if any(a >= b for a, b in zip(lo, hi)):
+            raise ValueError(f"{prefix}flight_box_low: must be below flight_box_high on every axis")
+        object.__setattr__(self, "flight_box_low", lo)
+        object.__setattr__(self, "flight_box_high", hi)
+        if int(self.max_substeps) != self.max_substeps or self.max_substeps < 1:
+            raise ValueError(f"{prefix}max_substeps: must be a positive integer")
+        object.__setattr__(self, "max_substeps", int(self.max_substeps))
+        return self
+
+    @property
+    def max_episode_steps(self) -> int:
+        return int(round(self.episode_seconds / self.dt))
+
+
+@dataclass(frozen=True)
+class RewardWeights(_Section):
+    """Weights of the dense reward (documented in :mod:`morph_gym.env`)."""
+
+    progress: float
+    pass_bonus: float
+    goal_bonus: float
+    collision: float
+    morph: float
+    effort: float
+    smooth: float
+    hold: float
+
+    def _validated(self, prefix: str) -> "RewardWeights":
+        for f in fields(self):
+            object.__setattr__(self, f.name, _finite(prefix + f.name, getattr(self, f.name)))
+        return self
+
+
+@dataclass(frozen=True)
+class Randomization(_Section):
+    """Ranges from which ``MorphEntrance-v0`` draws a scenario at each reset."""
+
+    difficulty: float
+    n_entrances: tuple[int, int]
+    cylinder_share: float
+    impassable_share: float
+    radius: tuple[float, float]
+    impassable_radius: tuple[float, float]
+    rect_width: tuple[float, float]
+    impassable_rect_width: tuple[float, float]
+    rect_height: tuple[float, float]
+    thickness: tuple[float, float]
+    start_lateral: tuple[float, float]
+    start_height: tuple[float, float]
+    entrance_distance: tuple[float, float]
+    entrance_lateral: tuple[float, float]
+    entrance_height: tuple[float, float]
+    goal_distance: tuple[float, float]
+    goal_lateral: tuple[float, float]
+    goal_vertical: tuple[float, float]
+
+    def _validated(self, prefix: str) -> "Randomization":
+        for n in ("difficulty", "cylinder_share", "impassable_share"):
+            v = _finite(prefix + n, getattr(self, n))
+            if not 0.0 <= v <= 1.0:
+                raise ValueError(f"{prefix}{n}: must be in [0, 1], got {v}")
+            object.__setattr__(self, n, v)
+        lo, hi = _range(prefix + "n_entrances", self.n_entrances, low=1)
+        if lo != int(lo) or hi != int(hi):
+            raise ValueError(f"{prefix}n_entrances: must be integers")
+        object.__setattr__(self, "n_entrances", (int(lo), int(hi)))
+        positive = ("radius", "impassable_radius", "rect_width", "impassable_rect_width",
+                    "rect_height", "thickness", "entrance_distance", "goal_distance")
+        for n in positive:
+            r = _range(prefix + n, getattr(self, n))
+            if r[0] <= 0:
+                raise ValueError(f"{prefix}{n}: must be positive, got {r}")
+            object.__setattr__(self, n, r)
+        for n in ("start_lateral", "start_height", "entrance_lateral", "entrance_height",
+                  "goal_lateral", "goal_vertical"):
+            object.__setattr__(self, n, _range(prefix + n, getattr(self, n)))
+        return self
+
+
+@dataclass(frozen=True)
+class Noise(_Section):
+    """Optional observation noise and actuator-lag randomisation (off by default)."""
+
+    observation_std: float
+    tau_spread: float
+
+    def _validated(self, prefix: str) -> "Noise":
+        _positive(prefix, self, "observation_std", "tau_spread", allow_zero=True)
+        if self.tau_spread >= 1.0:
+            raise ValueError(f"{prefix}tau_spread: must be < 1, got {self.tau_spread}")
+        return self
+
+
+_SECTIONS: dict[str, type[_Section]] = {
+    "vehicle": VehicleParams,
+    "limits": Limits,
+    "sim": SimParams,
+    "reward": RewardWeights,
+    "randomization": Randomization,
+    "noise": Noise,
+}
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Everything the simulator, the env and the NMPC need, loaded from one YAML file."""
+
+    vehicle: VehicleParams
+    limits: Limits
+    sim: SimParams
+    reward: RewardWeights
+    randomization: Randomization
+    noise: Noise
+    source: str = field(default="", compare=False)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], source: str = "") -> "EnvConfig":
+        if not isinstance(data, Mapping):
+            raise ValueError(f"config: expected a mapping, got {type(data).__name__}")
+        unknown = sorted(set(data) - set(_SECTIONS))
+        if unknown:
+            raise ValueError(f"{unknown[0]}: unknown config section (expected {sorted(_SECTIONS)})")
+        missing = sorted(set(_SECTIONS) - set(data))
+        if missing:
+            raise ValueError(f"{missing[0]}: missing config section")
+        sections = {k: t.from_dict(data[k], where=k) for k, t in _SECTIONS.items()}
+        return cls(**sections, source=source)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: getattr(self, k).to_dict() for k in _SECTIONS}
+
+    def replace(self, **overrides: Any) -> "EnvConfig":
+        """A copy with nested overrides, e.g. ``cfg.replace(sim={"dt": 0.02})``."""
+        return EnvConfig.from_dict(_merge(self.to_dict(), overrides), source=self.source)
+
+
+def _merge(base: dict[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
+    out = copy.deepcopy(base)
+    for k, v in overrides.items():
+        if isinstance(v, Mapping) and isinstance(out.get(k), dict):
+            out[k] = _merge(out[k], v)
+        else:
+            out[k] = v
+    return out
+
+
+def default_config_path() -> Path:
+    """Path of the packaged default configuration (``configs/env/default.yaml``)."""
+    return Path(str(resources.files("morph_gym.configs").joinpath("env", "default.yaml")))
+
+
+def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None
+                ) -> EnvConfig:
+    """Load an :class:`EnvConfig` from YAML (default: the packaged default), with nested overrides.
+
+    A partial YAML file is merged over the default, so a user config may hold only what it changes.
+    """
+    base_path = default_config_path()
+    with open(base_path) as fh:
+        data = yaml.safe_load(fh)
+    source = str(base_path)
+    if path is not None:
+        path = Path(path)
+        if not path.is_file():
+            raise ValueError(f"config: no such file {path}")
+        with open(path) as fh:
+            user = yaml.safe_load(fh) or {}
+        if not isinstance(user, Mapping):
+            raise ValueError(f"config: {path} must hold a mapping")
+        data = _merge(data, user)
+        source = str(path)
+    if overrides:
+        data = _merge(data, overrides)
+    return EnvConfig.from_dict(data, source=source)
+

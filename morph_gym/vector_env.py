@@ -1,0 +1,198 @@
+"""Native batched ``MorphEntrance-v0``: one compiled step over all envs, no Python loop per env.
+
+``gym.make_vec("MorphEntrance-v0", num_envs=1024, vectorization_mode="vector_entry_point")``.
+Env ``i`` seeded with ``seed + i`` (the :class:`gymnasium.vector.SyncVectorEnv` convention) gives
+exactly the trajectory of a single ``MorphEntrance-v0`` reset with that seed and fed the same
+actions. Autoreset follows Gymnasium 1.x ``NEXT_STEP`` by default (``SAME_STEP`` selectable): the step
+after an episode ends resets that env, ignores its action and returns its first observation with
+reward 0. The time limit is applied here (``max_episode_steps``), ``truncated`` only by it.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from morph_gym.core import ACTION_DIM, INFO_FIELDS, OBS_HIGH, OBS_LOW, Simulator
+from morph_gym.entrances import resolve_scenario
+from morph_gym.env import check_action, resolve_config
+
+__all__ = ["MorphEntranceVectorEnv"]
+
+_BOOL_INFO = {"is_success", "collision", "ground_contact", "out_of_bounds", "passable", "held"}
+_INT_INFO = {"entrances_passed", "substeps", "goal_index"}
+
+
+class MorphEntranceVectorEnv(VectorEnv):
+    """``num_envs`` morphing quadrotors stepped together; same arguments as the single env plus
+    ``num_envs``, ``max_episode_steps`` and ``autoreset_mode``."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20,
+                "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(self, num_envs: int, scenario: Any = None, config: Any = None,
+                 overrides: Mapping[str, Any] | None = None, render_mode: str | None = None,
+                 max_episode_steps: int | None = None,
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+                 max_entrances: int = 4, max_goals: int = 4):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode: expected one of {self.metadata['render_modes']}")
+        mode = AutoresetMode(autoreset_mode)
+        if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
+            raise ValueError(f"autoreset_mode: {mode} is not supported (NEXT_STEP or SAME_STEP)")
+        self.metadata = {**self.metadata, "autoreset_mode": mode}
+        self.cfg = resolve_config(config, overrides)
+        self.num_envs = int(num_envs)
+        self.fixed_scenario = None if scenario is None else resolve_scenario(scenario)
+        self.max_episode_steps = (self.cfg.sim.max_episode_steps if max_episode_steps is None
+                                  else int(max_episode_steps))
+        if self.max_episode_steps < 1:
+            raise ValueError(f"max_episode_steps: must be >= 1, got {self.max_episode_steps}")
+        self.sim = Simulator(self.cfg, self.num_envs, max_entrances, max_goals)
+        self.render_mode = render_mode
+        self.single_action_space = spaces.Box(-1.0, 1.0, (ACTION_DIM,), np.float32)
+        self.single_observation_space = spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self._rngs: list[np.random.Generator] = [seeding.np_random()[0]
+                                                 for _ in range(self.num_envs)]
+        self._steps = np.zeros(self.num_envs, dtype=np.int64)
+        self._done = np.ones(self.num_envs, dtype=np.bool_)
+        self._truncated = np.zeros(self.num_envs, dtype=np.bool_)
+        self._obs_std = self.cfg.noise.observation_std
+        self._all = np.ones(self.num_envs, dtype=np.bool_)
+        self._renderer = None
+
+    @property
+    def np_random_generators(self) -> list[np.random.Generator]:
+        """Per-env generators (env ``i`` draws its scenarios from ``np_random_generators[i]``)."""
+        return self._rngs
+
+    def _reset_envs(self, idx: np.ndarray, scenario) -> None:
+        """New episodes for envs ``idx``: per-env draws in the single env's order, one batched
+        compiled placement for the random ones."""
+        if len(idx) == 0:
+            return
+        if scenario is not None:
+            s = self.cfg.noise.tau_spread
+            for i in idx:
+                tau = np.ones(2) if s == 0.0 else self._rngs[i].uniform(1.0 - s, 1.0 + s, size=2)
+                self.sim.set_scenario(int(i), scenario, tau)
+        else:
+            s = self.cfg.noise.tau_spread
+            U = np.empty((len(idx), self.sim.draws))
+            tau = np.ones((len(idx), 2))
+            for j, i in enumerate(idx):
+                rng = self._rngs[i]
+                U[j] = rng.random(self.sim.draws)
+                if s != 0.0:
+                    tau[j] = rng.uniform(1.0 - s, 1.0 + s, size=2)
+            self.sim.reset_random(idx, U, tau)
+        self._steps[idx] = 0
+        self._done[idx] = False
+
+    def _observations(self) -> np.ndarray:
+        obs = self.sim.obs.copy()
+        if self._obs_std > 0.0:
+            for i in range(self.num_envs):
+                obs[i] += self._rngs[i].normal(0.0, self._obs_std, obs.shape[1]).astype(np.float32)
+            np.clip(obs, OBS_LOW, OBS_HIGH, out=obs)
+        return obs
+
+    def _infos(self) -> dict[str, Any]:
+        info: dict[str, Any] = {}
+        mask = self._all
+        for c, name in enumerate(INFO_FIELDS):
+            col = self.sim.info[:, c]
+            if name in _BOOL_INFO:
+                col = col.astype(np.bool_)
+            elif name in _INT_INFO:
+                col = col.astype(np.int64)
+            else:
+                col = col.copy()
+            info[name] = col
+            info["_" + name] = mask
+        info["constraint_violation"] = (self.sim.info[:, INFO_FIELDS.index("clearance")] < 0
+                                        ).astype(np.int64)
+        info["_constraint_violation"] = mask
+        return info
+
+    def reset(self, *, seed: int | list[int | None] | None = None,
+              options: dict[str, Any] | None = None):
+        if seed is not None:
+            seeds = ([seed + i for i in range(self.num_envs)] if isinstance(seed, int)
+                     else list(seed))
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"seed: expected {self.num_envs} seeds, got {len(seeds)}")
+            for i, s in enumerate(seeds):
+                if s is not None:
+                    self._rngs[i] = seeding.np_random(s)[0]
+        options = options or {}
+        scenario = self.fixed_scenario
+        if options.get("scenario") is not None:
+            scenario = resolve_scenario(options["scenario"])
+        mask = options.get("reset_mask")
+        mask = self._all if mask is None else np.asarray(mask, dtype=np.bool_)
+        if mask.shape != (self.num_envs,):
+            raise ValueError(f"reset_mask: expected shape ({self.num_envs},), got {mask.shape}")
+        self._reset_envs(np.flatnonzero(mask), scenario)
+        self._truncated[:] = False
+        return self._observations(), self._infos()
+
+    def step(self, actions):
+        actions = check_action(actions, (self.num_envs, ACTION_DIM))
+        mode = self.metadata["autoreset_mode"]
+        reset_now = self._done.copy() if mode == AutoresetMode.NEXT_STEP else None
+        if reset_now is not None:
+            self._reset_envs(np.flatnonzero(reset_now), self.fixed_scenario)
+            self.sim.active[reset_now] = False   # a reset env ignores this step's action
+        self.sim.step(actions)
+        if reset_now is not None:
+            self.sim.active[reset_now] = True
+        self._steps += 1
+        terminated = self.sim.terminated.copy()
+        reward = self.sim.reward.copy()
+        truncated = (self._steps >= self.max_episode_steps) & ~terminated
+        if reset_now is not None and reset_now.any():
+            terminated[reset_now] = False
+            truncated[reset_now] = False
+            reward[reset_now] = 0.0
+            self._steps[reset_now] = 0
+        done = terminated | truncated
+        self._done = done.copy()
+        obs = self._observations()
+        infos = self._infos()
+        if mode == AutoresetMode.SAME_STEP and done.any():
+            infos["final_obs"] = np.array([o if d else None for o, d in zip(obs, done)],
+                                          dtype=object)
+            infos["_final_obs"] = done.copy()
+            final_info = {k: v.copy() if isinstance(v, np.ndarray) else v
+                          for k, v in infos.items()}
+            self._reset_envs(np.flatnonzero(done), self.fixed_scenario)
+            obs = self._observations()
+            infos = self._infos()
+            infos["final_info"] = final_info
+            infos["_final_info"] = done.copy()
+            self._done[:] = False
+        return obs, reward, terminated, truncated, infos
+
+    def render(self):
+        """An RGB frame of env 0."""
+        if self.render_mode is None:
+            return None
+        from morph_gym.render import Renderer
+
+        if self._renderer is None:
+            self._renderer = Renderer(self.cfg, human=False)
+        return self._renderer.draw(self.sim.scenario(0), self.sim.S[0],
+                                   self.sim.S[0:1, :3].copy(), self.sim.info_dict(0))
+
+    def close_extras(self, **kwargs):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
