@@ -5,8 +5,9 @@ servo angles; arms are capsules of the propeller radius). A wall's solid is the 
 ``x in [x0, x1]`` times the complement of its opening in the y-z plane. Its signed distance is
 exact for a point (product of an interval and a 2-D set); a segment touches the solid iff one of the
 two end points of its part inside the slab lies outside the (convex) opening, so evaluating the
-distance at the segments' end points and at their slab-clipped end points gives the collision
-decision exactly and the clearance at the vertices and face crossings.
+distance at the segments' end points, and the opening margin where segments cross a wall face,
+gives the collision decision exactly (negative iff some part of the vehicle is inside a solid) and
+the clearance at the vertices and face crossings (exact where the nearest feature is one of them).
 
 Continuity in time: between two control samples the pose is interpolated (cubic Hermite position
 from both velocities, linear attitude and servo angles) and sampled so finely that no vehicle point
@@ -83,8 +84,10 @@ def _wall_clearance(pts, prop, e):
         for xf in (x0, x1):               # where the segment crosses a face of the wall
             t = (xf - xa) / dx
             if 0.0 <= t <= 1.0:
-                c = point_clearance(xf, pts[ia, 1] + t * (pts[ib, 1] - pts[ia, 1]),
-                                    pts[ia, 2] + t * (pts[ib, 2] - pts[ia, 2]), e) - r
+                # on the face the distance to the solid is the y-z margin alone; where it is
+                # negative the segment enters the solid through the face (a collision)
+                c = opening_margin(pts[ia, 1] + t * (pts[ib, 1] - pts[ia, 1]),
+                                   pts[ia, 2] + t * (pts[ib, 2] - pts[ia, 2]), e) - r
                 best = min(best, c)
     return best
 

@@ -168,16 +168,13 @@ class MorphEntranceVectorEnv(VectorEnv):
         obs = self._observations()
         infos = self._infos()
         if mode == AutoresetMode.SAME_STEP and done.any():
-            infos["final_obs"] = np.array([o if d else None for o, d in zip(obs, done)],
-                                          dtype=object)
-            infos["_final_obs"] = done.copy()
-            final_info = {k: v.copy() if isinstance(v, np.ndarray) else v
-                          for k, v in infos.items()}
+            final_obs = np.array([o if d else None for o, d in zip(obs, done)], dtype=object)
+            final_info = infos
             self._reset_envs(np.flatnonzero(done), self.fixed_scenario)
             obs = self._observations()
             infos = self._infos()
-            infos["final_info"] = final_info
-            infos["_final_info"] = done.copy()
+            infos["final_obs"], infos["_final_obs"] = final_obs, done.copy()
+            infos["final_info"], infos["_final_info"] = final_info, done.copy()
             self._done[:] = False
         return obs, reward, terminated, truncated, infos
 

@@ -1,0 +1,87 @@
+"""The native vector env: identical to single envs under the same seeds; autoreset semantics."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode
+
+import morph_gym  # noqa: F401
+from morph_gym.vector_env import MorphEntranceVectorEnv
+
+
+def _actions(n_steps, n_envs, seed=0):
+    return np.random.default_rng(seed).uniform(-1, 1, (n_steps, n_envs, 7)).astype(np.float32)
+
+
+@pytest.mark.parametrize("n_envs", [3, 70])   # serial and multi-threaded kernels
+def test_vector_equals_single_envs(n_envs):
+    steps = 150
+    acts = _actions(steps, n_envs)
+    acts[:, :, 0] = 0.2 * acts[:, :, 0] + 0.05   # keep them flying a while
+    vec = gym.make_vec("MorphEntrance-v0", num_envs=n_envs,
+                       vectorization_mode="vector_entry_point", max_episode_steps=60)
+    assert vec.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    vobs, _ = vec.reset(seed=10)
+    singles = [gym.make("MorphEntrance-v0", max_episode_steps=60) for _ in range(n_envs)]
+    sobs = [env.reset(seed=10 + i)[0] for i, env in enumerate(singles)]
+    assert np.array_equal(vobs, np.stack(sobs))
+    pending = [False] * n_envs
+    episodes = 0
+    for t in range(steps):
+        vobs, vrew, vterm, vtrunc, vinfo = vec.step(acts[t])
+        for i, env in enumerate(singles):
+            if pending[i]:                    # NEXT_STEP: this step is the reset
+                o, _ = env.reset()
+                r, te, tr, clear = 0.0, False, False, None
+                pending[i] = False
+            else:
+                o, r, te, tr, info = env.step(acts[t, i])
+                clear = info["clearance"]
+                pending[i] = te or tr
+                episodes += te or tr
+            assert np.array_equal(vobs[i], o), (t, i)
+            assert vrew[i] == r and vterm[i] == te and vtrunc[i] == tr, (t, i)
+            if clear is not None:
+                assert vinfo["clearance"][i] == clear
+    assert episodes >= n_envs                  # resets were exercised
+
+
+def test_next_step_autoreset_returns_first_observation():
+    vec = MorphEntranceVectorEnv(2, scenario="spherical", max_episode_steps=5)
+    obs0, _ = vec.reset(seed=0)
+    for _ in range(5):
+        obs, rew, term, trunc, _ = vec.step(np.zeros((2, 7)))
+    assert trunc.all() and not term.any()
+    obs, rew, term, trunc, _ = vec.step(np.ones((2, 7)))
+    assert np.array_equal(obs, obs0) and (rew == 0).all() and not (term | trunc).any()
+
+
+def test_same_step_autoreset_reports_final_obs():
+    vec = MorphEntranceVectorEnv(2, scenario="spherical", max_episode_steps=3,
+                                 autoreset_mode="SameStep")
+    obs0, _ = vec.reset(seed=0)
+    for _ in range(3):
+        obs, rew, term, trunc, info = vec.step(np.full((2, 7), 0.1))
+    assert trunc.all() and "final_obs" in info and info["_final_obs"].all()
+    assert np.array_equal(obs, obs0)
+    assert not np.array_equal(info["final_obs"][0], obs0[0])
+
+
+def test_reset_mask_and_bad_actions():
+    vec = MorphEntranceVectorEnv(4)
+    obs, _ = vec.reset(seed=5)
+    obs2, _ = vec.reset(options={"reset_mask": np.array([True, False, False, False])})
+    assert not np.array_equal(obs[0], obs2[0]) and np.array_equal(obs[1:], obs2[1:])
+    with pytest.raises(ValueError, match="action"):
+        vec.step(np.zeros((3, 7)))
+    with pytest.raises(ValueError, match="action"):
+        vec.step(np.full((4, 7), np.nan))
+
+
+def test_info_arrays_have_masks():
+    vec = gym.make_vec("MorphEntrance-v0", num_envs=8, vectorization_mode="vector_entry_point")
+    vec.reset(seed=0)
+    _, _, _, _, info = vec.step(vec.action_space.sample())
+    for k in ("is_success", "collision", "passable", "clearance", "width_front"):
+        assert info[k].shape == (8,) and info["_" + k].all()
+    assert info["is_success"].dtype == np.bool_
