@@ -1,0 +1,124 @@
+"""The ``morph-gym`` command: ``demo``, ``bench``, ``evaluate``, ``paper``, ``train``, ``benchmark``."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["main", "demo"]
+
+
+def demo(episodes: int = 4, seed: int = 0, output: Path = Path("morph_gym_demo.png"),
+         gif: Path | None = None, policy: str = "random") -> Path:
+    """Fly ``episodes`` episodes on random scenarios and save a picture of their paths.
+
+    ``policy="random"`` flies smoothed random actions around hover (pure random actions crash in a
+    few steps); ``"nmpc"`` flies the expert.
+    """
+    import gymnasium as gym
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from tqdm.auto import tqdm
+
+    import morph_gym  # noqa: F401
+    from morph_gym.render import Renderer, plot_scenario, save_animation
+
+    env = gym.make("MorphEntrance-v0", render_mode="rgb_array" if gif else None)
+    rng = np.random.default_rng(seed)
+    if policy == "nmpc":
+        from morph_gym.nmpc import NMPCPolicy
+
+        expert = NMPCPolicy(env)
+    fig, axes = plt.subplots(2, episodes, figsize=(4.2 * episodes, 5.5), squeeze=False)
+    frames = []
+    for k in tqdm(range(episodes), desc="demo", unit="ep"):
+        obs, info = env.reset(seed=seed + k)
+        if policy == "nmpc":
+            expert.reset()
+        path = [env.unwrapped.state[:3]]
+        a = np.zeros(7, np.float32)
+        while True:
+            if policy == "nmpc":
+                a, _ = expert.predict(obs, deterministic=True)
+            else:
+                a = np.clip(0.9 * a + 0.1 * rng.uniform(-1, 1, 7), -1, 1).astype(np.float32)
+                a[0] = 0.3 * a[0] + 0.05 * np.clip(obs[2], -1, 1)
+            obs, r, term, trunc, info = env.step(a)
+            path.append(env.unwrapped.state[:3])
+            if gif and k == 0 and len(path) % 2 == 0:    # every other step keeps it quick
+                frames.append(env.render())
+            if term or trunc:
+                break
+        sc = env.unwrapped.scenario
+        plot_scenario(axes[0, k], axes[1, k], sc, env.unwrapped.cfg, np.array(path),
+                      env.unwrapped.state)
+        outcome = ("success" if info["is_success"] else "collision" if info["collision"]
+                   else "crash" if info["ground_contact"] or info["out_of_bounds"] else "timeout")
+        kind = "/".join(e.type for e in sc.entrances)
+        axes[0, k].set_title(f"seed {seed + k}: {kind}, "
+                             f"{'passable' if sc.passable(env.unwrapped.cfg.vehicle) else 'impassable'}"
+                             f"\n{outcome} after {len(path) - 1} steps", fontsize=9)
+    fig.suptitle(f"morph-gym demo: MorphEntrance-v0, {policy} policy (top: x-y, bottom: x-z)")
+    fig.tight_layout()
+    output = Path(output)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(output, dpi=90)
+    plt.close(fig)
+    if gif and frames:
+        save_animation(frames, gif, fps=int(round(0.5 / env.unwrapped.cfg.sim.dt)))
+    env.close()
+    return output
+
+
+def _delegate(module: str, what: str, argv: list[str]) -> int:
+    try:
+        mod = importlib.import_module(module)
+    except ImportError as e:
+        print(f"morph-gym {what}: not available ({e})", file=sys.stderr)
+        return 2
+    return int(mod.main(argv) or 0)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    commands = {
+        "demo": "fly a few episodes and save a picture of them",
+        "bench": "simulation throughput against Pendulum-v1 (python -m morph_gym.bench)",
+        "evaluate": "evaluate a controller on seeded episodes",
+        "paper": "run the paper's scenarios with the NMPC expert and save the figures",
+        "train": "train an RL or imitation baseline (ppo, sac, td3, bc, dagger)",
+        "benchmark": "evaluate every controller and write docs/results/",
+    }
+    if not argv or argv[0] in ("-h", "--help") or argv[0] not in commands:
+        print("usage: morph-gym {" + ",".join(commands) + "} [options]\n")
+        for k, v in commands.items():
+            print(f"  {k:10s} {v}")
+        return 0 if argv and argv[0] in ("-h", "--help") else 2
+    cmd, rest = argv[0], argv[1:]
+    if cmd == "demo":
+        ap = argparse.ArgumentParser(prog="morph-gym demo", description=commands["demo"])
+        ap.add_argument("--episodes", type=int, default=4)
+        ap.add_argument("--seed", type=int, default=0)
+        ap.add_argument("--policy", choices=["random", "nmpc"], default="random")
+        ap.add_argument("--output", type=Path, default=Path("morph_gym_demo.png"))
+        ap.add_argument("--gif", type=Path, help="also save the first episode as a GIF")
+        a = ap.parse_args(rest)
+        if a.episodes < 1:
+            ap.error("--episodes must be >= 1")
+        out = demo(a.episodes, a.seed, a.output, a.gif, a.policy)
+        print(f"saved {out}" + (f" and {a.gif}" if a.gif else ""))
+        return 0
+    modules = {"bench": "morph_gym.bench", "evaluate": "morph_gym.evaluate",
+               "paper": "morph_gym.nmpc.paper", "train": "baselines.train",
+               "benchmark": "baselines.benchmark"}
+    return _delegate(modules[cmd], cmd, rest)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,234 @@
+"""Evaluate any controller on the same seeded episodes: ``morph-gym evaluate --policy nmpc ...``.
+
+Episode ``k`` of a run with seed ``S`` is ``env.reset(seed=S + k)``, so every controller evaluated
+with the same ``--seed`` and ``--episodes`` meets exactly the same scenarios. A policy is anything
+with ``predict(obs, deterministic=True) -> (action, state)`` (SB3's signature) and optionally
+``reset()``, called at the start of each episode.
+
+Metrics (rates with Wilson 95 % intervals): success on passable and on impassable scenarios
+separately, collision rate (safe-control-gym's ``failure_rate``: wall collision, ground contact or
+leaving the flight box), mean and worst clearance, time to goal (successful passable episodes),
+mean |action change|, compute time per action (mean, p95).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Protocol
+
+import gymnasium as gym
+import numpy as np
+from tqdm.auto import tqdm
+
+import morph_gym  # noqa: F401  (registers the ids)
+
+__all__ = ["Policy", "RandomPolicy", "EpisodeResult", "evaluate", "summarize", "wilson",
+           "make_policy", "POLICY_LOADERS", "main"]
+
+
+class Policy(Protocol):
+    def predict(self, obs: np.ndarray, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, Any]: ...
+
+
+class RandomPolicy:
+    """Uniformly random actions (seeded), the floor of every table."""
+
+    def __init__(self, action_space: gym.spaces.Box, seed: int = 0):
+        self.space = action_space
+        self.rng = np.random.default_rng(seed)
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        a = self.rng.uniform(self.space.low, self.space.high).astype(np.float32)
+        return a, None
+
+
+@dataclass
+class EpisodeResult:
+    seed: int
+    passable: bool
+    success: bool
+    collision: bool
+    clearance_min: float
+    steps: int
+    time_to_goal: float | None
+    action_change: float
+    compute_ms: list[float]
+    entrances_passed: int
+
+
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion ``k / n``."""
+    if n == 0:
+        return (math.nan, math.nan)
+    p = k / n
+    d = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return (max(0.0, c - h), min(1.0, c + h))
+
+
+def _mean_ci(x: np.ndarray) -> tuple[float, list[float]]:
+    if len(x) == 0:
+        return math.nan, [math.nan, math.nan]
+    m = float(np.mean(x))
+    h = 1.96 * float(np.std(x, ddof=1)) / math.sqrt(len(x)) if len(x) > 1 else 0.0
+    return m, [m - h, m + h]
+
+
+def run_episode(env: gym.Env, policy: Policy, seed: int) -> EpisodeResult:
+    """Run one episode from ``env.reset(seed=seed)`` to its end."""
+    obs, info = env.reset(seed=seed)
+    if hasattr(policy, "reset"):
+        policy.reset()
+    passable = env.unwrapped.scenario.passable(env.unwrapped.cfg.vehicle)
+    dt = env.unwrapped.cfg.sim.dt
+    clear = info["clearance"]
+    prev = None
+    changes, compute = [], []
+    steps = 0
+    collided = False
+    while True:
+        t0 = time.perf_counter()
+        action, _ = policy.predict(obs, deterministic=True)
+        compute.append((time.perf_counter() - t0) * 1e3)
+        action = np.asarray(action, dtype=np.float32)
+        if prev is not None:
+            changes.append(float(np.mean(np.abs(action - prev))))
+        prev = action
+        obs, _, term, trunc, info = env.step(action)
+        steps += 1
+        clear = min(clear, info["clearance"])
+        collided = collided or info["collision"] or info["ground_contact"] or info["out_of_bounds"]
+        if term or trunc:
+            break
+    success = bool(info["is_success"]) and not collided
+    ttg = steps * dt if (success and passable) else None
+    return EpisodeResult(seed, passable, success, collided, float(clear), steps, ttg,
+                         float(np.mean(changes)) if changes else 0.0, compute,
+                         int(info["entrances_passed"]))
+
+
+def summarize(results: list[EpisodeResult]) -> dict[str, Any]:
+    """Aggregate episode results into the benchmark's metrics (rates with 95 % intervals)."""
+    n = len(results)
+    pas = [r for r in results if r.passable]
+    imp = [r for r in results if not r.passable]
+    ks = sum(r.success for r in pas)
+    ki = sum(r.success for r in imp)
+    kc = sum(r.collision for r in results)
+    clear = np.array([r.clearance_min for r in results if math.isfinite(r.clearance_min)])
+    ttg = np.array([r.time_to_goal for r in pas if r.time_to_goal is not None])
+    comp = np.concatenate([r.compute_ms for r in results]) if results else np.zeros(0)
+    ttg_mean, ttg_ci = _mean_ci(ttg)
+    return {
+        "episodes": n,
+        "passable_episodes": len(pas),
+        "impassable_episodes": len(imp),
+        "success_rate_passable": ks / len(pas) if pas else math.nan,
+        "success_rate_passable_ci95": list(wilson(ks, len(pas))),
+        "success_rate_impassable": ki / len(imp) if imp else math.nan,
+        "success_rate_impassable_ci95": list(wilson(ki, len(imp))),
+        "collision_rate": kc / n if n else math.nan,
+        "collision_rate_ci95": list(wilson(kc, n)),
+        "clearance_min": float(clear.min()) if len(clear) else math.inf,
+        "clearance_mean": float(clear.mean()) if len(clear) else math.inf,
+        "time_to_goal_mean": ttg_mean,
+        "time_to_goal_ci95": ttg_ci,
+        "action_change_mean": float(np.mean([r.action_change for r in results])) if n else 0.0,
+        "compute_ms_mean": float(comp.mean()) if len(comp) else math.nan,
+        "compute_ms_p95": float(np.percentile(comp, 95)) if len(comp) else math.nan,
+        "compute_ms_max": float(comp.max()) if len(comp) else math.nan,
+    }
+
+
+def evaluate(policy: Policy, episodes: int, seed: int, env: gym.Env | None = None,
+             env_id: str = "MorphEntrance-v0", progress: bool = True,
+             **env_kwargs: Any) -> tuple[dict[str, Any], list[EpisodeResult]]:
+    """Run ``episodes`` episodes seeded ``seed, seed + 1, ...``; returns (summary, episodes)."""
+    if episodes < 1:
+        raise ValueError(f"episodes: must be >= 1, got {episodes}")
+    env = env if env is not None else gym.make(env_id, **env_kwargs)
+    results = []
+    bar = tqdm(range(episodes), desc="evaluate", unit="ep", disable=not progress)
+    for k in bar:
+        results.append(run_episode(env, policy, seed + k))
+        if progress and (k % 10 == 0 or k == episodes - 1):
+            s = summarize(results)
+            bar.set_postfix(succ=f"{s['success_rate_passable']:.2f}",
+                            coll=f"{s['collision_rate']:.2f}")
+    return summarize(results), results
+
+
+def _load_nmpc(env: gym.Env, model: str | None) -> Policy:
+    from morph_gym.nmpc import NMPCPolicy
+
+    return NMPCPolicy.from_config(model, env) if model else NMPCPolicy(env)
+
+
+def _load_baseline(kind: str) -> Callable[[gym.Env, str | None], Policy]:
+    def load(env: gym.Env, model: str | None) -> Policy:
+        if model is None:
+            raise ValueError(f"--model: policy {kind!r} needs a trained model path")
+        from baselines import load_policy
+
+        return load_policy(kind, model, env)
+    return load
+
+
+POLICY_LOADERS: dict[str, Callable[[gym.Env, str | None], Policy]] = {
+    "random": lambda env, model: RandomPolicy(env.action_space, seed=0),
+    "nmpc": _load_nmpc,
+    **{k: _load_baseline(k) for k in ("ppo", "sac", "td3", "bc", "dagger")},
+}
+
+
+def make_policy(name: str, env: gym.Env, model: str | None = None) -> Policy:
+    """A policy by name (``random``, ``nmpc``, ``ppo``, ``sac``, ``td3``, ``bc``, ``dagger``)."""
+    if name not in POLICY_LOADERS:
+        raise ValueError(f"--policy: unknown policy {name!r} (expected one of "
+                         f"{sorted(POLICY_LOADERS)})")
+    return POLICY_LOADERS[name](env, model)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="morph-gym evaluate",
+                                 description="Evaluate a controller on seeded episodes.")
+    ap.add_argument("--policy", required=True, choices=sorted(POLICY_LOADERS))
+    ap.add_argument("--model", help="trained model (RL/imitation) or NMPC config YAML")
+    ap.add_argument("--episodes", type=int, default=100)
+    ap.add_argument("--seed", type=int, default=10_000)
+    ap.add_argument("--env-id", default="MorphEntrance-v0")
+    ap.add_argument("--scenario", help="fixed scenario (paper name or YAML/JSON path)")
+    ap.add_argument("--difficulty", type=float, help="randomisation difficulty in [0, 1]")
+    ap.add_argument("--output", type=Path, help="write summary + episodes as JSON")
+    args = ap.parse_args(argv)
+    kwargs: dict[str, Any] = {}
+    if args.scenario:
+        kwargs["scenario"] = args.scenario
+    if args.difficulty is not None:
+        kwargs["overrides"] = {"randomization": {"difficulty": args.difficulty}}
+    env = gym.make(args.env_id, **kwargs)
+    policy = make_policy(args.policy, env, args.model)
+    summary, episodes = evaluate(policy, args.episodes, args.seed, env=env)
+    summary = {"policy": args.policy, "model": args.model, "seed": args.seed, **summary}
+    if hasattr(policy, "stats"):
+        summary["policy_stats"] = policy.stats
+    for k, v in summary.items():
+        if not isinstance(v, (list, dict)):
+            print(f"{k:28s} {v}")
+    if args.output:
+        args.output.parent.mkdir(parents=True, exist_ok=True)
+        args.output.write_text(json.dumps({**summary, "episode_results": [
+            {k: v for k, v in vars(r).items() if k != "compute_ms"} for r in episodes]},
+            indent=2, default=float))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
