@@ -418,6 +418,11 @@ class Simulator:
         self.info = np.zeros((num_envs, N_INFO))
         self._scenarios: list[Scenario | None] = [None] * num_envs
 
+    def set_difficulty(self, difficulty: float) -> None:
+        """Change the curriculum knob for the episodes drawn from now on."""
+        self.cfg = self.cfg.replace(randomization={"difficulty": float(difficulty)})
+        self.R = randomization_vector(self.cfg.randomization, self.cfg.vehicle)
+
     def scenario(self, i: int) -> Scenario:
         """The scenario of env ``i``'s current episode (rebuilt from the arrays if it was drawn)."""
         sc = self._scenarios[i]

@@ -172,6 +172,11 @@ class MorphEntranceEnv(gym.Env):
                 self.render()
         return self._observation(), float(self.sim.reward[0]), terminated, False, self._info()
 
+    def set_difficulty(self, difficulty: float) -> None:
+        """Curriculum: change ``randomization.difficulty`` (0..1) for the next episodes."""
+        self.sim.set_difficulty(difficulty)
+        self.cfg = self.sim.cfg
+
     def render(self):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array'")

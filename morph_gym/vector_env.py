@@ -168,7 +168,9 @@ class MorphEntranceVectorEnv(VectorEnv):
         obs = self._observations()
         infos = self._infos()
         if mode == AutoresetMode.SAME_STEP and done.any():
-            final_obs = np.array([o if d else None for o, d in zip(obs, done)], dtype=object)
+            final_obs = np.empty(self.num_envs, dtype=object)   # rows of float32 where done
+            for i in np.flatnonzero(done):
+                final_obs[i] = obs[i]
             final_info = infos
             self._reset_envs(np.flatnonzero(done), self.fixed_scenario)
             obs = self._observations()
@@ -177,6 +179,11 @@ class MorphEntranceVectorEnv(VectorEnv):
             infos["final_info"], infos["_final_info"] = final_info, done.copy()
             self._done[:] = False
         return obs, reward, terminated, truncated, infos
+
+    def set_difficulty(self, difficulty: float) -> None:
+        """Curriculum: change ``randomization.difficulty`` (0..1) for the next episodes."""
+        self.sim.set_difficulty(difficulty)
+        self.cfg = self.sim.cfg
 
     def render(self):
         """An RGB frame of env 0."""

@@ -1,0 +1,246 @@
+"""RL baselines with stable-baselines3 (PPO, SAC, TD3) on the native vector env.
+
+- :class:`MorphSB3VecEnv` adapts :class:`morph_gym.vector_env.MorphEntranceVectorEnv` (same-step
+  autoreset) to SB3's ``VecEnv``: ``terminal_observation``, ``TimeLimit.truncated`` and
+  ``is_success`` in each env's info, so ``VecMonitor``, ``VecNormalize`` and ``EvalCallback``
+  work unchanged.
+- :func:`train` reads an rl-zoo-style config (``configs/train/{ppo,sac,td3}.yaml``), trains with a
+  progress bar, a difficulty curriculum and periodic evaluation (success rate logged), writes
+  CSV learning curves, and saves the model, its ``VecNormalize`` statistics, the exact config and
+  the seed side by side.
+- :func:`load` gives back a policy with ``predict(obs, deterministic=True)`` that applies the
+  saved observation normalisation.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import time
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+import yaml
+from gymnasium.vector import AutoresetMode
+from stable_baselines3 import PPO, SAC, TD3
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.noise import NormalActionNoise
+from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
+
+import morph_gym  # noqa: F401
+from morph_gym.vector_env import MorphEntranceVectorEnv
+
+__all__ = ["MorphSB3VecEnv", "CurriculumCallback", "train", "load", "ALGOS", "make_train_env"]
+
+ALGOS = {"ppo": PPO, "sac": SAC, "td3": TD3}
+
+
+class MorphSB3VecEnv(VecEnv):
+    """SB3 ``VecEnv`` over the compiled batched simulator (no per-env Python env objects)."""
+
+    def __init__(self, num_envs: int, seed: int | None = None, **env_kwargs: Any):
+        self.venv = MorphEntranceVectorEnv(num_envs, autoreset_mode=AutoresetMode.SAME_STEP,
+                                           **env_kwargs)
+        super().__init__(num_envs, self.venv.single_observation_space,
+                         self.venv.single_action_space)
+        self._seed = seed
+        self._actions: np.ndarray | None = None
+
+    def reset(self):
+        seed = self._seeds[0] if any(s is not None for s in self._seeds) else self._seed
+        obs, _ = self.venv.reset(seed=seed)
+        self._seed = None
+        self._reset_seeds()
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, -1)
+
+    def step_wait(self):
+        obs, rew, term, trunc, info = self.venv.step(self._actions)
+        done = term | trunc
+        src = info.get("final_info", info)
+        success = src["is_success"]
+        infos: list[dict[str, Any]] = []
+        for i in range(self.num_envs):
+            d: dict[str, Any] = {"is_success": bool(success[i])}
+            if done[i]:
+                d["terminal_observation"] = info["final_obs"][i]
+                d["TimeLimit.truncated"] = bool(trunc[i])
+                d["collision"] = bool(src["collision"][i])
+            infos.append(d)
+        return obs, rew.astype(np.float32), done, infos
+
+    def close(self) -> None:
+        self.venv.close()
+
+    def get_attr(self, attr_name, indices=None):
+        return [getattr(self.venv, attr_name) for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name, value, indices=None):
+        setattr(self.venv, attr_name, value)
+
+    def env_method(self, method_name, *method_args, indices=None, **method_kwargs):
+        out = getattr(self.venv, method_name)(*method_args, **method_kwargs)
+        return [out for _ in self._get_indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class, indices=None):
+        return [False for _ in self._get_indices(indices)]
+
+    def get_images(self):
+        return [self.venv.render()]
+
+
+class CurriculumCallback(BaseCallback):
+    """Raise ``randomization.difficulty`` linearly from ``start`` to ``end`` over the first
+    ``fraction`` of training (the training env only; evaluation runs at full difficulty)."""
+
+    def __init__(self, start: float, end: float, fraction: float, total: int):
+        super().__init__()
+        self.start, self.end, self.fraction, self.total = start, end, fraction, total
+        self._last = None
+
+    def _difficulty(self) -> float:
+        f = min(1.0, self.num_timesteps / max(1.0, self.fraction * self.total))
+        return self.start + (self.end - self.start) * f
+
+    def _on_step(self) -> bool:
+        d = round(self._difficulty(), 3)
+        if d != self._last:
+            self.training_env.env_method("set_difficulty", d)
+            self._last = d
+            self.logger.record("curriculum/difficulty", d)
+        return True
+
+
+def make_train_env(n_envs: int, seed: int, env_kwargs: dict[str, Any],
+                   normalize: dict[str, Any] | None) -> VecEnv:
+    """The training VecEnv: native batched env, ``VecMonitor``, optional ``VecNormalize``."""
+    venv: VecEnv = VecMonitor(MorphSB3VecEnv(n_envs, seed=seed, **env_kwargs))
+    if normalize:
+        venv = VecNormalize(venv, **normalize)
+    return venv
+
+
+def _machine() -> str:
+    import os
+
+    return f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, " \
+           f"Python {platform.python_version()}"
+
+
+def train(algo: str, config: dict[str, Any], out_dir: Path, seed: int,
+          progress: bool = True) -> Path:
+    """Train ``algo`` from ``config``; returns the saved model path (``out_dir/model.zip``)."""
+    if algo not in ALGOS:
+        raise ValueError(f"algo: expected one of {sorted(ALGOS)}, got {algo!r}")
+    cfg = dict(config)
+    known = {"algo", "n_envs", "total_timesteps", "policy", "policy_kwargs", "hyperparams",
+             "normalize", "curriculum", "eval", "env", "action_noise", "torch_threads"}
+    unknown = sorted(set(cfg) - known)
+    if unknown:
+        raise ValueError(f"{unknown[0]}: unknown key in the {algo} config (expected {sorted(known)})")
+    if cfg.get("algo", algo) != algo:
+        raise ValueError(f"algo: config is for {cfg['algo']!r}, not {algo!r}")
+    total = int(cfg["total_timesteps"])
+    # one thread: small MLPs gain little from more, and oversubscribed cores slow torch badly
+    torch.set_num_threads(int(cfg.get("torch_threads", 1)))
+    n_envs = int(cfg.get("n_envs", 1))
+    env_kwargs = dict(cfg.get("env") or {})
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+
+    normalize = cfg.get("normalize")
+    venv = make_train_env(n_envs, seed, env_kwargs, normalize)
+    eval_cfg = dict(cfg.get("eval") or {})
+    # evaluation always runs at the configured evaluation difficulty (full by default)
+    eval_kwargs = dict(env_kwargs)
+    eval_kwargs["overrides"] = {**(env_kwargs.get("overrides") or {})}
+    eval_kwargs["overrides"]["randomization"] = {
+        **(eval_kwargs["overrides"].get("randomization") or {}),
+        "difficulty": float(eval_cfg.get("difficulty", 1.0))}
+    eval_env: VecEnv = VecMonitor(MorphSB3VecEnv(1, seed=int(eval_cfg.get("seed", 5_000)),
+                                                 **eval_kwargs))
+    if normalize:
+        # same wrapper chain as training so that EvalCallback can sync the statistics
+        eval_env = VecNormalize(eval_env, training=False, norm_reward=False,
+                                norm_obs=normalize.get("norm_obs", True))
+
+    hyper = dict(cfg.get("hyperparams") or {})
+    noise = cfg.get("action_noise")
+    if noise:
+        hyper["action_noise"] = NormalActionNoise(np.zeros(7), float(noise) * np.ones(7))
+    model = ALGOS[algo](cfg.get("policy", "MlpPolicy"), venv, seed=seed, verbose=0,
+                        policy_kwargs=cfg.get("policy_kwargs"), device="cpu", **hyper)
+    model.set_logger(configure(str(out_dir), ["csv"]))
+
+    callbacks: list[BaseCallback] = []
+    cur = cfg.get("curriculum")
+    if cur:
+        callbacks.append(CurriculumCallback(float(cur["start"]), float(cur["end"]),
+                                            float(cur["fraction"]), total))
+    if eval_cfg.get("freq", 0):
+        callbacks.append(EvalCallback(
+            eval_env, n_eval_episodes=int(eval_cfg.get("episodes", 20)),
+            eval_freq=max(1, int(eval_cfg["freq"]) // n_envs), log_path=str(out_dir),
+            best_model_save_path=str(out_dir / "best"), deterministic=True, verbose=0))
+    (out_dir / "config.yaml").write_text(yaml.safe_dump({"algo": algo, "seed": seed, **cfg},
+                                                        sort_keys=False))
+    t0 = time.time()
+    model.learn(total_timesteps=total, callback=CallbackList(callbacks), progress_bar=progress)
+    elapsed = time.time() - t0
+    path = out_dir / "model.zip"
+    model.save(path)
+    if isinstance(venv, VecNormalize):
+        venv.save(str(out_dir / "vecnormalize.pkl"))
+    (out_dir / "run.json").write_text(json.dumps({
+        "algo": algo, "seed": seed, "total_timesteps": total, "n_envs": n_envs,
+        "seconds": elapsed, "machine": _machine()}, indent=2))
+    venv.close()
+    return path
+
+
+class SB3Policy:
+    """A trained SB3 model behind ``predict(obs, deterministic=True)`` with saved normalisation."""
+
+    def __init__(self, model, obs_rms=None, clip_obs: float = 10.0, epsilon: float = 1e-8):
+        self.model = model
+        self.obs_rms = obs_rms
+        self.clip_obs = clip_obs
+        self.epsilon = epsilon
+
+    def _normalize(self, obs: np.ndarray) -> np.ndarray:
+        if self.obs_rms is None:
+            return obs
+        return np.clip((obs - self.obs_rms.mean) / np.sqrt(self.obs_rms.var + self.epsilon),
+                       -self.clip_obs, self.clip_obs).astype(np.float32)
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        action, _ = self.model.predict(self._normalize(np.asarray(obs, dtype=np.float32)),
+                                       deterministic=deterministic)
+        return np.asarray(action, dtype=np.float32), None
+
+    def reset(self) -> None:
+        pass
+
+
+def load(algo: str, path: str | Path, env: gym.Env | None = None) -> SB3Policy:
+    """Load ``model.zip`` (a file or its run directory) with its ``vecnormalize.pkl`` if present."""
+    path = Path(path)
+    model_path = path / "model.zip" if path.is_dir() else path
+    if not model_path.is_file():
+        raise ValueError(f"--model: no SB3 model at {model_path}")
+    model = ALGOS[algo].load(model_path, device="cpu")
+    norm = model_path.parent / "vecnormalize.pkl"
+    obs_rms, clip = None, 10.0
+    if norm.is_file():
+        import pickle
+
+        with open(norm, "rb") as fh:
+            vn = pickle.load(fh)
+        obs_rms, clip = (vn.obs_rms if vn.norm_obs else None), vn.clip_obs
+    return SB3Policy(model, obs_rms, clip)

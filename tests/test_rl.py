@@ -1,0 +1,59 @@
+"""RL baselines: the SB3 adapter over the native vector env and tiny training runs of each algo."""
+
+import numpy as np
+import pytest
+import yaml
+
+from baselines import load_policy
+from baselines.rl import MorphSB3VecEnv, train
+from morph_gym.evaluate import evaluate
+
+
+def test_sb3_adapter_autoreset_and_infos():
+    venv = MorphSB3VecEnv(4, seed=0, scenario="spherical", max_episode_steps=5)
+    obs = venv.reset()
+    assert obs.shape == (4, 27)
+    for _ in range(5):
+        obs, rew, done, infos = venv.step(np.full((4, 7), 0.1, np.float32))
+    assert done.all() and all(i["TimeLimit.truncated"] for i in infos)
+    assert all("terminal_observation" in i and "is_success" in i for i in infos)
+    assert not np.array_equal(infos[0]["terminal_observation"], obs[0])   # obs is the reset one
+    assert venv.env_method("set_difficulty", 0.5) is not None
+
+
+def test_sb3_adapter_seeding_is_reproducible():
+    def roll(seed):
+        v = MorphSB3VecEnv(3, seed=seed)
+        out = [v.reset()]
+        rng = np.random.default_rng(0)
+        for _ in range(30):
+            out.append(v.step(rng.uniform(-1, 1, (3, 7)))[0])
+        return np.stack(out)
+    assert np.array_equal(roll(1), roll(1))
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac", "td3"])
+def test_tiny_training_run_saves_and_loads(algo, tmp_path):
+    cfg = yaml.safe_load(open(f"configs/train/{algo}.yaml"))
+    cfg["total_timesteps"] = 400
+    cfg["n_envs"] = min(cfg["n_envs"], 4)
+    cfg["eval"] = {"freq": 300, "episodes": 1, "seed": 5000}
+    if algo == "ppo":
+        cfg["hyperparams"].update(n_steps=64, batch_size=64, n_epochs=1)
+    else:
+        cfg["hyperparams"].update(learning_starts=100)
+    path = train(algo, cfg, tmp_path, seed=0, progress=False)
+    assert path.is_file() and (tmp_path / "config.yaml").is_file()
+    assert (tmp_path / "progress.csv").stat().st_size > 0
+    policy = load_policy(algo, tmp_path)
+    import gymnasium as gym
+    env = gym.make("MorphEntrance-v0")
+    summary, _ = evaluate(policy, 2, 10_000, env=env, progress=False)
+    assert summary["episodes"] == 2
+    a, _ = policy.predict(env.reset(seed=0)[0])
+    assert a.shape == (7,) and env.action_space.contains(a)
+
+
+def test_bad_config_key_raises(tmp_path):
+    with pytest.raises(ValueError, match="bogus"):
+        train("ppo", {"total_timesteps": 10, "bogus": 1}, tmp_path, seed=0, progress=False)
