@@ -1,0 +1,45 @@
+# The default expert: the paper's NMPC with the exact geometry constraint (issue 3, req. 3).
+# Physical constants (gravity, drag, time constants, arm geometry, actuator limits) are NOT here:
+# they come from the env's EnvConfig (configs/env/default.yaml). Load with
+# `NMPCPolicy.from_config("configs/nmpc/paper.yaml", env)`; keyword overrides win over this file.
+formulation: exact           # exact: every body corner and arm tip inside the opening while in the slab
+solver: ipopt                # ipopt | fatrop | panoc (alpaqa)
+horizon: 40                  # N
+ts: 0.05                     # s, sampling time of the prediction model (RK4, as the env)
+
+weights:
+  # order as in the paper's text, named so nobody has to remember it
+  state: [5, 5, 9, 9, 9, 9, 1, 1]      # Qx on [px, py, pz, vx, vy, vz, phi, theta]
+  input: {roll: 5, pitch: 5, thrust: 10, arms: 9}        # Qu, u_r = [g, 0, 0, pi/4 x4]
+  rate: {roll: 20, pitch: 20, thrust: 20, arms: 10}      # Qdu on u_j - u_{j-1}
+  centre: [0, 10, 10]                                    # Qc on p - p_obs
+  centre_radius: 1.5         # m: Qc is on while the vehicle is this close to the entrance centre
+
+paper:               # settings of the paper formulation (unused here)
+  d_safe: 0.3                # m: the width constraint acts inside this ball around the centre
+  tighten: 0.0               # m: shrink the hole radius / half sizes and the width limit [choice]
+  normalise: true            # scale every [h]_+ factor to ~1 inside the wall (Known facts, issue 3)
+  penalty: 2000.0            # weight of the squared products in the penalty form
+  multistart: false
+
+exact:
+  margin: 0.001              # m: points stay this far inside the rim (plus the propeller radius)
+  slab_margin: 0.1           # m: the constraint acts this far in front of/behind the wall, >= the
+                             #    distance a point moves in one sample, so no sample pair skips it
+  funnel_gain: 100.0
+  fold_distance: 1.5         # m: within this distance of a narrower opening the arm reference
+                             #    u_r moves from X to the fold that fits it (paper: always X)
+  fold_margin: 0.02          # m: that fold leaves this much room on each side
+  multistart: false          # also try a folded, centred guess through a passable opening when
+                             #    the plan stops in front of it (the parking local minimum)
+  guess_speed: 1.0           # m/s along that guess         # 1/m: outside that band the allowed opening grows by gain * d^2
+
+solver_options:
+  ipopt: {max_iter: 100, tol: 1.0e-4, acceptable_tol: 1.0e-2}
+  fatrop: {max_iter: 100, tol: 1.0e-4}
+  panoc: {tolerance: 1.0e-3, max_iter: 2000, alm_max_iter: 20, initial_penalty: 1.0e4,
+          lbfgs_memory: 20}
+
+timeout: 1.0                 # s per solve; a slower or failed solve falls back to the shifted plan
+warm_start: true
+codegen: true                # compile the problem's functions to C (cached on disk by content)

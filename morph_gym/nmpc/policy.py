@@ -1,0 +1,310 @@
+"""``NMPCPolicy``: the geometry-aware NMPC as an SB3-style expert acting from the observation.
+
+>>> policy = NMPCPolicy(env)                                       # default expert (exact.yaml)
+>>> policy = NMPCPolicy(env, formulation="paper", solver="ipopt")  # keyword overrides
+>>> policy = NMPCPolicy.from_config("configs/nmpc/paper.yaml", env)
+>>> action, _ = policy.predict(obs, deterministic=True)
+
+The observation is relative to the vehicle, so every solve is posed in a frame centred on the
+vehicle (``x_0`` has ``p = 0``). The previous plan, shifted by one step and moved into the new
+frame, warm-starts the next solve (with the multipliers); a failed or timed-out solve falls back to
+the shifted previous plan (counted in :attr:`stats`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from morph_gym.core import OBS_DIM, action_to_command, command_to_action
+from morph_gym.entrances import CYLINDER, RECTANGLE, opening_passable
+from morph_gym.nmpc.config import NMPCConfig, load_nmpc_config
+from morph_gym.nmpc.model import (NO_ENTRANCE, NPS, NU, NX, PS_A, PS_B, PS_CENTRE, PS_CYL,
+                                  PS_GOAL, PS_HT, PS_QC, PS_ARM, build_ocp)
+from morph_gym.nmpc.solvers import Backend, SolveResult, make_backend
+from morph_gym.params import EnvConfig
+
+__all__ = ["NMPCPolicy", "obs_to_problem", "clear_backend_cache"]
+
+_BACKENDS: dict[str, Backend] = {}
+
+
+def clear_backend_cache() -> None:
+    """Forget the solvers built in this process (the on-disk cache stays)."""
+    _BACKENDS.clear()
+
+
+def _env_config(env: Any) -> EnvConfig:
+    if isinstance(env, EnvConfig):
+        return env
+    base = getattr(env, "unwrapped", env)
+    cfg = getattr(base, "cfg", None)
+    if not isinstance(cfg, EnvConfig):
+        raise ValueError("env: expected a MorphEntrance env (or an EnvConfig)")
+    return cfg
+
+
+def fold_angle(half_opening: float, env_cfg: EnvConfig, margin: float) -> float:
+    """Servo angle whose lateral span is the opening minus ``2 margin`` (pi/4 if X fits)."""
+    v = env_cfg.vehicle
+    c = (2.0 * (half_opening - margin - v.prop_radius) - v.body_width) / (2.0 * v.arm_length)
+    lo, hi = env_cfg.limits.arm_range
+    return float(np.clip(np.arccos(np.clip(c, 0.0, 1.0)), max(lo, math.pi / 4), hi))
+
+
+def obs_to_problem(obs: np.ndarray, env_cfg: EnvConfig, cfg: NMPCConfig
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Initial state ``x0`` (15) and stage parameters ``ps`` (11) from one observation."""
+    o = np.asarray(obs, dtype=float)
+    if o.shape != (OBS_DIM,):
+        raise ValueError(f"obs: expected shape ({OBS_DIM},), got {o.shape}")
+    prev = action_to_command(o[20:27], env_cfg)
+    x0 = np.zeros(NX)
+    x0[3:6] = o[3:6]
+    x0[6:8] = o[6:8]
+    x0[8:12] = o[8:12]
+    x0[12:15] = prev[:3]
+    ps = np.zeros(NPS)
+    ps[PS_ARM] = math.pi / 4
+    ps[PS_GOAL:PS_GOAL + 3] = o[0:3]
+    if o[15] + o[16] > 0.5:
+        ps[PS_CYL] = 1.0 if o[15] > 0.5 else 0.0
+        ps[PS_CENTRE:PS_CENTRE + 3] = o[12:15]
+        ps[PS_A], ps[PS_B], ps[PS_HT] = 0.5 * o[17], 0.5 * o[18], 0.5 * o[19]
+        dist = float(np.linalg.norm(o[12:15]))
+        ps[PS_QC] = 1.0 if dist <= cfg.weights["centre_radius"] else 0.0
+        fold = cfg.exact.get("fold_distance", 0.0) if cfg.formulation == "exact" else 0.0
+        if dist <= fold and o[12] > -0.5 * o[19]:
+            ps[PS_ARM] = fold_angle(0.5 * o[17], env_cfg, cfg.exact.get("fold_margin", 0.02))
+    else:
+        ps[PS_CYL:PS_QC] = NO_ENTRANCE[:7]
+        ps[PS_QC] = 0.0
+    return x0, ps
+
+
+class NMPCPolicy:
+    """The NMPC expert. ``NMPCPolicy(env, **overrides)`` overrides keys of the default config.
+
+    Args:
+        env: a ``MorphEntrance`` env (wrapped or not) or its :class:`EnvConfig`: the model's
+            constants and actuator limits come from it.
+        config: an :class:`NMPCConfig`, a YAML path or a packaged name (``"exact"``, ``"paper"``).
+        verbose: print build/compile messages.
+        **overrides: config keys, e.g. ``formulation="paper", solver="ipopt", horizon=30``.
+    """
+
+    def __init__(self, env: Any, config: NMPCConfig | str | Path | None = None,
+                 verbose: bool = True, **overrides: Any):
+        self.env_cfg = _env_config(env)
+        if isinstance(config, NMPCConfig):
+            self.cfg = config.replace(**overrides) if overrides else config
+        else:
+            self.cfg = load_nmpc_config(config, **overrides)
+        if abs(self.cfg.ts - self.env_cfg.sim.dt) > 1e-12:
+            raise ValueError(f"ts: {self.cfg.ts} differs from the env's control period "
+                             f"{self.env_cfg.sim.dt}; the warm-start shift assumes they match")
+        key = repr((self.env_cfg.to_dict(), self.cfg.to_dict()))
+        t0 = time.perf_counter()
+        if key not in _BACKENDS:
+            ocp = build_ocp(self.env_cfg, self.cfg)
+            _BACKENDS[key] = make_backend(ocp, self.cfg, verbose=verbose)
+        self.backend = _BACKENDS[key]
+        self.ocp = self.backend.ocp
+        self.startup_seconds = time.perf_counter() - t0
+        self.N = self.cfg.horizon
+        self.multistart = bool(self.cfg.exact.get("multistart", True)) \
+            if self.cfg.formulation == "exact" else bool(self.cfg.paper.get("multistart", False))
+        self.reset()
+
+    @classmethod
+    def from_config(cls, path: str | Path, env: Any, **overrides: Any) -> "NMPCPolicy":
+        """Build from a YAML file (merged over the default) plus keyword overrides."""
+        return cls(env, config=load_nmpc_config(path, **overrides))
+
+    # ------------------------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Start a new episode: forget the plan and the warm start (stats are kept)."""
+        self._plan: SolveResult | None = None
+        self._age = 0                 # steps since the plan was computed
+        self._last_action: np.ndarray | None = None
+        if not hasattr(self, "_times"):
+            self.reset_stats()
+
+    def reset_stats(self) -> None:
+        """Clear the timing/iteration/fallback statistics."""
+        self._times: list[float] = []
+        self._iters: list[int] = []
+        self.fallbacks = 0
+        self.failures: dict[str, int] = {}
+
+    @property
+    def stats(self) -> dict[str, Any]:
+        """Solve time mean/p95/max (ms), iterations, fallbacks, solve count, failure statuses."""
+        t = np.asarray(self._times) * 1e3
+        it = np.asarray(self._iters, dtype=float)
+        return {"solves": int(t.size),
+                "solve_ms_mean": float(t.mean()) if t.size else math.nan,
+                "solve_ms_p95": float(np.percentile(t, 95)) if t.size else math.nan,
+                "solve_ms_max": float(t.max()) if t.size else math.nan,
+                "iterations_mean": float(it.mean()) if it.size else math.nan,
+                "iterations_max": int(it.max()) if it.size else 0,
+                "fallbacks": int(self.fallbacks), "failures": dict(self.failures),
+                "backend": self.backend.name, "formulation": self.cfg.formulation,
+                "build_seconds": float(self.backend.build_seconds),
+                "compiled": bool(self.backend.compiled)}
+
+    # ------------------------------------------------------------------------------------------
+    def _is_new_episode(self, obs: np.ndarray) -> bool:
+        if self._plan is None or self._last_action is None:
+            return False
+        if np.max(np.abs(obs[20:27] - self._last_action)) > 0.02:
+            return True
+        v_pred = self._plan.X[min(self._age, self.N), 3:6]
+        return bool(np.max(np.abs(obs[3:6] - v_pred)) > 0.5)
+
+    def _guess(self, x0: np.ndarray):
+        """Shifted previous plan in the current frame, or a hover guess."""
+        N = self.N
+        if self._plan is None or not self.cfg.warm_start:
+            U = np.tile(self.ocp.u_ref, (N, 1))
+            U[:, 3:] = x0[8:12]
+            X = np.tile(x0, (N + 1, 1))
+            return X, U, None
+        P, a = self._plan, self._age
+        idx = np.minimum(np.arange(N) + a, N - 1)
+        U = P.U[idx].copy()
+        X = P.X[np.minimum(np.arange(N + 1) + a, N)].copy()
+        X[:, :3] -= P.X[a, :3]           # move into the frame of the current position
+        X[0] = x0
+        duals = P.duals if a == 1 and self.backend.name == "panoc" else None
+        return X, U, duals
+
+    def _through_guess(self, x0: np.ndarray, ps: np.ndarray):
+        """A guess that lines up on the entrance axis, folds to H, crosses slowly, then flies on.
+
+        Remedy for the parking local minimum (issue 3, Known facts): a solver warm-started from a
+        plan that stops in front of the wall keeps stopping; this second start, in the order the
+        geometry needs (centre, fold, cross), lets it find the way through when there is one.
+        The cheaper successful solution of the two starts wins.
+        """
+        N, ts = self.N, self.cfg.ts
+        c = ps[PS_CENTRE:PS_CENTRE + 3]
+        goal = ps[PS_GOAL:PS_GOAL + 3]
+        ex = self.cfg.exact
+        speed = float(ex.get("guess_speed", 1.0))
+        band = self.env_cfg.vehicle.front_extent + ps[PS_HT] + float(ex["slab_margin"])
+        ap = c - np.array([band + 0.15, 0.0, 0.0])
+        bp = c + np.array([band + 0.05, 0.0, 0.0])
+        lo, hi = self.env_cfg.limits.arm_range
+        move = self.ocp.rate_bound[0]
+        n_fold = int(np.ceil((hi - np.pi / 4) / move)) + 1
+        aligned = np.linalg.norm(c[1:]) < 0.01 and np.min(x0[8:12]) > hi - 0.05
+        # (position, speed to reach it, dwell steps after it, arms while heading to it)
+        legs = [] if aligned and ap[0] < 0 else [(ap, speed, n_fold, np.pi / 4)]
+        legs += [(bp, 0.5 * speed, 0, hi), (goal, speed, 0, np.pi / 4)]
+        pos, traj, arms = np.zeros(3), [], []
+        for target, v, dwell, arm in legs:
+            d = np.linalg.norm(target - pos)
+            n = max(int(np.ceil(d / (v * ts))), 1)
+            for i in range(1, n + 1):
+                traj.append(pos + (target - pos) * i / n)
+                arms.append(arm)
+            for _ in range(dwell):
+                traj.append(target.copy())
+                arms.append(hi)
+            pos = target
+        while len(traj) < N:
+            traj.append(pos.copy())
+            arms.append(np.pi / 4)
+        X = np.tile(x0, (N + 1, 1))
+        X[1:, :3] = np.asarray(traj[:N])
+        X[1:, 3:6] = np.diff(X[:, :3], axis=0) / ts
+        X[1:, 6:8] = 0.0
+        U = np.tile(self.ocp.u_ref, (N, 1))
+        ths = x0[8:12].copy()
+        for k in range(N):
+            ths = np.clip(arms[k], ths - move, ths + move)
+            U[k, 3:] = ths
+            X[k + 1, 8:12] = ths
+        X[1:, 12:15] = U[:, :3]
+        return X, U, None
+
+    def _parked(self, ps: np.ndarray) -> bool:
+        """Whether a passable entrance lies ahead and the current plan stops in front of it."""
+        if ps[PS_A] > 100.0 or not self._passable(ps):
+            return False
+        front = ps[PS_CENTRE] - ps[PS_HT]
+        if self._plan is None:
+            return True
+        X = self._plan.X
+        return bool(X[-1, 0] - X[self._age, 0] < front)
+
+    def _passable(self, ps: np.ndarray) -> bool:
+        v = self.env_cfg.vehicle
+        kind = CYLINDER if ps[PS_CYL] > 0.5 else RECTANGLE
+        return opening_passable(kind, ps[PS_A], ps[PS_B], v.half_width, 0.5 * v.body_height,
+                                v.prop_radius)
+
+    def plan(self, obs: np.ndarray) -> SolveResult:
+        """Solve once from ``obs`` (no fallback); the raw :class:`SolveResult`."""
+        x0, ps = obs_to_problem(obs, self.env_cfg, self.cfg)
+        return self.backend.solve(x0, ps, self._guess(x0))
+
+    def predict(self, obs: np.ndarray, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, None]:
+        """The action (float32, (7,), in [-1, 1]) for one observation; SB3 signature."""
+        obs = np.asarray(obs, dtype=float)
+        if episode_start is not None and bool(np.any(episode_start)):
+            self.reset()
+        elif self._is_new_episode(obs):
+            self.reset()
+        self._age += 1
+        x0, ps = obs_to_problem(obs, self.env_cfg, self.cfg)
+        try:
+            guesses = [self._guess(x0)]
+            if self.multistart and self._parked(ps):
+                guesses.append(self._through_guess(x0, ps))
+            res, ok, status, seconds, iters = None, False, "no solve", 0.0, 0
+            for i, g in enumerate(guesses):
+                r = self.backend.solve(x0, ps, g)
+                seconds += r.seconds
+                iters += r.iterations
+                r_ok = r.success and bool(np.all(np.isfinite(r.U)))
+                # the through-start wins if it gets past the wall (a 2 s horizon cannot see that
+                # crossing pays off, so its cost may be higher than parking), else the cheaper
+                commit = i > 0 and r.X[-1, 0] > ps[PS_CENTRE] + ps[PS_HT]
+                if r_ok and (not ok or commit or r.cost < res.cost):
+                    res, ok = r, True
+                elif res is None:
+                    res, status = r, r.status
+            status = res.status if res is not None else status
+        except Exception as exc:  # a crashing solver must not end the episode
+            res, ok, status = None, False, f"exception: {type(exc).__name__}"
+        if res is not None:
+            self._times.append(seconds)
+            self._iters.append(iters)
+        if ok:
+            self._plan, self._age = res, 0
+            u = res.U[0]
+        else:
+            self.fallbacks += 1
+            self.failures[status] = self.failures.get(status, 0) + 1
+            if self._plan is not None and self._age < self.N:
+                u = self._plan.U[self._age]                  # shifted previous plan
+            else:
+                u = self.ocp.u_ref.copy()
+                u[3:] = x0[8:12]
+                self._plan = None
+            # respect the actuator rate limits the plan assumed
+            u = u.copy()
+            rb = self.ocp.rate_bound
+            u[1] = np.clip(u[1], x0[13] - rb[4], x0[13] + rb[4])
+            u[2] = np.clip(u[2], x0[14] - rb[5], x0[14] + rb[5])
+        action = np.clip(command_to_action(np.clip(u, self.ocp.u_lb, self.ocp.u_ub),
+                                           self.env_cfg), -1.0, 1.0).astype(np.float32)
+        self._last_action = action.astype(float)
+        return action, None
