@@ -15,7 +15,6 @@
 from __future__ import annotations
 
 import json
-import platform
 import time
 from pathlib import Path
 from typing import Any
@@ -32,6 +31,7 @@ from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 import morph_gym  # noqa: F401
+from morph_gym.bench import machine_description
 from morph_gym.vector_env import MorphEntranceVectorEnv
 
 __all__ = ["MorphSB3VecEnv", "CurriculumCallback", "train", "load", "ALGOS", "make_train_env"]
@@ -126,13 +126,6 @@ def make_train_env(n_envs: int, seed: int, env_kwargs: dict[str, Any],
     return venv
 
 
-def _machine() -> str:
-    import os
-
-    return f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, " \
-           f"Python {platform.python_version()}"
-
-
 def train(algo: str, config: dict[str, Any], out_dir: Path, seed: int,
           progress: bool = True) -> Path:
     """Train ``algo`` from ``config``; returns the saved model path (``out_dir/model.zip``)."""
@@ -199,7 +192,7 @@ def train(algo: str, config: dict[str, Any], out_dir: Path, seed: int,
         venv.save(str(out_dir / "vecnormalize.pkl"))
     (out_dir / "run.json").write_text(json.dumps({
         "algo": algo, "seed": seed, "total_timesteps": total, "n_envs": n_envs,
-        "seconds": elapsed, "machine": _machine()}, indent=2))
+        "seconds": elapsed, "machine": machine_description()}, indent=2))
     venv.close()
     return path
 

@@ -25,7 +25,7 @@ import numpy as np
 
 import morph_gym  # noqa: F401  (registers the ids)
 
-__all__ = ["bench_single", "bench_vector", "main"]
+__all__ = ["bench_single", "bench_vector", "machine_description", "main"]
 
 
 def bench_single(env_id: str, steps: int, seed: int = 0) -> float:
@@ -67,7 +67,8 @@ def bench_vector(num_envs: int, steps: int, seed: int = 0) -> float:
     return rate
 
 
-def _machine() -> str:
+def machine_description() -> str:
+    """CPU model, cores, numba threads and library versions, for result tables."""
     cpu = platform.processor() or platform.machine()
     try:
         with open("/proc/cpuinfo") as fh:
@@ -99,8 +100,8 @@ def main(argv: list[str] | None = None) -> int:
     rows.append(("MorphEntrance-v0 (gym.make)", 1, bench_single("MorphEntrance-v0", args.steps)))
     for n in args.sizes:
         steps = args.vector_steps if n >= 64 else max(args.steps, 20 * n)
-        rows.append((f"MorphEntrance-v0 vector_entry_point", n, bench_vector(n, steps)))
-    print(f"machine: {_machine()}")
+        rows.append(("MorphEntrance-v0 vector_entry_point", n, bench_vector(n, steps)))
+    print(f"machine: {machine_description()}")
     print(f"{'env':40s} {'envs':>6s} {'steps/s':>12s} {'x Pendulum':>11s}")
     for name, n, rate in rows:
         print(f"{name:40s} {n:6d} {rate:12,.0f} {rate / pend:11.2f}")
@@ -113,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{'met' if big[0][2] >= 25 * pend else 'MISSED'} ({big[0][2] / pend:.1f}x)")
     if args.output:
         args.output.parent.mkdir(parents=True, exist_ok=True)
-        args.output.write_text(json.dumps({"machine": _machine(), "results": [
+        args.output.write_text(json.dumps({"machine": machine_description(), "results": [
             {"env": name, "num_envs": n, "steps_per_s": rate} for name, n, rate in rows]},
             indent=2))
     return 0

@@ -1,0 +1,168 @@
+"""``morph-gym benchmark``: every controller on the same held-out episodes, one table.
+
+Each controller is evaluated with :func:`morph_gym.evaluate.evaluate` on episodes seeded
+``seed .. seed + episodes - 1`` (default 10000..10499; every training run uses seeds below 10000).
+Writes ``docs/results/benchmark.md``, ``benchmark.json``, ``benchmark.csv`` and ``benchmark.png``.
+Controllers whose checkpoint is missing are listed as skipped, never silently dropped.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+
+import morph_gym  # noqa: F401
+from morph_gym.bench import machine_description
+from morph_gym.evaluate import evaluate, make_policy
+
+__all__ = ["DEFAULT_MODELS", "run_benchmark", "write_report", "main"]
+
+# controller -> checkpoint (None: needs none)
+DEFAULT_MODELS: dict[str, str | None] = {
+    "nmpc": None,
+    "ppo": "checkpoints/ppo",
+    "sac": "checkpoints/sac",
+    "td3": "checkpoints/td3",
+    "bc": "checkpoints/bc",
+    "dagger": "checkpoints/dagger",
+    "random": None,
+}
+
+
+def run_benchmark(controllers: dict[str, str | None], episodes: int, seed: int,
+                  env_kwargs: dict[str, Any] | None = None) -> tuple[dict[str, Any], list[str]]:
+    """Evaluate each controller; returns ({name: summary}, [skipped with reason])."""
+    results, skipped = {}, []
+    for name, model in controllers.items():
+        if model is not None and not Path(model).exists():
+            skipped.append(f"{name}: no checkpoint at {model}")
+            continue
+        env = gym.make("MorphEntrance-v0", **(env_kwargs or {}))
+        try:
+            policy = make_policy(name, env, model)
+        except (ImportError, ValueError) as e:
+            skipped.append(f"{name}: {e}")
+            continue
+        t0 = time.time()
+        summary, _ = evaluate(policy, episodes, seed, env=env)
+        summary["wall_seconds"] = time.time() - t0
+        summary["model"] = model
+        if hasattr(policy, "stats"):
+            summary["policy_stats"] = policy.stats
+        results[name] = summary
+        env.close()
+    return results, skipped
+
+
+def _rate(s: dict[str, Any], key: str) -> str:
+    v, (lo, hi) = s[key], s[key + "_ci95"]
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "n/a"
+    return f"{100 * v:.1f} [{100 * lo:.1f}, {100 * hi:.1f}]"
+
+
+def write_report(results: dict[str, Any], skipped: list[str], out_dir: Path, command: str,
+                 episodes: int, seed: int) -> Path:
+    """Markdown table + JSON + CSV + a bar plot of the benchmark."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    machine = machine_description()
+    header = ("| controller | success passable % [95% CI] | safe stop impassable % [95% CI] | "
+              "collision % [95% CI] | clearance min / mean (m) | time to goal (s) | "
+              "mean abs action change | compute ms mean / p95 |")
+    lines = [
+        "# Benchmark: every controller on the same held-out episodes", "",
+        f"{episodes} episodes of `MorphEntrance-v0`, seeds {seed}..{seed + episodes - 1} "
+        "(disjoint from every training seed). Machine: " + machine + ".", "",
+        f"Command: `{command}`", "", header, "|" + "---|" * 8]
+    rows = []
+    for name, s in results.items():
+        ttg = "n/a" if math.isnan(s["time_to_goal_mean"]) else f"{s['time_to_goal_mean']:.2f}"
+        lines.append(
+            f"| {name} | {_rate(s, 'success_rate_passable')} | "
+            f"{_rate(s, 'success_rate_impassable')} | {_rate(s, 'collision_rate')} | "
+            f"{s['clearance_min']:.3f} / {s['clearance_mean']:.3f} | {ttg} | "
+            f"{s['action_change_mean']:.3f} | {s['compute_ms_mean']:.3f} / "
+            f"{s['compute_ms_p95']:.3f} |")
+        rows.append({"controller": name, **{k: v for k, v in s.items()
+                                              if not isinstance(v, (dict, list))}})
+    if skipped:
+        lines += ["", "Not evaluated:", ""] + [f"- {s}" for s in skipped]
+    lines += ["", "Success on passable scenarios: every entrance passed and the final goal "
+              "reached without collision. Safe stop: no collision and held in front of the "
+              "impassable wall at the end. Collision: wall contact (the honest geometric check), "
+              "ground contact or leaving the flight box, over all episodes.", ""]
+    md = out_dir / "benchmark.md"
+    md.write_text("\n".join(lines))
+    (out_dir / "benchmark.json").write_text(json.dumps(
+        {"episodes": episodes, "seed": seed, "command": command, "machine": machine,
+         "results": results, "skipped": skipped}, indent=2, default=float))
+    if rows:
+        with open(out_dir / "benchmark.csv", "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+        names = list(results)
+        fig, axes = plt.subplots(1, 4, figsize=(16, 3.8))
+        for ax, key, title in zip(axes, ["success_rate_passable", "success_rate_impassable",
+                                         "collision_rate"],
+                                  ["success (passable)", "safe stop (impassable)", "collision"]):
+            vals = [100 * results[n][key] if not math.isnan(results[n][key]) else 0 for n in names]
+            err = [[100 * (results[n][key] - results[n][key + "_ci95"][0]) for n in names],
+                   [100 * (results[n][key + "_ci95"][1] - results[n][key]) for n in names]]
+            err = [[0 if math.isnan(e) else e for e in row] for row in err]
+            ax.bar(names, vals, yerr=err, capsize=3, color="#4c72b0")
+            ax.set_ylim(0, 105)
+            ax.set_title(title + " (%)")
+            ax.tick_params(axis="x", rotation=45)
+        axes[3].bar(names, [results[n]["compute_ms_mean"] for n in names], color="#dd8452")
+        axes[3].set_yscale("log")
+        axes[3].set_title("compute per action (ms, log)")
+        axes[3].tick_params(axis="x", rotation=45)
+        fig.suptitle(f"MorphEntrance-v0, {episodes} held-out episodes (95 % intervals)")
+        fig.tight_layout()
+        fig.savefig(out_dir / "benchmark.png", dpi=90)
+        plt.close(fig)
+    return md
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="morph-gym benchmark", description=__doc__.split("\n")[0])
+    ap.add_argument("--episodes", type=int, default=500)
+    ap.add_argument("--seed", type=int, default=10_000)
+    ap.add_argument("--controllers", nargs="+", default=list(DEFAULT_MODELS),
+                    help="subset of " + ", ".join(DEFAULT_MODELS))
+    ap.add_argument("--model", action="append", default=[], metavar="NAME=PATH",
+                    help="override a checkpoint path, e.g. ppo=runs/ppo/seed_0")
+    ap.add_argument("--out", type=Path, default=Path("docs/results"))
+    args = ap.parse_args(argv)
+    models = dict(DEFAULT_MODELS)
+    for item in args.model:
+        name, _, path = item.partition("=")
+        if name not in models or not path:
+            ap.error(f"--model: expected NAME=PATH with NAME in {sorted(models)}, got {item!r}")
+        models[name] = path
+    unknown = [c for c in args.controllers if c not in models]
+    if unknown:
+        ap.error(f"--controllers: unknown {unknown}")
+    chosen = {c: models[c] for c in args.controllers}
+    results, skipped = run_benchmark(chosen, args.episodes, args.seed)
+    command = "morph-gym benchmark " + " ".join(argv if argv is not None else [])
+    md = write_report(results, skipped, args.out, command.strip(), args.episodes, args.seed)
+    print(md.read_text())
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
