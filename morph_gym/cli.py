@@ -1,4 +1,5 @@
-"""The ``morph-gym`` command: ``demo``, ``bench``, ``evaluate``, ``paper``, ``train``, ``benchmark``."""
+"""The ``morph-gym`` command: ``demo``, ``bench``, ``evaluate``, ``paper``, ``train``, ``benchmark``,
+``dataset``."""
 
 from __future__ import annotations
 
@@ -27,7 +28,7 @@ def demo(episodes: int = 4, seed: int = 0, output: Path = Path("morph_gym_demo.p
     from tqdm.auto import tqdm
 
     import morph_gym  # noqa: F401
-    from morph_gym.render import Renderer, plot_scenario, save_animation
+    from morph_gym.render import plot_scenario, save_animation
 
     env = gym.make("MorphEntrance-v0", render_mode="rgb_array" if gif else None)
     rng = np.random.default_rng(seed)
@@ -94,6 +95,7 @@ def main(argv: list[str] | None = None) -> int:
         "paper": "run the paper's scenarios with the NMPC expert and save the figures",
         "train": "train an RL or imitation baseline (ppo, sac, td3, bc, dagger)",
         "benchmark": "evaluate every controller and write docs/results/",
+        "dataset": "roll the NMPC expert out and save a Minari-style dataset",
     }
     if not argv or argv[0] in ("-h", "--help") or argv[0] not in commands:
         print("usage: morph-gym {" + ",".join(commands) + "} [options]\n")
@@ -116,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     modules = {"bench": "morph_gym.bench", "evaluate": "morph_gym.evaluate",
                "paper": "morph_gym.nmpc.paper", "train": "baselines.train",
-               "benchmark": "baselines.benchmark"}
+               "benchmark": "baselines.benchmark", "dataset": "baselines.dataset"}
     return _delegate(modules[cmd], cmd, rest)
 
 
