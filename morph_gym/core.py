@@ -31,7 +31,7 @@ from numba import njit, prange
 
 from morph_gym.arms import N_POINTS
 from morph_gym.collision import sweep_clearance
-from morph_gym.dynamics import (P_ARM, P_G, P_L, P_PROP, P_TAU_P, P_TAU_R, P_W, rk4_step,
+from morph_gym.dynamics import (P_ARM, P_G, P_L, P_PROP, P_TAU_P, P_TAU_R, rk4_step,
                                 vehicle_param_vector)
 from morph_gym.entrances import (E_A, E_B, E_PASSABLE, E_T, E_TYPE, E_X, E_Y, E_Z, N_ECOLS,
                                  Scenario, draws_per_scenario, pack_entrances, pack_goals,
@@ -65,8 +65,8 @@ N_INFO = len(INFO_FIELDS)
 
 # Layout of the config vector read by the kernels.
 (C_DT, C_TMIN, C_TMAX, C_RMAX, C_PMAX, C_RSTEP, C_PSTEP, C_ALO, C_AHI, C_SERVO, C_GTOL,
- C_BXL, C_BYL, C_BZL, C_BXH, C_BYH, C_BZH, C_STOP, C_HOLD, C_FRAC, C_MAXSUB,
- W_PROGRESS, W_PASS, W_GOAL, W_COLLISION, W_MORPH, W_EFFORT, W_SMOOTH, W_HOLD, N_CONFIG) = range(30)
+ C_BXL, C_BYL, C_BZL, C_BXH, C_BYH, C_BZH, C_STOP, C_HOLD, C_HOLD_RANGE, C_FRAC, C_MAXSUB,
+ W_PROGRESS, W_PASS, W_GOAL, W_COLLISION, W_MORPH, W_EFFORT, W_SMOOTH, W_HOLD, N_CONFIG) = range(31)
 
 _QUARTER = math.pi / 4
 # Batches at least this large are stepped on all of numba's threads (numba.set_num_threads, or the
@@ -90,7 +90,7 @@ def config_vector(cfg: EnvConfig) -> np.ndarray:
     c[C_GTOL] = sim.goal_tolerance
     c[C_BXL:C_BZL + 1] = sim.flight_box_low
     c[C_BXH:C_BZH + 1] = sim.flight_box_high
-    c[C_STOP], c[C_HOLD] = sim.stop_speed, sim.hold_distance
+    c[C_STOP], c[C_HOLD], c[C_HOLD_RANGE] = sim.stop_speed, sim.hold_distance, sim.hold_range
     c[C_FRAC], c[C_MAXSUB] = sim.substep_fraction, sim.max_substeps
     c[W_PROGRESS], c[W_PASS], c[W_GOAL], c[W_COLLISION] = (rw.progress, rw.pass_bonus,
                                                             rw.goal_bonus, rw.collision)
@@ -223,7 +223,8 @@ def _evaluate(i, S, P, C, ents, n_ent, goals, n_goal, ent_idx, goal_idx, sweep, 
         dent = math.sqrt(dx * dx + dy * dy + dz * dz)
         if not passable and not failed:
             speed = math.sqrt(S[i, 3] ** 2 + S[i, 4] ** 2 + S[i, 5] ** 2)
-            held = speed < C[C_STOP] and S[i, 0] < ents[i, k, E_X] - 0.5 * ents[i, k, E_T]
+            gap = ents[i, k, E_X] - 0.5 * ents[i, k, E_T] - S[i, 0]   # centre to the wall face
+            held = speed < C[C_STOP] and 0.0 < gap <= C[C_HOLD_RANGE]
     info[i, I_SUCCESS] = 1.0 if (reached or held) else 0.0
     info[i, I_COLLISION] = 1.0 if collided else 0.0
     info[i, I_GROUND] = 1.0 if ground else 0.0

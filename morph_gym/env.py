@@ -27,7 +27,8 @@ continuously in time), ground contact, leaving the flight box, or reaching the f
 
 **Success** (``info["is_success"]``): on a passable scenario, every entrance passed and the final
 goal reached without collision; before an impassable entrance, no collision and the vehicle held
-(slower than ``stop_speed``) in front of the wall (read it at the episode's last step).
+(slower than ``stop_speed``) in front of the wall, within ``hold_range`` of its face (read
+it at the episode's last step).
 
 **Info**: ``is_success, collision, ground_contact, out_of_bounds, passable, entrances_passed,
 clearance, width_front, width_rear, distance_to_goal, distance_to_entrance, held, goal_index,

@@ -182,12 +182,13 @@ class SimParams(_Section):
     flight_box_high: tuple[float, float, float]
     stop_speed: float
     hold_distance: float
+    hold_range: float
     substep_fraction: float
     max_substeps: int
 
     def _validated(self, prefix: str) -> "SimParams":
         _positive(prefix, self, "dt", "episode_seconds", "goal_tolerance", "stop_speed",
-                  "hold_distance", "substep_fraction")
+                  "hold_distance", "hold_range", "substep_fraction")
         lo = _vector(prefix + "flight_box_low", self.flight_box_low, 3)
         hi = _vector(prefix + "flight_box_high", self.flight_box_high, 3)
         if any(a >= b for a, b in zip(lo, hi)):

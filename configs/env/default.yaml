@@ -34,6 +34,7 @@ sim:
   flight_box_high: [16.0, 4.0, 5.0]
   stop_speed: 0.3               # m/s, a "held" vehicle in front of an impassable wall is slower than this
   hold_distance: 0.7            # m, target point this far in front of an impassable wall's face
+  hold_range: 1.5               # m, a "held" vehicle's centre is at most this far in front of that face
   substep_fraction: 0.5         # a vehicle point moves at most this share of the thinnest wall per sub-step
   max_substeps: 1024            # cap on collision sub-steps per control step
 
