@@ -30,6 +30,8 @@ exact:
   fold_distance: 1.5         # m: within this distance of a narrower opening the arm reference
                              #    u_r moves from X to the fold that fits it (paper: always X)
   fold_margin: 0.02          # m: that fold leaves this much room on each side
+  hold_impassable: true      # an opening narrower than the H cross-section: the reference becomes
+  hold_gap: 0.1              #    a hold point this far outside the constraint band, in front of it
   multistart: false          # also try a folded, centred guess through a passable opening when
                              #    the plan stops in front of it (the parking local minimum)
   guess_speed: 1.0           # m/s along that guess         # 1/m: outside that band the allowed opening grows by gain * d^2

@@ -28,6 +28,8 @@ exact:
   funnel_gain: 100.0
   fold_distance: 1.5
   fold_margin: 0.02
+  hold_impassable: true
+  hold_gap: 0.1
   multistart: false
   guess_speed: 1.0
 

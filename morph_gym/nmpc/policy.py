@@ -77,9 +77,18 @@ def obs_to_problem(obs: np.ndarray, env_cfg: EnvConfig, cfg: NMPCConfig
         ps[PS_A], ps[PS_B], ps[PS_HT] = 0.5 * o[17], 0.5 * o[18], 0.5 * o[19]
         dist = float(np.linalg.norm(o[12:15]))
         ps[PS_QC] = 1.0 if dist <= cfg.weights["centre_radius"] else 0.0
-        fold = cfg.exact.get("fold_distance", 0.0) if cfg.formulation == "exact" else 0.0
-        if dist <= fold and o[12] > -0.5 * o[19]:
-            ps[PS_ARM] = fold_angle(0.5 * o[17], env_cfg, cfg.exact.get("fold_margin", 0.02))
+        if cfg.formulation == "exact":
+            v = env_cfg.vehicle
+            passable = opening_passable(CYLINDER if o[15] > 0.5 else RECTANGLE, 0.5 * o[17],
+                                        0.5 * o[18], v.half_width, 0.5 * v.body_height,
+                                        v.prop_radius)
+            if passable and dist <= cfg.exact["fold_distance"] and o[12] > -0.5 * o[19]:
+                ps[PS_ARM] = fold_angle(0.5 * o[17], env_cfg, cfg.exact["fold_margin"])
+            if not passable and cfg.exact["hold_impassable"]:
+                # the vehicle cannot fit: aim at a hold point in front of the wall (in X)
+                stand = 0.5 * o[19] + float(cfg.exact["slab_margin"]) + v.front_extent \
+                    + float(cfg.exact["hold_gap"])
+                ps[PS_GOAL:PS_GOAL + 3] = o[12:15] - np.array([stand, 0.0, 0.0])
     else:
         ps[PS_CYL:PS_QC] = NO_ENTRANCE[:7]
         ps[PS_QC] = 0.0

@@ -1,0 +1,239 @@
+"""``morph-gym paper``: the paper's scenarios flown by the NMPC in the env, figures and a table.
+
+Runs scenario 1 (``spherical``), scenario 2 from all three starts (``impassable-1/2/3``) and
+scenario 3 (``rectangular``) with each requested formulation, judged by the env's honest checker;
+saves, per scenario and formulation, the paper's figures (3-D path with the entrances, top view,
+roll/pitch/thrust against time, distance to each entrance against time, ``r_front``/``r_rear``
+against time with the opening width, plus the honest clearance) as ``docs/paper/<formulation>_<scenario>.png``, and prints a
+summary table (also written to ``docs/paper/summary.md``). The paper formulation is flown
+*through* collisions (see :func:`run_scenario`) so that the table shows both what the paper claims
+(entrances passed, width at each crossing) and what the honest checker finds (collision, its first
+time, the minimum clearance)::
+
+    python -m morph_gym.nmpc.paper [--formulation exact paper] [--out docs/paper]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import morph_gym  # noqa: F401  (registers the env ids)
+from morph_gym.core import action_to_command
+
+__all__ = ["main", "run_scenario", "SCENARIOS"]
+
+SCENARIOS = ("spherical", "impassable-1", "impassable-2", "impassable-3", "rectangular")
+
+
+def run_scenario(policy: Any, name: str, seed: int = 0, through_collisions: bool = False
+                 ) -> dict[str, Any]:
+    """Fly one paper scenario; the per-step log and the episode's summary.
+
+    ``through_collisions``: keep flying after the honest checker reports a collision (the env
+    would end the episode), so that the paper formulation can be judged by what the paper claims
+    (passing the entrances) while every collision is still recorded. It re-activates the
+    simulator's env slot after a collision step; the checker itself is untouched.
+    """
+    env = gym.make("MorphEntrancePaper-v0", scenario=name)
+    cfg = env.unwrapped.cfg
+    obs, info = env.reset(seed=seed)
+    policy.reset()
+    policy.reset_stats()
+    sc = env.unwrapped.scenario
+    log: dict[str, list] = {k: [] for k in ("t", "state", "command", "clearance", "width_front",
+                                            "width_rear", "collision", "passed")}
+
+    def record(t, info, cmd):
+        log["t"].append(t)
+        log["state"].append(env.unwrapped.state)
+        log["command"].append(cmd)
+        for k in ("clearance", "width_front", "width_rear", "collision"):
+            log[k].append(float(info[k]))
+        log["passed"].append(int(info["entrances_passed"]))
+
+    record(0.0, info, np.array([cfg.vehicle.gravity, 0, 0]))
+    t_goal = t_hit = math.nan
+    steps = env.spec.max_episode_steps
+    for k in range(steps):
+        a, _ = policy.predict(obs, deterministic=True)
+        obs, _, term, trunc, info = env.step(a)
+        record((k + 1) * cfg.sim.dt, info, action_to_command(a, cfg)[:3])
+        if info["is_success"] and info["passable"] and math.isnan(t_goal):
+            t_goal = (k + 1) * cfg.sim.dt
+        if info["collision"] and math.isnan(t_hit):
+            t_hit = (k + 1) * cfg.sim.dt
+        if term and through_collisions and info["collision"] and not info["ground_contact"] \
+                and not info["out_of_bounds"]:
+            base = env.unwrapped
+            base.sim.active[0], base.sim.terminated[0] = True, False
+            base._needs_reset = False
+            continue
+        if term or trunc:
+            break
+    env.close()
+    S = np.asarray(log["state"])
+    st = policy.stats
+    x = S[:, 0]
+    wmax = np.maximum(np.asarray(log["width_front"]), np.asarray(log["width_rear"]))
+    widths = []
+    for e in sc.entrances:
+        near = np.abs(x - e.center[0]) <= 0.5 * e.thickness + cfg.vehicle.front_extent
+        widths.append(float(wmax[near].max()) if near.any() else math.nan)
+    dists = [np.linalg.norm(S[:, :3] - np.asarray(e.center), axis=1) for e in sc.entrances]
+    summary = {
+        "scenario": name, "formulation": policy.cfg.formulation, "solver": policy.backend.name,
+        "passed": int(info["entrances_passed"]), "entrances": len(sc.entrances),
+        "success": bool(info["is_success"]), "collision": bool(max(log["collision"]) > 0),
+        "min_clearance": float(np.min(log["clearance"])),
+        "width_at_entrance": widths, "opening": [e.opening_width for e in sc.entrances],
+        "min_distance_to_entrance": [float(d.min()) for d in dists],
+        "time_to_goal": t_goal, "held": bool(info["held"]), "first_collision": t_hit,
+        "solve_ms_mean": st["solve_ms_mean"], "solve_ms_p95": st["solve_ms_p95"],
+        "solve_ms_max": st["solve_ms_max"], "fallbacks": st["fallbacks"],
+    }
+    return {"log": {k: np.asarray(v) for k, v in log.items()}, "summary": summary,
+            "scenario": sc, "dists": dists}
+
+
+def _opening_outline(e, n: int = 100):
+    if e.type == "cylinder":
+        a = np.linspace(0, 2 * np.pi, n)
+        return e.center[1] + e.radius * np.cos(a), e.center[2] + e.radius * np.sin(a)
+    hw, hh = 0.5 * e.width, 0.5 * e.height
+    y = e.center[1] + np.array([-hw, hw, hw, -hw, -hw])
+    z = e.center[2] + np.array([-hh, -hh, hh, hh, -hh])
+    return y, z
+
+
+def plot_run(run: dict[str, Any], path: Path) -> None:
+    """The paper's five figures for one run, as panels of one PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    log, sc, s = run["log"], run["scenario"], run["summary"]
+    S, t, C = log["state"], log["t"], log["command"]
+    fig = plt.figure(figsize=(16, 9))
+    title = (f"{s['scenario']} - {s['formulation']} formulation ({s['solver']}): passed "
+             f"{s['passed']}/{s['entrances']}, collision {s['collision']}, "
+             f"min clearance {s['min_clearance'] * 100:.1f} cm")
+    fig.suptitle(title)
+    ax = fig.add_subplot(2, 3, 1, projection="3d")
+    ax.plot(S[:, 0], S[:, 1], S[:, 2], "b-", label="path")
+    for e in sc.entrances:
+        y, z = _opening_outline(e)
+        ax.plot(np.full_like(y, e.center[0]), y, z, "r-")
+    g = np.asarray(sc.goals)
+    ax.scatter(g[:, 0], g[:, 1], g[:, 2], c="g", marker="*", s=80, label="goals")
+    ax.set_xlabel("x [m]"), ax.set_ylabel("y [m]"), ax.set_zlabel("z [m]")
+    ax.set_title("3-D path and entrances")
+    ax = fig.add_subplot(2, 3, 2)
+    ax.plot(S[:, 0], S[:, 1], "b-")
+    for e in sc.entrances:
+        half = 0.5 * e.opening_width
+        for lo, hi in ((e.center[1] + half, e.center[1] + 2.0), (e.center[1] - 2.0,
+                                                                  e.center[1] - half)):
+            ax.fill_between([e.x_front, e.x_back], lo, hi, color="0.4")
+    ax.plot(g[:, 0], g[:, 1], "g*", ms=10)
+    ax.set_ylim(S[:, 1].min() - 0.8, S[:, 1].max() + 0.8)
+    ax.set_xlabel("x [m]"), ax.set_ylabel("y [m]"), ax.set_title("top view (wall cut at z of centre)")
+    ax = fig.add_subplot(2, 3, 3)
+    ax.plot(t, S[:, 6], label="roll phi")
+    ax.plot(t, S[:, 7], label="pitch theta")
+    ax.set_xlabel("t [s]"), ax.set_ylabel("rad"), ax.legend(loc="upper left")
+    ax2 = ax.twinx()
+    ax2.plot(t, C[:, 0], "k--", lw=0.8, label="thrust T")
+    ax2.set_ylabel("T [m/s^2]"), ax.set_title("roll, pitch, thrust")
+    ax = fig.add_subplot(2, 3, 4)
+    for i, d in enumerate(run["dists"]):
+        ax.plot(t, d, label=f"entrance {i + 1}")
+    ax.set_xlabel("t [s]"), ax.set_ylabel("m"), ax.legend(), ax.set_title("distance to entrances")
+    ax = fig.add_subplot(2, 3, 5)
+    ax.plot(t, log["width_front"], label="r_front")
+    ax.plot(t, log["width_rear"], "--", label="r_rear")
+    for i, e in enumerate(sc.entrances):
+        ax.axhline(e.opening_width, color=f"C{i + 2}", ls=":", label=f"opening {i + 1}")
+    ax.set_xlabel("t [s]"), ax.set_ylabel("m"), ax.legend(), ax.set_title("vehicle width")
+    ax = fig.add_subplot(2, 3, 6)
+    ax.plot(t, log["clearance"])
+    ax.axhline(0.0, color="r", lw=0.8)
+    ax.set_ylim(-0.05, 0.3)
+    ax.set_xlabel("t [s]"), ax.set_ylabel("m"), ax.set_title("clearance to the walls (honest)")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def _fmt(x: float, scale: float = 1.0, nd: int = 1) -> str:
+    return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x * scale:.{nd}f}"
+
+
+def table(rows: list[dict[str, Any]]) -> str:
+    """The summary table as Markdown."""
+    head = ("| scenario | formulation | solver | passed | success | collision | min clearance [cm] "
+            "| width at entrance / opening [m] | min dist to entrance [m] | time to goal [s] "
+            "| first collision [s] | solve mean / p95 / max [ms] | fallbacks |")
+    out = [head, "|" + "---|" * 13]
+    for r in rows:
+        w = ", ".join(f"{a:.3f}/{b:.2f}" for a, b in zip(r["width_at_entrance"], r["opening"]))
+        d = ", ".join(f"{v:.2f}" for v in r["min_distance_to_entrance"])
+        out.append(f"| {r['scenario']} | {r['formulation']} | {r['solver']} | "
+                   f"{r['passed']}/{r['entrances']} | {r['success']} | {r['collision']} | "
+                   f"{_fmt(r['min_clearance'], 100)} | {w} | {d} | {_fmt(r['time_to_goal'], 1, 2)} | "
+                   f"{_fmt(r['first_collision'], 1, 2)} | "
+                   f"{_fmt(r['solve_ms_mean'])} / {_fmt(r['solve_ms_p95'])} / "
+                   f"{_fmt(r['solve_ms_max'])} | {r['fallbacks']} |")
+    return "\n".join(out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the paper scenarios, save the figures, print the summary table; 0 on success."""
+    ap = argparse.ArgumentParser(prog="morph-gym paper", description=__doc__.splitlines()[0])
+    ap.add_argument("--formulation", nargs="+", default=["exact", "paper"],
+                    choices=["exact", "paper"])
+    ap.add_argument("--solver", default=None, help="override the configs' backend")
+    ap.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=list(SCENARIOS))
+    ap.add_argument("--out", default="docs/paper", help="figure directory")
+    ap.add_argument("--no-figures", action="store_true")
+    args = ap.parse_args(argv)
+    from morph_gym.nmpc import NMPCPolicy
+
+    out = Path(args.out)
+    rows = []
+    env = gym.make("MorphEntrancePaper-v0")
+    for form in args.formulation:
+        over = {"solver": args.solver} if args.solver else {}
+        t0 = time.perf_counter()
+        policy = NMPCPolicy.from_config(form, env, **over)
+        print(f"[paper] {form}: solver {policy.backend.name} ready in "
+              f"{time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
+        for name in args.scenarios:
+            run = run_scenario(policy, name, through_collisions=form == "paper")
+            rows.append(run["summary"])
+            print(f"[paper] {form} {name}: passed {run['summary']['passed']}, collision "
+                  f"{run['summary']['collision']}, min clearance "
+                  f"{run['summary']['min_clearance']:.4f} m", file=sys.stderr, flush=True)
+            if not args.no_figures:
+                plot_run(run, out / f"{form}_{name}.png")
+    env.close()
+    text = table(rows)
+    print(text)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.md").write_text(text + "\n")
+    (out / "summary.json").write_text(json.dumps(rows, indent=1, default=float) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,180 @@
+"""The NMPC expert on the env's honest checker (issue 3, Tests).
+
+The compiled solver is built (or loaded from the on-disk cache) once per module; the closed-loop
+scenario runs are marked ``slow``. Timings are measured by ``python -m morph_gym.nmpc.bench``, not
+asserted here.
+"""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import morph_gym  # noqa: F401  (registers the env ids)
+from morph_gym.nmpc import NMPCPolicy, load_nmpc_config, obs_to_problem
+from morph_gym.nmpc.model import NU, NX, build_ocp
+from morph_gym.nmpc.solvers import SolveResult
+
+
+@pytest.fixture(scope="module")
+def expert_env():
+    env = gym.make("MorphEntrancePaper-v0", scenario="spherical")
+    yield env
+    env.close()
+
+
+@pytest.fixture(scope="module")
+def expert(expert_env):
+    """The default expert, built once for the module (the backend is shared in-process)."""
+    return NMPCPolicy(expert_env)
+
+
+def run(policy, scenario: str):
+    env = gym.make("MorphEntrancePaper-v0", scenario=scenario)
+    obs, info = env.reset(seed=0)
+    policy.reset()
+    rows = []
+    for _ in range(env.spec.max_episode_steps):
+        a, _ = policy.predict(obs, deterministic=True)
+        assert a.dtype == np.float32 and env.action_space.contains(a)
+        obs, _, term, trunc, info = env.step(a)
+        s = env.unwrapped.state
+        rows.append({**{k: info[k] for k in ("collision", "clearance", "width_front", "width_rear",
+                                             "entrances_passed", "distance_to_entrance")},
+                     "x": s[0], "arms": s[8:12].copy()})
+        if term or trunc:
+            break
+    sc = env.unwrapped.scenario
+    env.close()
+    return rows, info, sc
+
+
+def test_config_overrides_and_validation():
+    cfg = load_nmpc_config("paper", solver="ipopt", horizon=30)
+    assert (cfg.formulation, cfg.solver, cfg.horizon) == ("paper", "ipopt", 30)
+    with pytest.raises(ValueError, match="horizonn"):
+        load_nmpc_config(horizonn=3)
+    with pytest.raises(ValueError, match="solver"):
+        load_nmpc_config(solver="snopt")
+
+
+def test_model_matches_simulator(cfg):
+    """One RK4 step of the CasADi model equals one env step (same formulas, same constants)."""
+    env = gym.make("MorphEntrancePaper-v0", scenario="spherical")
+    obs, _ = env.reset(seed=0)
+    ocp = build_ocp(env.unwrapped.cfg, load_nmpc_config())
+    a = np.array([0.3, 0.5, 0.4, 0.2, -0.1, 0.3, 0.0], dtype=np.float32)
+    s0 = env.unwrapped.state
+    obs1, *_ = env.step(a)
+    x0, _ = obs_to_problem(obs, env.unwrapped.cfg, ocp_cfg := load_nmpc_config())
+    from morph_gym.core import action_to_command
+    u = action_to_command(a, env.unwrapped.cfg)
+    u[1] = np.clip(u[1], -0.1, 0.1)          # the env's per-step rate limit from a level start
+    u[2] = np.clip(u[2], -0.1, 0.1)
+    u[3:] = s0[8:12] + np.clip(u[3:] - s0[8:12], -0.25, 0.25)
+    x1 = np.asarray(ocp.F(x0, u)).ravel()
+    s1 = env.unwrapped.state
+    assert np.allclose(x1[:3], s1[:3] - s0[:3], atol=1e-9)
+    assert np.allclose(x1[3:12], s1[3:12], atol=1e-9)
+    assert ocp_cfg.ts == env.unwrapped.cfg.sim.dt
+    env.close()
+
+
+def test_action_in_space_and_stats(expert, expert_env):
+    obs, _ = expert_env.reset(seed=0)
+    expert.reset()
+    for _ in range(3):
+        a, state = expert.predict(obs, deterministic=True)
+        assert state is None and a.shape == (7,) and a.dtype == np.float32
+        assert expert_env.action_space.contains(a)
+        obs, *_ = expert_env.step(a)
+    st = expert.stats
+    for k in ("solve_ms_mean", "solve_ms_p95", "solve_ms_max", "fallbacks", "iterations_mean"):
+        assert k in st
+    assert st["solves"] >= 3
+
+
+def test_solver_failure_falls_back(expert, expert_env, monkeypatch):
+    """A failing (then crashing) solver: the shifted previous plan is used and counted."""
+    obs, _ = expert_env.reset(seed=0)
+    expert.reset()
+    a0, _ = expert.predict(obs)
+    obs, *_ = expert_env.step(a0)
+    plan = expert._plan
+    before = expert.stats["fallbacks"]
+    N = expert.N
+
+    def failing(x0, ps, guess=None):
+        return SolveResult(np.zeros((N + 1, NX)), np.full((N, NU), np.nan), False,
+                           "Injected_Failure", 0, 1e-3)
+
+    monkeypatch.setattr(expert.backend, "solve", failing)
+    a1, _ = expert.predict(obs)
+    assert expert_env.action_space.contains(a1)
+    from morph_gym.core import command_to_action
+    expected = command_to_action(plan.U[1], expert.env_cfg).astype(np.float32)
+    assert np.allclose(a1, expected, atol=1e-5)
+    obs, *_ = expert_env.step(a1)
+
+    def crashing(x0, ps, guess=None):
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(expert.backend, "solve", crashing)
+    a2, _ = expert.predict(obs)
+    assert expert_env.action_space.contains(a2) and np.all(np.isfinite(a2))
+    st = expert.stats
+    assert st["fallbacks"] == before + 2
+    assert st["failures"].get("Injected_Failure") == 1
+
+
+def test_new_episode_detected(expert, expert_env):
+    obs, _ = expert_env.reset(seed=0)
+    expert.reset()
+    for _ in range(5):
+        a, _ = expert.predict(obs)
+        obs, *_ = expert_env.step(a)
+    assert expert._plan is not None
+    obs, _ = expert_env.reset(seed=1)
+    assert expert._is_new_episode(obs)
+
+
+@pytest.mark.slow
+def test_scenario1_spherical(expert, cfg):
+    rows, info, sc = run(expert, "spherical")
+    assert info["entrances_passed"] == 2 and not info["collision"]
+    assert info["is_success"]
+    assert min(r["clearance"] for r in rows) >= 0.0
+    x = np.array([r["x"] for r in rows])
+    wf = np.array([r["width_front"] for r in rows])
+    wr = np.array([r["width_rear"] for r in rows])
+    for e in sc.entrances:
+        near = np.abs(x - e.center[0]) <= 0.5 * e.thickness + cfg.vehicle.front_extent
+        assert near.any()
+        assert wf[near].max() <= e.opening_width + 1e-9
+        assert wr[near].max() <= e.opening_width + 1e-9
+    after = x > sc.entrances[-1].x_back + cfg.vehicle.front_extent + 0.3
+    assert after.any() and wf[after][-1] > 0.6 and wr[after][-1] > 0.6
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["impassable-1", "impassable-2", "impassable-3"])
+def test_scenario2_stops_short(expert, name):
+    rows, info, sc = run(expert, name)
+    e = sc.entrances[0]
+    d_safe = load_nmpc_config("paper").paper["d_safe"]
+    assert not any(r["collision"] for r in rows)
+    assert min(r["distance_to_entrance"] for r in rows) > d_safe - 0.05
+    assert max(r["x"] for r in rows) < e.x_front
+    assert info["entrances_passed"] == 0
+    arms = np.array([r["arms"] for r in rows])
+    assert np.abs(arms[-1] - math.pi / 4).max() < 0.2     # near the X configuration at the end
+
+
+@pytest.mark.slow
+def test_scenario3_rectangular(expert):
+    rows, info, sc = run(expert, "rectangular")
+    assert info["entrances_passed"] == 2 and not info["collision"]
+    assert min(r["clearance"] for r in rows) >= 0.0
