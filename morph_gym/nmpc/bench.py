@@ -1,0 +1,133 @@
+"""Benchmark the NMPC backends on the same closed loop: ``python -m morph_gym.nmpc.bench``.
+
+For each (formulation, solver) pair, in one run and one process: build the solver (compiling it
+the first time, timed), build it again from the on-disk cache (the "cached start", timed), then
+fly paper scenario 1 (``spherical``, or ``--scenario``) closed loop in the env and report the
+per-solve time (mean / p95 / max), iterations, fallbacks, and the honest outcome (entrances passed,
+collision, minimum clearance). Single-threaded (``OMP_NUM_THREADS=1`` etc. are set before the
+numerical libraries load). Targets from issue 3: mean <= 3 ms, p95 <= 5 ms, max <= 10 ms.
+
+    python -m morph_gym.nmpc.bench [--pairs exact:ipopt paper:panoc ...] [--scenario spherical]
+"""
+
+from __future__ import annotations
+
+import os
+
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import platform  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+
+import morph_gym  # noqa: E402,F401
+
+__all__ = ["main", "machine"]
+
+DEFAULT_PAIRS = ("exact:ipopt", "exact:fatrop", "paper:panoc", "paper:ipopt")
+
+
+def machine() -> str:
+    """CPU model, core count and Python/CasADi versions, for the results table."""
+    cpu = platform.processor() or "unknown CPU"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import casadi
+
+    return (f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+            f"CasADi {casadi.__version__}, one thread")
+
+
+def bench_pair(formulation: str, solver: str, scenario: str, codegen: bool = True) -> dict:
+    """Build (compile or load), rebuild from the disk cache, then fly ``scenario``."""
+    from morph_gym.nmpc import NMPCPolicy, clear_backend_cache
+
+    env = gym.make("MorphEntrancePaper-v0", scenario=scenario)
+    clear_backend_cache()
+    t0 = time.perf_counter()
+    pol = NMPCPolicy.from_config(formulation, env, solver=solver, codegen=codegen)
+    first = time.perf_counter() - t0
+    clear_backend_cache()
+    t0 = time.perf_counter()
+    pol = NMPCPolicy.from_config(formulation, env, solver=solver, codegen=codegen)
+    cached = time.perf_counter() - t0
+    obs, info = env.reset(seed=0)
+    pol.reset()
+    pol.reset_stats()
+    min_clear, collision = np.inf, False
+    for _ in range(env.spec.max_episode_steps):
+        a, _ = pol.predict(obs, deterministic=True)
+        obs, _, term, trunc, info = env.step(a)
+        min_clear = min(min_clear, info["clearance"])
+        collision |= bool(info["collision"])
+        if term or trunc:
+            break
+    env.close()
+    st = pol.stats
+    return {"formulation": formulation, "solver": solver, "codegen": codegen,
+            "first_build_s": first, "cached_build_s": cached, "solves": st["solves"],
+            "mean_ms": st["solve_ms_mean"], "p95_ms": st["solve_ms_p95"],
+            "max_ms": st["solve_ms_max"], "iterations_mean": st["iterations_mean"],
+            "fallbacks": st["fallbacks"], "passed": int(info["entrances_passed"]),
+            "collision": collision, "min_clearance_m": float(min_clear),
+            "success": bool(info["is_success"])}
+
+
+def table(rows: list[dict]) -> str:
+    """Markdown table of the results."""
+    out = ["| formulation | solver | first build [s] | cached start [s] | solves | mean [ms] "
+           "| p95 [ms] | max [ms] | iters | fallbacks | passed | collision | min clearance [cm] |",
+           "|" + "---|" * 13]
+    for r in rows:
+        if "error" in r:
+            out.append(f"| {r['formulation']} | {r['solver']} | error: {r['error']} |" + " |" * 10)
+            continue
+        out.append(f"| {r['formulation']} | {r['solver']} | {r['first_build_s']:.1f} | "
+                   f"{r['cached_build_s']:.1f} | {r['solves']} | {r['mean_ms']:.1f} | "
+                   f"{r['p95_ms']:.1f} | {r['max_ms']:.1f} | {r['iterations_mean']:.1f} | "
+                   f"{r['fallbacks']} | {r['passed']} | {r['collision']} | "
+                   f"{100 * r['min_clearance_m']:.1f} |")
+    return "\n".join(out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m morph_gym.nmpc.bench",
+                                 description=__doc__.splitlines()[0])
+    ap.add_argument("--pairs", nargs="+", default=list(DEFAULT_PAIRS),
+                    help="formulation:solver pairs (formulation exact|paper, solver "
+                         "ipopt|fatrop|panoc)")
+    ap.add_argument("--scenario", default="spherical")
+    ap.add_argument("--no-codegen", action="store_true", help="interpret the CasADi functions")
+    ap.add_argument("--json", help="also write the rows to this JSON file")
+    args = ap.parse_args(argv)
+    rows = []
+    print(f"machine: {machine()}", flush=True)
+    for pair in args.pairs:
+        form, solver = pair.split(":")
+        print(f"[bench] {form} / {solver} ...", file=sys.stderr, flush=True)
+        try:
+            rows.append(bench_pair(form, solver, args.scenario, not args.no_codegen))
+        except Exception as exc:  # report and go on with the other backends
+            rows.append({"formulation": form, "solver": solver, "error": repr(exc)[:80]})
+        print(table(rows[-1:]).splitlines()[-1], file=sys.stderr, flush=True)
+    print(f"scenario: {args.scenario}; targets (issue 3): mean <= 3 ms, p95 <= 5 ms, max <= 10 ms")
+    print(table(rows))
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
