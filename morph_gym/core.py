@@ -24,6 +24,7 @@ index  name                   meaning
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 import numba
@@ -385,10 +386,46 @@ def _reset_sampled(idx, U, TAU, R, base, C, P, S, start, cmd, last_action, ents,
         _reset_eval(i, P, C, S, cmd, ents, n_ent, goals, n_goal, ent_idx, goal_idx, obs, info)
 
 
+_KERNELS = ("_step_serial", "_step_parallel", "_reset_sampled", "_reset_eval")
+_compiled = False
+
+
+def ensure_compiled(cfg: EnvConfig) -> None:
+    """Compile the kernels once per process, with a spinner when numba's disk cache is cold
+    (the first run after installing takes tens of seconds; later runs load the cache)."""
+    global _compiled
+    if _compiled:
+        return
+    _compiled = True
+    cold = []
+    for name in _KERNELS:
+        cache = getattr(globals()[name], "_cache", None)
+        path = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
+        if path is not None and not os.path.exists(path):
+            cold.append(name)
+    if not cold:
+        return
+    from rich.console import Console
+
+    with Console(stderr=True).status("morph-gym: compiling the simulator kernels (first run "
+                                     "only, cached on disk) ..."):
+        sim = Simulator(cfg, 1, _warm=False)
+        sim.reset_random(np.array([0]), np.full((1, sim.draws), 0.5), np.ones((1, 2)))
+        sim.step(np.zeros((1, ACTION_DIM)))
+        sim.reset_random(np.array([0]), np.full((1, sim.draws), 0.5), np.ones((1, 2)))
+        _step_parallel(sim.P, sim.C, sim.S, sim.cmd, sim.last_action, sim.ents, sim.n_ent,
+                       sim.goals, sim.n_goal, sim.ent_idx, sim.goal_idx, sim.active,
+                       np.zeros((1, ACTION_DIM)), sim.obs, sim.reward, sim.terminated, sim.info,
+                       1)
+
+
 class Simulator:
     """State and scenarios of ``num_envs`` vehicles; :meth:`step` advances all active ones."""
 
-    def __init__(self, cfg: EnvConfig, num_envs: int, max_entrances: int = 4, max_goals: int = 4):
+    def __init__(self, cfg: EnvConfig, num_envs: int, max_entrances: int = 4, max_goals: int = 4,
+                 _warm: bool = True):
+        if _warm:
+            ensure_compiled(cfg)
         if num_envs < 1:
             raise ValueError(f"num_envs: must be >= 1, got {num_envs}")
         n_max = cfg.randomization.n_entrances[1]
