@@ -25,7 +25,7 @@ def demo(episodes: int = 4, seed: int = 0, output: Path = Path("morph_gym_demo.p
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from tqdm.auto import tqdm
+    from tqdm import tqdm
 
     import morph_gym  # noqa: F401
     from morph_gym.render import plot_scenario, save_animation

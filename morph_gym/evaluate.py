@@ -23,7 +23,7 @@ from typing import Any, Callable, Protocol
 
 import gymnasium as gym
 import numpy as np
-from tqdm.auto import tqdm
+from tqdm import tqdm
 
 import morph_gym  # noqa: F401  (registers the ids)
 
