@@ -27,7 +27,7 @@ import numpy as np
 import yaml
 from numba import njit
 
-from morph_gym.params import Randomization, VehicleParams
+from morph_gym.params import Randomization, VehicleParams, finite_number
 
 __all__ = ["Entrance", "Start", "Scenario", "PAPER_SCENARIOS", "paper_scenario", "resolve_scenario",
            "sample_scenario", "sample_into", "scenario_from_arrays", "randomization_vector",
@@ -44,22 +44,10 @@ N_ECOLS = 8
 _ARM_LIMITS = (0.0, math.pi / 2)
 
 
-def _num(where: str, v: Any) -> float:
-    if isinstance(v, bool):
-        raise ValueError(f"{where}: expected a number, got {v!r}")
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        raise ValueError(f"{where}: expected a number, got {v!r}") from None
-    if not math.isfinite(f):
-        raise ValueError(f"{where}: must be finite, got {v!r}")
-    return f
-
-
 def _vec(where: str, v: Any, n: int = 3) -> tuple[float, ...]:
     if isinstance(v, (str, bytes)) or not isinstance(v, (Sequence, np.ndarray)) or len(v) != n:
         raise ValueError(f"{where}: expected {n} numbers, got {v!r}")
-    return tuple(_num(f"{where}[{i}]", x) for i, x in enumerate(v))
+    return tuple(finite_number(f"{where}[{i}]", x) for i, x in enumerate(v))
 
 
 def _keys(where: str, d: Mapping[str, Any], required: set[str], optional: set[str]) -> None:
@@ -125,13 +113,13 @@ class Entrance:
         else:
             _keys(where, d, {"type", "center", "width", "height"}, {"thickness"})
         center = _vec(f"{where}.center", d["center"])
-        thickness = _num(f"{where}.thickness", d.get("thickness", 0.1))
+        thickness = finite_number(f"{where}.thickness", d.get("thickness", 0.1))
         if thickness <= 0:
             raise ValueError(f"{where}.thickness: must be positive, got {thickness}")
         sizes = {}
         for k in ("radius", "width", "height"):
             if k in d:
-                sizes[k] = _num(f"{where}.{k}", d[k])
+                sizes[k] = finite_number(f"{where}.{k}", d[k])
                 if sizes[k] <= 0:
                     raise ValueError(f"{where}.{k}: must be positive, got {sizes[k]}")
         return cls(type=kind, center=center, thickness=thickness, **sizes)

@@ -27,10 +27,14 @@ __all__ = [
     "EnvConfig",
     "load_config",
     "default_config_path",
+    "finite_number",
 ]
 
 
-def _finite(name: str, value: Any) -> float:
+def finite_number(name: str, value: Any) -> float:
+    """``value`` as a finite float; ``ValueError`` naming ``name`` otherwise (booleans too)."""
+    if isinstance(value, bool):
+        raise ValueError(f"{name}: expected a number, got {value!r}")
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -43,7 +47,7 @@ def _finite(name: str, value: Any) -> float:
 def _vector(name: str, value: Any, n: int) -> tuple[float, ...]:
     if not isinstance(value, (list, tuple, np.ndarray)) or len(value) != n:
         raise ValueError(f"{name}: expected a list of {n} numbers, got {value!r}")
-    return tuple(_finite(f"{name}[{i}]", v) for i, v in enumerate(value))
+    return tuple(finite_number(f"{name}[{i}]", v) for i, v in enumerate(value))
 
 
 def _range(name: str, value: Any, low: float = -math.inf) -> tuple[float, float]:
@@ -82,7 +86,7 @@ class _Section:
 
 def _positive(prefix: str, obj: Any, *names: str, allow_zero: bool = False) -> None:
     for n in names:
-        v = _finite(prefix + n, getattr(obj, n))
+        v = finite_number(prefix + n, getattr(obj, n))
         if v < 0 or (v == 0 and not allow_zero):
             raise ValueError(f"{prefix}{n}: must be {'>= 0' if allow_zero else '> 0'}, got {v}")
         object.__setattr__(obj, n, v)
@@ -220,7 +224,7 @@ class RewardWeights(_Section):
 
     def _validated(self, prefix: str) -> "RewardWeights":
         for f in fields(self):
-            object.__setattr__(self, f.name, _finite(prefix + f.name, getattr(self, f.name)))
+            object.__setattr__(self, f.name, finite_number(prefix + f.name, getattr(self, f.name)))
         return self
 
 
@@ -249,7 +253,7 @@ class Randomization(_Section):
 
     def _validated(self, prefix: str) -> "Randomization":
         for n in ("difficulty", "cylinder_share", "impassable_share"):
-            v = _finite(prefix + n, getattr(self, n))
+            v = finite_number(prefix + n, getattr(self, n))
             if not 0.0 <= v <= 1.0:
                 raise ValueError(f"{prefix}{n}: must be in [0, 1], got {v}")
             object.__setattr__(self, n, v)
