@@ -134,12 +134,18 @@ def command_to_action(command: np.ndarray, cfg: EnvConfig) -> np.ndarray:
 
 
 @njit(cache=True)
-def _target(i, S, ents, n_ent, goals, ent_idx, goal_idx, hold, out):
-    """The point progress is measured towards: the active goal, or the hold point in front of an
-    impassable next wall."""
+def _target(i, S, P, ents, n_ent, goals, ent_idx, goal_idx, hold, out):
+    """The point progress is measured towards: before an impassable wall, a hold point in front
+    of it; before a passable one, the pass point on its axis just behind it (where the entrance
+    counts as passed), so that progress leads through the hole; then the goal."""
     k = ent_idx[i]
-    if k < n_ent[i] and ents[i, k, E_PASSABLE] == 0.0:
-        out[0] = ents[i, k, E_X] - 0.5 * ents[i, k, E_T] - hold
+    if k < n_ent[i]:
+        half = 0.5 * ents[i, k, E_T]
+        if ents[i, k, E_PASSABLE] == 0.0:
+            out[0] = ents[i, k, E_X] - half - hold
+        else:
+            p = P[i]
+            out[0] = ents[i, k, E_X] + half + p[P_L] + p[P_ARM] + p[P_PROP] + 0.05
         out[1] = ents[i, k, E_Y]
         out[2] = ents[i, k, E_Z]
     else:
@@ -282,7 +288,7 @@ def _step_range(lo, hi, P, C, S, cmd, last_action, ents, n_ent, goals, n_goal, e
         cmd[i, 2] = theta_d / C[C_PMAX]
         sweep_clearance(s0, s1, dt, p, ents[i], n_ent[i], C[C_FRAC], int(C[C_MAXSUB]),
                         pts0, pts1, sweep)
-        _target(i, S, ents, n_ent, goals, ent_idx, goal_idx, C[C_HOLD], tgt)
+        _target(i, S, P, ents, n_ent, goals, ent_idx, goal_idx, C[C_HOLD], tgt)
         d0 = _dist(S, i, tgt)
         for c in range(12):
             S[i, c] = s1[c]

@@ -12,8 +12,9 @@ slew at ``limits.servo_rate``. Out-of-range values are clipped; a NaN or a wrong
 centre offset, type one-hot, opening width/height, wall thickness, last applied command).
 
 **Reward** (weights in ``configs/env/default.yaml``, section ``reward``), per step:
-``progress * (d_prev - d)`` towards the active target (the goal, or a hold point
-``hold_distance`` in front of an impassable next wall) ``+ pass_bonus`` per entrance passed
+``progress * (d_prev - d)`` towards the active target (the pass point on the next passable
+entrance's axis just behind its wall, a hold point ``hold_distance`` in front of an impassable
+next wall, the goal once every entrance is passed) ``+ pass_bonus`` per entrance passed
 ``+ goal_bonus`` on reaching the final goal ``- collision`` on collision, ground contact or leaving
 the flight box ``+ hold`` per step while safely held before an impassable wall
 ``- morph * mean((ths - pi/4)^2) - effort * mean(a^2) - smooth * mean((a - a_prev)^2)``.
