@@ -1,0 +1,597 @@
+"""Imitation learners on torch: behaviour cloning (BC) and DAgger, imitating the NMPC expert.
+
+>>> ckpt = train("bc", yaml.safe_load(open("configs/train/bc.yaml")), Path("checkpoints/bc"), seed=0)
+>>> policy = load("bc", ckpt, env)
+>>> action, _ = policy.predict(obs, deterministic=True)
+
+**Policy**: an MLP from the standardised observation (27) to the standardised action (7); the
+prediction is de-standardised and clipped to ``[-1, 1]``. Observation and action statistics come
+from the first (expert) dataset and are saved with the weights. At run time the forward pass is a
+few numpy matrix products (no torch call per action).
+
+**BC**: mean squared error in standardised action units, Adam, a validation split *by episode*
+(``val_fraction`` of the episodes, so no episode is in both), early stopping on the validation
+loss with ``patience`` epochs; the best weights are restored.
+
+**DAgger** (Ross et al., 2011): iteration 0 is BC on the expert dataset. Iteration ``i >= 1`` rolls
+out the mixture ``pi_i = beta_i * expert + (1 - beta_i) * learner`` (chosen per step) on fresh
+training episodes, the expert labels *every* visited state (each label is one expert query), the
+labelled states are aggregated and the learner is trained further on the aggregate.
+``beta_i = beta0 * decay ** (i - 1)`` (``schedule: exponential``) or a linear decay to 0
+(``schedule: linear``). **Expert fallback** (optional, a SafeDAgger-like gate): the expert's
+action is executed instead of the learner's when they differ by more than ``max_deviation``
+(infinity norm, action units) or when the last step's clearance to a wall is below
+``min_clearance`` m. The expert is queried at every state anyway, so the fallback costs no extra
+queries; it keeps the rollouts out of crashes so that the later states of an episode are visited
+too. The policy that is evaluated and saved never uses the expert.
+
+Seeds: every training episode uses a seed below 10 000 (dataset ``dataset.seed + k``, DAgger
+iteration ``i`` ``dagger.seed + (i - 1) * episodes_per_iteration + k``, validation rollouts
+``eval.seed + k``); the benchmark holds out 10 000..10 499.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any, Literal
+
+import gymnasium as gym
+import numpy as np
+import torch
+from torch import nn
+from tqdm.auto import tqdm
+
+import morph_gym  # noqa: F401  (registers the ids)
+from baselines.dataset import (concat_datasets, generate_dataset, load_dataset, make_expert,
+                               metadata, save_dataset)
+from baselines.dataset import transitions as dataset_transitions
+from morph_gym.core import ACTION_DIM, OBS_DIM
+
+__all__ = ["Normalizer", "MLP", "ImitationPolicy", "fit_bc", "beta_schedule", "dagger_rollout",
+           "train", "load", "DEFAULTS", "TRAINING_SEED_LIMIT"]
+
+TRAINING_SEED_LIMIT = 10_000        # the benchmark's held-out seeds start here
+OBS_CLIP = 10.0                     # standardised observations are clipped to +-10
+Kind = Literal["bc", "dagger"]
+
+DEFAULTS: dict[str, Any] = {
+    "expert": "nmpc",
+    "env": {},                                   # gym.make kwargs, e.g. {"overrides": {...}}
+    "dataset": {"path": None, "episodes": 100, "seed": 0, "save": None},
+    "network": {"hidden": [256, 256], "activation": "tanh"},
+    "training": {"lr": 1e-3, "weight_decay": 0.0, "batch_size": 256, "epochs": 200,
+                 "val_fraction": 0.1, "patience": 20, "threads": 1},
+    "eval": {"episodes": 50, "seed": 9000},
+    "dagger": {"iterations": 5, "episodes_per_iteration": 20, "seed": 1000,
+               "epochs_per_iteration": 60,
+               "beta": {"schedule": "exponential", "start": 0.5, "decay": 0.5},
+               "fallback": {"enabled": True, "max_deviation": 0.6, "min_clearance": 0.03}},
+}
+
+
+def _merge(base: dict[str, Any], over: dict[str, Any] | None, where: str = "") -> dict[str, Any]:
+    out = copy.deepcopy(base)
+    for k, v in (over or {}).items():
+        if k not in base:
+            raise ValueError(f"config: unknown key {where + k!r} (expected one of {sorted(base)})")
+        if isinstance(base[k], dict) and k not in ("env",) and isinstance(v, dict):
+            out[k] = _merge(base[k], v, where + k + ".")
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def resolve_config(config: dict[str, Any] | None) -> dict[str, Any]:
+    """The config merged over :data:`DEFAULTS`; unknown keys and bad values raise naming the key."""
+    cfg = _merge(DEFAULTS, config)
+    t, d, e = cfg["training"], cfg["dagger"], cfg["eval"]
+    if not 0.0 <= t["val_fraction"] < 1.0:
+        raise ValueError(f"training.val_fraction: must be in [0, 1), got {t['val_fraction']}")
+    for key, val in (("training.epochs", t["epochs"]), ("training.batch_size", t["batch_size"]),
+                     ("dataset.episodes", cfg["dataset"]["episodes"])):
+        if int(val) < 1:
+            raise ValueError(f"{key}: must be >= 1, got {val}")
+    if d["beta"]["schedule"] not in ("exponential", "linear", "constant"):
+        raise ValueError(f"dagger.beta.schedule: expected exponential, linear or constant, got "
+                         f"{d['beta']['schedule']!r}")
+    top = {"dataset.seed": cfg["dataset"]["seed"] + cfg["dataset"]["episodes"],
+           "dagger.seed": d["seed"] + d["iterations"] * d["episodes_per_iteration"],
+           "eval.seed": e["seed"] + e["episodes"]}
+    for key, end in top.items():
+        if end > TRAINING_SEED_LIMIT:
+            raise ValueError(f"{key}: training seeds reach {end - 1}, into the benchmark's "
+                             f"held-out seeds (>= {TRAINING_SEED_LIMIT})")
+    if cfg["network"]["activation"] not in _ACTIVATIONS:
+        raise ValueError(f"network.activation: expected one of {sorted(_ACTIVATIONS)}, got "
+                         f"{cfg['network']['activation']!r}")
+    return cfg
+
+
+# ---------------------------------------------------------------------------------------------
+class Normalizer:
+    """Per-dimension standardisation ``(x - mean) / std``.
+
+    ``std`` is floored at ``eps`` (a dimension that never varies in the data, e.g. a one-hot that
+    is always 0, must not blow up at test time); ``clip`` bounds the standardised value (as SB3's
+    ``VecNormalize``), ``None`` for no bound. :meth:`denormalize` inverts :meth:`normalize` for
+    values inside the clip range.
+    """
+
+    def __init__(self, mean: np.ndarray, std: np.ndarray, eps: float = 1e-2,
+                 clip: float | None = None):
+        self.mean = np.asarray(mean, dtype=np.float32)
+        self.std = np.maximum(np.asarray(std, dtype=np.float32), np.float32(eps))
+        self.clip = clip
+
+    @classmethod
+    def fit(cls, x: np.ndarray, eps: float = 1e-2, clip: float | None = None) -> "Normalizer":
+        """Statistics of the rows of ``x``."""
+        x = np.asarray(x, dtype=np.float64)
+        return cls(x.mean(axis=0), x.std(axis=0), eps, clip)
+
+    def normalize(self, x: np.ndarray) -> np.ndarray:
+        z = (np.asarray(x, dtype=np.float32) - self.mean) / self.std
+        if self.clip is not None:
+            z = np.clip(z, -self.clip, self.clip)
+        return z.astype(np.float32)
+
+    def denormalize(self, z: np.ndarray) -> np.ndarray:
+        return (np.asarray(z, dtype=np.float32) * self.std + self.mean).astype(np.float32)
+
+    def state(self) -> dict[str, list[float]]:
+        return {"mean": self.mean.tolist(), "std": self.std.tolist()}
+
+
+_ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU}
+_NP_ACT = {"tanh": np.tanh, "relu": lambda x: np.maximum(x, 0.0),
+           "elu": lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0.0)))}
+
+
+class MLP(nn.Module):
+    """A plain MLP ``in -> hidden... -> out`` with a linear output layer."""
+
+    def __init__(self, n_in: int, n_out: int, hidden: list[int], activation: str = "tanh"):
+        super().__init__()
+        layers: list[nn.Module] = []
+        last = n_in
+        for h in hidden:
+            layers += [nn.Linear(last, int(h)), _ACTIVATIONS[activation]()]
+            last = int(h)
+        layers.append(nn.Linear(last, n_out))
+        self.net = nn.Sequential(*layers)
+        self.activation = activation
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net(x)
+
+
+class ImitationPolicy:
+    """A trained BC/DAgger policy: ``predict(obs) -> (action, None)`` with SB3's signature.
+
+    Accepts one observation ``(27,)`` or a batch ``(n, 27)``; returns float32 actions in
+    ``[-1, 1]`` of shape ``(7,)`` or ``(n, 7)``. Stateless (``reset()`` does nothing).
+    """
+
+    def __init__(self, model: MLP, obs_norm: Normalizer, act_norm: Normalizer):
+        self.model = model
+        self.obs_norm, self.act_norm = obs_norm, act_norm
+        self.refresh()
+
+    def refresh(self) -> None:
+        """Copy the torch weights into the numpy forward pass (after training steps)."""
+        lin = [m for m in self.model.net if isinstance(m, nn.Linear)]
+        self._w = [m.weight.detach().cpu().numpy().astype(np.float32).T.copy() for m in lin]
+        self._b = [m.bias.detach().cpu().numpy().astype(np.float32).copy() for m in lin]
+        self._act = _NP_ACT[self.model.activation]
+
+    def reset(self) -> None:
+        """Stateless; present for the policy protocol."""
+
+    def predict(self, obs: np.ndarray, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, None]:
+        """The action(s) for ``obs`` (27,) or (n, 27); SB3 signature."""
+        o = np.asarray(obs, dtype=np.float32)
+        single = o.ndim == 1
+        if o.shape[-1] != OBS_DIM or o.ndim not in (1, 2):
+            raise ValueError(f"obs: expected shape ({OBS_DIM},) or (n, {OBS_DIM}), got {o.shape}")
+        h = self.obs_norm.normalize(o.reshape(-1, OBS_DIM))
+        for i, (w, b) in enumerate(zip(self._w, self._b)):
+            h = h @ w + b
+            if i < len(self._w) - 1:
+                h = self._act(h)
+        a = np.clip(self.act_norm.denormalize(h), -1.0, 1.0).astype(np.float32)
+        return (a[0] if single else a), None
+
+
+# ---------------------------------------------------------------------------------------------
+def _split_by_episode(ep_ids: np.ndarray, fraction: float, rng: np.random.Generator
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    eps = np.unique(ep_ids)
+    n_val = int(round(fraction * len(eps)))
+    if fraction > 0 and len(eps) >= 2:
+        n_val = max(1, min(n_val, len(eps) - 1))
+    else:
+        n_val = 0
+    val_eps = rng.permutation(eps)[:n_val]
+    val = np.isin(ep_ids, val_eps)
+    return np.flatnonzero(~val), np.flatnonzero(val)
+
+
+def fit_bc(policy: ImitationPolicy, obs: np.ndarray, act: np.ndarray, ep_ids: np.ndarray,
+           training: dict[str, Any], seed: int, epochs: int | None = None,
+           progress: bool = True, desc: str = "bc", curve: list[dict[str, Any]] | None = None,
+           extra: dict[str, Any] | None = None) -> dict[str, float]:
+    """Behaviour cloning of ``policy`` on ``(obs, act)``, validation split by episode id.
+
+    MSE in standardised action units, Adam, early stopping after ``patience`` epochs without a
+    better validation loss (the best weights are restored). Appends one row per epoch to
+    ``curve``. Returns ``{"train_loss", "val_loss", "epochs", "best_epoch"}``.
+    """
+    t = training
+    rng = np.random.default_rng(seed)
+    torch.manual_seed(seed)
+    tr, va = _split_by_episode(np.asarray(ep_ids), float(t["val_fraction"]), rng)
+    x = torch.from_numpy(policy.obs_norm.normalize(obs))
+    y = torch.from_numpy(policy.act_norm.normalize(act))
+    model = policy.model
+    opt = torch.optim.Adam(model.parameters(), lr=float(t["lr"]),
+                           weight_decay=float(t["weight_decay"]))
+    bs = int(t["batch_size"])
+    n_epochs = int(epochs if epochs is not None else t["epochs"])
+    patience = int(t["patience"])
+    best, best_state, best_epoch, since = math.inf, None, 0, 0
+    tr_loss = va_loss = math.nan
+
+    def loss_on(idx: np.ndarray) -> float:
+        model.eval()
+        with torch.no_grad():
+            out = sum(float(((model(x[j]) - y[j]) ** 2).sum())
+                      for j in np.array_split(idx, max(1, len(idx) // 8192)))
+        return out / (len(idx) * ACTION_DIM)
+
+    bar = tqdm(range(1, n_epochs + 1), desc=desc, unit="epoch", disable=not progress,
+               leave=False)
+    for epoch in bar:
+        model.train()
+        perm = tr[rng.permutation(len(tr))]
+        total = 0.0
+        for s in range(0, len(perm), bs):
+            j = torch.from_numpy(perm[s:s + bs])
+            loss = ((model(x[j]) - y[j]) ** 2).mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            total += float(loss.detach()) * len(j)
+        tr_loss = total / max(1, len(perm))
+        va_loss = loss_on(va) if len(va) else tr_loss
+        if curve is not None:
+            curve.append({**(extra or {}), "epoch": epoch, "train_loss": tr_loss,
+                          "val_loss": va_loss})
+        if va_loss < best - 1e-6:
+            best, best_epoch, since = va_loss, epoch, 0
+            best_state = copy.deepcopy(model.state_dict())
+        else:
+            since += 1
+        bar.set_postfix(train=f"{tr_loss:.4f}", val=f"{va_loss:.4f}", best=best_epoch)
+        if since >= patience:
+            break
+    if best_state is not None:
+        model.load_state_dict(best_state)
+    policy.refresh()
+    return {"train_loss": tr_loss, "val_loss": best, "epochs": epoch, "best_epoch": best_epoch}
+
+
+def beta_schedule(iteration: int, beta: dict[str, Any], iterations: int) -> float:
+    """Expert share of DAgger iteration ``iteration >= 1`` (iteration 0 is pure expert data)."""
+    b0 = float(beta["start"])
+    if beta["schedule"] == "exponential":
+        return b0 * float(beta["decay"]) ** (iteration - 1)
+    if beta["schedule"] == "linear":
+        return b0 * max(0.0, 1.0 - (iteration - 1) / max(1, iterations - 1))
+    return b0
+
+
+def dagger_rollout(env: gym.Env, learner: ImitationPolicy, expert: Any, seed: int, beta: float,
+                   rng: np.random.Generator, fallback: dict[str, Any]
+                   ) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+    """One DAgger episode: the mixture acts, the expert labels every visited state.
+
+    Returns ``(observations, expert_actions, stats)`` with ``stats`` counting expert queries,
+    steps executed by the expert (beta draws and fallbacks) and the outcome.
+    """
+    obs, info = env.reset(seed=seed)
+    if hasattr(expert, "reset"):
+        expert.reset()
+    use_fb = bool(fallback.get("enabled", False))
+    dev_max = float(fallback.get("max_deviation", math.inf))
+    clear_min = float(fallback.get("min_clearance", -math.inf))
+    clearance = float(info["clearance"])
+    O, A = [], []
+    st = {"queries": 0, "expert_steps": 0, "fallback_steps": 0, "steps": 0, "expert_ms": 0.0}
+    collided = False
+    while True:
+        t0 = time.perf_counter()
+        a_exp, _ = expert.predict(obs, deterministic=True)
+        st["expert_ms"] += (time.perf_counter() - t0) * 1e3
+        a_exp = np.asarray(a_exp, dtype=np.float32).reshape(-1)
+        st["queries"] += 1
+        O.append(obs)
+        A.append(a_exp)
+        a_l, _ = learner.predict(obs)
+        if rng.random() < beta:
+            a, st["expert_steps"] = a_exp, st["expert_steps"] + 1
+        elif use_fb and (float(np.max(np.abs(a_l - a_exp))) > dev_max or clearance < clear_min):
+            a, st["fallback_steps"] = a_exp, st["fallback_steps"] + 1
+        else:
+            a = a_l
+        obs, _, term, trunc, info = env.step(a)
+        st["steps"] += 1
+        clearance = float(info["clearance"])
+        collided |= bool(info["collision"] or info["ground_contact"] or info["out_of_bounds"])
+        if term or trunc:
+            break
+    st["success"] = bool(info["is_success"]) and not collided
+    st["collision"] = collided
+    return np.asarray(O, np.float32), np.asarray(A, np.float32), st
+
+
+# ---------------------------------------------------------------------------------------------
+def _new_policy(obs: np.ndarray, act: np.ndarray, network: dict[str, Any]) -> ImitationPolicy:
+    model = MLP(OBS_DIM, ACTION_DIM, list(network["hidden"]), network["activation"])
+    return ImitationPolicy(model, Normalizer.fit(obs, clip=OBS_CLIP), Normalizer.fit(act))
+
+
+def _dataset_files(path: str | None) -> list[Path]:
+    """The dataset file(s) ``path`` names: a file, or a glob pattern (pieces, joined by seed)."""
+    if not path:
+        return []
+    if any(c in str(path) for c in "*?["):
+        p = Path(path)
+        return sorted(p.parent.glob(p.name))
+    return [Path(path)] if Path(path).exists() else []
+
+
+def _expert_dataset(cfg: dict[str, Any], env: gym.Env, expert: Any, progress: bool
+                    ) -> dict[str, np.ndarray]:
+    d = cfg["dataset"]
+    files = _dataset_files(d["path"])
+    if files:
+        parts = [load_dataset(f) for f in files]
+        parts.sort(key=lambda p: int(p["seeds"][0]) if "seeds" in p else 0)
+        data = parts[0] if len(parts) == 1 else concat_datasets(parts)
+        n_ep = len(data["episode_lengths"])
+        if "seeds" in data and int(data["seeds"].max()) >= TRAINING_SEED_LIMIT:
+            raise ValueError(f"dataset.path: {d['path']} holds seeds >= {TRAINING_SEED_LIMIT}")
+        if n_ep > int(d["episodes"]):          # use the first `episodes` episodes
+            keep = data["episode_ids"] < int(d["episodes"])
+            lengths = data["episode_lengths"][: int(d["episodes"])]
+            n_obs = int(lengths.sum() + len(lengths))
+            data = {**{k: v[keep] for k, v in data.items()
+                       if k in ("actions", "rewards", "terminations", "truncations",
+                                "episode_ids", "expert_compute_ms")},
+                    **{k: v[:n_obs] for k, v in data.items()
+                       if k == "observations" or k.startswith("infos/")},
+                    "episode_lengths": lengths, "seeds": data["seeds"][: int(d["episodes"])],
+                    "metadata": data["metadata"]}
+        return data
+    data = generate_dataset(expert, int(d["episodes"]), int(d["seed"]), env=env, progress=progress)
+    target = d["save"] or (d["path"] if d["path"] and not any(c in d["path"] for c in "*?[")
+                           else None)
+    if target:
+        save_dataset(data, target)
+    return data
+
+
+def _evaluate(policy: ImitationPolicy, env: gym.Env, ev: dict[str, Any]) -> dict[str, Any]:
+    from morph_gym.evaluate import evaluate
+
+    summary, _ = evaluate(policy, int(ev["episodes"]), int(ev["seed"]), env=env, progress=False)
+    return summary
+
+
+def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    if not rows:
+        return
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    with path.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys)
+        w.writeheader()
+        w.writerows(rows)
+
+
+def _save(kind: str, policy: ImitationPolicy, cfg: dict[str, Any], seed: int, out_dir: Path,
+          result: dict[str, Any]) -> Path:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / f"{kind}.pt"
+    torch.save({"kind": kind, "state_dict": policy.model.state_dict(),
+                "obs_mean": torch.from_numpy(policy.obs_norm.mean),
+                "obs_std": torch.from_numpy(policy.obs_norm.std),
+                "act_mean": torch.from_numpy(policy.act_norm.mean),
+                "act_std": torch.from_numpy(policy.act_norm.std),
+                "hidden": [int(h) for h in cfg["network"]["hidden"]],
+                "activation": cfg["network"]["activation"]}, path)
+    (out_dir / f"{kind}.json").write_text(json.dumps(
+        {"kind": kind, "seed": seed, "config": cfg, "result": result,
+         "torch": torch.__version__}, indent=2, default=float))
+    return path
+
+
+def _plot_dagger(rows: list[dict[str, Any]], expert_rate: float | None, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    q = [r["expert_queries"] for r in rows]
+    fig, ax = plt.subplots(figsize=(5.5, 3.6))
+    ax.plot(q, [r["success_rate_passable"] for r in rows], "o-", label="DAgger: success (passable)")
+    ax.plot(q, [r["collision_rate"] for r in rows], "s--", label="DAgger: collision rate")
+    if expert_rate is not None and math.isfinite(expert_rate):
+        ax.axhline(expert_rate, color="k", lw=0.8, ls=":", label="expert success (its dataset)")
+    for r in rows:
+        ax.annotate(f"i={r['iteration']}", (r["expert_queries"], r["success_rate_passable"]),
+                    textcoords="offset points", xytext=(3, 4), fontsize=7)
+    ax.set_xlabel("expert queries (labelled states)")
+    ax.set_ylabel("rate on validation episodes")
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: Any = None,
+          progress: bool = True) -> Path:
+    """Train a ``"bc"`` or ``"dagger"`` policy; returns the checkpoint path (``out_dir/kind.pt``).
+
+    Writes next to it ``kind.json`` (the resolved config, the seed and the final metrics),
+    ``learning_curve.csv`` (per epoch) and, for DAgger, ``dagger_curve.csv`` and
+    ``dagger_success_vs_queries.png`` (success and collisions on the validation episodes against
+    the cumulative number of expert queries). ``expert`` defaults to the config's ``expert``
+    (``"nmpc"``: ``morph_gym.nmpc.NMPCPolicy``; ``"scripted"``).
+    """
+    if kind not in ("bc", "dagger"):
+        raise ValueError(f"kind: expected 'bc' or 'dagger', got {kind!r}")
+    cfg = resolve_config(config)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(int(cfg["training"]["threads"]))
+    env = gym.make("MorphEntrance-v0", **cfg["env"])
+    if expert is None:
+        expert = make_expert(cfg["expert"], env)
+    t_start = time.perf_counter()
+    data = _expert_dataset(cfg, env, expert, progress)
+    meta = metadata(data) if "metadata" in data else {}
+    obs, act, ep = dataset_transitions(data)
+    policy = _new_policy(obs, act, cfg["network"])
+    curve: list[dict[str, Any]] = []
+    fit = fit_bc(policy, obs, act, ep, cfg["training"], seed, progress=progress,
+                 desc=f"{kind} it0" if kind == "dagger" else "bc", curve=curve,
+                 extra={"iteration": 0} if kind == "dagger" else None)
+    queries = len(act)
+    result: dict[str, Any] = {"dataset_episodes": int(len(data["episode_lengths"])),
+                              "dataset_transitions": int(len(act)),
+                              "expert_dataset_success_rate": meta.get("success_rate"),
+                              "expert_dataset_collision_rate": meta.get("collision_rate"),
+                              "expert_compute_ms_mean": meta.get("expert_compute_ms_mean"),
+                              "dataset_transitions_per_second": meta.get("transitions_per_second"),
+                              "fit": fit}
+    if kind == "dagger":
+        d = cfg["dagger"]
+        rng = np.random.default_rng(seed + 1)
+        ev = _evaluate(policy, env, cfg["eval"])
+        rows = [{"iteration": 0, "beta": 1.0, "expert_queries": queries,
+                 "dataset_transitions": len(act), "fallback_steps": 0, "expert_steps": 0,
+                 "rollout_success": math.nan, "rollout_collision": math.nan,
+                 "val_loss": fit["val_loss"], **_rates(ev)}]
+        O, A, E = [obs], [act], [ep]
+        next_ep = int(ep.max()) + 1
+        bar = tqdm(range(1, int(d["iterations"]) + 1), desc="dagger", unit="it",
+                   disable=not progress)
+        for it in bar:
+            beta = beta_schedule(it, d["beta"], int(d["iterations"]))
+            stats = []
+            eps_bar = tqdm(range(int(d["episodes_per_iteration"])), desc=f"rollouts it{it}",
+                           unit="ep", disable=not progress, leave=False)
+            for k in eps_bar:
+                s = int(d["seed"]) + (it - 1) * int(d["episodes_per_iteration"]) + k
+                o, a, st = dagger_rollout(env, policy, expert, s, beta, rng, d["fallback"])
+                O.append(o)
+                A.append(a)
+                E.append(np.full(len(a), next_ep))
+                next_ep += 1
+                stats.append(st)
+            queries += sum(st["queries"] for st in stats)
+            all_o, all_a, all_e = np.concatenate(O), np.concatenate(A), np.concatenate(E)
+            fit = fit_bc(policy, all_o, all_a, all_e, cfg["training"], seed + it,
+                         epochs=int(d["epochs_per_iteration"]), progress=progress,
+                         desc=f"dagger it{it}", curve=curve, extra={"iteration": it})
+            ev = _evaluate(policy, env, cfg["eval"])
+            rows.append({"iteration": it, "beta": beta, "expert_queries": queries,
+                         "dataset_transitions": len(all_a),
+                         "fallback_steps": sum(st["fallback_steps"] for st in stats),
+                         "expert_steps": sum(st["expert_steps"] for st in stats),
+                         "rollout_success": float(np.mean([st["success"] for st in stats])),
+                         "rollout_collision": float(np.mean([st["collision"] for st in stats])),
+                         "val_loss": fit["val_loss"], **_rates(ev)})
+            bar.set_postfix(beta=f"{beta:.2f}", q=queries,
+                            succ=f"{rows[-1]['success_rate_passable']:.2f}",
+                            coll=f"{rows[-1]['collision_rate']:.2f}")
+            _write_csv(out_dir / "dagger_curve.csv", rows)
+            _write_csv(out_dir / "learning_curve.csv", curve)
+            # a usable checkpoint after every iteration (long runs may be stopped early)
+            _save(kind, policy, cfg, seed, out_dir,
+                  {**result, "expert_queries": queries, "iterations": rows, "fit": fit,
+                   "completed_iterations": it, "seconds": time.perf_counter() - t_start})
+        _plot_dagger(rows, meta.get("success_rate"), out_dir / "dagger_success_vs_queries.png")
+        result.update({"expert_queries": queries, "iterations": rows, "fit": fit,
+                       "completed_iterations": int(d["iterations"])})
+    else:
+        ev = _evaluate(policy, env, cfg["eval"])
+        result["validation_rollouts"] = _rates(ev)
+    result["seconds"] = time.perf_counter() - t_start
+    if hasattr(expert, "stats"):
+        try:
+            result["expert_stats"] = json.loads(json.dumps(expert.stats, default=str))
+        except (TypeError, ValueError):
+            pass
+    _write_csv(out_dir / "learning_curve.csv", curve)
+    return _save(kind, policy, cfg, seed, out_dir, result)
+
+
+def _rates(summary: dict[str, Any]) -> dict[str, Any]:
+    return {k: summary[k] for k in ("success_rate_passable", "success_rate_impassable",
+                                    "collision_rate", "compute_ms_mean")}
+
+
+def load(kind: Kind, path: str | Path, env: gym.Env | None = None) -> ImitationPolicy:
+    """Load a checkpoint written by :func:`train` (the ``.pt`` file or its directory)."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / f"{kind}.pt"
+    if not path.exists():
+        raise FileNotFoundError(f"model: no checkpoint at {path}")
+    if kind not in ("bc", "dagger"):
+        raise ValueError(f"kind: expected 'bc' or 'dagger', got {kind!r}")
+    ck = torch.load(path, map_location="cpu", weights_only=True)
+    # BC and DAgger checkpoints hold the same network, so either loads as either kind.
+    model = MLP(OBS_DIM, ACTION_DIM, list(ck["hidden"]), ck["activation"])
+    model.load_state_dict(ck["state_dict"])
+    model.eval()
+    return ImitationPolicy(model, Normalizer(ck["obs_mean"].numpy(), ck["obs_std"].numpy(),
+                                             clip=OBS_CLIP),
+                           Normalizer(ck["act_mean"].numpy(), ck["act_std"].numpy()))
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m baselines.imitation bc|dagger --config FILE --output DIR --seed S``."""
+    import argparse
+
+    import yaml
+
+    ap = argparse.ArgumentParser(prog="python -m baselines.imitation",
+                                 description="Train a BC or DAgger policy on the NMPC expert.")
+    ap.add_argument("kind", choices=["bc", "dagger"])
+    ap.add_argument("--config", type=Path, help="YAML (default configs/train/<kind>.yaml)")
+    ap.add_argument("--output", type=Path, help="checkpoint directory (default checkpoints/<kind>)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--expert", choices=["nmpc", "scripted"], help="override the config's expert")
+    args = ap.parse_args(argv)
+    config = yaml.safe_load((args.config or Path(f"configs/train/{args.kind}.yaml")).read_text())
+    if args.expert:
+        config["expert"] = args.expert
+    path = train(args.kind, config, args.output or Path(f"checkpoints/{args.kind}"), args.seed)
+    print(f"saved {path}")
+    print(json.dumps(json.loads(path.with_suffix(".json").read_text())["result"], indent=1,
+                     default=float)[:4000])
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,39 @@
+# DAgger on the NMPC expert: `morph-gym train dagger --config configs/train/dagger.yaml`
+# (baselines.imitation.train("dagger", cfg, out_dir, seed)). Iteration 0 is BC on the expert
+# dataset (shared with bc.yaml, so it is recorded once); iterations 1.. roll out the
+# beta-mixture, the expert labels every visited state, the learner is trained on the aggregate.
+# Every training seed is < 10000: the benchmark holds out 10000..10499.
+expert: nmpc
+env: {}
+dataset:
+  path: data/il/nmpc_part_*.npz   # the same expert data as bc.yaml
+  episodes: 100
+  seed: 0
+  save: null
+network:
+  hidden: [256, 256]
+  activation: tanh
+training:
+  lr: 1.0e-3
+  weight_decay: 0.0
+  batch_size: 256
+  epochs: 300                 # iteration 0 (BC)
+  val_fraction: 0.1
+  patience: 25
+  threads: 1
+eval:                         # validation rollouts after every iteration (success vs queries)
+  episodes: 100
+  seed: 9000
+dagger:
+  iterations: 4
+  episodes_per_iteration: 15  # iteration i uses seeds seed + (i-1)*15 + k
+  seed: 1000
+  epochs_per_iteration: 80    # further training on the aggregate (warm start, early stopping)
+  beta:                       # expert share of the executed actions in iteration i >= 1
+    schedule: exponential     # exponential: start * decay**(i-1) | linear: to 0 | constant
+    start: 0.5
+    decay: 0.5
+  fallback:                   # the expert's action is executed instead of the learner's when
+    enabled: true
+    max_deviation: 0.6        # |a_learner - a_expert|_inf > this (action units), or
+    min_clearance: 0.03       # the last step's clearance to a wall < this (m)

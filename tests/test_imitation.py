@@ -1,0 +1,245 @@
+"""Imitation learning: expert dataset (Minari field names), BC, DAgger, checkpoints.
+
+Fast: every test uses the scripted PD expert (``baselines.dataset.ScriptedExpert``) instead of the
+NMPC, a handful of episodes and one or two epochs, except the imitation-quality tests which train
+for real on a tiny problem and fail when the learner does not imitate.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+import yaml
+
+import morph_gym  # noqa: F401
+from baselines import dataset as ds
+from baselines import imitation as il
+
+ROOT = Path(__file__).resolve().parents[1]
+MINARI_FIELDS = ("observations", "actions", "rewards", "terminations", "truncations")
+
+
+@pytest.fixture(scope="module")
+def env():
+    return gym.make("MorphEntrance-v0")
+
+
+@pytest.fixture(scope="module")
+def expert(env):
+    return ds.ScriptedExpert(env)
+
+
+def tiny_config(**over):
+    cfg = {"expert": "scripted",
+           "dataset": {"episodes": 2, "seed": 0},
+           "network": {"hidden": [32, 32]},
+           "training": {"epochs": 1, "batch_size": 64, "patience": 1},
+           "eval": {"episodes": 1, "seed": 9000},
+           "dagger": {"iterations": 1, "episodes_per_iteration": 1, "seed": 1000,
+                      "epochs_per_iteration": 1}}
+    for k, v in over.items():
+        if isinstance(v, dict) and k != "env":
+            cfg.setdefault(k, {}).update(v)
+        else:
+            cfg[k] = v
+    return cfg
+
+
+# --- dataset ------------------------------------------------------------------------------------
+def test_dataset_one_episode_has_minari_fields(env, expert):
+    data = ds.generate_dataset(expert, 1, seed=3, env=env, progress=False)
+    for key in MINARI_FIELDS + ("episode_ids", "infos/is_success", "infos/clearance"):
+        assert key in data, key
+    T = int(data["episode_lengths"][0])
+    assert T >= 1
+    assert data["observations"].shape == (T + 1, 27)           # initial and final observation
+    assert data["actions"].shape == (T, 7) and data["actions"].dtype == np.float32
+    for k in ("rewards", "terminations", "truncations", "episode_ids"):
+        assert data[k].shape == (T,), k
+    assert data["infos/clearance"].shape == (T + 1,)            # reset info first, as in Minari
+    assert data["terminations"][-1] or data["truncations"][-1]
+    assert not (data["terminations"][:-1] | data["truncations"][:-1]).any()
+    assert (data["episode_ids"] == 0).all() and data["seeds"].tolist() == [3]
+    # the first observation is the reset observation of seed 3, the actions are the expert's
+    obs0, _ = env.reset(seed=3)
+    np.testing.assert_array_equal(data["observations"][0], obs0)
+    o, a, _ = ds.transitions(data)
+    np.testing.assert_allclose(expert.predict(o)[0], a, atol=1e-6)
+    meta = ds.metadata(data)
+    assert meta["transitions_per_second"] > 0 and meta["total_steps"] == T
+
+
+def test_dataset_save_load_concat_round_trip(tmp_path, env, expert):
+    a = ds.generate_dataset(expert, 2, seed=0, env=env, progress=False)
+    b = ds.generate_dataset(expert, 1, seed=2, env=env, progress=False)
+    path = ds.save_dataset(a, tmp_path / "demo")
+    assert path.suffix == ".npz"
+    back = ds.load_dataset(path)
+    for k in a:
+        np.testing.assert_array_equal(back[k], a[k])
+    both = ds.concat_datasets([a, b])
+    whole = ds.generate_dataset(expert, 3, seed=0, env=env, progress=False)
+    for k in ("observations", "actions", "episode_ids", "episode_lengths", "seeds"):
+        np.testing.assert_array_equal(both[k], whole[k])
+    eps = list(ds.episodes(both))
+    assert [e["seed"] for e in eps] == [0, 1, 2]
+    assert all(len(e["observations"]) == e["total_steps"] + 1 for e in eps)
+
+
+def test_dataset_cli(tmp_path, capsys):
+    out = tmp_path / "d.npz"
+    assert ds.main(["--episodes", "1", "--seed", "5", "--output", str(out),
+                    "--expert", "scripted"]) == 0
+    assert "transitions/s" in capsys.readouterr().out
+    assert ds.load_dataset(out)["seeds"].tolist() == [5]
+
+
+# --- building blocks ----------------------------------------------------------------------------
+def test_normalizer_round_trip():
+    rng = np.random.default_rng(0)
+    x = rng.normal(3.0, [0.5, 2.0, 0.0], size=(500, 3)).astype(np.float32)  # last dim constant
+    n = il.Normalizer.fit(x)
+    z = n.normalize(x)
+    np.testing.assert_allclose(z[:, :2].mean(0), 0.0, atol=1e-5)
+    np.testing.assert_allclose(z[:, :2].std(0), 1.0, atol=1e-4)
+    assert np.isfinite(n.normalize(x + 1.0)).all()             # floored std: no blow-up
+    np.testing.assert_allclose(n.denormalize(z), x, rtol=1e-5, atol=1e-5)
+
+
+def test_numpy_forward_matches_torch():
+    torch.manual_seed(0)
+    model = il.MLP(27, 7, [16, 8], "tanh")
+    pol = il.ImitationPolicy(model, il.Normalizer(np.zeros(27), np.ones(27)),
+                             il.Normalizer(np.zeros(7), np.full(7, 0.3)))
+    x = np.random.default_rng(1).normal(size=(20, 27)).astype(np.float32)
+    with torch.no_grad():
+        ref = np.clip(model(torch.from_numpy(x)).numpy() * 0.3, -1, 1)
+    np.testing.assert_allclose(pol.predict(x)[0], ref, atol=1e-5)
+
+
+def test_beta_schedule():
+    b = {"schedule": "exponential", "start": 0.5, "decay": 0.5}
+    assert [il.beta_schedule(i, b, 4) for i in (1, 2, 3)] == [0.5, 0.25, 0.125]
+    b = {"schedule": "linear", "start": 1.0, "decay": 0.0}
+    assert [il.beta_schedule(i, b, 3) for i in (1, 2, 3)] == [1.0, 0.5, 0.0]
+
+
+def test_config_is_checked():
+    with pytest.raises(ValueError, match="training.lrr"):
+        il.resolve_config({"training": {"lrr": 1.0}})
+    with pytest.raises(ValueError, match="held-out"):
+        il.resolve_config({"dataset": {"seed": 9990, "episodes": 20}})
+    for name in ("bc", "dagger"):                               # the shipped configs are valid
+        il.resolve_config(yaml.safe_load((ROOT / f"configs/train/{name}.yaml").read_text()))
+
+
+def test_fallback_hands_control_to_the_expert(env, expert):
+    class Crash(il.ImitationPolicy):                           # full thrust, rolled: crashes
+        def __init__(self):
+            pass
+
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            return np.array([1, 1, 0, 0, 0, 0, 0], np.float32), None
+
+    rng = np.random.default_rng(0)             # seed 5: the scripted expert passes it
+    _, _, off = il.dagger_rollout(env, Crash(), expert, 5, 0.0, rng, {"enabled": False})
+    o, a, on = il.dagger_rollout(env, Crash(), expert, 5, 0.0, rng,
+                                 {"enabled": True, "max_deviation": 0.5, "min_clearance": 0.0})
+    assert off["fallback_steps"] == 0 and off["collision"]
+    assert on["fallback_steps"] == on["steps"] and not on["collision"]
+    assert on["queries"] == len(a) == len(o) == on["steps"]     # every visited state labelled
+
+
+# --- training -----------------------------------------------------------------------------------
+def test_bc_one_epoch_then_load_and_predict(tmp_path, env, expert):
+    ckpt = il.train("bc", tiny_config(), tmp_path, seed=7, expert=expert, progress=False)
+    assert ckpt == tmp_path / "bc.pt" and ckpt.exists()
+    saved = json.loads((tmp_path / "bc.json").read_text())
+    assert saved["seed"] == 7 and saved["config"]["training"]["epochs"] == 1
+    assert saved["config"]["network"]["hidden"] == [32, 32]
+    rows = list(csv.DictReader((tmp_path / "learning_curve.csv").open()))
+    assert len(rows) == 1 and float(rows[0]["val_loss"]) > 0
+    policy = il.load("bc", ckpt, env)
+    policy.reset()
+    obs, _ = env.reset(seed=0)
+    a, state = policy.predict(obs, deterministic=True)
+    assert a.shape == (7,) and a.dtype == np.float32 and state is None
+    assert np.all(np.abs(a) <= 1)
+    batch, _ = policy.predict(np.stack([obs] * 5))
+    assert batch.shape == (5, 7)
+    np.testing.assert_allclose(batch[0], a, atol=1e-6)
+    assert il.load("bc", tmp_path, env).predict(obs)[0].tolist() == a.tolist()   # dir path
+    with pytest.raises(ValueError, match="obs"):
+        policy.predict(np.zeros(5))
+
+
+def test_dagger_one_iteration(tmp_path, env, expert):
+    ckpt = il.train("dagger", tiny_config(), tmp_path, seed=0, expert=expert, progress=False)
+    saved = json.loads((tmp_path / "dagger.json").read_text())
+    it = saved["result"]["iterations"]
+    assert [r["iteration"] for r in it] == [0, 1]
+    assert it[0]["expert_queries"] == saved["result"]["dataset_transitions"]
+    assert it[1]["expert_queries"] > it[0]["expert_queries"]
+    assert it[1]["dataset_transitions"] == it[1]["expert_queries"]   # every label is a query
+    assert it[1]["beta"] == 0.5
+    assert (tmp_path / "dagger_success_vs_queries.png").stat().st_size > 1000
+    rows = list(csv.DictReader((tmp_path / "dagger_curve.csv").open()))
+    assert len(rows) == 2
+    assert il.load("dagger", ckpt, env).predict(env.reset(seed=1)[0])[0].shape == (7,)
+
+
+def test_bc_learns_a_known_expert_to_low_loss():
+    """A learner that cannot imitate a smooth known expert fails this test."""
+    rng = np.random.default_rng(0)
+    W = rng.normal(0, 0.4, size=(7, 27)) / np.sqrt(27)
+    obs = rng.normal(0, 1, size=(4000, 27)).astype(np.float32)
+    act = np.tanh(obs @ W.T * 2.0).astype(np.float32)          # the "expert"
+    ep = np.arange(len(obs)) // 100                             # 40 pseudo-episodes
+    torch.manual_seed(0)
+    pol = il.ImitationPolicy(il.MLP(27, 7, [64, 64], "tanh"),
+                             il.Normalizer.fit(obs), il.Normalizer.fit(act))
+    train = {"lr": 3e-3, "weight_decay": 0.0, "batch_size": 128, "epochs": 60,
+             "val_fraction": 0.2, "patience": 10}
+    fit = il.fit_bc(pol, obs, act, ep, train, seed=0, progress=False)
+    test = rng.normal(0, 1, size=(1000, 27)).astype(np.float32)
+    err = np.mean((pol.predict(test)[0] - np.tanh(test @ W.T * 2.0)) ** 2)
+    baseline = np.mean((act.mean(0) - np.tanh(test @ W.T * 2.0)) ** 2)   # constant predictor
+    assert fit["val_loss"] < 0.02                               # standardised units
+    assert err < 0.02 * baseline
+
+
+def test_bc_imitates_the_scripted_expert_in_closed_loop(tmp_path):
+    """BC on 20 scripted episodes flies like the scripted expert on 20 unseen episodes (easy
+    curriculum level 0.3, where plain BC is enough; on the full task it is not, see DAgger)."""
+    from morph_gym.evaluate import evaluate
+
+    easy = {"overrides": {"randomization": {"difficulty": 0.3}}}
+    env = gym.make("MorphEntrance-v0", **easy)
+    expert = ds.ScriptedExpert(env)
+    cfg = tiny_config(env=easy, dataset={"episodes": 20, "seed": 0},
+                      network={"hidden": [128, 128]},
+                      training={"epochs": 40, "batch_size": 256, "patience": 8, "lr": 2e-3})
+    ckpt = il.train("bc", cfg, tmp_path, seed=0, expert=expert, progress=False)
+    ref, _ = evaluate(expert, 20, 9100, env=env, progress=False)
+    got, _ = evaluate(il.load("bc", ckpt, env), 20, 9100, env=env, progress=False)
+    assert ref["success_rate_passable"] >= 0.9
+    assert got["success_rate_passable"] >= ref["success_rate_passable"] - 0.15
+    assert got["collision_rate"] <= ref["collision_rate"] + 0.15
+
+
+def test_evaluate_cli_loads_imitation_checkpoints(tmp_path, env, expert):
+    import baselines
+
+    if not hasattr(baselines, "load_policy"):
+        pytest.skip("baselines.load_policy is not wired yet")
+    from morph_gym.evaluate import make_policy
+
+    ckpt = il.train("bc", tiny_config(), tmp_path, seed=0, expert=expert, progress=False)
+    pol = make_policy("bc", env, str(ckpt))
+    assert pol.predict(env.reset(seed=0)[0])[0].shape == (7,)
