@@ -145,6 +145,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="subset of " + ", ".join(DEFAULT_MODELS))
     ap.add_argument("--model", action="append", default=[], metavar="NAME=PATH",
                     help="override a checkpoint path, e.g. ppo=runs/ppo/seed_0")
+    ap.add_argument("--results", action="append", default=[], metavar="NAME=FILE.json",
+                    help="reuse a `morph-gym evaluate --output` run (same seed and episodes)")
     ap.add_argument("--out", type=Path, default=Path("docs/results"))
     args = ap.parse_args(argv)
     models = dict(DEFAULT_MODELS)
@@ -156,8 +158,20 @@ def main(argv: list[str] | None = None) -> int:
     unknown = [c for c in args.controllers if c not in models]
     if unknown:
         ap.error(f"--controllers: unknown {unknown}")
-    chosen = {c: models[c] for c in args.controllers}
+    reused: dict[str, Any] = {}
+    for item in args.results:
+        name, _, path = item.partition("=")
+        data = json.loads(Path(path).read_text())
+        if data.get("seed") != args.seed or data.get("episodes") != args.episodes:
+            ap.error(f"--results: {path} has seed {data.get('seed')} / {data.get('episodes')} "
+                     f"episodes, the benchmark {args.seed} / {args.episodes}")
+        data.pop("episode_results", None)
+        data["reused_from"] = path
+        reused[name] = data
+    chosen = {c: models[c] for c in args.controllers if c not in reused}
     results, skipped = run_benchmark(chosen, args.episodes, args.seed)
+    results = {c: reused.get(c) or results.get(c) for c in args.controllers
+               if c in reused or c in results}
     command = "morph-gym benchmark " + " ".join(argv if argv is not None else [])
     md = write_report(results, skipped, args.out, command.strip(), args.episodes, args.seed)
     print(md.read_text())

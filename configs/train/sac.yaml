@@ -1,7 +1,7 @@
 # SAC on MorphEntrance-v0 (rl-zoo style). `morph-gym train sac --config configs/train/sac.yaml`
 algo: sac
 torch_threads: 1             # see baselines/rl.py
-n_envs: 1
+n_envs: 4                     # 4 transitions per vector step
 total_timesteps: 300000
 policy: MlpPolicy
 policy_kwargs: {net_arch: [256, 256]}
@@ -13,7 +13,7 @@ hyperparams:
   tau: 0.005
   gamma: 0.99
   train_freq: 1
-  gradient_steps: 1
+  gradient_steps: 2           # 2 updates per 4 transitions (update-to-data 0.5, to fit the CPU budget)
   ent_coef: auto
 normalize: {norm_obs: true, norm_reward: false, clip_obs: 10.0}
 curriculum: {start: 0.2, end: 1.0, fraction: 0.6}
