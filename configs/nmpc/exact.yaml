@@ -20,6 +20,9 @@ paper:               # settings of the paper formulation (unused here)
   tighten: 0.0               # m: shrink the hole radius / half sizes and the width limit [choice]
   normalise: true            # scale every [h]_+ factor to ~1 inside the wall (Known facts, issue 3)
   penalty: 2000.0            # weight of the squared products in the penalty form
+  fold_distance: 0.0         # m: >0 folds u_r's arms ahead of a passable opening (remedy for the
+                             #    parking local minimum; 0 = the paper's u_r, always X)
+  fold_margin: 0.02
   multistart: false
 
 exact:
@@ -43,5 +46,6 @@ solver_options:
           lbfgs_memory: 20}
 
 timeout: 1.0                 # s per solve; a slower or failed solve falls back to the shifted plan
-warm_start: true
+warm_start: true             # from the previous plan, shifted one step
+warm_start_duals: true       # also its multipliers (IPOPT: shifted per stage; PANOC: as they are)
 codegen: true                # compile the problem's functions to C (cached on disk by content)

@@ -3,7 +3,7 @@
 # they come from the env's EnvConfig (configs/env/default.yaml). Load with
 # `NMPCPolicy.from_config("configs/nmpc/paper.yaml", env)`; keyword overrides win over this file.
 formulation: paper           # paper: centre-in-opening and width products of [h]_+ (penalty form)
-solver: panoc                # panoc (alpaqa, the paper's method) | ipopt | fatrop
+solver: ipopt                # ipopt | panoc (alpaqa, the paper's method; see docs/nmpc.md) | fatrop
 horizon: 40                  # N
 ts: 0.05                     # s, sampling time of the prediction model (RK4, as the env)
 
@@ -20,6 +20,10 @@ paper:
   tighten: 0.0               # m: shrink the hole radius / half sizes and the width limit [choice]
   normalise: true            # scale every [h]_+ factor to ~1 inside the wall (Known facts, issue 3)
   penalty: 2000.0            # weight of the squared products in the penalty form
+  fold_distance: 1.5         # m: within this distance of a passable opening u_r's arms fold to fit
+                             #    it. 0 = the paper's literal u_r (always X), which parks in front
+                             #    of the wall (the local minimum of issue 3, measured): [choice]
+  fold_margin: 0.02
   multistart: false          # the paper has no second start (set true to add the through-guess)
 
 exact:
@@ -40,5 +44,6 @@ solver_options:
           lbfgs_memory: 20}
 
 timeout: 1.0                 # s per solve; a slower or failed solve falls back to the shifted plan
-warm_start: true
+warm_start: true             # from the previous plan, shifted one step
+warm_start_duals: true       # also its multipliers (IPOPT: shifted per stage; PANOC: as they are)
 codegen: true                # compile the problem's functions to C (cached on disk by content)

@@ -75,6 +75,7 @@ class NMPCConfig:
     solver_options: dict[str, dict[str, Any]]
     timeout: float
     warm_start: bool
+    warm_start_duals: bool
     codegen: bool
     source: str = field(default="", compare=False)
 
@@ -96,6 +97,7 @@ class NMPCConfig:
                    weights=_weights(d["weights"]), paper=dict(d["paper"]), exact=dict(d["exact"]),
                    solver_options={k: dict(v) for k, v in d["solver_options"].items()},
                    timeout=float(d["timeout"]), warm_start=bool(d["warm_start"]),
+                   warm_start_duals=bool(d["warm_start_duals"]),
                    codegen=bool(d["codegen"]), source=source)
 
     def to_dict(self) -> dict[str, Any]:
@@ -103,7 +105,8 @@ class NMPCConfig:
                 "ts": self.ts, "weights": copy.deepcopy(self.weights),
                 "paper": dict(self.paper), "exact": dict(self.exact),
                 "solver_options": copy.deepcopy(self.solver_options), "timeout": self.timeout,
-                "warm_start": self.warm_start, "codegen": self.codegen}
+                "warm_start": self.warm_start, "warm_start_duals": self.warm_start_duals,
+                "codegen": self.codegen}
 
     def replace(self, **overrides: Any) -> "NMPCConfig":
         """A copy with (nested) overrides, e.g. ``cfg.replace(solver="ipopt")``."""

@@ -11,6 +11,7 @@ summary table (also written to ``docs/paper/summary.md``). The paper formulation
 time, the minimum clearance)::
 
     python -m morph_gym.nmpc.paper [--formulation exact paper] [--out docs/paper]
+    python -m morph_gym.nmpc.paper --random 20 --seed 0   # both formulations, random episodes
 """
 
 from __future__ import annotations
@@ -102,6 +103,70 @@ def run_scenario(policy: Any, name: str, seed: int = 0, through_collisions: bool
     }
     return {"log": {k: np.asarray(v) for k, v in log.items()}, "summary": summary,
             "scenario": sc, "dists": dists}
+
+
+def compare_random(formulations: list[str], episodes: int, seed: int,
+                   solver: str | None = None) -> list[dict[str, Any]]:
+    """Both formulations on the same seeded random ``MorphEntrance-v0`` episodes (honest checker).
+
+    Returns one row per formulation: success and collision rates on passable and impassable
+    episodes separately, the minimum clearance, and the solve times.
+    """
+    from morph_gym.nmpc import NMPCPolicy
+
+    rows = []
+    for form in formulations:
+        env = gym.make("MorphEntrance-v0")
+        over = {"solver": solver} if solver else {}
+        policy = NMPCPolicy.from_config(form, env, verbose=False, **over)
+        policy.reset_stats()
+        res = {True: [], False: []}
+        for ep in range(episodes):
+            obs, info = env.reset(seed=seed + ep)
+            policy.reset()
+            passable = bool(env.unwrapped.scenario.passable(env.unwrapped.cfg.vehicle))
+            min_clear, hit = math.inf, False
+            while True:
+                a, _ = policy.predict(obs, deterministic=True)
+                obs, _, term, trunc, info = env.step(a)
+                min_clear = min(min_clear, info["clearance"])
+                hit |= bool(info["collision"])
+                if term or trunc:
+                    break
+            res[passable].append((bool(info["is_success"]), hit, min_clear))
+            print(f"[compare] {form} episode {ep} (seed {seed + ep}, passable {passable}): "
+                  f"success {info['is_success']}, collision {hit}, min clearance "
+                  f"{min_clear:.3f}", file=sys.stderr, flush=True)
+        env.close()
+        st = policy.stats
+        row = {"formulation": form, "solver": policy.backend.name, "episodes": episodes,
+               "seed": seed, "solve_ms_mean": st["solve_ms_mean"],
+               "solve_ms_p95": st["solve_ms_p95"], "solve_ms_max": st["solve_ms_max"],
+               "fallbacks": st["fallbacks"]}
+        for key, name in ((True, "passable"), (False, "impassable")):
+            r = res[key]
+            row[f"{name}_episodes"] = len(r)
+            row[f"{name}_success"] = sum(x[0] for x in r)
+            row[f"{name}_collisions"] = sum(x[1] for x in r)
+            row[f"{name}_min_clearance"] = min((x[2] for x in r), default=math.nan)
+        rows.append(row)
+    return rows
+
+
+def compare_table(rows: list[dict[str, Any]]) -> str:
+    """Markdown table of :func:`compare_random`."""
+    out = ["| formulation | solver | passable: success / collisions / episodes | impassable: safe "
+           "stops / collisions / episodes | min clearance [cm] | solve mean / p95 / max [ms] "
+           "| fallbacks |", "|" + "---|" * 7]
+    for r in rows:
+        mc = min(r["passable_min_clearance"], r["impassable_min_clearance"]) \
+            if r["impassable_episodes"] else r["passable_min_clearance"]
+        out.append(f"| {r['formulation']} | {r['solver']} | {r['passable_success']} / "
+                   f"{r['passable_collisions']} / {r['passable_episodes']} | "
+                   f"{r['impassable_success']} / {r['impassable_collisions']} / "
+                   f"{r['impassable_episodes']} | {_fmt(mc, 100)} | {_fmt(r['solve_ms_mean'])} / "
+                   f"{_fmt(r['solve_ms_p95'])} / {_fmt(r['solve_ms_max'])} | {r['fallbacks']} |")
+    return "\n".join(out)
 
 
 def _opening_outline(e, n: int = 100):
@@ -206,10 +271,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=list(SCENARIOS))
     ap.add_argument("--out", default="docs/paper", help="figure directory")
     ap.add_argument("--no-figures", action="store_true")
+    ap.add_argument("--random", type=int, default=0, metavar="N",
+                    help="instead: compare the formulations on N seeded random episodes")
+    ap.add_argument("--seed", type=int, default=0, help="first seed of --random")
     args = ap.parse_args(argv)
     from morph_gym.nmpc import NMPCPolicy
 
     out = Path(args.out)
+    if args.random:
+        rows = compare_random(args.formulation, args.random, args.seed, args.solver)
+        text = compare_table(rows)
+        print(text)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "random.md").write_text(text + "\n")
+        (out / "random.json").write_text(json.dumps(rows, indent=1, default=float) + "\n")
+        return 0
     rows = []
     env = gym.make("MorphEntrancePaper-v0")
     for form in args.formulation:

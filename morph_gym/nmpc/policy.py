@@ -77,13 +77,13 @@ def obs_to_problem(obs: np.ndarray, env_cfg: EnvConfig, cfg: NMPCConfig
         ps[PS_A], ps[PS_B], ps[PS_HT] = 0.5 * o[17], 0.5 * o[18], 0.5 * o[19]
         dist = float(np.linalg.norm(o[12:15]))
         ps[PS_QC] = 1.0 if dist <= cfg.weights["centre_radius"] else 0.0
+        sec = cfg.exact if cfg.formulation == "exact" else cfg.paper
+        v = env_cfg.vehicle
+        passable = opening_passable(CYLINDER if o[15] > 0.5 else RECTANGLE, 0.5 * o[17],
+                                    0.5 * o[18], v.half_width, 0.5 * v.body_height, v.prop_radius)
+        if passable and dist <= float(sec["fold_distance"]) and o[12] > -0.5 * o[19]:
+            ps[PS_ARM] = fold_angle(0.5 * o[17], env_cfg, float(sec["fold_margin"]))
         if cfg.formulation == "exact":
-            v = env_cfg.vehicle
-            passable = opening_passable(CYLINDER if o[15] > 0.5 else RECTANGLE, 0.5 * o[17],
-                                        0.5 * o[18], v.half_width, 0.5 * v.body_height,
-                                        v.prop_radius)
-            if passable and dist <= cfg.exact["fold_distance"] and o[12] > -0.5 * o[19]:
-                ps[PS_ARM] = fold_angle(0.5 * o[17], env_cfg, cfg.exact["fold_margin"])
             if not passable and cfg.exact["hold_impassable"]:
                 # the vehicle cannot fit: aim at a hold point in front of the wall (in X)
                 stand = 0.5 * o[19] + float(cfg.exact["slab_margin"]) + v.front_extent \
@@ -130,9 +130,10 @@ class NMPCPolicy:
         self.reset()
 
     @classmethod
-    def from_config(cls, path: str | Path, env: Any, **overrides: Any) -> "NMPCPolicy":
+    def from_config(cls, path: str | Path, env: Any, verbose: bool = True,
+                    **overrides: Any) -> "NMPCPolicy":
         """Build from a YAML file (merged over the default) plus keyword overrides."""
-        return cls(env, config=load_nmpc_config(path, **overrides))
+        return cls(env, config=load_nmpc_config(path, **overrides), verbose=verbose)
 
     # ------------------------------------------------------------------------------------------
     def reset(self) -> None:
@@ -189,7 +190,12 @@ class NMPCPolicy:
         X = P.X[np.minimum(np.arange(N + 1) + a, N)].copy()
         X[:, :3] -= P.X[a, :3]           # move into the frame of the current position
         X[0] = x0
-        duals = P.duals if a == 1 and self.backend.name == "panoc" else None
+        duals = None
+        if a == 1 and self.cfg.warm_start_duals:
+            if self.backend.name == "panoc" and isinstance(P.duals, np.ndarray):
+                duals = P.duals
+            elif self.backend.name == "ipopt" and isinstance(P.duals, tuple):
+                duals = P.duals          # the backend shifts them by one stage
         return X, U, duals
 
     def _through_guess(self, x0: np.ndarray, ps: np.ndarray):

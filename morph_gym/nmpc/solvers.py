@@ -117,6 +117,33 @@ def _ms_nlp(ocp: OCP, for_fatrop: bool):
     return nlp, np.array(lbg), np.array(ubg), eq
 
 
+def _shift_maps(N: int, nG: int) -> tuple[np.ndarray, np.ndarray]:
+    """Index maps that shift the multipliers of constraints (g) and bounds (x) by one stage."""
+    nr = 6
+    starts, k0 = [], 0
+    for k in range(N):
+        size = NX + nr + (nG if k >= 1 else 0)
+        starts.append((k0, size))
+        k0 += size
+    term = (k0, nG)
+    gmap = []
+    for k in range(N):
+        src = min(k + 1, N - 1)
+        (a, na), (b, nb) = starts[k], starts[src]
+        if k == 0:                       # stage 0 has no geometry block: take gap + rates only
+            gmap += list(range(b, b + NX + nr))
+        else:
+            gmap += list(range(b, b + nb))
+    gmap += list(range(term[0], term[0] + term[1]))
+    step = NX + NU
+    xmap = []
+    for k in range(N):
+        src = min(k + 1, N - 1)
+        xmap += list(range(src * step, (src + 1) * step))
+    xmap += list(range(N * step, N * step + NX))
+    return np.array(gmap, dtype=int), np.array(xmap, dtype=int)
+
+
 def _content_key(*parts: Any) -> str:
     h = hashlib.sha256()
     for p in parts:
@@ -134,6 +161,9 @@ class MultipleShooting(Backend):
         t0 = time.perf_counter()
         nlp, self.lbg, self.ubg, eq = _ms_nlp(ocp, solver == "fatrop")
         self.nw = nlp["x"].shape[0]
+        nG = ocp.G.size1_out(0) if ocp.G is not None else 0
+        self.gmap, self.xmap = _shift_maps(ocp.N, nG)
+        assert self.gmap.size == self.lbg.size and self.xmap.size == self.nw
         opts = dict(cfg.solver_options.get(solver, {}))
         self.timeout = cfg.timeout
         if solver == "ipopt":
@@ -230,7 +260,9 @@ class MultipleShooting(Backend):
         w0 = np.clip(self.pack(X, U), lbx, ubx)
         args = dict(x0=w0, p=ps, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg)
         if duals is not None:
-            args["lam_g0"], args["lam_x0"] = duals
+            lam_g, lam_x = duals
+            args["lam_g0"], args["lam_x0"] = lam_g[self.gmap], lam_x[self.xmap]
+            args["lam_x0"][:NX] = 0.0
         t0 = time.perf_counter()
         sol = self.solver(**args)
         dt = time.perf_counter() - t0
@@ -261,12 +293,19 @@ class PanocBackend(Backend):
 
         t0 = time.perf_counter()
         N = ocp.N
-        U = ca.MX.sym("U", NU, N)
-        p = ca.MX.sym("p", NX + NPS)
+        o = dict(cfg.solver_options.get("panoc", {}))
+        sym = ca.SX if str(o.get("symbolic", "sx")).lower() == "sx" else ca.MX
+        U = sym.sym("U", NU, N)
+        p = sym.sym("p", NX + NPS)
         x0, ps = p[:NX], p[NX:]
-        roll = ocp.F.mapaccum("roll", N)
-        Xn = roll(x0, U)                                      # x_1 .. x_N
-        Xa = ca.horzcat(x0, Xn[:, :N - 1])                    # x_0 .. x_{N-1}
+        if sym is ca.SX:     # unrolled: slower to compile (once, cached), faster to run
+            xs = [x0]
+            for k in range(N):
+                xs.append(ocp.F(xs[-1], U[:, k]))
+            Xa, Xn = ca.horzcat(*xs[:N]), ca.horzcat(*xs[1:])
+        else:                # mapaccum: compiles in seconds
+            Xn = ocp.F.mapaccum("roll", N)(x0, U)              # x_1 .. x_N
+            Xa = ca.horzcat(x0, Xn[:, :N - 1])                # x_0 .. x_{N-1}
         Lm = ocp.L.map(N)
         Mm = ocp.M.map(N)
         Rm = ocp.R.map(N)
@@ -292,8 +331,7 @@ class PanocBackend(Backend):
             if self.verbose:
                 _log(f"panoc: building the {ocp.formulation} problem (alpaqa compiles once and "
                      f"caches it in {d}) ...")
-            self.problem = prob.compile(sym=ca.MX.sym)
-        o = dict(cfg.solver_options.get("panoc", {}))
+            self.problem = prob.compile(sym=sym.sym)
         tol = float(o.get("tolerance", 1e-3))
         self.panoc = alpaqa.PANOCSolver(
             {"stop_crit": alpaqa.FPRNorm, "max_iter": int(o.get("max_iter", 2000)),
@@ -309,7 +347,7 @@ class PanocBackend(Backend):
     def solve(self, x0, ps, guess=None) -> SolveResult:
         X, U, duals = guess
         self.problem.param = np.concatenate([x0, ps])
-        u0 = np.clip(U, self.ocp.u_lb, self.ocp.u_ub).ravel()
+        u0 = np.clip(U, self.ocp.u_lb, self.ocp.u_ub).ravel()      # column k = u_k
         y0 = duals if duals is not None else np.zeros(self.m_pen + self.m_alm)
         t0 = time.perf_counter()
         u, y, st = self.solver_alm(self.problem, u0, y0)
