@@ -178,7 +178,8 @@ def train(algo: str, config: dict[str, Any], out_dir: Path, seed: int,
                                             float(cur["fraction"]), total))
     if eval_cfg.get("freq", 0):
         callbacks.append(EvalCallback(
-            eval_env, n_eval_episodes=int(eval_cfg.get("episodes", 20)),
+            eval_env, callback_on_new_best=_SaveNormalization(out_dir / "best"),
+            n_eval_episodes=int(eval_cfg.get("episodes", 20)),
             eval_freq=max(1, int(eval_cfg["freq"]) // n_envs), log_path=str(out_dir),
             best_model_save_path=str(out_dir / "best"), deterministic=True, verbose=0))
     (out_dir / "config.yaml").write_text(yaml.safe_dump({"algo": algo, "seed": seed, **cfg},
@@ -195,6 +196,21 @@ def train(algo: str, config: dict[str, Any], out_dir: Path, seed: int,
         "seconds": elapsed, "machine": machine_description()}, indent=2))
     venv.close()
     return path
+
+
+class _SaveNormalization(BaseCallback):
+    """Save the VecNormalize statistics next to each new best model (EvalCallback's best/)."""
+
+    def __init__(self, path: Path):
+        super().__init__()
+        self.path = Path(path)
+
+    def _on_step(self) -> bool:
+        venv = self.model.get_vec_normalize_env()
+        if venv is not None:
+            self.path.mkdir(parents=True, exist_ok=True)
+            venv.save(str(self.path / "vecnormalize.pkl"))
+        return True
 
 
 class SB3Policy:
@@ -224,7 +240,10 @@ class SB3Policy:
 def load(algo: str, path: str | Path, env: gym.Env | None = None) -> SB3Policy:
     """Load ``model.zip`` (a file or its run directory) with its ``vecnormalize.pkl`` if present."""
     path = Path(path)
-    model_path = path / "model.zip" if path.is_dir() else path
+    if path.is_dir():
+        model_path = path / "model.zip" if (path / "model.zip").is_file() else path / "best_model.zip"
+    else:
+        model_path = path
     if not model_path.is_file():
         raise ValueError(f"--model: no SB3 model at {model_path}")
     model = ALGOS[algo].load(model_path, device="cpu")
