@@ -13,7 +13,7 @@ hyperparams:
   tau: 0.005
   gamma: 0.99
   train_freq: 1
-  gradient_steps: 2           # 2 updates per 4 transitions (update-to-data 0.5, to fit the CPU budget)
+  gradient_steps: 1           # 1 update per 4 transitions (update-to-data 0.25, to fit the CPU budget)
   ent_coef: auto
 normalize: {norm_obs: true, norm_reward: false, clip_obs: 10.0}
 curriculum: {start: 0.2, end: 1.0, fraction: 0.6}
