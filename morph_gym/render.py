@@ -13,7 +13,7 @@ from morph_gym.dynamics import vehicle_param_vector
 from morph_gym.entrances import Scenario
 from morph_gym.params import EnvConfig
 
-__all__ = ["Renderer", "save_animation", "plot_scenario"]
+__all__ = ["Renderer", "save_animation", "plot_scenario", "record_episode"]
 
 _WALL = "#555555"
 _BODY = "#1f77b4"
@@ -130,3 +130,26 @@ def save_animation(frames: Sequence[np.ndarray], path: str | Path, fps: int = 20
     else:
         raise ValueError(f"path: expected a .gif or .mp4 file, got {path.suffix!r}")
     return path
+
+
+def record_episode(env, policy, path: str | Path, seed: int | None = None, every: int = 1,
+                   max_steps: int = 10_000) -> Path:
+    """Fly one episode of ``env`` (made with ``render_mode="rgb_array"``) with ``policy`` (anything
+    with ``predict(obs, deterministic=True)``) and save every ``every``-th frame as GIF/MP4."""
+    if env.render_mode != "rgb_array":
+        raise ValueError("env: make it with render_mode='rgb_array' to record an episode")
+    if every < 1:
+        raise ValueError(f"every: must be >= 1, got {every}")
+    obs, _ = env.reset(seed=seed)
+    if hasattr(policy, "reset"):
+        policy.reset()
+    frames = [env.render()]
+    for t in range(max_steps):
+        action, _ = policy.predict(obs, deterministic=True)
+        obs, _, term, trunc, _ = env.step(action)
+        if (t + 1) % every == 0 or term or trunc:
+            frames.append(env.render())
+        if term or trunc:
+            break
+    dt = getattr(env.unwrapped, "cfg").sim.dt
+    return save_animation(frames, path, fps=max(1, int(round(1.0 / (dt * every)))))

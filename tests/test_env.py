@@ -147,6 +147,13 @@ def test_render_rgb_array(tmp_path):
         frames.append(env.render())
     assert frames[0].ndim == 3 and frames[0].shape[2] == 3 and frames[0].dtype == np.uint8
     assert save_animation(frames, tmp_path / "ep.gif").stat().st_size > 0
+    from morph_gym.evaluate import RandomPolicy
+    from morph_gym.render import record_episode
+    out = record_episode(env, RandomPolicy(env.action_space), tmp_path / "rec.gif", seed=1,
+                         every=5, max_steps=20)
+    assert out.stat().st_size > 0
+    with pytest.raises(ValueError, match="frames"):
+        save_animation([], tmp_path / "x.gif")
     env.close()
 
 
