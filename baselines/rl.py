@@ -25,7 +25,8 @@ import torch
 import yaml
 from gymnasium.vector import AutoresetMode
 from stable_baselines3 import PPO, SAC, TD3
-from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
+from stable_baselines3.common.callbacks import (BaseCallback, CallbackList, CheckpointCallback,
+                                                EvalCallback)
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
@@ -171,7 +172,10 @@ def train(algo: str, config: dict[str, Any], out_dir: Path, seed: int,
                         policy_kwargs=cfg.get("policy_kwargs"), device="cpu", **hyper)
     model.set_logger(configure(str(out_dir), ["csv"]))
 
-    callbacks: list[BaseCallback] = []
+    # periodic snapshots (with normalisation statistics) so an interrupted run keeps a model
+    callbacks: list[BaseCallback] = [CheckpointCallback(
+        save_freq=max(1, total // 10 // n_envs), save_path=str(out_dir / "snapshots"),
+        name_prefix="model", save_vecnormalize=True)]
     cur = cfg.get("curriculum")
     if cur:
         callbacks.append(CurriculumCallback(float(cur["start"]), float(cur["end"]),
