@@ -3,7 +3,7 @@
 # they come from the env's EnvConfig (configs/env/default.yaml). Load with
 # `NMPCPolicy.from_config("configs/nmpc/paper.yaml", env)`; keyword overrides win over this file.
 formulation: exact           # exact: every body corner and arm tip inside the opening while in the slab
-solver: ipopt                # ipopt | fatrop | panoc (alpaqa)
+solver: fatrop               # fatrop | ipopt | panoc (alpaqa); fatrop was the fastest correct one (docs/nmpc.md)
 horizon: 40                  # N
 ts: 0.05                     # s, sampling time of the prediction model (RK4, as the env)
 

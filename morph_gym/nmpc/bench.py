@@ -4,7 +4,8 @@ For each (formulation, solver) pair, in one run and one process: build the solve
 the first time, timed), build it again from the on-disk cache (the "cached start", timed), then
 fly paper scenario 1 (``spherical``, or ``--scenario``) closed loop in the env and report the
 per-solve time (mean / p95 / max), iterations, fallbacks, and the honest outcome (entrances passed,
-collision, minimum clearance). Single-threaded (``OMP_NUM_THREADS=1`` etc. are set before the
+collision, minimum clearance; the paper formulation is flown through its collisions, as in
+:mod:`morph_gym.nmpc.paper`). Single-threaded (``OMP_NUM_THREADS=1`` etc. are set before the
 numerical libraries load). Targets from issue 3: mean <= 3 ms, p95 <= 5 ms, max <= 10 ms.
 
     python -m morph_gym.nmpc.bench [--pairs exact:ipopt paper:panoc ...] [--scenario spherical]
@@ -25,12 +26,12 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import gymnasium as gym  # noqa: E402
-import numpy as np  # noqa: E402
 
 import morph_gym  # noqa: E402,F401
 
 __all__ = ["main", "machine"]
 
+_COMPILED = {True: "yes", False: "no, cached", None: "alpaqa cache"}
 DEFAULT_PAIRS = ("exact:ipopt", "exact:fatrop", "paper:panoc", "paper:ipopt")
 
 
@@ -59,42 +60,40 @@ def bench_pair(formulation: str, solver: str, scenario: str, codegen: bool = Tru
     t0 = time.perf_counter()
     pol = NMPCPolicy.from_config(formulation, env, solver=solver, codegen=codegen)
     first = time.perf_counter() - t0
+    compiled = pol.backend.compiled
     clear_backend_cache()
     t0 = time.perf_counter()
     pol = NMPCPolicy.from_config(formulation, env, solver=solver, codegen=codegen)
     cached = time.perf_counter() - t0
-    obs, info = env.reset(seed=0)
-    pol.reset()
-    pol.reset_stats()
-    min_clear, collision = np.inf, False
-    for _ in range(env.spec.max_episode_steps):
-        a, _ = pol.predict(obs, deterministic=True)
-        obs, _, term, trunc, info = env.step(a)
-        min_clear = min(min_clear, info["clearance"])
-        collision |= bool(info["collision"])
-        if term or trunc:
-            break
     env.close()
+    from morph_gym.nmpc.paper import run_scenario
+
+    # the paper formulation is flown through collisions so that it is timed on the whole scenario
+    run = run_scenario(pol, scenario, through_collisions=formulation == "paper")
+    summ = run["summary"]
     st = pol.stats
     return {"formulation": formulation, "solver": solver, "codegen": codegen,
-            "first_build_s": first, "cached_build_s": cached, "solves": st["solves"],
+            "first_build_s": first, "first_build_compiled": compiled,
+            "cached_build_s": cached, "solves": st["solves"],
             "mean_ms": st["solve_ms_mean"], "p95_ms": st["solve_ms_p95"],
             "max_ms": st["solve_ms_max"], "iterations_mean": st["iterations_mean"],
-            "fallbacks": st["fallbacks"], "passed": int(info["entrances_passed"]),
-            "collision": collision, "min_clearance_m": float(min_clear),
-            "success": bool(info["is_success"])}
+            "fallbacks": st["fallbacks"], "passed": summ["passed"],
+            "collision": summ["collision"], "min_clearance_m": summ["min_clearance"],
+            "success": summ["success"], "failures": st["failures"]}
 
 
 def table(rows: list[dict]) -> str:
     """Markdown table of the results."""
-    out = ["| formulation | solver | first build [s] | cached start [s] | solves | mean [ms] "
-           "| p95 [ms] | max [ms] | iters | fallbacks | passed | collision | min clearance [cm] |",
+    out = ["| formulation | solver | first build [s] (compiled?) | cached start [s] | solves "
+           "| mean [ms] | p95 [ms] | max [ms] | iters | fallbacks | passed | collision "
+           "| min clearance [cm] |",
            "|" + "---|" * 13]
     for r in rows:
         if "error" in r:
             out.append(f"| {r['formulation']} | {r['solver']} | error: {r['error']} |" + " |" * 10)
             continue
-        out.append(f"| {r['formulation']} | {r['solver']} | {r['first_build_s']:.1f} | "
+        out.append(f"| {r['formulation']} | {r['solver']} | {r['first_build_s']:.1f} "
+                   f"({_COMPILED[r['first_build_compiled']]}) | "
                    f"{r['cached_build_s']:.1f} | {r['solves']} | {r['mean_ms']:.1f} | "
                    f"{r['p95_ms']:.1f} | {r['max_ms']:.1f} | {r['iterations_mean']:.1f} | "
                    f"{r['fallbacks']} | {r['passed']} | {r['collision']} | "
@@ -111,7 +110,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scenario", default="spherical")
     ap.add_argument("--no-codegen", action="store_true", help="interpret the CasADi functions")
     ap.add_argument("--json", help="also write the rows to this JSON file")
+    ap.add_argument("--fresh-cache", action="store_true",
+                    help="compile into an empty temporary cache (measures first-compile times)")
     args = ap.parse_args(argv)
+    if args.fresh_cache:
+        import tempfile
+
+        os.environ["MORPH_GYM_CACHE_DIR"] = tempfile.mkdtemp(prefix="morph_gym_cache_")
+        os.environ.pop("ALPAQA_CACHE_DIR", None)
     rows = []
     print(f"machine: {machine()}", flush=True)
     for pair in args.pairs:

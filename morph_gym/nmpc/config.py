@@ -82,7 +82,8 @@ class NMPCConfig:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], source: str = "") -> "NMPCConfig":
         if d["formulation"] not in FORMULATIONS:
-            raise ValueError(f"formulation: expected one of {FORMULATIONS}, got {d['formulation']!r}")
+            raise ValueError(f"formulation: expected one of {FORMULATIONS}, "
+                             f"got {d['formulation']!r}")
         if d["solver"] not in SOLVERS:
             raise ValueError(f"solver: expected one of {SOLVERS}, got {d['solver']!r}")
         n = d["horizon"]

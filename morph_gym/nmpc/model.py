@@ -14,8 +14,8 @@ Optimal-control structure shared by every backend (all functions of one stage ``
   one step because their change is bounded by ``servo_rate * ts``);
 * stage parameters ``ps`` (12): goal (3), entrance: cylinder flag, centre (3), half width along y,
   half height along z, half thickness, centre-term flag, arm reference (pi/4 = X in the paper;
-  the exact formulation may fold it ahead of a narrow opening). Positions are relative to the vehicle at the
-  time of the solve (the observation is relative), so ``x_0`` has ``p = 0``.
+  the exact formulation may fold it ahead of a narrow opening). Positions are relative to the
+  vehicle at the time of the solve (the observation is relative), so ``x_0`` has ``p = 0``.
 
 Cost: ``sum_k L(x_k, u_k) + sum_{k>=1} M(x_k)`` with ``L = |u - u_r|^2_Qu + |u - u_prev|^2_Qdu``
 and ``M = |x - x_r|^2_Qx + flag |p - p_obs|^2_Qc``: the paper's cost, term by term.

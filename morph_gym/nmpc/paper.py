@@ -4,11 +4,12 @@ Runs scenario 1 (``spherical``), scenario 2 from all three starts (``impassable-
 scenario 3 (``rectangular``) with each requested formulation, judged by the env's honest checker;
 saves, per scenario and formulation, the paper's figures (3-D path with the entrances, top view,
 roll/pitch/thrust against time, distance to each entrance against time, ``r_front``/``r_rear``
-against time with the opening width, plus the honest clearance) as ``docs/paper/<formulation>_<scenario>.png``, and prints a
-summary table (also written to ``docs/paper/summary.md``). The paper formulation is flown
-*through* collisions (see :func:`run_scenario`) so that the table shows both what the paper claims
-(entrances passed, width at each crossing) and what the honest checker finds (collision, its first
-time, the minimum clearance)::
+against time with the opening width, plus the honest clearance) as
+``docs/paper/<formulation>_<scenario>.png``, and prints a summary table (also written to
+``docs/paper/summary.md``). The paper formulation is flown *through* collisions (see
+:func:`run_scenario`) so that the table shows both what the paper claims (entrances passed, width
+at each crossing) and what the honest checker finds (collision, its first time, the minimum
+clearance)::
 
     python -m morph_gym.nmpc.paper [--formulation exact paper] [--out docs/paper]
     python -m morph_gym.nmpc.paper --random 20 --seed 0   # both formulations, random episodes
@@ -85,9 +86,10 @@ def run_scenario(policy: Any, name: str, seed: int = 0, through_collisions: bool
     st = policy.stats
     x = S[:, 0]
     wmax = np.maximum(np.asarray(log["width_front"]), np.asarray(log["width_rear"]))
-    widths = []
+    widths = []      # width at the crossing: centre within the slab widened by one sample
+    step = max(float(np.abs(np.diff(x)).max()) if x.size > 1 else 0.0, 1e-3)
     for e in sc.entrances:
-        near = np.abs(x - e.center[0]) <= 0.5 * e.thickness + cfg.vehicle.front_extent
+        near = np.abs(x - e.center[0]) <= 0.5 * e.thickness + step
         widths.append(float(wmax[near].max()) if near.any() else math.nan)
     dists = [np.linalg.norm(S[:, :3] - np.asarray(e.center), axis=1) for e in sc.entrances]
     summary = {
@@ -211,7 +213,8 @@ def plot_run(run: dict[str, Any], path: Path) -> None:
             ax.fill_between([e.x_front, e.x_back], lo, hi, color="0.4")
     ax.plot(g[:, 0], g[:, 1], "g*", ms=10)
     ax.set_ylim(S[:, 1].min() - 0.8, S[:, 1].max() + 0.8)
-    ax.set_xlabel("x [m]"), ax.set_ylabel("y [m]"), ax.set_title("top view (wall cut at z of centre)")
+    ax.set_xlabel("x [m]"), ax.set_ylabel("y [m]")
+    ax.set_title("top view (wall cut at z of centre)")
     ax = fig.add_subplot(2, 3, 3)
     ax.plot(t, S[:, 6], label="roll phi")
     ax.plot(t, S[:, 7], label="pitch theta")
@@ -247,7 +250,7 @@ def _fmt(x: float, scale: float = 1.0, nd: int = 1) -> str:
 def table(rows: list[dict[str, Any]]) -> str:
     """The summary table as Markdown."""
     head = ("| scenario | formulation | solver | passed | success | collision | min clearance [cm] "
-            "| width at entrance / opening [m] | min dist to entrance [m] | time to goal [s] "
+            "| width at crossing / opening [m] | min dist to entrance [m] | time to goal [s] "
             "| first collision [s] | solve mean / p95 / max [ms] | fallbacks |")
     out = [head, "|" + "---|" * 13]
     for r in rows:
@@ -255,7 +258,8 @@ def table(rows: list[dict[str, Any]]) -> str:
         d = ", ".join(f"{v:.2f}" for v in r["min_distance_to_entrance"])
         out.append(f"| {r['scenario']} | {r['formulation']} | {r['solver']} | "
                    f"{r['passed']}/{r['entrances']} | {r['success']} | {r['collision']} | "
-                   f"{_fmt(r['min_clearance'], 100)} | {w} | {d} | {_fmt(r['time_to_goal'], 1, 2)} | "
+                   f"{_fmt(r['min_clearance'], 100)} | {w} | {d} | "
+                   f"{_fmt(r['time_to_goal'], 1, 2)} | "
                    f"{_fmt(r['first_collision'], 1, 2)} | "
                    f"{_fmt(r['solve_ms_mean'])} / {_fmt(r['solve_ms_p95'])} / "
                    f"{_fmt(r['solve_ms_max'])} | {r['fallbacks']} |")

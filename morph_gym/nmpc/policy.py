@@ -23,7 +23,7 @@ import numpy as np
 from morph_gym.core import OBS_DIM, action_to_command, command_to_action
 from morph_gym.entrances import CYLINDER, RECTANGLE, opening_passable
 from morph_gym.nmpc.config import NMPCConfig, load_nmpc_config
-from morph_gym.nmpc.model import (NO_ENTRANCE, NPS, NU, NX, PS_A, PS_B, PS_CENTRE, PS_CYL,
+from morph_gym.nmpc.model import (NO_ENTRANCE, NPS, NX, PS_A, PS_B, PS_CENTRE, PS_CYL,
                                   PS_GOAL, PS_HT, PS_QC, PS_ARM, build_ocp)
 from morph_gym.nmpc.solvers import Backend, SolveResult, make_backend
 from morph_gym.params import EnvConfig
@@ -165,7 +165,7 @@ class NMPCPolicy:
                 "fallbacks": int(self.fallbacks), "failures": dict(self.failures),
                 "backend": self.backend.name, "formulation": self.cfg.formulation,
                 "build_seconds": float(self.backend.build_seconds),
-                "compiled": bool(self.backend.compiled)}
+                "compiled": self.backend.compiled}
 
     # ------------------------------------------------------------------------------------------
     def _is_new_episode(self, obs: np.ndarray) -> bool:

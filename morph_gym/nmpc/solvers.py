@@ -17,7 +17,6 @@ import subprocess
 import sys
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import casadi as ca
@@ -129,7 +128,7 @@ def _shift_maps(N: int, nG: int) -> tuple[np.ndarray, np.ndarray]:
     gmap = []
     for k in range(N):
         src = min(k + 1, N - 1)
-        (a, na), (b, nb) = starts[k], starts[src]
+        b, nb = starts[src]
         if k == 0:                       # stage 0 has no geometry block: take gap + rates only
             gmap += list(range(b, b + NX + nr))
         else:
@@ -343,6 +342,7 @@ class PanocBackend(Backend):
                      "print_interval": 0}
         self.solver_alm = alpaqa.ALMSolver(self.almp, self.panoc)
         self.build_seconds = time.perf_counter() - t0
+        self.compiled = None          # alpaqa decides (and prints) whether its cache had it
 
     def solve(self, x0, ps, guess=None) -> SolveResult:
         X, U, duals = guess
