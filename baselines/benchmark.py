@@ -24,29 +24,30 @@ from morph_gym.evaluate import evaluate, make_policy
 
 __all__ = ["DEFAULT_MODELS", "run_benchmark", "write_report", "main"]
 
-# controller -> checkpoint (None: needs none)
-DEFAULT_MODELS: dict[str, str | None] = {
-    "nmpc": None,
-    "ppo": "checkpoints/ppo",
-    "sac": "checkpoints/sac",
-    "td3": "checkpoints/td3",
-    "bc": "checkpoints/bc",
-    "dagger": "checkpoints/dagger",
-    "random": None,
+# controller -> (policy kind, checkpoint); None: needs none
+DEFAULT_MODELS: dict[str, tuple[str, str | None]] = {
+    "nmpc": ("nmpc", None),
+    "dagger": ("dagger", "checkpoints/dagger"),
+    "bc": ("bc", "checkpoints/bc"),
+    "ppo": ("ppo", "checkpoints/ppo"),
+    "ppo_penalty50": ("ppo", "checkpoints/ppo_penalty50"),
+    "sac": ("sac", "checkpoints/sac"),
+    "td3": ("td3", "checkpoints/td3"),
+    "random": ("random", None),
 }
 
 
-def run_benchmark(controllers: dict[str, str | None], episodes: int, seed: int,
+def run_benchmark(controllers: dict[str, tuple[str, str | None]], episodes: int, seed: int,
                   env_kwargs: dict[str, Any] | None = None) -> tuple[dict[str, Any], list[str]]:
     """Evaluate each controller; returns ({name: summary}, [skipped with reason])."""
     results, skipped = {}, []
-    for name, model in controllers.items():
+    for name, (kind, model) in controllers.items():
         if model is not None and not Path(model).exists():
             skipped.append(f"{name}: no checkpoint at {model}")
             continue
         env = gym.make("MorphEntrance-v0", **(env_kwargs or {}))
         try:
-            policy = make_policy(name, env, model)
+            policy = make_policy(kind, env, model)
         except (ImportError, ValueError) as e:
             skipped.append(f"{name}: {e}")
             continue
@@ -137,6 +138,16 @@ def write_report(results: dict[str, Any], skipped: list[str], out_dir: Path, com
     return md
 
 
+def _one_thread() -> None:
+    """Time every controller on one thread (torch defaults to all cores; CasADi uses one)."""
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:  # pragma: no cover
+        pass
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="morph-gym benchmark", description=__doc__.split("\n")[0])
     ap.add_argument("--episodes", type=int, default=500)
@@ -149,12 +160,13 @@ def main(argv: list[str] | None = None) -> int:
                     help="reuse a `morph-gym evaluate --output` run (same seed and episodes)")
     ap.add_argument("--out", type=Path, default=Path("docs/results"))
     args = ap.parse_args(argv)
+    _one_thread()
     models = dict(DEFAULT_MODELS)
     for item in args.model:
         name, _, path = item.partition("=")
         if name not in models or not path:
             ap.error(f"--model: expected NAME=PATH with NAME in {sorted(models)}, got {item!r}")
-        models[name] = path
+        models[name] = (models[name][0], path)
     unknown = [c for c in args.controllers if c not in models]
     if unknown:
         ap.error(f"--controllers: unknown {unknown}")

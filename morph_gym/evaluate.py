@@ -196,6 +196,16 @@ def make_policy(name: str, env: gym.Env, model: str | None = None) -> Policy:
     return POLICY_LOADERS[name](env, model)
 
 
+def _one_thread() -> None:
+    """Time every controller on one thread (torch defaults to all cores; CasADi uses one)."""
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:  # pragma: no cover
+        pass
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="morph-gym evaluate",
                                  description="Evaluate a controller on seeded episodes.")
@@ -208,6 +218,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--difficulty", type=float, help="randomisation difficulty in [0, 1]")
     ap.add_argument("--output", type=Path, help="write summary + episodes as JSON")
     args = ap.parse_args(argv)
+    _one_thread()
     kwargs: dict[str, Any] = {}
     if args.scenario:
         kwargs["scenario"] = args.scenario

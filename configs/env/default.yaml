@@ -40,9 +40,11 @@ sim:
 
 reward:
   progress: 10.0                # per metre of progress towards the active target
-  pass_bonus: 5.0               # per entrance passed
-  goal_bonus: 20.0              # on reaching the final goal
-  collision: 50.0               # penalty on collision, ground contact or leaving the flight box
+  pass_bonus: 20.0              # per entrance passed
+  goal_bonus: 30.0              # on reaching the final goal
+  collision: 10.0               # penalty on collision, ground contact or leaving the flight box
+                                # (50 with pass 5 / goal 20 taught PPO to stop before every wall:
+                                # docs/rl.md)
   morph: 0.05                   # cost per rad^2 (mean over arms) away from the X configuration
   effort: 0.01                  # cost on |action|^2 (normalised action)
   smooth: 0.05                  # cost on |action - previous action|^2 (normalised action)

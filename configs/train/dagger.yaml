@@ -25,8 +25,8 @@ eval:                         # validation rollouts after every iteration (succe
   episodes: 100
   seed: 9000
 dagger:
-  iterations: 4
-  episodes_per_iteration: 15  # iteration i uses seeds seed + (i-1)*15 + k
+  iterations: 5
+  episodes_per_iteration: 10  # iteration i uses seeds seed + (i-1)*10 + k
   seed: 1000
   epochs_per_iteration: 80    # further training on the aggregate (warm start, early stopping)
   beta:                       # expert share of the executed actions in iteration i >= 1
@@ -37,3 +37,4 @@ dagger:
     enabled: true
     max_deviation: 0.6        # |a_learner - a_expert|_inf > this (action units), or
     min_clearance: 0.03       # the last step's clearance to a wall < this (m)
+  save_data: null             # npz path for the aggregated (observation, expert label) pairs

@@ -1,4 +1,6 @@
 # PPO on MorphEntrance-v0 (rl-zoo style). `morph-gym train ppo --config configs/train/ppo.yaml`
+# The curriculum starts from openings wider than the X configuration (difficulty 0) and reaches the
+# full randomisation at 80 % of the run.
 algo: ppo
 torch_threads: 1             # see baselines/rl.py
 n_envs: 32                    # native batched env; one compiled step for all of them
@@ -18,6 +20,6 @@ hyperparams:
   ent_coef: 0.0
   max_grad_norm: 0.5
 normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0, gamma: 0.99}
-curriculum: {start: 0.2, end: 1.0, fraction: 0.6}   # difficulty from 0.2 to 1 over 60 % of the run
+curriculum: {start: 0.0, end: 1.0, fraction: 0.8}
 eval: {freq: 100000, episodes: 50, seed: 5000, difficulty: 1.0}
 env: {}

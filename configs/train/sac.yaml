@@ -2,7 +2,7 @@
 algo: sac
 torch_threads: 1             # see baselines/rl.py
 n_envs: 4                     # 4 transitions per vector step
-total_timesteps: 300000
+total_timesteps: 100000      # what fit the 2-core budget next to the other runs
 policy: MlpPolicy
 policy_kwargs: {net_arch: [256, 256]}
 hyperparams:
@@ -16,6 +16,6 @@ hyperparams:
   gradient_steps: 1           # 1 update per 4 transitions (update-to-data 0.25, to fit the CPU budget)
   ent_coef: auto
 normalize: {norm_obs: true, norm_reward: false, clip_obs: 10.0}
-curriculum: {start: 0.2, end: 1.0, fraction: 0.6}
+curriculum: {start: 0.0, end: 1.0, fraction: 0.8}
 eval: {freq: 50000, episodes: 50, seed: 5000, difficulty: 1.0}
 env: {}

@@ -1,7 +1,6 @@
-# PPO with reward shaping and a longer curriculum: the ablation against configs/train/ppo.yaml,
-# whose PPO learned to stop safely in front of every wall. Here a collision costs less and passing
-# pays more, and the curriculum starts from openings wider than the X configuration.
-# `morph-gym train ppo --config configs/train/ppo_shaped.yaml`
+# Ablation: PPO with the first reward weights (collision 50, pass 5, goal 20) and a curriculum
+# from difficulty 0.2 over 60 % of the run. It learned to stop safely in front of every wall
+# (docs/rl.md). `morph-gym train ppo --config configs/train/ppo_penalty50.yaml`
 algo: ppo
 torch_threads: 1             # see baselines/rl.py
 n_envs: 32                    # native batched env; one compiled step for all of them
@@ -21,8 +20,8 @@ hyperparams:
   ent_coef: 0.0
   max_grad_norm: 0.5
 normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0, gamma: 0.99}
-curriculum: {start: 0.0, end: 1.0, fraction: 0.8}
+curriculum: {start: 0.2, end: 1.0, fraction: 0.6}   # difficulty from 0.2 to 1 over 60 % of the run
 eval: {freq: 100000, episodes: 50, seed: 5000, difficulty: 1.0}
 env:
   overrides:
-    reward: {collision: 10.0, pass_bonus: 20.0, goal_bonus: 30.0}
+    reward: {collision: 50.0, pass_bonus: 5.0, goal_bonus: 20.0}
