@@ -43,7 +43,7 @@ solver_options:
   ipopt: {max_iter: 100, tol: 1.0e-4, acceptable_tol: 1.0e-2}
   fatrop: {max_iter: 100, tol: 1.0e-4, mu_init: 1.0e-3}   # mu_init: 27 -> 19 iterations a step
   panoc: {tolerance: 1.0e-3, max_iter: 2000, alm_max_iter: 20, initial_penalty: 1.0e4,
-          lbfgs_memory: 20}
+          lbfgs_memory: 20, symbolic: sx}   # sx: unrolled (slow compile, fast run) | mx
 
 timeout: 1.0                 # s per solve; a slower or failed solve falls back to the shifted plan
 warm_start: true             # from the previous plan, shifted one step
