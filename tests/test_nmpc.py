@@ -91,6 +91,8 @@ def test_action_in_space_and_stats(expert, expert_env):
         assert state is None and a.shape == (7,) and a.dtype == np.float32
         assert expert_env.action_space.contains(a)
         obs, *_ = expert_env.step(a)
+    a1, _ = expert.predict(obs[None, :], episode_start=np.array([False]))
+    assert a1.shape == (1, 7) and a1.dtype == np.float32
     st = expert.stats
     for k in ("solve_ms_mean", "solve_ms_p95", "solve_ms_max", "fallbacks", "iterations_mean"):
         assert k in st

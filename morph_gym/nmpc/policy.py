@@ -271,8 +271,16 @@ class NMPCPolicy:
 
     def predict(self, obs: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[np.ndarray, None]:
-        """The action (float32, (7,), in [-1, 1]) for one observation; SB3 signature."""
+        """The action (float32, (7,), in [-1, 1]) for one observation; SB3 signature.
+
+        A batch of one observation (shape ``(1, 27)``, as from a one-env VecEnv) gives ``(1, 7)``;
+        the controller keeps one warm start, so it serves one env at a time.
+        """
         obs = np.asarray(obs, dtype=float)
+        if obs.ndim == 2 and obs.shape[0] == 1:
+            start = None if episode_start is None else np.asarray(episode_start).reshape(-1)[:1]
+            a, _ = self.predict(obs[0], state, start, deterministic)
+            return a[None, :], None
         if episode_start is not None and bool(np.any(episode_start)):
             self.reset()
         elif self._is_new_episode(obs):
