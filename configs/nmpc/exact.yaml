@@ -48,4 +48,6 @@ solver_options:
 timeout: 1.0                 # s per solve; a slower or failed solve falls back to the shifted plan
 warm_start: true             # from the previous plan, shifted one step
 warm_start_duals: true       # also its multipliers (IPOPT: shifted per stage; PANOC: as they are)
+accept_feasible: true        # a non-converged multiple-shooting iterate that satisfies every
+feasibility_tol: 1.0e-6      #   constraint to this tolerance is used (safe, if not optimal)
 codegen: true                # compile the problem's functions to C (cached on disk by content)

@@ -77,6 +77,8 @@ class NMPCConfig:
     warm_start: bool
     warm_start_duals: bool
     codegen: bool
+    accept_feasible: bool
+    feasibility_tol: float
     source: str = field(default="", compare=False)
 
     @classmethod
@@ -99,6 +101,8 @@ class NMPCConfig:
                    solver_options={k: dict(v) for k, v in d["solver_options"].items()},
                    timeout=float(d["timeout"]), warm_start=bool(d["warm_start"]),
                    warm_start_duals=bool(d["warm_start_duals"]),
+                   accept_feasible=bool(d["accept_feasible"]),
+                   feasibility_tol=float(d["feasibility_tol"]),
                    codegen=bool(d["codegen"]), source=source)
 
     def to_dict(self) -> dict[str, Any]:
@@ -107,7 +111,8 @@ class NMPCConfig:
                 "paper": dict(self.paper), "exact": dict(self.exact),
                 "solver_options": copy.deepcopy(self.solver_options), "timeout": self.timeout,
                 "warm_start": self.warm_start, "warm_start_duals": self.warm_start_duals,
-                "codegen": self.codegen}
+                "codegen": self.codegen, "accept_feasible": self.accept_feasible,
+                "feasibility_tol": self.feasibility_tol}
 
     def replace(self, **overrides: Any) -> "NMPCConfig":
         """A copy with (nested) overrides, e.g. ``cfg.replace(solver="ipopt")``."""

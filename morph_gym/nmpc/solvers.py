@@ -184,6 +184,8 @@ class MultipleShooting(Backend):
             sopts = {"fatrop": fo, "structure_detection": "auto", "equality": eq,
                      "print_time": False, "error_on_fail": False}
         self.sopts = sopts
+        self.accept_feasible = cfg.accept_feasible
+        self.feas_tol = cfg.feasibility_tol
         self.solver = self._compile(nlp, solver, sopts)
         self.build_seconds = time.perf_counter() - t0
 
@@ -268,12 +270,18 @@ class MultipleShooting(Backend):
         st = self.solver.stats()
         status = str(st.get("return_status", "unknown"))
         ok = bool(st.get("success", False)) or status in ("Solved_To_Acceptable_Level",)
-        Xs, Us = self.unpack(np.asarray(sol["x"]).ravel())
+        w = np.asarray(sol["x"]).ravel()
+        gv = np.asarray(sol["g"]).ravel()
+        viol = float(max(np.max(self.lbg - gv, initial=0.0), np.max(gv - self.ubg, initial=0.0),
+                         np.max(lbx - w, initial=0.0), np.max(w - ubx, initial=0.0)))
+        if not ok and self.accept_feasible and np.isfinite(viol) and viol <= self.feas_tol:
+            ok, status = True, f"feasible ({status})"     # safe, if not optimal: use it
+        Xs, Us = self.unpack(w)
         it = int(st.get("iter_count", st.get("iterations", {}).get("iter_count", -1))
                  if isinstance(st.get("iterations"), dict) else st.get("iter_count", -1))
         return SolveResult(Xs, Us, ok, status, it, dt,
                            (np.asarray(sol["lam_g"]).ravel(), np.asarray(sol["lam_x"]).ravel()),
-                           float(sol["f"]))
+                           float(sol["f"]), {"violation": viol})
 
 
 # --------------------------------------------------------------------------------------------
