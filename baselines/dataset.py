@@ -126,14 +126,15 @@ class ScriptedExpert:
         return self._one(o), None
 
 
-def make_expert(name: str, env: gym.Env) -> Any:
-    """The expert by name: ``"nmpc"`` (``morph_gym.nmpc.NMPCPolicy``) or ``"scripted"``."""
+def make_expert(name: str, env: gym.Env, **options: Any) -> Any:
+    """The expert by name: ``"nmpc"`` (``morph_gym.nmpc.NMPCPolicy(env, **options)``, e.g.
+    ``solver="ipopt"``) or ``"scripted"`` (:class:`ScriptedExpert`)."""
     if name == "nmpc":
         from morph_gym.nmpc import NMPCPolicy
 
-        return NMPCPolicy(env, verbose=False)
+        return NMPCPolicy(env, verbose=False, **options)
     if name == "scripted":
-        return ScriptedExpert(env)
+        return ScriptedExpert(env, **options)
     raise ValueError(f"expert: unknown expert {name!r} (expected 'nmpc' or 'scripted')")
 
 

@@ -1,6 +1,7 @@
 """Imitation learners on torch: behaviour cloning (BC) and DAgger, imitating the NMPC expert.
 
->>> ckpt = train("bc", yaml.safe_load(open("configs/train/bc.yaml")), Path("checkpoints/bc"), seed=0)
+>>> cfg = yaml.safe_load(open("configs/train/bc.yaml"))
+>>> ckpt = train("bc", cfg, Path("checkpoints/bc"), seed=0)
 >>> policy = load("bc", ckpt, env)
 >>> action, _ = policy.predict(obs, deterministic=True)
 
@@ -38,7 +39,7 @@ import json
 import math
 import time
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Callable, Literal
 
 import gymnasium as gym
 import numpy as np
@@ -50,10 +51,10 @@ import morph_gym  # noqa: F401  (registers the ids)
 from baselines.dataset import (concat_datasets, generate_dataset, load_dataset, make_expert,
                                metadata, save_dataset)
 from baselines.dataset import transitions as dataset_transitions
-from morph_gym.core import ACTION_DIM, OBS_DIM
+from morph_gym.core import ACTION_DIM, OBS_DIM, OBS_FIELDS
 
-__all__ = ["Normalizer", "MLP", "ImitationPolicy", "fit_bc", "beta_schedule", "dagger_rollout",
-           "train", "load", "DEFAULTS", "TRAINING_SEED_LIMIT"]
+__all__ = ["Normalizer", "MLP", "mirror", "field_mask", "ImitationPolicy", "fit_bc",
+           "beta_schedule", "dagger_rollout", "train", "load", "DEFAULTS", "TRAINING_SEED_LIMIT"]
 
 TRAINING_SEED_LIMIT = 10_000        # the benchmark's held-out seeds start here
 OBS_CLIP = 10.0                     # standardised observations are clipped to +-10
@@ -61,14 +62,15 @@ Kind = Literal["bc", "dagger"]
 
 DEFAULTS: dict[str, Any] = {
     "expert": "nmpc",
+    "expert_options": {},                        # keyword overrides for the expert (NMPC config)
     "env": {},                                   # gym.make kwargs, e.g. {"overrides": {...}}
     "dataset": {"path": None, "episodes": 100, "seed": 0, "save": None},
-    "network": {"hidden": [256, 256], "activation": "tanh"},
+    "network": {"hidden": [256, 256], "activation": "tanh", "drop_fields": []},
     "training": {"lr": 1e-3, "weight_decay": 0.0, "batch_size": 256, "epochs": 200,
-                 "val_fraction": 0.1, "patience": 20, "threads": 1},
+                 "val_fraction": 0.1, "patience": 20, "threads": 1, "mirror": False},
     "eval": {"episodes": 50, "seed": 9000},
     "dagger": {"iterations": 5, "episodes_per_iteration": 20, "seed": 1000,
-               "epochs_per_iteration": 60,
+               "epochs_per_iteration": 60, "save_data": None, "drop_failed_labels": False,
                "beta": {"schedule": "exponential", "start": 0.5, "decay": 0.5},
                "fallback": {"enabled": True, "max_deviation": 0.6, "min_clearance": 0.03}},
 }
@@ -79,7 +81,7 @@ def _merge(base: dict[str, Any], over: dict[str, Any] | None, where: str = "") -
     for k, v in (over or {}).items():
         if k not in base:
             raise ValueError(f"config: unknown key {where + k!r} (expected one of {sorted(base)})")
-        if isinstance(base[k], dict) and k not in ("env",) and isinstance(v, dict):
+        if isinstance(base[k], dict) and k not in ("env", "expert_options") and isinstance(v, dict):
             out[k] = _merge(base[k], v, where + k + ".")
         else:
             out[k] = copy.deepcopy(v)
@@ -106,6 +108,7 @@ def resolve_config(config: dict[str, Any] | None) -> dict[str, Any]:
         if end > TRAINING_SEED_LIMIT:
             raise ValueError(f"{key}: training seeds reach {end - 1}, into the benchmark's "
                              f"held-out seeds (>= {TRAINING_SEED_LIMIT})")
+    field_mask(cfg["network"]["drop_fields"])
     if cfg["network"]["activation"] not in _ACTIVATIONS:
         raise ValueError(f"network.activation: expected one of {sorted(_ACTIVATIONS)}, got "
                          f"{cfg['network']['activation']!r}")
@@ -113,6 +116,42 @@ def resolve_config(config: dict[str, Any] | None) -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------------------------------------
+def field_mask(drop_fields: list[str] | tuple[str, ...]) -> np.ndarray:
+    """A (27,) float32 mask: 0 on the named :data:`morph_gym.core.OBS_FIELDS`, 1 elsewhere."""
+    names = [n for n, _ in OBS_FIELDS]
+    mask = np.ones(OBS_DIM, np.float32)
+    start = 0
+    for name, size in OBS_FIELDS:
+        if name in drop_fields:
+            mask[start:start + size] = 0.0
+        start += size
+    bad = sorted(set(drop_fields) - set(names))
+    if bad:
+        raise ValueError(f"network.drop_fields: unknown fields {bad} (expected some of {names})")
+    return mask
+
+
+# The task is symmetric under the mirror y -> -y (dynamics, costs, randomisation ranges and flight
+# box all are): lateral offsets, lateral velocity and roll change sign, and the arms swap sides
+# (1 <-> 4 front, 2 <-> 3 rear, same angles; morph_gym.arms.arm_tips).
+_OBS_NEG = np.array([1, 4, 6, 13, 21])
+_OBS_PERM = np.arange(OBS_DIM)
+_OBS_PERM[8:12] = [11, 10, 9, 8]
+_OBS_PERM[23:27] = [26, 25, 24, 23]
+_ACT_PERM = np.array([0, 1, 2, 6, 5, 4, 3])
+
+
+def mirror(obs: np.ndarray, act: np.ndarray | None = None):
+    """The mirror image (y -> -y) of observations ``(n, 27)`` and, if given, actions ``(n, 7)``."""
+    o = np.asarray(obs)[..., _OBS_PERM].copy()
+    o[..., _OBS_NEG] *= -1
+    if act is None:
+        return o
+    a = np.asarray(act)[..., _ACT_PERM].copy()
+    a[..., 1] *= -1
+    return o, a
+
+
 class Normalizer:
     """Per-dimension standardisation ``(x - mean) / std``.
 
@@ -177,9 +216,12 @@ class ImitationPolicy:
     ``[-1, 1]`` of shape ``(7,)`` or ``(n, 7)``. Stateless (``reset()`` does nothing).
     """
 
-    def __init__(self, model: MLP, obs_norm: Normalizer, act_norm: Normalizer):
+    def __init__(self, model: MLP, obs_norm: Normalizer, act_norm: Normalizer,
+                 drop_fields: list[str] | tuple[str, ...] = ()):
         self.model = model
         self.obs_norm, self.act_norm = obs_norm, act_norm
+        self.drop_fields = list(drop_fields)
+        self.mask = field_mask(self.drop_fields)
         self.refresh()
 
     def refresh(self) -> None:
@@ -192,6 +234,10 @@ class ImitationPolicy:
     def reset(self) -> None:
         """Stateless; present for the policy protocol."""
 
+    def features(self, obs: np.ndarray) -> np.ndarray:
+        """The network input: standardised, clipped observation with dropped fields zeroed."""
+        return self.obs_norm.normalize(obs) * self.mask
+
     def predict(self, obs: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[np.ndarray, None]:
         """The action(s) for ``obs`` (27,) or (n, 27); SB3 signature."""
@@ -199,7 +245,7 @@ class ImitationPolicy:
         single = o.ndim == 1
         if o.shape[-1] != OBS_DIM or o.ndim not in (1, 2):
             raise ValueError(f"obs: expected shape ({OBS_DIM},) or (n, {OBS_DIM}), got {o.shape}")
-        h = self.obs_norm.normalize(o.reshape(-1, OBS_DIM))
+        h = self.features(o.reshape(-1, OBS_DIM))
         for i, (w, b) in enumerate(zip(self._w, self._b)):
             h = h @ w + b
             if i < len(self._w) - 1:
@@ -236,7 +282,11 @@ def fit_bc(policy: ImitationPolicy, obs: np.ndarray, act: np.ndarray, ep_ids: np
     rng = np.random.default_rng(seed)
     torch.manual_seed(seed)
     tr, va = _split_by_episode(np.asarray(ep_ids), float(t["val_fraction"]), rng)
-    x = torch.from_numpy(policy.obs_norm.normalize(obs))
+    if t.get("mirror", False):         # mirrored copies stay on their episode's side of the split
+        mo, ma = mirror(obs, act)
+        obs, act = np.concatenate([obs, mo]), np.concatenate([act, ma])
+        tr, va = np.concatenate([tr, tr + len(mo)]), np.concatenate([va, va + len(mo)])
+    x = torch.from_numpy(policy.features(obs))
     y = torch.from_numpy(policy.act_norm.normalize(act))
     model = policy.model
     opt = torch.optim.Adam(model.parameters(), lr=float(t["lr"]),
@@ -297,8 +347,8 @@ def beta_schedule(iteration: int, beta: dict[str, Any], iterations: int) -> floa
 
 
 def dagger_rollout(env: gym.Env, learner: ImitationPolicy, expert: Any, seed: int, beta: float,
-                   rng: np.random.Generator, fallback: dict[str, Any]
-                   ) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+                   rng: np.random.Generator, fallback: dict[str, Any],
+                   drop_failed: bool = False) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
     """One DAgger episode: the mixture acts, the expert labels every visited state.
 
     Returns ``(observations, expert_actions, stats)`` with ``stats`` counting expert queries,
@@ -308,11 +358,14 @@ def dagger_rollout(env: gym.Env, learner: ImitationPolicy, expert: Any, seed: in
     if hasattr(expert, "reset"):
         expert.reset()
     use_fb = bool(fallback.get("enabled", False))
+    fails0 = getattr(expert, "fallbacks", None)
     dev_max = float(fallback.get("max_deviation", math.inf))
     clear_min = float(fallback.get("min_clearance", -math.inf))
     clearance = float(info["clearance"])
     O, A = [], []
-    st = {"queries": 0, "expert_steps": 0, "fallback_steps": 0, "steps": 0, "expert_ms": 0.0}
+    st = {"queries": 0, "expert_steps": 0, "fallback_steps": 0, "steps": 0, "expert_ms": 0.0,
+          "failed_labels": 0}
+    keep: list[bool] = []
     collided = False
     while True:
         t0 = time.perf_counter()
@@ -320,6 +373,11 @@ def dagger_rollout(env: gym.Env, learner: ImitationPolicy, expert: Any, seed: in
         st["expert_ms"] += (time.perf_counter() - t0) * 1e3
         a_exp = np.asarray(a_exp, dtype=np.float32).reshape(-1)
         st["queries"] += 1
+        fails = getattr(expert, "fallbacks", None)   # the NMPC counts its failed solves
+        failed = fails is not None and fails0 is not None and fails > fails0
+        fails0 = fails
+        st["failed_labels"] += int(failed)
+        keep.append(not (failed and drop_failed))
         O.append(obs)
         A.append(a_exp)
         a_l, _ = learner.predict(obs)
@@ -337,13 +395,15 @@ def dagger_rollout(env: gym.Env, learner: ImitationPolicy, expert: Any, seed: in
             break
     st["success"] = bool(info["is_success"]) and not collided
     st["collision"] = collided
-    return np.asarray(O, np.float32), np.asarray(A, np.float32), st
+    k = np.asarray(keep, bool)
+    return np.asarray(O, np.float32)[k], np.asarray(A, np.float32)[k], st
 
 
 # ---------------------------------------------------------------------------------------------
 def _new_policy(obs: np.ndarray, act: np.ndarray, network: dict[str, Any]) -> ImitationPolicy:
     model = MLP(OBS_DIM, ACTION_DIM, list(network["hidden"]), network["activation"])
-    return ImitationPolicy(model, Normalizer.fit(obs, clip=OBS_CLIP), Normalizer.fit(act))
+    return ImitationPolicy(model, Normalizer.fit(obs, clip=OBS_CLIP), Normalizer.fit(act),
+                           network.get("drop_fields", []))
 
 
 def _dataset_files(path: str | None) -> list[Path]:
@@ -356,7 +416,7 @@ def _dataset_files(path: str | None) -> list[Path]:
     return [Path(path)] if Path(path).exists() else []
 
 
-def _expert_dataset(cfg: dict[str, Any], env: gym.Env, expert: Any, progress: bool
+def _expert_dataset(cfg: dict[str, Any], env: gym.Env, expert: Callable[[], Any], progress: bool
                     ) -> dict[str, np.ndarray]:
     d = cfg["dataset"]
     files = _dataset_files(d["path"])
@@ -379,7 +439,8 @@ def _expert_dataset(cfg: dict[str, Any], env: gym.Env, expert: Any, progress: bo
                     "episode_lengths": lengths, "seeds": data["seeds"][: int(d["episodes"])],
                     "metadata": data["metadata"]}
         return data
-    data = generate_dataset(expert, int(d["episodes"]), int(d["seed"]), env=env, progress=progress)
+    data = generate_dataset(expert(), int(d["episodes"]), int(d["seed"]), env=env,
+                            progress=progress)
     target = d["save"] or (d["path"] if d["path"] and not any(c in d["path"] for c in "*?[")
                            else None)
     if target:
@@ -414,7 +475,8 @@ def _save(kind: str, policy: ImitationPolicy, cfg: dict[str, Any], seed: int, ou
                 "act_mean": torch.from_numpy(policy.act_norm.mean),
                 "act_std": torch.from_numpy(policy.act_norm.std),
                 "hidden": [int(h) for h in cfg["network"]["hidden"]],
-                "activation": cfg["network"]["activation"]}, path)
+                "activation": cfg["network"]["activation"],
+                "drop_fields": list(policy.drop_fields)}, path)
     (out_dir / f"{kind}.json").write_text(json.dumps(
         {"kind": kind, "seed": seed, "config": cfg, "result": result,
          "torch": torch.__version__}, indent=2, default=float))
@@ -463,10 +525,15 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
     out_dir.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(int(cfg["training"]["threads"]))
     env = gym.make("MorphEntrance-v0", **cfg["env"])
-    if expert is None:
-        expert = make_expert(cfg["expert"], env)
+    made: list[Any] = [expert]
+
+    def get_expert() -> Any:          # built only when needed (not for BC on a saved dataset)
+        if made[0] is None:
+            made[0] = make_expert(cfg["expert"], env, **cfg["expert_options"])
+        return made[0]
+
     t_start = time.perf_counter()
-    data = _expert_dataset(cfg, env, expert, progress)
+    data = _expert_dataset(cfg, env, get_expert, progress)
     meta = metadata(data) if "metadata" in data else {}
     obs, act, ep = dataset_transitions(data)
     policy = _new_policy(obs, act, cfg["network"])
@@ -489,6 +556,7 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
         rows = [{"iteration": 0, "beta": 1.0, "expert_queries": queries,
                  "dataset_transitions": len(act), "fallback_steps": 0, "expert_steps": 0,
                  "rollout_success": math.nan, "rollout_collision": math.nan,
+                 "expert_ms_per_query": meta.get("expert_compute_ms_mean", math.nan),
                  "val_loss": fit["val_loss"], **_rates(ev)}]
         O, A, E = [obs], [act], [ep]
         next_ep = int(ep.max()) + 1
@@ -501,7 +569,8 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
                            unit="ep", disable=not progress, leave=False)
             for k in eps_bar:
                 s = int(d["seed"]) + (it - 1) * int(d["episodes_per_iteration"]) + k
-                o, a, st = dagger_rollout(env, policy, expert, s, beta, rng, d["fallback"])
+                o, a, st = dagger_rollout(env, policy, get_expert(), s, beta, rng,
+                                          d["fallback"], bool(d["drop_failed_labels"]))
                 O.append(o)
                 A.append(a)
                 E.append(np.full(len(a), next_ep))
@@ -516,15 +585,21 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
             rows.append({"iteration": it, "beta": beta, "expert_queries": queries,
                          "dataset_transitions": len(all_a),
                          "fallback_steps": sum(st["fallback_steps"] for st in stats),
+                         "failed_labels": sum(st["failed_labels"] for st in stats),
                          "expert_steps": sum(st["expert_steps"] for st in stats),
                          "rollout_success": float(np.mean([st["success"] for st in stats])),
                          "rollout_collision": float(np.mean([st["collision"] for st in stats])),
+                         "expert_ms_per_query": sum(st["expert_ms"] for st in stats)
+                         / max(1, sum(st["queries"] for st in stats)),
                          "val_loss": fit["val_loss"], **_rates(ev)})
             bar.set_postfix(beta=f"{beta:.2f}", q=queries,
                             succ=f"{rows[-1]['success_rate_passable']:.2f}",
                             coll=f"{rows[-1]['collision_rate']:.2f}")
             _write_csv(out_dir / "dagger_curve.csv", rows)
             _write_csv(out_dir / "learning_curve.csv", curve)
+            if d["save_data"]:                 # the aggregate (expert data + DAgger labels)
+                np.savez_compressed(d["save_data"], observations=all_o, actions=all_a,
+                                    episode_ids=all_e)
             # a usable checkpoint after every iteration (long runs may be stopped early)
             _save(kind, policy, cfg, seed, out_dir,
                   {**result, "expert_queries": queries, "iterations": rows, "fit": fit,
@@ -536,6 +611,7 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
         ev = _evaluate(policy, env, cfg["eval"])
         result["validation_rollouts"] = _rates(ev)
     result["seconds"] = time.perf_counter() - t_start
+    expert = made[0]
     if hasattr(expert, "stats"):
         try:
             result["expert_stats"] = json.loads(json.dumps(expert.stats, default=str))
@@ -566,7 +642,8 @@ def load(kind: Kind, path: str | Path, env: gym.Env | None = None) -> ImitationP
     model.eval()
     return ImitationPolicy(model, Normalizer(ck["obs_mean"].numpy(), ck["obs_std"].numpy(),
                                              clip=OBS_CLIP),
-                           Normalizer(ck["act_mean"].numpy(), ck["act_std"].numpy()))
+                           Normalizer(ck["act_mean"].numpy(), ck["act_std"].numpy()),
+                           ck.get("drop_fields", []))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -123,6 +123,41 @@ def test_numpy_forward_matches_torch():
     np.testing.assert_allclose(pol.predict(x)[0], ref, atol=1e-5)
 
 
+def _mirror_scenario(sc):
+    sc = json.loads(json.dumps(sc))
+    sc["start"]["position"][1] *= -1
+    sc["start"]["velocity"][1] *= -1
+    sc["start"]["arms"] = sc["start"]["arms"][::-1]
+    for g in sc["goals"]:
+        g[1] *= -1
+    for e in sc["entrances"]:
+        e["center"][1] *= -1
+    sc.pop("name", None)
+    return sc
+
+
+@pytest.mark.parametrize("seed", [3, 8])
+def test_mirror_augmentation_is_a_symmetry_of_the_env(seed):
+    """Flying the mirrored scenario with mirrored actions gives the mirrored observations."""
+    env = gym.make("MorphEntrance-v0")
+    obs, info = env.reset(seed=seed)
+    twin = gym.make("MorphEntrance-v0", scenario=_mirror_scenario(info["scenario"]))
+    mobs, _ = twin.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    a = np.zeros(7, np.float32)
+    for _ in range(40):
+        np.testing.assert_allclose(mobs, il.mirror(obs[None])[0], atol=1e-5)
+        a = np.clip(0.8 * a + 0.2 * rng.uniform(-1, 1, 7), -1, 1).astype(np.float32)
+        a[3:] = np.abs(a[3:])                         # keep the arms between X and H
+        obs, _, term, _, info = env.step(a)
+        mobs, _, mterm, _, minfo = twin.step(il.mirror(obs[None] * 0, a[None])[1][0])
+        assert term == mterm and info["clearance"] == pytest.approx(minfo["clearance"], abs=1e-6)
+        if term:
+            break
+    o, a = il.mirror(*il.mirror(obs[None], a[None]))           # an involution
+    np.testing.assert_array_equal(o[0], obs)
+
+
 def test_beta_schedule():
     b = {"schedule": "exponential", "start": 0.5, "decay": 0.5}
     assert [il.beta_schedule(i, b, 4) for i in (1, 2, 3)] == [0.5, 0.25, 0.125]
@@ -154,6 +189,27 @@ def test_fallback_hands_control_to_the_expert(env, expert):
     assert off["fallback_steps"] == 0 and off["collision"]
     assert on["fallback_steps"] == on["steps"] and not on["collision"]
     assert on["queries"] == len(a) == len(o) == on["steps"]     # every visited state labelled
+
+
+def test_failed_expert_solves_are_not_used_as_labels(env, expert):
+    class Flaky:                                   # an expert whose every third solve fails
+        def __init__(self):
+            self.fallbacks, self.n = 0, 0
+
+        def reset(self):
+            pass
+
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            self.n += 1
+            self.fallbacks += self.n % 3 == 0
+            return expert.predict(obs)
+
+    rng = np.random.default_rng(0)
+    o, a, st = il.dagger_rollout(env, expert, Flaky(), 5, 1.0, rng, {}, drop_failed=True)
+    assert st["failed_labels"] == st["queries"] // 3 > 0
+    assert len(o) == len(a) == st["queries"] - st["failed_labels"]
+    o, a, st = il.dagger_rollout(env, expert, Flaky(), 5, 1.0, rng, {}, drop_failed=False)
+    assert len(a) == st["queries"]
 
 
 # --- training -----------------------------------------------------------------------------------

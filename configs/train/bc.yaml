@@ -20,6 +20,7 @@ training:
   val_fraction: 0.1           # share of the *episodes* held out for validation
   patience: 25                # early stopping: epochs without a better validation loss
   threads: 1                  # torch threads (the machine is shared)
+  mirror: false               # add the mirror image (y -> -y) of every state (a symmetry)
 eval:                         # closed-loop validation rollouts after training (learner alone)
   episodes: 100
   seed: 9000                  # seeds 9000..9099: disjoint from training and benchmark seeds

@@ -3,6 +3,9 @@
 # dataset (shared with bc.yaml, so it is recorded once); iterations 1.. roll out the
 # beta-mixture, the expert labels every visited state, the learner is trained on the aggregate.
 # Every training seed is < 10000: the benchmark holds out 10000..10499.
+# This file reproduces checkpoints/dagger/dagger.pt. The variant in
+# checkpoints/dagger/tight_fallback_mirror/ used mirror: true, iterations: 3, seed: 2000,
+# decay: 0.6, max_deviation: 0.15, min_clearance: 0.1 (it did worse; docs/imitation.md).
 expert: nmpc
 env: {}
 dataset:
@@ -21,6 +24,7 @@ training:
   val_fraction: 0.1
   patience: 25
   threads: 1
+  mirror: false               # add the mirror image (y -> -y) of every labelled state
 eval:                         # validation rollouts after every iteration (success vs queries)
   episodes: 100
   seed: 9000
@@ -37,4 +41,4 @@ dagger:
     enabled: true
     max_deviation: 0.6        # |a_learner - a_expert|_inf > this (action units), or
     min_clearance: 0.03       # the last step's clearance to a wall < this (m)
-  save_data: null             # npz path for the aggregated (observation, expert label) pairs
+  save_data: null             # npz file for the aggregate (observations, expert labels)
