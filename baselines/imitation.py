@@ -536,6 +536,7 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
     data = _expert_dataset(cfg, env, get_expert, progress)
     meta = metadata(data) if "metadata" in data else {}
     obs, act, ep = dataset_transitions(data)
+    torch.manual_seed(seed)                       # the initial weights follow the seed too
     policy = _new_policy(obs, act, cfg["network"])
     curve: list[dict[str, Any]] = []
     fit = fit_bc(policy, obs, act, ep, cfg["training"], seed, progress=progress,

@@ -235,6 +235,13 @@ def test_bc_one_epoch_then_load_and_predict(tmp_path, env, expert):
         policy.predict(np.zeros(5))
 
 
+def test_same_seed_same_weights(tmp_path, expert):
+    cfg = tiny_config(dataset={"episodes": 2, "seed": 0, "path": str(tmp_path / "d.npz")})
+    sd = [torch.load(il.train("bc", cfg, tmp_path / str(k), seed=3, expert=expert,
+                              progress=False), weights_only=True)["state_dict"] for k in range(2)]
+    assert all(torch.equal(sd[0][k], sd[1][k]) for k in sd[0])
+
+
 def test_dagger_one_iteration(tmp_path, env, expert):
     ckpt = il.train("dagger", tiny_config(), tmp_path, seed=0, expert=expert, progress=False)
     saved = json.loads((tmp_path / "dagger.json").read_text())
