@@ -3,7 +3,7 @@
 # they come from the env's EnvConfig (configs/env/default.yaml). Load with
 # `NMPCPolicy.from_config("configs/nmpc/paper.yaml", env)`; keyword overrides win over this file.
 formulation: paper           # paper: centre-in-opening and width products of [h]_+ (penalty form)
-solver: ipopt                # ipopt | panoc (alpaqa, the paper's method; docs/nmpc.md) | fatrop
+solver: fatrop               # fatrop | ipopt | panoc (alpaqa, the paper's method; docs/nmpc.md)
 horizon: 40                  # N
 ts: 0.05                     # s, sampling time of the prediction model (RK4, as the env)
 
