@@ -111,7 +111,8 @@ def write_report(results: dict[str, Any], skipped: list[str], out_dir: Path, com
          "results": results, "skipped": skipped}, indent=2, default=float))
     if rows:
         with open(out_dir / "benchmark.csv", "w", newline="") as fh:
-            w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+            fields = list(dict.fromkeys(k for r in rows for k in r))
+            w = csv.DictWriter(fh, fieldnames=fields, restval="")
             w.writeheader()
             w.writerows(rows)
         names = list(results)
@@ -122,7 +123,7 @@ def write_report(results: dict[str, Any], skipped: list[str], out_dir: Path, com
             vals = [100 * results[n][key] if not math.isnan(results[n][key]) else 0 for n in names]
             err = [[100 * (results[n][key] - results[n][key + "_ci95"][0]) for n in names],
                    [100 * (results[n][key + "_ci95"][1] - results[n][key]) for n in names]]
-            err = [[0 if math.isnan(e) else e for e in row] for row in err]
+            err = [[0.0 if math.isnan(e) else max(0.0, e) for e in row] for row in err]
             ax.bar(names, vals, yerr=err, capsize=3, color="#4c72b0")
             ax.set_ylim(0, 105)
             ax.set_title(title + " (%)")
