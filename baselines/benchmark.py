@@ -127,11 +127,11 @@ def write_report(results: dict[str, Any], skipped: list[str], out_dir: Path, com
             ax.bar(names, vals, yerr=err, capsize=3, color="#4c72b0")
             ax.set_ylim(0, 105)
             ax.set_title(title + " (%)")
-            ax.tick_params(axis="x", rotation=45)
         axes[3].bar(names, [results[n]["compute_ms_mean"] for n in names], color="#dd8452")
         axes[3].set_yscale("log")
         axes[3].set_title("compute per action (ms, log)")
-        axes[3].tick_params(axis="x", rotation=45)
+        for ax in axes:
+            plt.setp(ax.get_xticklabels(), rotation=40, ha="right")
         fig.suptitle(f"MorphEntrance-v0, {episodes} held-out episodes (95 % intervals)")
         fig.tight_layout()
         fig.savefig(out_dir / "benchmark.png", dpi=90)
