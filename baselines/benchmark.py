@@ -20,7 +20,7 @@ import gymnasium as gym
 
 import morph_gym  # noqa: F401
 from morph_gym.bench import machine_description
-from morph_gym.evaluate import evaluate, make_policy
+from morph_gym.evaluate import evaluate, make_policy, one_thread
 
 __all__ = ["DEFAULT_MODELS", "run_benchmark", "write_report", "main"]
 
@@ -139,16 +139,6 @@ def write_report(results: dict[str, Any], skipped: list[str], out_dir: Path, com
     return md
 
 
-def _one_thread() -> None:
-    """Time every controller on one thread (torch defaults to all cores; CasADi uses one)."""
-    try:
-        import torch
-
-        torch.set_num_threads(1)
-    except ImportError:  # pragma: no cover
-        pass
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="morph-gym benchmark", description=__doc__.split("\n")[0])
     ap.add_argument("--episodes", type=int, default=500)
@@ -161,7 +151,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="reuse a `morph-gym evaluate --output` run (same seed and episodes)")
     ap.add_argument("--out", type=Path, default=Path("docs/results"))
     args = ap.parse_args(argv)
-    _one_thread()
+    one_thread()
     models = dict(DEFAULT_MODELS)
     for item in args.model:
         name, _, path = item.partition("=")

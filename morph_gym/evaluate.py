@@ -28,7 +28,7 @@ from tqdm import tqdm
 import morph_gym  # noqa: F401  (registers the ids)
 
 __all__ = ["Policy", "RandomPolicy", "EpisodeResult", "evaluate", "summarize", "wilson",
-           "make_policy", "POLICY_LOADERS", "main"]
+           "make_policy", "POLICY_LOADERS", "one_thread", "main"]
 
 
 class Policy(Protocol):
@@ -196,7 +196,7 @@ def make_policy(name: str, env: gym.Env, model: str | None = None) -> Policy:
     return POLICY_LOADERS[name](env, model)
 
 
-def _one_thread() -> None:
+def one_thread() -> None:
     """Time every controller on one thread (torch defaults to all cores; CasADi uses one)."""
     try:
         import torch
@@ -218,7 +218,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--difficulty", type=float, help="randomisation difficulty in [0, 1]")
     ap.add_argument("--output", type=Path, help="write summary + episodes as JSON")
     args = ap.parse_args(argv)
-    _one_thread()
+    one_thread()
     kwargs: dict[str, Any] = {}
     if args.scenario:
         kwargs["scenario"] = args.scenario

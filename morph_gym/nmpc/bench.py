@@ -20,7 +20,6 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_
 
 import argparse  # noqa: E402
 import json  # noqa: E402
-import platform  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -36,19 +35,12 @@ DEFAULT_PAIRS = ("exact:ipopt", "exact:fatrop", "paper:panoc", "paper:ipopt")
 
 
 def machine() -> str:
-    """CPU model, core count and Python/CasADi versions, for the results table."""
-    cpu = platform.processor() or "unknown CPU"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
+    """CPU model, cores and versions (``morph_gym.bench``) plus CasADi's, for the results table."""
     import casadi
 
-    return (f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, "
-            f"CasADi {casadi.__version__}, one thread")
+    from morph_gym.bench import machine_description
+
+    return f"{machine_description()}, CasADi {casadi.__version__}, one thread"
 
 
 def bench_pair(formulation: str, solver: str, scenario: str, codegen: bool = True) -> dict:
