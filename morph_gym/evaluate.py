@@ -28,7 +28,7 @@ from tqdm import tqdm
 import morph_gym  # noqa: F401  (registers the ids)
 
 __all__ = ["Policy", "RandomPolicy", "EpisodeResult", "evaluate", "summarize", "wilson",
-           "make_policy", "POLICY_LOADERS", "one_thread", "main"]
+           "make_policy", "POLICY_LOADERS", "one_thread", "merge_results", "main"]
 
 
 class Policy(Protocol):
@@ -165,6 +165,27 @@ def evaluate(policy: Policy, episodes: int, seed: int, env: gym.Env | None = Non
     return summarize(results), results
 
 
+def merge_results(paths: list[str | Path]) -> tuple[dict[str, Any], list[EpisodeResult]]:
+    """Merge ``evaluate --output`` files over disjoint seed ranges into one summary.
+
+    Raises ``ValueError`` if a file lacks per-episode compute times, seeds repeat, or the seeds do
+    not form one contiguous range (the result would not be "the same episodes").
+    """
+    episodes: list[EpisodeResult] = []
+    for p in paths:
+        data = json.loads(Path(p).read_text())
+        for row in data.get("episode_results", []):
+            if "compute_ms" not in row:
+                raise ValueError(f"--results: {p} has no per-episode compute times (old format)")
+            episodes.append(EpisodeResult(**row))
+    seeds = sorted(r.seed for r in episodes)
+    if not seeds or len(set(seeds)) != len(seeds) or seeds != list(range(seeds[0], seeds[0] +
+                                                                          len(seeds))):
+        raise ValueError("--results: the files' seeds must be distinct and contiguous")
+    episodes.sort(key=lambda r: r.seed)
+    return {"seed": seeds[0], **summarize(episodes)}, episodes
+
+
 def _load_nmpc(env: gym.Env, model: str | None) -> Policy:
     from morph_gym.nmpc import NMPCPolicy
 
@@ -235,9 +256,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{k:28s} {v}")
     if args.output:
         args.output.parent.mkdir(parents=True, exist_ok=True)
-        args.output.write_text(json.dumps({**summary, "episode_results": [
-            {k: v for k, v in vars(r).items() if k != "compute_ms"} for r in episodes]},
-            indent=2, default=float))
+        # per-episode results keep the compute times (0.1 us resolution) so that runs over
+        # disjoint seed ranges can be merged exactly (merge_results)
+        rows = [{**vars(r), "compute_ms": [round(c, 4) for c in r.compute_ms]} for r in episodes]
+        args.output.write_text(json.dumps({**summary, "episode_results": rows}, default=float))
     return 0
 
 
