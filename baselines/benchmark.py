@@ -20,7 +20,7 @@ import gymnasium as gym
 
 import morph_gym  # noqa: F401
 from morph_gym.bench import machine_description
-from morph_gym.evaluate import evaluate, make_policy, one_thread
+from morph_gym.evaluate import evaluate, make_policy, merge_results, one_thread
 
 __all__ = ["DEFAULT_MODELS", "run_benchmark", "write_report", "main"]
 
@@ -148,7 +148,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--model", action="append", default=[], metavar="NAME=PATH",
                     help="override a checkpoint path, e.g. ppo=runs/ppo/seed_0")
     ap.add_argument("--results", action="append", default=[], metavar="NAME=FILE.json",
-                    help="reuse a `morph-gym evaluate --output` run (same seed and episodes)")
+                    help="reuse `morph-gym evaluate --output` runs (several files over disjoint "
+                         "seed ranges are merged) with the benchmark's seeds and episodes")
     ap.add_argument("--out", type=Path, default=Path("docs/results"))
     args = ap.parse_args(argv)
     one_thread()
@@ -163,13 +164,22 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--controllers: unknown {unknown}")
     reused: dict[str, Any] = {}
     for item in args.results:
-        name, _, path = item.partition("=")
-        data = json.loads(Path(path).read_text())
+        name, _, paths = item.partition("=")
+        files = [p for p in paths.split(",") if p]
+        if not files:
+            ap.error(f"--results: expected NAME=FILE[,FILE...], got {item!r}")
+        if len(files) > 1:
+            try:
+                data, _ = merge_results(files)
+            except ValueError as e:
+                ap.error(str(e))
+        else:
+            data = json.loads(Path(files[0]).read_text())
+            data.pop("episode_results", None)
         if data.get("seed") != args.seed or data.get("episodes") != args.episodes:
-            ap.error(f"--results: {path} has seed {data.get('seed')} / {data.get('episodes')} "
+            ap.error(f"--results: {paths} has seed {data.get('seed')} / {data.get('episodes')} "
                      f"episodes, the benchmark {args.seed} / {args.episodes}")
-        data.pop("episode_results", None)
-        data["reused_from"] = path
+        data["reused_from"] = files
         reused[name] = data
     chosen = {c: models[c] for c in args.controllers if c not in reused}
     results, skipped = run_benchmark(chosen, args.episodes, args.seed)

@@ -32,3 +32,22 @@ def test_reused_results_must_match_seed(tmp_path):
         assert e.code == 2
     else:
         raise AssertionError("a mismatching --results file must be refused")
+
+
+def test_merged_shards_equal_one_run(tmp_path):
+    from morph_gym.cli import main as cli
+    from morph_gym.evaluate import merge_results
+    for seed, n, name in ((10_000, 3, "a"), (10_003, 2, "b"), (10_000, 5, "all")):
+        assert cli(["evaluate", "--policy", "random", "--episodes", str(n), "--seed", str(seed),
+                    "--output", str(tmp_path / f"{name}.json")]) == 0
+    merged, eps = merge_results([tmp_path / "b.json", tmp_path / "a.json"])
+    whole = json.loads((tmp_path / "all.json").read_text())
+    assert [e.seed for e in eps] == list(range(10_000, 10_005)) and merged["episodes"] == 5
+    for k in ("success_rate_passable", "collision_rate", "clearance_min", "passable_episodes"):
+        assert merged[k] == whole[k]
+    try:
+        merge_results([tmp_path / "a.json", tmp_path / "all.json"])   # repeated seeds
+    except ValueError as e:
+        assert "distinct" in str(e)
+    else:
+        raise AssertionError("overlapping shards must be refused")
