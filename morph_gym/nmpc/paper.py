@@ -266,6 +266,14 @@ def table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(out)
 
 
+def _write_table(out: Path, stem: str, text: str, rows: list) -> None:
+    """Print a Markdown table and save it with its rows as ``stem.md`` / ``stem.json``."""
+    print(text)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / f"{stem}.md").write_text(text + "\n")
+    (out / f"{stem}.json").write_text(json.dumps(rows, indent=1, default=float) + "\n")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the paper scenarios, save the figures, print the summary table; 0 on success."""
     ap = argparse.ArgumentParser(prog="morph-gym paper", description=__doc__.splitlines()[0])
@@ -284,11 +292,7 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     if args.random:
         rows = compare_random(args.formulation, args.random, args.seed, args.solver)
-        text = compare_table(rows)
-        print(text)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "random.md").write_text(text + "\n")
-        (out / "random.json").write_text(json.dumps(rows, indent=1, default=float) + "\n")
+        _write_table(out, "random", compare_table(rows), rows)
         return 0
     rows = []
     env = gym.make("MorphEntrancePaper-v0")
@@ -307,11 +311,7 @@ def main(argv: list[str] | None = None) -> int:
             if not args.no_figures:
                 plot_run(run, out / f"{form}_{name}.png")
     env.close()
-    text = table(rows)
-    print(text)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "summary.md").write_text(text + "\n")
-    (out / "summary.json").write_text(json.dumps(rows, indent=1, default=float) + "\n")
+    _write_table(out, "summary", table(rows), rows)
     return 0
 
 
