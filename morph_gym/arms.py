@@ -16,8 +16,8 @@ from numba import njit
 from morph_gym.dynamics import P_ARM, P_H, P_L, P_PROP, P_W
 from morph_gym.params import VehicleParams
 
-__all__ = ["X_ANGLE", "H_ANGLE", "arm_tips", "lateral_widths", "lateral_widths_jit",
-           "vehicle_points", "vehicle_reach", "max_reach", "vehicle_widths", "segment_radius", "SEGMENTS",
+__all__ = ["X_ANGLE", "H_ANGLE", "arm_tips", "lateral_widths",
+           "vehicle_points", "vehicle_reach", "max_reach", "vehicle_widths", "SEGMENTS",
            "N_POINTS", "N_SEGMENTS", "N_BOX_EDGES", "ARM_POINT0"]
 
 X_ANGLE = math.pi / 4
@@ -60,7 +60,6 @@ def vehicle_widths(ths, vehicle: VehicleParams) -> tuple[float, float]:
 
 
 _tips = njit(cache=True)(arm_tips)
-lateral_widths_jit = njit(cache=True)(lateral_widths)
 
 
 @njit(cache=True)
@@ -126,11 +125,3 @@ def max_reach(p):
     """A bound on :func:`vehicle_reach` over every servo angle (tip <= root + arm)."""
     w, l, h = p[P_W], p[P_L], p[P_H]
     return max(np.sqrt(w * w + l * l + h * h), np.sqrt(w * w + l * l) + p[P_ARM] + p[P_PROP])
-
-
-def segment_radius(vehicle: VehicleParams) -> np.ndarray:
-    """Radius of each of the 16 segments: 0 for box edges, the propeller radius for arms."""
-    r = np.zeros(N_SEGMENTS)
-    r[N_BOX_EDGES:] = vehicle.prop_radius
-    return r
-

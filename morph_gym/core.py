@@ -40,6 +40,7 @@ from morph_gym.entrances import (E_A, E_B, E_PASSABLE, E_T, E_TYPE, E_X, E_Y, E_
 from morph_gym.params import EnvConfig
 
 __all__ = ["Simulator", "OBS_FIELDS", "OBS_DIM", "OBS_LOW", "OBS_HIGH", "INFO_FIELDS",
+           "INFO_BOOL", "INFO_INT",
            "ACTION_DIM", "action_to_command", "command_to_action", "config_vector"]
 
 OBS_FIELDS: tuple[tuple[str, int], ...] = (
@@ -60,6 +61,11 @@ OBS_HIGH = np.array([_OFFSET_MAX] * 3 + [_VEL_MAX] * 3 + [math.pi] * 2 + [math.p
 INFO_FIELDS = ("is_success", "collision", "ground_contact", "out_of_bounds", "passable",
                "entrances_passed", "clearance", "width_front", "width_rear", "distance_to_goal",
                "distance_to_entrance", "substeps", "held", "goal_index")
+INFO_BOOL = frozenset({"is_success", "collision", "ground_contact", "out_of_bounds", "passable",
+                       "held"})
+INFO_INT = frozenset({"entrances_passed", "substeps", "goal_index"})
+_INFO_CAST = tuple((c, name, bool if name in INFO_BOOL else int if name in INFO_INT else float)
+                   for c, name in enumerate(INFO_FIELDS))
 (I_SUCCESS, I_COLLISION, I_GROUND, I_OUT, I_PASSABLE, I_PASSED, I_CLEARANCE, I_WF, I_WR,
  I_DGOAL, I_DENT, I_SUBSTEPS, I_HELD, I_GOAL) = range(len(INFO_FIELDS))
 N_INFO = len(INFO_FIELDS)
@@ -134,18 +140,23 @@ def command_to_action(command: np.ndarray, cfg: EnvConfig) -> np.ndarray:
 
 
 @njit(cache=True)
+def _pass_x(i, k, P, ents):
+    """x beyond which env ``i``'s centre has the whole vehicle behind entrance ``k``'s wall."""
+    p = P[i]
+    return ents[i, k, E_X] + 0.5 * ents[i, k, E_T] + p[P_L] + p[P_ARM] + p[P_PROP]
+
+
+@njit(cache=True)
 def _target(i, S, P, ents, n_ent, goals, ent_idx, goal_idx, hold, out):
     """The point progress is measured towards: before an impassable wall, a hold point in front
     of it; before a passable one, the pass point on its axis just behind it (where the entrance
     counts as passed), so that progress leads through the hole; then the goal."""
     k = ent_idx[i]
     if k < n_ent[i]:
-        half = 0.5 * ents[i, k, E_T]
         if ents[i, k, E_PASSABLE] == 0.0:
-            out[0] = ents[i, k, E_X] - half - hold
+            out[0] = ents[i, k, E_X] - 0.5 * ents[i, k, E_T] - hold
         else:
-            p = P[i]
-            out[0] = ents[i, k, E_X] + half + p[P_L] + p[P_ARM] + p[P_PROP] + 0.05
+            out[0] = _pass_x(i, k, P, ents) + 0.05
         out[1] = ents[i, k, E_Y]
         out[2] = ents[i, k, E_Z]
     else:
@@ -194,7 +205,6 @@ def _evaluate(i, S, P, C, ents, n_ent, goals, n_goal, ent_idx, goal_idx, sweep, 
 
     Returns ``(entrances passed now, final goal reached, failed, held)``.
     """
-    p = P[i]
     clearance = sweep[0]
     collided = clearance < 0.0
     ground = sweep[1] <= 0.0
@@ -203,11 +213,9 @@ def _evaluate(i, S, P, C, ents, n_ent, goals, n_goal, ent_idx, goal_idx, sweep, 
         if S[i, c] < C[C_BXL + c] or S[i, c] > C[C_BXH + c]:
             out = True
     failed = collided or ground or out
-    front = p[P_L] + p[P_ARM] + p[P_PROP]
     k = ent_idx[i]
     passed = 0
-    while (not failed) and k < n_ent[i] and \
-            S[i, 0] > ents[i, k, E_X] + 0.5 * ents[i, k, E_T] + front:
+    while (not failed) and k < n_ent[i] and S[i, 0] > _pass_x(i, k, P, ents):
         k += 1
         passed += 1
     ent_idx[i] = k
@@ -516,13 +524,5 @@ class Simulator:
 
     def info_dict(self, i: int) -> dict[str, float | bool | int]:
         """The info of env ``i`` as a plain dict (booleans and ints where they are flags/counts)."""
-        row = self.info[i]
-        return {
-            "is_success": bool(row[I_SUCCESS]), "collision": bool(row[I_COLLISION]),
-            "ground_contact": bool(row[I_GROUND]), "out_of_bounds": bool(row[I_OUT]),
-            "passable": bool(row[I_PASSABLE]), "entrances_passed": int(row[I_PASSED]),
-            "clearance": float(row[I_CLEARANCE]), "width_front": float(row[I_WF]),
-            "width_rear": float(row[I_WR]), "distance_to_goal": float(row[I_DGOAL]),
-            "distance_to_entrance": float(row[I_DENT]), "substeps": int(row[I_SUBSTEPS]),
-            "held": bool(row[I_HELD]), "goal_index": int(row[I_GOAL]),
-        }
+        row = self.info[i].tolist()   # Python floats: cheaper to cast than numpy scalars
+        return {name: cast(row[c]) for c, name, cast in _INFO_CAST}

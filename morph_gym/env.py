@@ -49,7 +49,7 @@ from morph_gym.core import ACTION_DIM, OBS_HIGH, OBS_LOW, Simulator
 from morph_gym.entrances import Scenario, resolve_scenario
 from morph_gym.params import EnvConfig, load_config
 
-__all__ = ["MorphEntranceEnv", "resolve_config", "check_action", "start_episode"]
+__all__ = ["MorphEntranceEnv", "resolve_config", "check_action", "start_episode", "episode_draws"]
 
 
 def resolve_config(config: EnvConfig | str | Path | Mapping[str, Any] | None,
@@ -77,13 +77,21 @@ def check_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
     return a
 
 
+def episode_draws(rng: np.random.Generator, n_uniforms: int, tau_spread: float, fixed: bool
+                  ) -> tuple[np.ndarray | None, np.ndarray]:
+    """The random numbers of a new episode, drawn from ``rng`` in one fixed order shared by the
+    single and the vector env: the scenario's uniforms (none for a fixed scenario), then the
+    attitude-lag scales."""
+    u = None if fixed else rng.random(n_uniforms)
+    tau = np.ones(2) if tau_spread == 0.0 else rng.uniform(1.0 - tau_spread, 1.0 + tau_spread,
+                                                           size=2)
+    return u, tau
+
+
 def start_episode(sim: Simulator, i: int, rng: np.random.Generator, cfg: EnvConfig,
                   fixed: Scenario | None) -> None:
-    """Start a new episode of env ``i``: a fixed scenario or a random one, then the attitude-lag
-    scales, drawn from ``rng`` in this fixed order (the single and vector envs share it)."""
-    u = None if fixed is not None else rng.random(sim.draws)
-    s = cfg.noise.tau_spread
-    tau = np.ones(2) if s == 0.0 else rng.uniform(1.0 - s, 1.0 + s, size=2)
+    """Start a new episode of env ``i``: ``fixed`` or a random scenario (see episode_draws)."""
+    u, tau = episode_draws(rng, sim.draws, cfg.noise.tau_spread, fixed is not None)
     if u is None:
         sim.set_scenario(i, fixed, tau)
     else:

@@ -18,14 +18,12 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from morph_gym.core import ACTION_DIM, INFO_FIELDS, OBS_HIGH, OBS_LOW, Simulator
+from morph_gym.core import ACTION_DIM, INFO_BOOL, INFO_FIELDS, INFO_INT, OBS_HIGH, OBS_LOW, Simulator
 from morph_gym.entrances import resolve_scenario
-from morph_gym.env import check_action, resolve_config
+from morph_gym.env import check_action, episode_draws, resolve_config
 
 __all__ = ["MorphEntranceVectorEnv"]
 
-_BOOL_INFO = {"is_success", "collision", "ground_contact", "out_of_bounds", "passable", "held"}
-_INT_INFO = {"entrances_passed", "substeps", "goal_index"}
 
 
 class MorphEntranceVectorEnv(VectorEnv):
@@ -78,21 +76,15 @@ class MorphEntranceVectorEnv(VectorEnv):
         compiled placement for the random ones."""
         if len(idx) == 0:
             return
+        spread = self.cfg.noise.tau_spread
+        draws = [episode_draws(self._rngs[i], self.sim.draws, spread, scenario is not None)
+                 for i in idx]
         if scenario is not None:
-            s = self.cfg.noise.tau_spread
-            for i in idx:
-                tau = np.ones(2) if s == 0.0 else self._rngs[i].uniform(1.0 - s, 1.0 + s, size=2)
+            for i, (_, tau) in zip(idx, draws):
                 self.sim.set_scenario(int(i), scenario, tau)
         else:
-            s = self.cfg.noise.tau_spread
-            U = np.empty((len(idx), self.sim.draws))
-            tau = np.ones((len(idx), 2))
-            for j, i in enumerate(idx):
-                rng = self._rngs[i]
-                U[j] = rng.random(self.sim.draws)
-                if s != 0.0:
-                    tau[j] = rng.uniform(1.0 - s, 1.0 + s, size=2)
-            self.sim.reset_random(idx, U, tau)
+            self.sim.reset_random(idx, np.stack([u for u, _ in draws]),
+                                  np.stack([tau for _, tau in draws]))
         self._steps[idx] = 0
         self._done[idx] = False
 
@@ -109,9 +101,9 @@ class MorphEntranceVectorEnv(VectorEnv):
         mask = self._all
         for c, name in enumerate(INFO_FIELDS):
             col = self.sim.info[:, c]
-            if name in _BOOL_INFO:
+            if name in INFO_BOOL:
                 col = col.astype(np.bool_)
-            elif name in _INT_INFO:
+            elif name in INFO_INT:
                 col = col.astype(np.int64)
             else:
                 col = col.copy()
