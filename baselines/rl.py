@@ -218,23 +218,18 @@ class _SaveNormalization(BaseCallback):
 
 
 class SB3Policy:
-    """A trained SB3 model behind ``predict(obs, deterministic=True)`` with saved normalisation."""
+    """A trained SB3 model behind ``predict(obs, deterministic=True)``; observations go through
+    the saved ``VecNormalize`` statistics (its own ``normalize_obs``) when the run had them."""
 
-    def __init__(self, model, obs_rms=None, clip_obs: float = 10.0, epsilon: float = 1e-8):
+    def __init__(self, model, vec_normalize: VecNormalize | None = None):
         self.model = model
-        self.obs_rms = obs_rms
-        self.clip_obs = clip_obs
-        self.epsilon = epsilon
-
-    def _normalize(self, obs: np.ndarray) -> np.ndarray:
-        if self.obs_rms is None:
-            return obs
-        return np.clip((obs - self.obs_rms.mean) / np.sqrt(self.obs_rms.var + self.epsilon),
-                       -self.clip_obs, self.clip_obs).astype(np.float32)
+        self.vec_normalize = vec_normalize
 
     def predict(self, obs, state=None, episode_start=None, deterministic=True):
-        action, _ = self.model.predict(self._normalize(np.asarray(obs, dtype=np.float32)),
-                                       deterministic=deterministic)
+        obs = np.asarray(obs, dtype=np.float32)
+        if self.vec_normalize is not None:
+            obs = self.vec_normalize.normalize_obs(obs).astype(np.float32)
+        action, _ = self.model.predict(obs, deterministic=deterministic)
         return np.asarray(action, dtype=np.float32), None
 
     def reset(self) -> None:
@@ -252,11 +247,11 @@ def load(algo: str, path: str | Path, env: gym.Env | None = None) -> SB3Policy:
         raise ValueError(f"--model: no SB3 model at {model_path}")
     model = ALGOS[algo].load(model_path, device="cpu")
     norm = model_path.parent / "vecnormalize.pkl"
-    obs_rms, clip = None, 10.0
+    vec_normalize = None
     if norm.is_file():
         import pickle
 
         with open(norm, "rb") as fh:
-            vn = pickle.load(fh)
-        obs_rms, clip = (vn.obs_rms if vn.norm_obs else None), vn.clip_obs
-    return SB3Policy(model, obs_rms, clip)
+            vec_normalize = pickle.load(fh)   # statistics only; no env is attached
+        vec_normalize.training = False
+    return SB3Policy(model, vec_normalize)
