@@ -18,7 +18,7 @@ import yaml
 __all__ = ["NMPCConfig", "load_nmpc_config", "nmpc_config_path", "FORMULATIONS", "SOLVERS"]
 
 FORMULATIONS = ("paper", "exact")
-SOLVERS = ("ipopt", "fatrop", "panoc")
+SOLVERS = ("ipopt", "fatrop", "panoc", "rti")
 
 
 def nmpc_config_path(name: str = "exact") -> Path:
@@ -66,7 +66,7 @@ class NMPCConfig:
     """Validated NMPC settings (see ``configs/nmpc/exact.yaml`` for every key and its meaning)."""
 
     formulation: Literal["paper", "exact"]
-    solver: Literal["ipopt", "fatrop", "panoc"]
+    solver: Literal["ipopt", "fatrop", "panoc", "rti"]
     horizon: int
     ts: float
     weights: dict[str, Any]

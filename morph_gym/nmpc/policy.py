@@ -196,6 +196,8 @@ class NMPCPolicy:
                 duals = P.duals
             elif self.backend.name == "ipopt" and isinstance(P.duals, tuple):
                 duals = P.duals          # the backend shifts them by one stage
+            elif self.backend.name == "rti" and P.duals is not None:
+                duals = P.duals          # marks a warm start: one SQP iteration suffices
         return X, U, duals
 
     def _through_guess(self, x0: np.ndarray, ps: np.ndarray):
