@@ -3,7 +3,7 @@
 # they come from the env's EnvConfig (configs/env/default.yaml). Load with
 # `NMPCPolicy.from_config("configs/nmpc/paper.yaml", env)`; keyword overrides win over this file.
 formulation: paper           # paper: centre-in-opening and width products of [h]_+ (penalty form)
-solver: fatrop               # fatrop | ipopt | panoc (alpaqa, the paper's method; docs/nmpc.md)
+solver: fatrop               # fatrop | ipopt | panoc (alpaqa, the paper's method) | rti; docs/nmpc.md
 horizon: 40                  # N
 ts: 0.05                     # s, sampling time of the prediction model (RK4, as the env)
 
@@ -42,6 +42,11 @@ solver_options:
   fatrop: {max_iter: 100, tol: 1.0e-4, mu_init: 1.0e-3}   # mu_init: 27 -> 19 iterations a step
   panoc: {tolerance: 1.0e-3, max_iter: 2000, alm_max_iter: 20, initial_penalty: 1.0e4,
           lbfgs_memory: 20, symbolic: sx}   # sx: unrolled (slow compile, fast run) | mx
+  # rti: one QP per step (sqp_iter), up to cold_iter on a cold start; HPIPM mode/tol/iter_max;
+  # geometry rows with more than `screen` m of room at the linearisation point are left out;
+  # soft/soft2: linear/quadratic weights of the geometry rows' slacks (0 = hard constraints)
+  rti: {sqp_iter: 1, cold_iter: 3, step_tol: 1.0e-4, mode: speed_abs, tol: 1.0e-3, iter_max: 50,
+        mu0: 100.0, screen: 0.5, regularization: 1.0e-6, soft: 100.0, soft2: 100.0}
 
 timeout: 1.0                 # s per solve; a slower or failed solve falls back to the shifted plan
 warm_start: true             # from the previous plan, shifted one step

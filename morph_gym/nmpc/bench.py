@@ -31,7 +31,7 @@ import morph_gym  # noqa: E402,F401
 __all__ = ["main", "machine"]
 
 _COMPILED = {True: "yes", False: "no, cached", None: "alpaqa cache"}
-DEFAULT_PAIRS = ("exact:ipopt", "exact:fatrop", "paper:panoc", "paper:ipopt")
+DEFAULT_PAIRS = ("exact:rti", "exact:fatrop", "exact:ipopt", "paper:panoc", "paper:rti", "paper:ipopt")
 
 
 def machine() -> str:

@@ -440,15 +440,16 @@ class RTIBackend(Backend):
             with open(name, "a") as fh:
                 fh.write("\n" + glue)
 
+        flags = ["-O3", "-march=native", f"-I{cdir}/include", f"-L{cdir}", "-lhpipm",
+                 "-lblasfeo", f"-Wl,-rpath,{cdir}"]
         so, self.compiled = _shared_library(
-            f"nmpc_rti_{_content_key(key, glue)}", generate, f"rti: the {ocp.formulation} QP",
-            verbose, ["-O2", f"-I{cdir}/include", f"-L{cdir}", "-lhpipm", "-lblasfeo",
-                      f"-Wl,-rpath,{cdir}"])
+            f"nmpc_rti_{_content_key(key, glue, flags, _cpu_model())}", generate,
+            f"rti: the {ocp.formulation} QP", verbose, flags)
         lib = ctypes.CDLL(str(so))
         dp, ip = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int)
         lib.morph_rti_create.restype = ctypes.c_void_p
         lib.morph_rti_create.argtypes = ([ctypes.c_int] * 7 + [ctypes.c_double] * 2
-                                         + [ctypes.c_int] + [dp] * 4)
+                                         + [ctypes.c_int] + [ctypes.c_double] * 2 + [dp] * 4)
         lib.morph_rti_qp.restype = ctypes.c_int
         lib.morph_rti_qp.argtypes = [ctypes.c_void_p, dp, dp, dp, ctypes.c_double, dp, dp, dp,
                                      ip, dp, ip]
@@ -460,7 +461,8 @@ class RTIBackend(Backend):
         self.handle = ctypes.c_void_p(lib.morph_rti_create(
             N, NX, NU, nr, self.nG, _HPIPM_MODES[str(o.get("mode", "speed"))],
             int(o.get("iter_max", 50)), float(o.get("tol", 1e-6)), float(o.get("mu0", 1e2)),
-            int(o.get("warm_start", 0)), p(g_lb), p(g_ub), p(np.asarray(ocp.u_lb, float)),
+            int(o.get("warm_start", 0)), float(o.get("soft", 1e2)), float(o.get("soft2", 1e2)),
+            p(g_lb), p(g_ub), p(np.asarray(ocp.u_lb, float)),
             p(np.asarray(ocp.u_ub, float))))
         self._keep = (g_lb, g_ub)
         self._dX = np.zeros((N + 1, NX))
@@ -555,6 +557,20 @@ class RTIBackend(Backend):
         return SolveResult(X, U, ok, status, qp_iters, dt, lam if ok else None, float("nan"),
                            {"violation_at_linearisation": viol, "step": step, "qp_rows": rows,
                             "sqp_iterations": n})
+
+
+def _cpu_model() -> str:
+    """The CPU model (``-march=native`` code is only valid on the CPU that built it)."""
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    import platform
+
+    return platform.processor() or platform.machine()
 
 
 def _resource_text(name: str) -> str:
