@@ -143,16 +143,24 @@ def _info_row(info: dict[str, Any]) -> list[float]:
 
 
 def generate_dataset(expert: Any, episodes: int, seed: int, env: gym.Env | None = None,
-                     progress: bool = True) -> dict[str, np.ndarray]:
+                     progress: bool = True, noise: float = 0.0) -> dict[str, np.ndarray]:
     """Roll ``expert`` out on ``episodes`` episodes seeded ``seed + k``; Minari-named arrays.
 
     Returns the arrays described in the module docstring; ``metadata`` holds the measured
-    transitions per second (expert compute and simulation together).
+    transitions per second (expert compute and simulation together). ``noise > 0`` injects
+    Gaussian noise of that standard deviation (action units) into the *executed* action, DART
+    style (Laskey et al. 2017), so that the data covers the expert's recoveries from the small
+    errors a learner makes; ``actions`` stays the expert's clean label and the executed action is
+    saved as ``executed_actions``.
     """
     if episodes < 1:
         raise ValueError(f"episodes: must be >= 1, got {episodes}")
     if seed < 0:
         raise ValueError(f"seed: must be >= 0, got {seed}")
+    if not (math.isfinite(noise) and noise >= 0):
+        raise ValueError(f"noise: must be a finite number >= 0, got {noise}")
+    rng = np.random.default_rng(seed)
+    executed: list[np.ndarray] = []
     env = env if env is not None else gym.make("MorphEntrance-v0")
     obs_l, info_l = [], []
     step = {k: [] for k in _STEP_KEYS}
@@ -171,7 +179,12 @@ def generate_dataset(expert: Any, episodes: int, seed: int, env: gym.Env | None 
             action, _ = expert.predict(obs, deterministic=True)
             step["expert_compute_ms"].append((time.perf_counter() - t0) * 1e3)
             action = np.asarray(action, dtype=np.float32).reshape(-1)
-            obs, reward, term, trunc, info = env.step(action)
+            run = action
+            if noise > 0:
+                run = np.clip(action + rng.normal(0.0, noise, action.shape), -1, 1)
+                run = run.astype(np.float32)
+                executed.append(run)
+            obs, reward, term, trunc, info = env.step(run)
             n += 1
             collided |= bool(info["collision"] or info["ground_contact"] or info["out_of_bounds"])
             obs_l.append(obs)
@@ -203,6 +216,8 @@ def generate_dataset(expert: Any, episodes: int, seed: int, env: gym.Env | None 
         "seeds": np.arange(seed, seed + episodes, dtype=np.int64),
         "expert_compute_ms": np.asarray(step["expert_compute_ms"], dtype=np.float64),
     }
+    if noise > 0:
+        data["executed_actions"] = np.asarray(executed, dtype=np.float32)
     for j, key in enumerate(INFO_KEYS):
         col = infos[:, j]
         data[f"infos/{key}"] = col.astype(bool) if key in _BOOL_INFOS else (
@@ -213,7 +228,8 @@ def generate_dataset(expert: Any, episodes: int, seed: int, env: gym.Env | None 
             "transitions_per_second": total / elapsed if elapsed > 0 else math.inf,
             "success_rate": float(np.mean(successes)),
             "collision_rate": float(np.mean(collisions)),
-            "expert_compute_ms_mean": float(np.mean(step["expert_compute_ms"]))}
+            "expert_compute_ms_mean": float(np.mean(step["expert_compute_ms"])),
+            "noise": float(noise)}
     if hasattr(expert, "stats"):
         meta["expert_stats"] = _jsonable(expert.stats)
     data["metadata"] = np.array(json.dumps(meta))
@@ -292,7 +308,8 @@ def concat_datasets(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]
     for p in parts:
         ids.append(p["episode_ids"] + offset)
         offset += len(p["episode_lengths"])
-    for k in parts[0]:
+    shared = [k for k in parts[0] if all(k in p for p in parts)]   # e.g. executed_actions
+    for k in shared:
         if k == "metadata":
             continue
         out[k] = np.concatenate([p[k] for p in parts])
@@ -323,13 +340,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--output", type=Path, required=True)
     ap.add_argument("--expert", choices=["nmpc", "scripted"], default="nmpc")
     ap.add_argument("--env-id", default="MorphEntrance-v0")
+    ap.add_argument("--noise", type=float, default=0.0,
+                    help="std of Gaussian noise added to the executed action (DART); the saved "
+                         "actions stay the expert's labels")
     args = ap.parse_args(argv)
     if args.seed + args.episodes > 10_000:
         print(f"warning: seeds {args.seed}..{args.seed + args.episodes - 1} overlap the "
               "benchmark's held-out seeds (10000..10499)")
     env = gym.make(args.env_id)
     expert = make_expert(args.expert, env)
-    data = generate_dataset(expert, args.episodes, args.seed, env=env)
+    data = generate_dataset(expert, args.episodes, args.seed, env=env, noise=args.noise)
     path = save_dataset(data, args.output)
     m = metadata(data)
     print(f"{path}: {m['episodes']} episodes, {m['total_steps']} transitions in "

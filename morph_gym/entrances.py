@@ -318,6 +318,14 @@ def opening_passable(kind, half_y, half_z, hw, hh, rp):
     return half_y > hw + rp and half_z > max(hh, rp)
 
 
+def opening_room(kind, half_y, half_z, hw, hh, rp):
+    """How much the H cross-section could still grow on each side and fit the opening (m; > 0
+    exactly when :func:`opening_passable`): the room a controller can spend on safety margin."""
+    if kind == CYLINDER:
+        return half_y - max(math.sqrt(hw * hw + hh * hh), hw + rp)
+    return min(half_y - (hw + rp), half_z - max(hh, rp))
+
+
 _passable = njit(cache=True)(opening_passable)
 
 

@@ -28,6 +28,8 @@ paper:               # settings of the paper formulation (unused here)
 
 exact:
   margin: 0.001              # m: points stay this far inside the rim (plus the propeller radius)
+  margin_room: 0.3           # and this share of the opening's spare room (how much larger than
+  margin_max: 0.03           #   the H cross-section it is), at most margin_max m, on top
   slab_margin: 0.1           # m: the constraint acts this far in front of/behind the wall, >= the
                              #    distance a point moves in one sample, so no sample pair skips it
   funnel_gain: 100.0

@@ -28,6 +28,8 @@ paper:
 
 exact:
   margin: 0.003
+  margin_room: 0.3
+  margin_max: 0.03
   slab_margin: 0.1
   funnel_gain: 100.0
   fold_distance: 1.5

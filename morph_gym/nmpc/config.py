@@ -94,6 +94,9 @@ class NMPCConfig:
         ts = float(d["ts"])
         if not ts > 0:
             raise ValueError(f"ts: must be positive, got {ts}")
+        room = float(d["exact"].get("margin_room", 0.0))
+        if not 0.0 <= room < 1.0:
+            raise ValueError(f"exact.margin_room: must be in [0, 1), got {room}")
         if not float(d["timeout"]) > 0:
             raise ValueError(f"timeout: must be positive, got {d['timeout']}")
         return cls(formulation=d["formulation"], solver=d["solver"], horizon=int(n), ts=ts,

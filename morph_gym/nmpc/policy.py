@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from morph_gym.core import OBS_DIM, action_to_command, command_to_action
-from morph_gym.entrances import CYLINDER, RECTANGLE, opening_passable
+from morph_gym.entrances import CYLINDER, RECTANGLE, opening_passable, opening_room
 from morph_gym.nmpc.config import NMPCConfig, load_nmpc_config
 from morph_gym.nmpc.model import (NO_ENTRANCE, NPS, NX, PS_A, PS_B, PS_CENTRE, PS_CYL,
                                   PS_GOAL, PS_HT, PS_QC, PS_ARM, build_ocp)
@@ -79,10 +79,18 @@ def obs_to_problem(obs: np.ndarray, env_cfg: EnvConfig, cfg: NMPCConfig
         ps[PS_QC] = 1.0 if dist <= cfg.weights["centre_radius"] else 0.0
         sec = cfg.exact if cfg.formulation == "exact" else cfg.paper
         v = env_cfg.vehicle
-        passable = opening_passable(CYLINDER if o[15] > 0.5 else RECTANGLE, 0.5 * o[17],
-                                    0.5 * o[18], v.half_width, 0.5 * v.body_height, v.prop_radius)
+        kind = CYLINDER if o[15] > 0.5 else RECTANGLE
+        shape = (kind, 0.5 * o[17], 0.5 * o[18], v.half_width, 0.5 * v.body_height, v.prop_radius)
+        passable = opening_passable(*shape)
+        if passable and cfg.formulation == "exact":
+            # spend part of the spare room on lateral margin (radius / half width; the arms
+            # are what clips a rim): a wide hole is crossed with centimetres to spare, the
+            # narrowest with the geometric minimum. Not in z: a rectangle's height must leave
+            # the body room to pitch while it is in the wall.
+            extra = min(float(sec["margin_max"]), float(sec["margin_room"]) * opening_room(*shape))
+            ps[PS_A] -= extra
         if passable and dist <= float(sec["fold_distance"]) and o[12] > -0.5 * o[19]:
-            ps[PS_ARM] = fold_angle(0.5 * o[17], env_cfg, float(sec["fold_margin"]))
+            ps[PS_ARM] = fold_angle(ps[PS_A], env_cfg, float(sec["fold_margin"]))
         if cfg.formulation == "exact":
             if not passable and cfg.exact["hold_impassable"]:
                 # the vehicle cannot fit: aim at a hold point in front of the wall (in X)
