@@ -92,6 +92,20 @@ def test_dataset_save_load_concat_round_trip(tmp_path, env, expert):
     assert all(len(e["observations"]) == e["total_steps"] + 1 for e in eps)
 
 
+def test_dataset_noise_executes_noisy_actions_and_keeps_clean_labels(env, expert):
+    clean = ds.generate_dataset(expert, 1, seed=3, env=env, progress=False)
+    noisy = ds.generate_dataset(expert, 1, seed=3, env=env, progress=False, noise=0.2)
+    assert "executed_actions" not in clean and "executed_actions" in noisy
+    ex, lab = noisy["executed_actions"], noisy["actions"]
+    assert ex.shape == lab.shape and np.all(np.abs(ex) <= 1)
+    assert 0.05 < float(np.std(ex - lab)) < 0.25           # about the requested 0.2 (clipped)
+    # the first label is the same state's clean expert action; later states differ
+    np.testing.assert_allclose(noisy["actions"][0], clean["actions"][0], atol=1e-6)
+    assert not np.allclose(noisy["observations"][5], clean["observations"][5])
+    with pytest.raises(ValueError, match="noise"):
+        ds.generate_dataset(expert, 1, seed=3, env=env, progress=False, noise=-0.1)
+
+
 def test_dataset_cli(tmp_path, capsys):
     out = tmp_path / "d.npz"
     assert ds.main(["--episodes", "1", "--seed", "5", "--output", str(out),

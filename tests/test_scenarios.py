@@ -79,6 +79,23 @@ def test_paper_scenarios(cfg):
         assert not paper_scenario(f"impassable-{k}").passable(cfg.vehicle)
 
 
+@pytest.mark.parametrize("kind", [0, 1])
+def test_opening_room_is_positive_exactly_when_passable(kind, cfg):
+    from morph_gym.entrances import opening_passable, opening_room
+
+    v = cfg.vehicle
+    hw, hh = v.half_width, 0.5 * v.body_height
+    rng = np.random.default_rng(0)
+    for a, b in rng.uniform(0.02, 0.5, size=(200, 2)):
+        for rp in (0.0, 0.02):
+            room = opening_room(kind, a, b, hw, hh, rp)
+            assert (room > 0) == opening_passable(kind, a, b, hw, hh, rp)
+            if room > 1e-6:        # shrinking every half size by the room just stops fitting
+                tight = room + 1e-9
+                assert not opening_passable(kind, a - tight, b - tight, hw, hh, rp)
+                assert opening_passable(kind, a - 0.99 * room, b - 0.99 * room, hw, hh, rp)
+
+
 def test_passable_threshold_is_the_h_cross_section(cfg):
     half_diag = math.hypot(0.125, 0.075)
     mk = lambda r: Scenario.from_dict(_with(["entrances", 0, "radius"], r)).entrances[0]

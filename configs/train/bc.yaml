@@ -5,17 +5,17 @@
 expert: nmpc                  # nmpc (morph_gym.nmpc.NMPCPolicy) | scripted (PD controller, tests)
 env: {}                       # gym.make("MorphEntrance-v0", **env), e.g. {overrides: {...}}
 dataset:
-  path: data/il/nmpc_part_*.npz   # file or glob of pieces (joined by seed); recorded if none
-  episodes: 100               # expert episodes (seeds seed .. seed + episodes - 1)
+  path: data/il/rti_dart_*.npz    # file or glob of pieces (joined by seed); recorded if none
+  episodes: 400               # expert episodes (seeds seed .. seed + episodes - 1)
   seed: 0
   save: null                  # where to write a freshly recorded dataset (default: path)
 network:
-  hidden: [256, 256]
+  hidden: [256, 256, 256]
   activation: tanh            # tanh | relu | elu
 training:
   lr: 1.0e-3                  # Adam
   weight_decay: 0.0
-  batch_size: 256
+  batch_size: 512
   epochs: 300
   val_fraction: 0.1           # share of the *episodes* held out for validation
   patience: 25                # early stopping: epochs without a better validation loss

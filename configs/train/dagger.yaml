@@ -3,36 +3,36 @@
 # dataset (shared with bc.yaml, so it is recorded once); iterations 1.. roll out the
 # beta-mixture, the expert labels every visited state, the learner is trained on the aggregate.
 # Every training seed is < 10000: the benchmark holds out 10000..10499.
-# This file reproduces checkpoints/dagger/dagger.pt. The variant in
-# checkpoints/dagger/tight_fallback_mirror/ used mirror: true, iterations: 3, seed: 2000,
-# decay: 0.6, max_deviation: 0.15, min_clearance: 0.1 (it did worse; docs/imitation.md).
+# This file reproduces checkpoints/dagger/dagger.pt (the RTI expert with room-scaled margins;
+# dataset: `morph-gym dataset --episodes 200 --seed 0 --noise 0.05 --output
+# data/il/rti_dart_0.npz` and `--seed 200 --noise 0.1 --output data/il/rti_dart_200.npz`).
 expert: nmpc
 env: {}
 dataset:
-  path: data/il/nmpc_part_*.npz   # the same expert data as bc.yaml
-  episodes: 100
+  path: data/il/rti_dart_*.npz    # the same expert data as bc.yaml (DART-noised rollouts)
+  episodes: 400
   seed: 0
   save: null
 network:
-  hidden: [256, 256]
+  hidden: [256, 256, 256]
   activation: tanh
 training:
   lr: 1.0e-3
   weight_decay: 0.0
-  batch_size: 256
-  epochs: 300                 # iteration 0 (BC)
+  batch_size: 512
+  epochs: 200                 # iteration 0 (BC)
   val_fraction: 0.1
-  patience: 25
+  patience: 20
   threads: 1
   mirror: false               # add the mirror image (y -> -y) of every labelled state
 eval:                         # validation rollouts after every iteration (success vs queries)
   episodes: 100
   seed: 9000
 dagger:
-  iterations: 5
-  episodes_per_iteration: 10  # iteration i uses seeds seed + (i-1)*10 + k
+  iterations: 8
+  episodes_per_iteration: 60  # iteration i uses seeds seed + (i-1)*60 + k
   seed: 1000
-  epochs_per_iteration: 80    # further training on the aggregate (warm start, early stopping)
+  epochs_per_iteration: 30    # further training on the aggregate (warm start, early stopping)
   beta:                       # expert share of the executed actions in iteration i >= 1
     schedule: exponential     # exponential: start * decay**(i-1) | linear: to 0 | constant
     start: 0.5
