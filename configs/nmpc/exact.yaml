@@ -35,7 +35,10 @@ exact:
   funnel_gain: 100.0
   fold_distance: 1.5         # m: within this distance of a narrower opening the arm reference
                              #    u_r moves from X to the fold that fits it (paper: always X)
-  fold_margin: 0.02          # m: that fold leaves this much room on each side
+  fold_margin: 0.06          # m: that fold leaves this much room on each side (an opening the X
+                             #    just fits is crossed folded, not with the arm tips at the rim)
+  unfold_gap: 0.1            # m: the fold is kept until the rear arm tips are this far behind
+                             #    the wall (paper: until the centre is past it)
   hold_impassable: true      # an opening narrower than the H cross-section: the reference becomes
   hold_gap: 0.1              #    a hold point this far outside the constraint band, in front of it
   multistart: false          # also try a folded, centred guess through a passable opening when

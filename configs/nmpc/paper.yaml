@@ -33,7 +33,8 @@ exact:
   slab_margin: 0.1
   funnel_gain: 100.0
   fold_distance: 1.5
-  fold_margin: 0.02
+  fold_margin: 0.06
+  unfold_gap: 0.1
   hold_impassable: true
   hold_gap: 0.1
   multistart: false

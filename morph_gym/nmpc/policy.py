@@ -89,7 +89,13 @@ def obs_to_problem(obs: np.ndarray, env_cfg: EnvConfig, cfg: NMPCConfig
             # the body room to pitch while it is in the wall.
             extra = min(float(sec["margin_max"]), float(sec["margin_room"]) * opening_room(*shape))
             ps[PS_A] -= extra
-        if passable and dist <= float(sec["fold_distance"]) and o[12] > -0.5 * o[19]:
+        # the fold is kept until the centre is past the back face (paper); the exact expert keeps
+        # it until the rear arm tips are `unfold_gap` behind it, so that it does not unfold along
+        # the rim with millimetres to spare (what a learner imitating it cannot reproduce)
+        behind = 0.5 * o[19]
+        if cfg.formulation == "exact":
+            behind += v.front_extent + float(sec["unfold_gap"])
+        if passable and (dist <= float(sec["fold_distance"]) or o[12] <= 0) and o[12] > -behind:
             ps[PS_ARM] = fold_angle(ps[PS_A], env_cfg, float(sec["fold_margin"]))
         if cfg.formulation == "exact":
             if not passable and cfg.exact["hold_impassable"]:
