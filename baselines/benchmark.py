@@ -30,6 +30,7 @@ DEFAULT_MODELS: dict[str, tuple[str, str | None]] = {
     "dagger": ("dagger", "checkpoints/dagger"),
     "bc": ("bc", "checkpoints/bc"),
     "ppo": ("ppo", "checkpoints/ppo"),
+    "ppo_seed1": ("ppo", "checkpoints/ppo_seed1"),
     "ppo_penalty50": ("ppo", "checkpoints/ppo_penalty50"),
     "sac": ("sac", "checkpoints/sac"),
     "td3": ("td3", "checkpoints/td3"),

@@ -185,24 +185,27 @@ def test_scenario3_rectangular(expert):
 def test_rti_converges_to_the_nlp_solution(expert, expert_env):
     """The RTI backend's QPs are the NLP's: iterated to convergence from the same guess, SQP with
     HPIPM reaches IPOPT's solution of the same multiple-shooting problem (short horizon, from a
-    state the expert reaches just in front of the first entrance, so geometry rows are in play)."""
+    state the expert reaches in front of the first entrance, so geometry rows are in play; hard
+    geometry rows, as IPOPT's: the default soft rows let a plan trade millimetres of violation)."""
     from morph_gym.nmpc.policy import obs_to_problem
 
     obs, _ = expert_env.reset(seed=0)
     expert.reset()
-    while obs[12] > 0.55:                # fly the expert up to the first wall
+    while obs[12] > 0.7:                # fly the expert up to the first wall
         a, _ = expert.predict(obs)
         obs, *_ = expert_env.step(a)
     common = dict(horizon=12, codegen=False)
     rti = NMPCPolicy(expert_env, verbose=False, solver="rti", **common,
                      solver_options={"rti": {"cold_iter": 60, "step_tol": 1e-9, "tol": 1e-8,
-                                             "mode": "robust"}})
+                                             "mode": "robust", "soft": 0.0}})
     ipopt = NMPCPolicy(expert_env, verbose=False, solver="ipopt", **common,
                        solver_options={"ipopt": {"tol": 1e-9, "acceptable_tol": 1e-9,
                                                  "max_iter": 500}})
     x0, ps = obs_to_problem(obs, rti.env_cfg, rti.cfg)
-    r_rti = rti.backend.solve(x0, ps, rti._guess(x0))
-    r_ip = ipopt.backend.solve(x0, ps, ipopt._guess(x0))
+    plan = expert.plan(obs)                 # both start from the expert's plan, cut to 12 steps
+    guess = (plan.X[:13].copy(), plan.U[:12].copy(), None)
+    r_rti = rti.backend.solve(x0, ps, guess)
+    r_ip = ipopt.backend.solve(x0, ps, guess)
     assert r_rti.success and r_ip.success, (r_rti.status, r_ip.status)
     assert r_rti.extra["qp_rows"] > 6 * 12          # some geometry rows were in the QP
     assert np.allclose(r_rti.U, r_ip.U, atol=2e-4)
