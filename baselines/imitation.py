@@ -54,7 +54,8 @@ from baselines.dataset import transitions as dataset_transitions
 from morph_gym.core import ACTION_DIM, OBS_DIM, OBS_FIELDS
 
 __all__ = ["Normalizer", "MLP", "mirror", "field_mask", "ImitationPolicy", "fit_bc",
-           "beta_schedule", "dagger_rollout", "train", "load", "DEFAULTS", "TRAINING_SEED_LIMIT"]
+           "beta_schedule", "dagger_rollout", "train", "load", "ensemble", "DEFAULTS",
+           "TRAINING_SEED_LIMIT"]
 
 TRAINING_SEED_LIMIT = 10_000        # the benchmark's held-out seeds start here
 OBS_CLIP = 10.0                     # standardised observations are clipped to +-10
@@ -71,6 +72,7 @@ DEFAULTS: dict[str, Any] = {
     "eval": {"episodes": 50, "seed": 9000},
     "dagger": {"iterations": 5, "episodes_per_iteration": 20, "seed": 1000,
                "epochs_per_iteration": 60, "save_data": None, "drop_failed_labels": False,
+               "ensemble_last": 1,
                "beta": {"schedule": "exponential", "start": 0.5, "decay": 0.5},
                "fallback": {"enabled": True, "max_deviation": 0.6, "min_clearance": 0.03}},
 }
@@ -214,21 +216,47 @@ class ImitationPolicy:
 
     Accepts one observation ``(27,)`` or a batch ``(n, 27)``; returns float32 actions in
     ``[-1, 1]`` of shape ``(7,)`` or ``(n, 7)``. Stateless (``reset()`` does nothing).
+    ``members``: further networks of the same shape and normalisation; the policy then acts with
+    the mean of their actions (a snapshot ensemble, e.g. of the last DAgger iterations).
     """
 
     def __init__(self, model: MLP, obs_norm: Normalizer, act_norm: Normalizer,
-                 drop_fields: list[str] | tuple[str, ...] = ()):
+                 drop_fields: list[str] | tuple[str, ...] = (), members: list[MLP] | None = None):
         self.model = model
+        self.members = list(members or [])
         self.obs_norm, self.act_norm = obs_norm, act_norm
         self.drop_fields = list(drop_fields)
         self.mask = field_mask(self.drop_fields)
         self.refresh()
 
+    @property
+    def networks(self) -> list[MLP]:
+        """Every network the policy averages (the trained one first)."""
+        return [self.model] + self.members
+
     def refresh(self) -> None:
-        """Copy the torch weights into the numpy forward pass (after training steps)."""
-        lin = [m for m in self.model.net if isinstance(m, nn.Linear)]
-        self._w = [m.weight.detach().cpu().numpy().astype(np.float32).T.copy() for m in lin]
-        self._b = [m.bias.detach().cpu().numpy().astype(np.float32).copy() for m in lin]
+        """Copy the torch weights into the numpy forward pass (after training steps).
+
+        The observation standardisation is one multiply-add (the dropped fields' mask folded into
+        it); the action de-standardisation is folded into the last layer; the members' weights
+        are stacked so that an ensemble costs one matrix product per layer, not one per member.
+        """
+        per = []
+        for net in self.networks:
+            lin = [m for m in net.net if isinstance(m, nn.Linear)]
+            per.append(([m.weight.detach().cpu().numpy().astype(np.float32).T for m in lin],
+                        [m.bias.detach().cpu().numpy().astype(np.float32) for m in lin]))
+        n_layers = len(per[0][0])
+        if any(len(w) != n_layers for w, _ in per):
+            raise ValueError("members: every network needs the same layers")
+        self._w = [np.stack([w[i] for w, _ in per]) for i in range(n_layers)]
+        self._b = [np.stack([b[i] for _, b in per])[:, None, :] for i in range(n_layers)]
+        std, mean = self.act_norm.std, self.act_norm.mean
+        self._w[-1] = self._w[-1] * std
+        self._b[-1] = self._b[-1] * std + mean
+        self._scale = (self.mask / self.obs_norm.std).astype(np.float32)
+        self._shift = (self.obs_norm.mean * self._scale).astype(np.float32)
+        self._clip = self.obs_norm.clip
         self._act = _NP_ACT[self.model.activation]
 
     def reset(self) -> None:
@@ -245,12 +273,16 @@ class ImitationPolicy:
         single = o.ndim == 1
         if o.shape[-1] != OBS_DIM or o.ndim not in (1, 2):
             raise ValueError(f"obs: expected shape ({OBS_DIM},) or (n, {OBS_DIM}), got {o.shape}")
-        h = self.features(o.reshape(-1, OBS_DIM))
+        h = o.reshape(-1, OBS_DIM) * self._scale - self._shift
+        if self._clip is not None:
+            np.clip(h, -self._clip, self._clip, out=h)
+        last = len(self._w) - 1
         for i, (w, b) in enumerate(zip(self._w, self._b)):
-            h = h @ w + b
-            if i < len(self._w) - 1:
+            h = np.matmul(h, w) + b          # (members, n, width)
+            if i < last:
                 h = self._act(h)
-        a = np.clip(self.act_norm.denormalize(h), -1.0, 1.0).astype(np.float32)
+        a = h[0] if len(h) == 1 else h.mean(axis=0)
+        a = np.clip(a, -1.0, 1.0).astype(np.float32, copy=False)
         return (a[0] if single else a), None
 
 
@@ -470,6 +502,7 @@ def _save(kind: str, policy: ImitationPolicy, cfg: dict[str, Any], seed: int, ou
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"{kind}.pt"
     torch.save({"kind": kind, "state_dict": policy.model.state_dict(),
+                "members": [m.state_dict() for m in policy.members],
                 "obs_mean": torch.from_numpy(policy.obs_norm.mean),
                 "obs_std": torch.from_numpy(policy.obs_norm.std),
                 "act_mean": torch.from_numpy(policy.act_norm.mean),
@@ -561,6 +594,10 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
                  "val_loss": fit["val_loss"], **_rates(ev)}]
         O, A, E = [obs], [act], [ep]
         next_ep = int(ep.max()) + 1
+        keep = int(d["ensemble_last"])
+        if keep < 1:
+            raise ValueError(f"dagger.ensemble_last: must be >= 1, got {keep}")
+        snapshots: list[dict[str, Any]] = []
         bar = tqdm(range(1, int(d["iterations"]) + 1), desc="dagger", unit="it",
                    disable=not progress)
         for it in bar:
@@ -583,6 +620,7 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
                          epochs=int(d["epochs_per_iteration"]), progress=progress,
                          desc=f"dagger it{it}", curve=curve, extra={"iteration": it})
             ev = _evaluate(policy, env, cfg["eval"])
+            snapshots = (snapshots + [copy.deepcopy(policy.model.state_dict())])[-keep:]
             rows.append({"iteration": it, "beta": beta, "expert_queries": queries,
                          "dataset_transitions": len(all_a),
                          "fallback_steps": sum(st["fallback_steps"] for st in stats),
@@ -606,6 +644,16 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
                   {**result, "expert_queries": queries, "iterations": rows, "fit": fit,
                    "completed_iterations": it, "seconds": time.perf_counter() - t_start})
         _plot_dagger(rows, meta.get("success_rate"), out_dir / "dagger_success_vs_queries.png")
+        if len(snapshots) > 1:            # the policy averages the last `ensemble_last` iterates
+            members = []
+            for sd in snapshots[:-1]:
+                net = MLP(OBS_DIM, ACTION_DIM, list(cfg["network"]["hidden"]),
+                          cfg["network"]["activation"])
+                net.load_state_dict(sd)
+                members.append(net)
+            policy.members = members
+            policy.refresh()
+            result["ensemble_validation"] = _rates(_evaluate(policy, env, cfg["eval"]))
         result.update({"expert_queries": queries, "iterations": rows, "fit": fit,
                        "completed_iterations": int(d["iterations"])})
     else:
@@ -638,13 +686,37 @@ def load(kind: Kind, path: str | Path, env: gym.Env | None = None) -> ImitationP
         raise ValueError(f"kind: expected 'bc' or 'dagger', got {kind!r}")
     ck = torch.load(path, map_location="cpu", weights_only=True)
     # BC and DAgger checkpoints hold the same network, so either loads as either kind.
-    model = MLP(OBS_DIM, ACTION_DIM, list(ck["hidden"]), ck["activation"])
-    model.load_state_dict(ck["state_dict"])
-    model.eval()
-    return ImitationPolicy(model, Normalizer(ck["obs_mean"].numpy(), ck["obs_std"].numpy(),
-                                             clip=OBS_CLIP),
+    nets = []
+    for sd in [ck["state_dict"]] + list(ck.get("members", [])):
+        net = MLP(OBS_DIM, ACTION_DIM, list(ck["hidden"]), ck["activation"])
+        net.load_state_dict(sd)
+        net.eval()
+        nets.append(net)
+    return ImitationPolicy(nets[0], Normalizer(ck["obs_mean"].numpy(), ck["obs_std"].numpy(),
+                                               clip=OBS_CLIP),
                            Normalizer(ck["act_mean"].numpy(), ck["act_std"].numpy()),
-                           ck.get("drop_fields", []))
+                           ck.get("drop_fields", []), members=nets[1:])
+
+
+def ensemble(paths: list[str | Path], out: str | Path, kind: Kind = "dagger") -> Path:
+    """Join checkpoints that share one normalisation (e.g. the snapshots of the last DAgger
+    iterations of one run) into one averaging policy saved at ``out``; returns its path."""
+    if len(paths) < 2:
+        raise ValueError("paths: an ensemble needs at least two checkpoints")
+    cks = [torch.load(Path(p), map_location="cpu", weights_only=True) for p in paths]
+    first = cks[0]
+    for p, ck in zip(paths, cks):
+        for key in ("obs_mean", "obs_std", "act_mean", "act_std"):
+            if not torch.equal(ck[key], first[key]):
+                raise ValueError(f"{p}: its {key} differs from {paths[0]}'s (not one run)")
+        if ck["hidden"] != first["hidden"] or ck["activation"] != first["activation"]:
+            raise ValueError(f"{p}: another network shape than {paths[0]}")
+    members = [sd for ck in cks for sd in [ck["state_dict"]] + list(ck.get("members", []))]
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    torch.save({**first, "kind": kind, "state_dict": members[0], "members": members[1:],
+                "ensemble_of": [str(p) for p in paths]}, out)
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -653,8 +725,22 @@ def main(argv: list[str] | None = None) -> int:
 
     import yaml
 
+    if argv is None:
+        import sys
+
+        argv = sys.argv[1:]
+    if argv and argv[0] == "ensemble":
+        ep = argparse.ArgumentParser(prog="python -m baselines.imitation ensemble",
+                                     description="Average checkpoints of one run into one policy.")
+        ep.add_argument("checkpoints", nargs="+", type=Path)
+        ep.add_argument("--output", type=Path, required=True, help="the .pt file to write")
+        ep.add_argument("--kind", choices=["bc", "dagger"], default="dagger")
+        a = ep.parse_args(argv[1:])
+        print(f"saved {ensemble(a.checkpoints, a.output, a.kind)}")
+        return 0
     ap = argparse.ArgumentParser(prog="python -m baselines.imitation",
-                                 description="Train a BC or DAgger policy on the NMPC expert.")
+                                 description="Train a BC or DAgger policy on the NMPC expert "
+                                             "(or `ensemble CKPT... --output FILE`).")
     ap.add_argument("kind", choices=["bc", "dagger"])
     ap.add_argument("--config", type=Path, help="YAML (default configs/train/<kind>.yaml)")
     ap.add_argument("--output", type=Path, help="checkpoint directory (default checkpoints/<kind>)")

@@ -227,6 +227,33 @@ def test_failed_expert_solves_are_not_used_as_labels(env, expert):
 
 
 # --- training -----------------------------------------------------------------------------------
+def test_dagger_snapshot_ensemble_averages_its_members(tmp_path, env, expert):
+    """``ensemble_last: 2`` saves the mean of the last two iterates; ``ensemble`` joins saved
+    checkpoints the same way and refuses checkpoints of other runs (other normalisation)."""
+    cfg = tiny_config(dagger={"iterations": 2, "ensemble_last": 2})
+    ckpt = il.train("dagger", cfg, tmp_path / "run", seed=3, expert=expert, progress=False)
+    pol = il.load("dagger", ckpt, env)
+    assert len(pol.networks) == 2
+    obs = np.stack([env.reset(seed=s)[0] for s in range(4)])
+    singles = []
+    for net in pol.networks:
+        one = il.ImitationPolicy(net, pol.obs_norm, pol.act_norm)
+        singles.append(one.predict(obs)[0])
+        # the fused numpy forward is the torch network's
+        with torch.no_grad():
+            ref = net(torch.from_numpy(one.features(obs))).numpy()
+        np.testing.assert_allclose(singles[-1], np.clip(pol.act_norm.denormalize(ref), -1, 1),
+                                   atol=1e-5)
+    np.testing.assert_allclose(pol.predict(obs)[0], np.clip(np.mean(singles, axis=0), -1, 1),
+                               atol=1e-6)
+    joined = il.ensemble([ckpt, ckpt], tmp_path / "two.pt")
+    assert len(il.load("dagger", joined, env).networks) == 4
+    other = il.train("bc", tiny_config(dataset={"episodes": 3}), tmp_path / "other", seed=0,
+                     expert=expert, progress=False)
+    with pytest.raises(ValueError, match="differs"):
+        il.ensemble([ckpt, other], tmp_path / "bad.pt")
+
+
 def test_bc_one_epoch_then_load_and_predict(tmp_path, env, expert):
     ckpt = il.train("bc", tiny_config(), tmp_path, seed=7, expert=expert, progress=False)
     assert ckpt == tmp_path / "bc.pt" and ckpt.exists()

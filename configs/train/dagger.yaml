@@ -42,3 +42,4 @@ dagger:
     max_deviation: 0.6        # |a_learner - a_expert|_inf > this (action units), or
     min_clearance: 0.03       # the last step's clearance to a wall < this (m)
   save_data: null             # npz file for the aggregate (observations, expert labels)
+  ensemble_last: 3            # the saved policy averages the networks of the last 3 iterations
