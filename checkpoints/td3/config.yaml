@@ -2,7 +2,7 @@ algo: td3
 seed: 0
 torch_threads: 1
 n_envs: 4
-total_timesteps: 100000
+total_timesteps: 300000
 policy: MlpPolicy
 policy_kwargs:
   net_arch:
