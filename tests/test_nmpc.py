@@ -132,6 +132,11 @@ def test_solver_failure_falls_back(expert, expert_env, monkeypatch):
     assert st["failures"].get("Injected_Failure") == 1
 
 
+def test_rti_rejects_an_unknown_hpipm_mode(expert_env):
+    with pytest.raises(ValueError, match="rti.mode"):
+        NMPCPolicy(expert_env, verbose=False, horizon=5, solver_options={"rti": {"mode": "fast"}})
+
+
 def test_new_episode_detected(expert, expert_env):
     obs, _ = expert_env.reset(seed=0)
     expert.reset()

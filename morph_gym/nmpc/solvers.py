@@ -422,7 +422,7 @@ class RTIBackend(Backend):
         N = ocp.N
         o = dict(cfg.solver_options.get("rti", {}))
         self.sqp_iter = int(o.get("sqp_iter", 1))
-        self.cold_iter = int(o.get("cold_iter", 10))
+        self.cold_iter = int(o.get("cold_iter", 3))
         self.step_tol = float(o.get("step_tol", 1e-4))
         self.screen = float(o.get("screen", 0.5))
         self.timeout = cfg.timeout
@@ -445,6 +445,10 @@ class RTIBackend(Backend):
         so, self.compiled = _shared_library(
             f"nmpc_rti_{_content_key(key, glue, flags, _cpu_model())}", generate,
             f"rti: the {ocp.formulation} QP", verbose, flags)
+        mode = str(o.get("mode", "speed_abs"))
+        if mode not in _HPIPM_MODES:
+            raise ValueError(f"solver_options.rti.mode: expected one of {sorted(_HPIPM_MODES)}, "
+                             f"got {mode!r}")
         lib = ctypes.CDLL(str(so))
         dp, ip = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int)
         lib.morph_rti_create.restype = ctypes.c_void_p
@@ -459,12 +463,11 @@ class RTIBackend(Backend):
         g_ub = np.concatenate([ocp.rate_bound, np.zeros(self.nG)])
         p = self._ptr
         self.handle = ctypes.c_void_p(lib.morph_rti_create(
-            N, NX, NU, nr, self.nG, _HPIPM_MODES[str(o.get("mode", "speed"))],
-            int(o.get("iter_max", 50)), float(o.get("tol", 1e-6)), float(o.get("mu0", 1e2)),
+            N, NX, NU, nr, self.nG, _HPIPM_MODES[mode],
+            int(o.get("iter_max", 50)), float(o.get("tol", 1e-3)), float(o.get("mu0", 1e2)),
             int(o.get("warm_start", 0)), float(o.get("soft", 1e2)), float(o.get("soft2", 1e2)),
             p(g_lb), p(g_ub), p(np.asarray(ocp.u_lb, float)),
             p(np.asarray(ocp.u_ub, float))))
-        self._keep = (g_lb, g_ub)
         self._dX = np.zeros((N + 1, NX))
         self._dU = np.zeros((N, NU))
         self._lam = np.zeros((N + 1, self.ng))
