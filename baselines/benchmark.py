@@ -32,6 +32,7 @@ DEFAULT_MODELS: dict[str, tuple[str, str | None]] = {
     "bc": ("bc", "checkpoints/bc"),
     "ppo": ("ppo", "checkpoints/ppo"),
     "ppo_seed1": ("ppo", "checkpoints/ppo_seed1"),
+    "ppo_seed2": ("ppo", "checkpoints/ppo_seed2"),
     "ppo_penalty50": ("ppo", "checkpoints/ppo_penalty50"),
     "sac": ("sac", "checkpoints/sac"),
     "td3": ("td3", "checkpoints/td3"),
