@@ -28,7 +28,7 @@ __all__ = ["DEFAULT_MODELS", "run_benchmark", "write_report", "main"]
 DEFAULT_MODELS: dict[str, tuple[str, str | None]] = {
     "nmpc": ("nmpc", None),
     "dagger": ("dagger", "checkpoints/dagger"),
-    "dagger_seed1": ("dagger", "checkpoints/dagger_seed1"),
+    "dagger_3net": ("dagger", "checkpoints/dagger_3net"),
     "bc": ("bc", "checkpoints/bc"),
     "ppo": ("ppo", "checkpoints/ppo"),
     "ppo_seed1": ("ppo", "checkpoints/ppo_seed1"),

@@ -3,7 +3,8 @@
 # dataset (shared with bc.yaml, so it is recorded once); iterations 1.. roll out the
 # beta-mixture, the expert labels every visited state, the learner is trained on the aggregate.
 # Every training seed is < 10000: the benchmark holds out 10000..10499.
-# This file reproduces checkpoints/dagger/dagger.pt (the RTI expert with room-scaled margins;
+# This file with --seed 0 reproduces checkpoints/dagger_3net/dagger.pt; checkpoints/dagger/dagger.pt
+# is the ensemble of its runs with seeds 0..3 (docs/imitation.md). Expert: the RTI NMPC;
 # dataset: `morph-gym dataset --episodes 200 --seed 0 --noise 0.05 --output
 # data/il/rti_dart_0.npz` and `--seed 200 --noise 0.1 --output data/il/rti_dart_200.npz`).
 expert: nmpc
