@@ -432,6 +432,13 @@ def dagger_rollout(env: gym.Env, learner: ImitationPolicy, expert: Any, seed: in
 
 
 # ---------------------------------------------------------------------------------------------
+def _mlp(state_dict: dict[str, Any], hidden: list[int], activation: str) -> MLP:
+    """An MLP of the policy's shape holding ``state_dict`` (eval mode)."""
+    net = MLP(OBS_DIM, ACTION_DIM, [int(h) for h in hidden], activation)
+    net.load_state_dict(state_dict)
+    return net.eval()
+
+
 def _new_policy(obs: np.ndarray, act: np.ndarray, network: dict[str, Any]) -> ImitationPolicy:
     model = MLP(OBS_DIM, ACTION_DIM, list(network["hidden"]), network["activation"])
     return ImitationPolicy(model, Normalizer.fit(obs, clip=OBS_CLIP), Normalizer.fit(act),
@@ -645,13 +652,8 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
                    "completed_iterations": it, "seconds": time.perf_counter() - t_start})
         _plot_dagger(rows, meta.get("success_rate"), out_dir / "dagger_success_vs_queries.png")
         if len(snapshots) > 1:            # the policy averages the last `ensemble_last` iterates
-            members = []
-            for sd in snapshots[:-1]:
-                net = MLP(OBS_DIM, ACTION_DIM, list(cfg["network"]["hidden"]),
-                          cfg["network"]["activation"])
-                net.load_state_dict(sd)
-                members.append(net)
-            policy.members = members
+            policy.members = [_mlp(sd, cfg["network"]["hidden"], cfg["network"]["activation"])
+                              for sd in snapshots[:-1]]
             policy.refresh()
             result["ensemble_validation"] = _rates(_evaluate(policy, env, cfg["eval"]))
         result.update({"expert_queries": queries, "iterations": rows, "fit": fit,
@@ -686,12 +688,8 @@ def load(kind: Kind, path: str | Path, env: gym.Env | None = None) -> ImitationP
         raise ValueError(f"kind: expected 'bc' or 'dagger', got {kind!r}")
     ck = torch.load(path, map_location="cpu", weights_only=True)
     # BC and DAgger checkpoints hold the same network, so either loads as either kind.
-    nets = []
-    for sd in [ck["state_dict"]] + list(ck.get("members", [])):
-        net = MLP(OBS_DIM, ACTION_DIM, list(ck["hidden"]), ck["activation"])
-        net.load_state_dict(sd)
-        net.eval()
-        nets.append(net)
+    nets = [_mlp(sd, ck["hidden"], ck["activation"])
+            for sd in [ck["state_dict"]] + list(ck.get("members", []))]
     return ImitationPolicy(nets[0], Normalizer(ck["obs_mean"].numpy(), ck["obs_std"].numpy(),
                                                clip=OBS_CLIP),
                            Normalizer(ck["act_mean"].numpy(), ck["act_std"].numpy()),

@@ -68,24 +68,22 @@ class Backend:
 # Multiple shooting: IPOPT and fatrop
 # --------------------------------------------------------------------------------------------
 
-def _ms_nlp(ocp: OCP, gap_sign: float = 1.0):
+def _ms_nlp(ocp: OCP):
     """The multiple-shooting NLP with variables ``[x0, u0, x1, u1, ..., xN]``.
 
-    Constraint order per stage (fatrop's and HPIPM's structure detection need it): the gap
-    ``gap_sign (x_{k+1} - F(x_k, u_k))`` first, then the stage's path constraints (rate bounds,
-    geometry). Besides ``x, p, f, g`` the dict holds the cost's quadratic part ``f_quad`` and the
-    penalty residuals ``pen`` (``f = f_quad + penalty |pen|^2``), which the RTI backend needs.
+    Constraint order per stage (fatrop's structure detection needs it): the gap
+    ``x_{k+1} - F(x_k, u_k)`` first, then the stage's path constraints (rate bounds, geometry).
     """
     N = ocp.N
     X = [ca.SX.sym(f"x{k}", NX) for k in range(N + 1)]
     U = [ca.SX.sym(f"u{k}", NU) for k in range(N)]
     ps = ca.SX.sym("ps", NPS)
     w, g, lbg, ubg, eq = [], [], [], [], []
-    J, pen = 0, []
+    J = 0
     nG = ocp.G.size1_out(0) if ocp.G is not None else 0
     for k in range(N):
         w += [X[k], U[k]]
-        gap = gap_sign * (X[k + 1] - ocp.F(X[k], U[k]))
+        gap = X[k + 1] - ocp.F(X[k], U[k])
         g.append(gap)
         lbg += [0.0] * NX
         ubg += [0.0] * NX
@@ -103,19 +101,19 @@ def _ms_nlp(ocp: OCP, gap_sign: float = 1.0):
         if k >= 1:
             J += ocp.M(X[k], ps)
             if ocp.P is not None:
-                pen.append(ocp.P(X[k], ps))
+                r = ocp.P(X[k], ps)
+                J += ocp.penalty * ca.dot(r, r)
     w.append(X[N])
     J += ocp.M(X[N], ps)
     if ocp.P is not None:
-        pen.append(ocp.P(X[N], ps))
+        r = ocp.P(X[N], ps)
+        J += ocp.penalty * ca.dot(r, r)
     if ocp.G is not None:
         g.append(ocp.G(X[N], ps))
         lbg += [-np.inf] * nG
         ubg += [0.0] * nG
         eq += [False] * nG
-    r = ca.vertcat(*pen) if pen else ca.SX(0, 1)
-    nlp = {"x": ca.vertcat(*w), "p": ps, "f": J + ocp.penalty * ca.dot(r, r), "g": ca.vertcat(*g),
-           "f_quad": J, "pen": r}
+    nlp = {"x": ca.vertcat(*w), "p": ps, "f": J, "g": ca.vertcat(*g)}
     return nlp, np.array(lbg), np.array(ubg), eq
 
 
@@ -197,8 +195,7 @@ class MultipleShooting(Backend):
         super().__init__(ocp, cfg, verbose)
         self.name = solver
         t0 = time.perf_counter()
-        full, self.lbg, self.ubg, eq = _ms_nlp(ocp)
-        nlp = {k: full[k] for k in ("x", "p", "f", "g")}
+        nlp, self.lbg, self.ubg, eq = _ms_nlp(ocp)
         self.nw = nlp["x"].shape[0]
         nG = ocp.G.size1_out(0) if ocp.G is not None else 0
         self.gmap, self.xmap = _shift_maps(ocp.N, nG)
@@ -430,6 +427,10 @@ class RTIBackend(Backend):
         nr = len(ocp.rate_bound)
         self.nG = ocp.G.size1_out(0) if ocp.G is not None else 0
         self.nr, self.ng = nr, nr + self.nG
+        mode = str(o.get("mode", "speed_abs"))
+        if mode not in _HPIPM_MODES:
+            raise ValueError(f"solver_options.rti.mode: expected one of {sorted(_HPIPM_MODES)}, "
+                             f"got {mode!r}")
         data = self._data_function(ocp, reg)
         key = _content_key(ca.__version__, "rti", ocp.formulation, data.serialize())
         glue = _resource_text("hpipm_qp.c")
@@ -445,10 +446,6 @@ class RTIBackend(Backend):
         so, self.compiled = _shared_library(
             f"nmpc_rti_{_content_key(key, glue, flags, _cpu_model())}", generate,
             f"rti: the {ocp.formulation} QP", verbose, flags)
-        mode = str(o.get("mode", "speed_abs"))
-        if mode not in _HPIPM_MODES:
-            raise ValueError(f"solver_options.rti.mode: expected one of {sorted(_HPIPM_MODES)}, "
-                             f"got {mode!r}")
         lib = ctypes.CDLL(str(so))
         dp, ip = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int)
         lib.morph_rti_create.restype = ctypes.c_void_p
