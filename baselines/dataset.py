@@ -143,7 +143,8 @@ def _info_row(info: dict[str, Any]) -> list[float]:
 
 
 def generate_dataset(expert: Any, episodes: int, seed: int, env: gym.Env | None = None,
-                     progress: bool = True, noise: float = 0.0) -> dict[str, np.ndarray]:
+                     progress: bool = True, noise: float = 0.0, behaviour: Any = None,
+                     snapshots: bool = False) -> dict[str, np.ndarray]:
     """Roll ``expert`` out on ``episodes`` episodes seeded ``seed + k``; Minari-named arrays.
 
     Returns the arrays described in the module docstring; ``metadata`` holds the measured
@@ -151,7 +152,12 @@ def generate_dataset(expert: Any, episodes: int, seed: int, env: gym.Env | None 
     Gaussian noise of that standard deviation (action units) into the *executed* action, DART
     style (Laskey et al. 2017), so that the data covers the expert's recoveries from the small
     errors a learner makes; ``actions`` stays the expert's clean label and the executed action is
-    saved as ``executed_actions``.
+    saved as ``executed_actions``. ``behaviour`` (a policy with ``predict``): it flies instead of
+    the expert, which only labels the states it visits (one DAgger-style pass with a fixed learner,
+    e.g. to collect the states a trained ensemble visits for distilling it); noise is added to the
+    behaviour's action then. ``snapshots``: also save the simulator's complete state before
+    every step (``states/<array>`` and ``states/steps``, one row per action), the start states of
+    expert-state resets in RL (:meth:`morph_gym.vector_env.MorphEntranceVectorEnv.set_start_states`).
     """
     if episodes < 1:
         raise ValueError(f"episodes: must be >= 1, got {episodes}")
@@ -163,6 +169,8 @@ def generate_dataset(expert: Any, episodes: int, seed: int, env: gym.Env | None 
     executed: list[np.ndarray] = []
     env = env if env is not None else gym.make("MorphEntrance-v0")
     obs_l, info_l = [], []
+    snaps: list[dict[str, np.ndarray]] = []
+    snap_steps: list[int] = []
     step = {k: [] for k in _STEP_KEYS}
     lengths, successes, collisions = [], [], []
     t_start = time.perf_counter()
@@ -175,14 +183,20 @@ def generate_dataset(expert: Any, episodes: int, seed: int, env: gym.Env | None 
         info_l.append(_info_row(info))
         n, collided = 0, False
         while True:
+            if snapshots:
+                snaps.append(env.unwrapped.sim.snapshot(0))
+                snap_steps.append(n)
             t0 = time.perf_counter()
             action, _ = expert.predict(obs, deterministic=True)
             step["expert_compute_ms"].append((time.perf_counter() - t0) * 1e3)
             action = np.asarray(action, dtype=np.float32).reshape(-1)
             run = action
+            if behaviour is not None:
+                run = np.asarray(behaviour.predict(obs, deterministic=True)[0],
+                                 dtype=np.float32).reshape(-1)
             if noise > 0:
-                run = np.clip(action + rng.normal(0.0, noise, action.shape), -1, 1)
-                run = run.astype(np.float32)
+                run = np.clip(run + rng.normal(0.0, noise, run.shape), -1, 1).astype(np.float32)
+            if noise > 0 or behaviour is not None:
                 executed.append(run)
             obs, reward, term, trunc, info = env.step(run)
             n += 1
@@ -216,7 +230,11 @@ def generate_dataset(expert: Any, episodes: int, seed: int, env: gym.Env | None 
         "seeds": np.arange(seed, seed + episodes, dtype=np.int64),
         "expert_compute_ms": np.asarray(step["expert_compute_ms"], dtype=np.float64),
     }
-    if noise > 0:
+    if snapshots:
+        for key in snaps[0]:
+            data[f"states/{key}"] = np.stack([sn[key] for sn in snaps])
+        data["states/steps"] = np.asarray(snap_steps, dtype=np.int64)
+    if noise > 0 or behaviour is not None:
         data["executed_actions"] = np.asarray(executed, dtype=np.float32)
     for j, key in enumerate(INFO_KEYS):
         col = infos[:, j]
@@ -229,7 +247,8 @@ def generate_dataset(expert: Any, episodes: int, seed: int, env: gym.Env | None 
             "success_rate": float(np.mean(successes)),
             "collision_rate": float(np.mean(collisions)),
             "expert_compute_ms_mean": float(np.mean(step["expert_compute_ms"])),
-            "noise": float(noise)}
+            "noise": float(noise),
+            "behaviour": None if behaviour is None else type(behaviour).__name__}
     if hasattr(expert, "stats"):
         meta["expert_stats"] = _jsonable(expert.stats)
     data["metadata"] = np.array(json.dumps(meta))
@@ -343,18 +362,34 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--noise", type=float, default=0.0,
                     help="std of Gaussian noise added to the executed action (DART); the saved "
                          "actions stay the expert's labels")
+    ap.add_argument("--behaviour", metavar="KIND:PATH", default=None,
+                    help="a trained policy that flies instead of the expert (e.g. "
+                         "dagger:checkpoints/dagger); the expert labels the states it visits")
+    ap.add_argument("--snapshots", action="store_true",
+                    help="also save the simulator state before every step (start states for "
+                         "expert-state resets in RL)")
     args = ap.parse_args(argv)
     if args.seed + args.episodes > 10_000:
         print(f"warning: seeds {args.seed}..{args.seed + args.episodes - 1} overlap the "
               "benchmark's held-out seeds (10000..10499)")
     env = gym.make(args.env_id)
     expert = make_expert(args.expert, env)
-    data = generate_dataset(expert, args.episodes, args.seed, env=env, noise=args.noise)
+    behaviour = None
+    if args.behaviour:
+        from morph_gym.evaluate import make_policy
+
+        kind, sep, path = args.behaviour.partition(":")
+        if not sep or not path:
+            ap.error(f"--behaviour: expected KIND:PATH, got {args.behaviour!r}")
+        behaviour = make_policy(kind, env, path)
+    data = generate_dataset(expert, args.episodes, args.seed, env=env, noise=args.noise,
+                            behaviour=behaviour, snapshots=args.snapshots)
     path = save_dataset(data, args.output)
     m = metadata(data)
     print(f"{path}: {m['episodes']} episodes, {m['total_steps']} transitions in "
-          f"{m['seconds']:.1f} s = {m['transitions_per_second']:.1f} transitions/s; expert "
-          f"success {m['success_rate']:.3f}, collisions {m['collision_rate']:.3f}")
+          f"{m['seconds']:.1f} s = {m['transitions_per_second']:.1f} transitions/s; "
+          f"{'behaviour' if behaviour is not None else 'expert'} success "
+          f"{m['success_rate']:.3f}, collisions {m['collision_rate']:.3f}")
     return 0
 
 

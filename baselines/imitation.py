@@ -218,11 +218,15 @@ class ImitationPolicy:
     ``[-1, 1]`` of shape ``(7,)`` or ``(n, 7)``. Stateless (``reset()`` does nothing).
     ``members``: further networks of the same shape and normalisation; the policy then acts with
     the mean of their actions (a snapshot ensemble, e.g. of the last DAgger iterations).
+    A single observation goes through the compiled forward pass of :mod:`baselines.inference`
+    (``compiled=False``, or no C compiler: the numpy pass, which batches always use).
     """
 
     def __init__(self, model: MLP, obs_norm: Normalizer, act_norm: Normalizer,
-                 drop_fields: list[str] | tuple[str, ...] = (), members: list[MLP] | None = None):
+                 drop_fields: list[str] | tuple[str, ...] = (), members: list[MLP] | None = None,
+                 compiled: bool = True):
         self.model = model
+        self.compiled = compiled
         self.members = list(members or [])
         self.obs_norm, self.act_norm = obs_norm, act_norm
         self.drop_fields = list(drop_fields)
@@ -258,6 +262,16 @@ class ImitationPolicy:
         self._shift = (self.obs_norm.mean * self._scale).astype(np.float32)
         self._clip = self.obs_norm.clip
         self._act = _NP_ACT[self.model.activation]
+        self._fast: Any = None          # built at the first single-observation predict
+
+    def _compiled_forward(self) -> Any:
+        if self._fast is None:
+            from baselines.inference import try_compile
+
+            fast = try_compile(self._w, [b[:, 0, :] for b in self._b], self._scale, self._shift,
+                               self._clip, self.model.activation)
+            self._fast = fast if fast is not None else False
+        return self._fast
 
     def reset(self) -> None:
         """Stateless; present for the policy protocol."""
@@ -273,6 +287,8 @@ class ImitationPolicy:
         single = o.ndim == 1
         if o.shape[-1] != OBS_DIM or o.ndim not in (1, 2):
             raise ValueError(f"obs: expected shape ({OBS_DIM},) or (n, {OBS_DIM}), got {o.shape}")
+        if single and self.compiled and self._compiled_forward():
+            return self._fast(o), None
         h = o.reshape(-1, OBS_DIM) * self._scale - self._shift
         if self._clip is not None:
             np.clip(h, -self._clip, self._clip, out=h)

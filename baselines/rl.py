@@ -35,7 +35,8 @@ import morph_gym  # noqa: F401
 from morph_gym.bench import machine_description
 from morph_gym.vector_env import MorphEntranceVectorEnv
 
-__all__ = ["MorphSB3VecEnv", "CurriculumCallback", "train", "load", "ALGOS", "make_train_env"]
+__all__ = ["MorphSB3VecEnv", "CurriculumCallback", "train", "load", "ALGOS", "make_train_env",
+           "load_start_states"]
 
 ALGOS = {"ppo": PPO, "sac": SAC, "td3": TD3}
 
@@ -118,10 +119,37 @@ class CurriculumCallback(BaseCallback):
         return True
 
 
+def load_start_states(path: str | Path) -> dict[str, np.ndarray]:
+    """The simulator snapshots of a dataset recorded with ``morph-gym dataset --snapshots``."""
+    from baselines.dataset import load_dataset
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"start_states.path: no file {path}; record one with `morph-gym dataset --episodes "
+            f"200 --seed 4000 --snapshots --output {path}`")
+    data = load_dataset(path)
+    states = {k[len("states/"):]: v for k, v in data.items() if k.startswith("states/")}
+    if not states:
+        raise ValueError(f"start_states.path: {path} has no simulator snapshots (record it with "
+                         "--snapshots)")
+    return states
+
+
 def make_train_env(n_envs: int, seed: int, env_kwargs: dict[str, Any],
-                   normalize: dict[str, Any] | None) -> VecEnv:
-    """The training VecEnv: native batched env, ``VecMonitor``, optional ``VecNormalize``."""
-    venv: VecEnv = VecMonitor(MorphSB3VecEnv(n_envs, seed=seed, **env_kwargs))
+                   normalize: dict[str, Any] | None,
+                   start_states: dict[str, Any] | None = None) -> VecEnv:
+    """The training VecEnv: native batched env, ``VecMonitor``, optional ``VecNormalize``;
+    ``start_states: {path, probability}`` starts that share of the training episodes from
+    recorded expert states (expert-state resets)."""
+    base = MorphSB3VecEnv(n_envs, seed=seed, **env_kwargs)
+    if start_states:
+        unknown = sorted(set(start_states) - {"path", "probability"})
+        if unknown:
+            raise ValueError(f"start_states.{unknown[0]}: unknown key (expected path, probability)")
+        base.venv.set_start_states(load_start_states(start_states["path"]),
+                                   float(start_states.get("probability", 0.5)))
+    venv: VecEnv = VecMonitor(base)
     if normalize:
         venv = VecNormalize(venv, **normalize)
     return venv
@@ -134,7 +162,8 @@ def train(algo: str, config: dict[str, Any], out_dir: Path, seed: int,
         raise ValueError(f"algo: expected one of {sorted(ALGOS)}, got {algo!r}")
     cfg = dict(config)
     known = {"algo", "n_envs", "total_timesteps", "policy", "policy_kwargs", "hyperparams",
-             "normalize", "curriculum", "eval", "env", "action_noise", "torch_threads"}
+             "normalize", "curriculum", "eval", "env", "action_noise", "torch_threads",
+             "start_states"}
     unknown = sorted(set(cfg) - known)
     if unknown:
         raise ValueError(f"{unknown[0]}: unknown key in the {algo} config (expected {sorted(known)})")
@@ -149,7 +178,7 @@ def train(algo: str, config: dict[str, Any], out_dir: Path, seed: int,
     out_dir.mkdir(parents=True, exist_ok=True)
 
     normalize = cfg.get("normalize")
-    venv = make_train_env(n_envs, seed, env_kwargs, normalize)
+    venv = make_train_env(n_envs, seed, env_kwargs, normalize, cfg.get("start_states"))
     eval_cfg = dict(cfg.get("eval") or {})
     # evaluation always runs at the configured evaluation difficulty (full by default)
     eval_kwargs = dict(env_kwargs)

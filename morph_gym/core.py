@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 import os
+from typing import Mapping
 
 import numpy as np
 import numba
@@ -469,6 +470,28 @@ class Simulator:
         self.terminated = np.zeros(num_envs, dtype=np.bool_)
         self.info = np.zeros((num_envs, N_INFO))
         self._scenarios: list[Scenario | None] = [None] * num_envs
+
+    # every per-env array that defines an episode's state (parameters, scenario, vehicle, flags)
+    STATE_ARRAYS = ("P", "S", "start", "cmd", "last_action", "ents", "n_ent", "goals", "n_goal",
+                    "ent_idx", "goal_idx", "active", "obs", "reward", "terminated", "info")
+
+    def snapshot(self, i: int) -> dict[str, np.ndarray]:
+        """Env ``i``'s complete episode state (copies), for :meth:`restore`."""
+        return {k: np.array(getattr(self, k)[i]) for k in self.STATE_ARRAYS}
+
+    def restore(self, i: int, snap: Mapping[str, np.ndarray]) -> None:
+        """Put env ``i`` in the state :meth:`snapshot` recorded (any env, same array shapes)."""
+        missing = [k for k in self.STATE_ARRAYS if k not in snap]
+        if missing:
+            raise ValueError(f"snapshot: missing {missing}")
+        for k in self.STATE_ARRAYS:
+            row = getattr(self, k)[i]
+            v = np.asarray(snap[k])
+            if np.shape(row) != v.shape:
+                raise ValueError(f"snapshot[{k!r}]: shape {v.shape}, expected {np.shape(row)} "
+                                 "(another max_entrances/max_goals?)")
+            getattr(self, k)[i] = v
+        self._scenarios[i] = None
 
     def set_difficulty(self, difficulty: float) -> None:
         """Change the curriculum knob for the episodes drawn from now on."""

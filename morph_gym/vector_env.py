@@ -65,6 +65,36 @@ class MorphEntranceVectorEnv(VectorEnv):
         self._obs_std = self.cfg.noise.observation_std
         self._all = np.ones(self.num_envs, dtype=np.bool_)
         self._renderer = None
+        self._start_states: dict[str, np.ndarray] | None = None
+        self._start_prob = 0.0
+
+    def set_start_states(self, states: Mapping[str, np.ndarray] | None,
+                         probability: float = 0.5) -> None:
+        """Start a share ``probability`` of the episodes from recorded states instead of a
+        scenario's start (expert-state resets, cf. Nair et al. 2018): ``states`` stacks
+        :meth:`Simulator.snapshot` rows (one key per ``Simulator.STATE_ARRAYS``) plus ``steps``
+        (the episode steps already taken, so the time limit stays that episode's). ``None``
+        switches it off."""
+        if states is None:
+            self._start_states, self._start_prob = None, 0.0
+            return
+        if not (0.0 <= float(probability) <= 1.0):
+            raise ValueError(f"probability: must be in [0, 1], got {probability}")
+        keys = (*Simulator.STATE_ARRAYS, "steps")
+        missing = [k for k in keys if k not in states]
+        if missing:
+            raise ValueError(f"start states: missing {missing}")
+        n = len(states["steps"])
+        if n == 0 or any(len(states[k]) != n for k in keys):
+            raise ValueError("start states: every array needs the same, non-zero number of rows")
+        for k in Simulator.STATE_ARRAYS:
+            if np.shape(states[k])[1:] != np.shape(getattr(self.sim, k))[1:]:
+                raise ValueError(f"start states[{k!r}]: rows of shape {np.shape(states[k])[1:]}, "
+                                 f"expected {np.shape(getattr(self.sim, k))[1:]}")
+        if np.any(np.asarray(states["steps"]) >= self.max_episode_steps):
+            raise ValueError("start states: a state is at or past the time limit")
+        self._start_states = {k: np.asarray(states[k]) for k in keys}
+        self._start_prob = float(probability)
 
     @property
     def np_random_generators(self) -> list[np.random.Generator]:
@@ -87,6 +117,15 @@ class MorphEntranceVectorEnv(VectorEnv):
                                   np.stack([tau for _, tau in draws]))
         self._steps[idx] = 0
         self._done[idx] = False
+        pool = self._start_states
+        if pool is not None:
+            # drawn after the scenario, from the env's own generator: seeded runs reproduce
+            for i in idx:
+                rng = self._rngs[i]
+                if rng.random() < self._start_prob:
+                    j = int(rng.integers(len(pool["steps"])))
+                    self.sim.restore(int(i), {k: v[j] for k, v in pool.items()})
+                    self._steps[i] = int(pool["steps"][j])
 
     def _observations(self) -> np.ndarray:
         obs = self.sim.obs.copy()

@@ -57,3 +57,35 @@ def test_tiny_training_run_saves_and_loads(algo, tmp_path):
 def test_bad_config_key_raises(tmp_path):
     with pytest.raises(ValueError, match="bogus"):
         train("ppo", {"total_timesteps": 10, "bogus": 1}, tmp_path, seed=0, progress=False)
+
+
+def test_expert_state_resets_from_a_snapshot_dataset(tmp_path):
+    import gymnasium as gym
+
+    from baselines import dataset as ds
+    from baselines.rl import load_start_states
+
+    env = gym.make("MorphEntrance-v0")
+    data = ds.generate_dataset(ds.ScriptedExpert(env), 2, seed=7, env=env, progress=False,
+                               snapshots=True)
+    n = len(data["actions"])
+    assert len(data["states/S"]) == n and len(data["states/steps"]) == n
+    # the snapshot before step t holds the observation the expert acted on
+    first = np.concatenate([[0], np.cumsum(data["episode_lengths"] + 1)[:-1]])
+    obs_rows = np.concatenate([np.arange(f, f + L) for f, L in zip(first,
+                                                                   data["episode_lengths"])])
+    np.testing.assert_array_equal(data["states/obs"], data["observations"][obs_rows])
+    path = ds.save_dataset(data, tmp_path / "states.npz")
+    states = load_start_states(path)
+    assert set(states) >= {"S", "P", "ents", "steps"}
+    cfg = yaml.safe_load(open("configs/train/ppo_expert_resets.yaml"))
+    cfg.update(total_timesteps=256, n_envs=4, eval={"freq": 0})
+    cfg["start_states"]["path"] = str(path)
+    cfg["hyperparams"].update(n_steps=64, batch_size=64, n_epochs=1)
+    assert train("ppo", cfg, tmp_path / "run", seed=0, progress=False).is_file()
+    with pytest.raises(FileNotFoundError, match="--snapshots"):
+        load_start_states(tmp_path / "nope.npz")
+    ds.save_dataset(ds.generate_dataset(ds.ScriptedExpert(env), 1, seed=7, env=env,
+                                        progress=False), tmp_path / "plain.npz")
+    with pytest.raises(ValueError, match="snapshots"):
+        load_start_states(tmp_path / "plain.npz")

@@ -85,3 +85,58 @@ def test_info_arrays_have_masks():
     for k in ("is_success", "collision", "passable", "clearance", "width_front"):
         assert info[k].shape == (8,) and info["_" + k].all()
     assert info["is_success"].dtype == np.bool_
+
+
+def test_snapshot_restore_continues_the_same_trajectory():
+    rng = np.random.default_rng(0)
+    a = MorphEntranceVectorEnv(2)
+    a.reset(seed=3)
+    for _ in range(20):
+        a.step(rng.uniform(-0.5, 0.5, (2, 7)))
+    snap = a.sim.snapshot(1)
+    b = MorphEntranceVectorEnv(3)
+    b.reset(seed=50)
+    b.sim.restore(2, snap)
+    np.testing.assert_array_equal(b.sim.obs[2], a.sim.obs[1])
+    assert b.sim.scenario(2).to_dict() == a.sim.scenario(1).to_dict()
+    for _ in range(15):
+        act = rng.uniform(-0.5, 0.5, 7)
+        a.step(np.stack([act, act]))
+        b.step(np.stack([act, act, act]))
+        np.testing.assert_array_equal(b.sim.S[2], a.sim.S[1])
+        np.testing.assert_array_equal(b.sim.info[2], a.sim.info[1])
+    with pytest.raises(ValueError, match="missing"):
+        b.sim.restore(0, {"S": snap["S"]})
+
+
+def test_start_states_replace_a_share_of_the_resets():
+    src = MorphEntranceVectorEnv(1)
+    src.reset(seed=1)
+    snaps, steps = [], []
+    for t in range(30):
+        snaps.append(src.sim.snapshot(0))
+        steps.append(t)
+        src.step(np.zeros((1, 7)))
+    pool = {k: np.stack([s[k] for s in snaps]) for k in snaps[0]}
+    pool["steps"] = np.asarray(steps)
+    env = MorphEntranceVectorEnv(64)
+    env.set_start_states(pool, probability=1.0)
+    obs, _ = env.reset(seed=0)
+    for i in range(64):                # every env starts from a pool state, at its step count
+        j = np.flatnonzero((pool["S"] == env.sim.S[i]).all(axis=1))
+        assert len(j) and int(env._steps[i]) in pool["steps"][j]
+        assert (pool["obs"][j] == obs[i]).all(axis=1).any()
+    assert len(set(env._steps.tolist())) > 10
+    env.set_start_states(pool, probability=0.5)
+    obs, _ = env.reset(seed=0)
+    n_pool = sum(bool((pool["obs"] == o).all(axis=1).any()) for o in obs)
+    assert 15 < n_pool < 49
+    env.set_start_states(None)
+    obs, _ = env.reset(seed=100)                           # (env 1 of seed 0 is the pool's seed)
+    assert not any((pool["obs"] == o).all(axis=1).any() for o in obs)
+    with pytest.raises(ValueError, match="probability"):
+        env.set_start_states(pool, probability=1.5)
+    with pytest.raises(ValueError, match="missing"):
+        env.set_start_states({k: v for k, v in pool.items() if k != "steps"})
+    with pytest.raises(ValueError, match="time limit"):
+        env.set_start_states({**pool, "steps": pool["steps"] + 10_000})

@@ -1,0 +1,126 @@
+"""A compiled forward pass for the imitation policies' single-observation ``predict``.
+
+A learned controller acts on one observation per control step. In numpy that costs about 2-3 us
+per array operation on this machine, so even a small MLP spends most of its time in overhead;
+``mlp_forward.c`` does the whole pass (standardisation, every layer of every ensemble member,
+averaging, clipping) in one ctypes call. It is compiled once per machine with the system C
+compiler (``-O3 -march=native``) and cached by content under ``<cache>/inference``
+(:mod:`morph_gym.nmpc.cache`). Without a C compiler the policies fall back to numpy (same
+actions to float32 rounding, only slower) and say so once.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import shutil
+import warnings
+from importlib import resources
+
+import numpy as np
+
+from morph_gym.nmpc.cache import content_key, cpu_model, shared_library
+
+__all__ = ["ACTIVATION_CODES", "CompiledForward", "compiler_available"]
+
+ACTIVATION_CODES = {"tanh": 0, "relu": 1, "elu": 2}
+_FLAGS = ["-O3", "-march=native"]
+_LIB: list[ctypes.CDLL] = []
+_warned: list[bool] = []
+
+
+def compiler_available() -> bool:
+    """Whether ``gcc`` is on the PATH (the compiled forward pass needs it once)."""
+    return shutil.which("gcc") is not None
+
+
+def _library() -> ctypes.CDLL:
+    if _LIB:
+        return _LIB[0]
+    src = resources.files("baselines").joinpath("mlp_forward.c").read_text()
+
+    def generate(name: str) -> None:
+        with open(name, "w") as fh:
+            fh.write(src)
+
+    so, _ = shared_library(f"mlp_{content_key(src, _FLAGS, cpu_model())}", generate,
+                           "imitation policy forward pass", verbose=False, flags=_FLAGS,
+                           kind="inference")
+    lib = ctypes.CDLL(str(so))
+    fp, ip = ctypes.POINTER(ctypes.c_float), ctypes.POINTER(ctypes.c_int)
+    lib.morph_mlp_create.restype = ctypes.c_void_p
+    lib.morph_mlp_create.argtypes = [ctypes.c_int, ctypes.c_int, ip, fp, ctypes.c_longlong, fp,
+                                     fp, ctypes.c_float, ctypes.c_int]
+    lib.morph_mlp_forward.restype = None
+    lib.morph_mlp_forward.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+    lib.morph_mlp_free.argtypes = [ctypes.c_void_p]
+    _LIB.append(lib)
+    return lib
+
+
+class CompiledForward:
+    """``f(obs) -> action``: one observation ``(n_in,)`` through an (ensemble of) MLP(s).
+
+    ``weights[l]``: ``(members, n_in_l, n_out_l)``; ``biases[l]``: ``(members, n_out_l)``, the
+    network already holding any folded output scaling. The input is ``obs * scale - shift``,
+    clipped to ``+-clip`` (``None``: no clipping); the output is the members' mean clipped to
+    [-1, 1]. Raises ``RuntimeError`` if the code cannot be compiled.
+    """
+
+    def __init__(self, weights: list[np.ndarray], biases: list[np.ndarray], scale: np.ndarray,
+                 shift: np.ndarray, clip: float | None, activation: str):
+        if activation not in ACTIVATION_CODES:
+            raise ValueError(f"activation: expected one of {sorted(ACTIVATION_CODES)}, "
+                             f"got {activation!r}")
+        members = weights[0].shape[0]
+        sizes = [weights[0].shape[1]] + [w.shape[2] for w in weights]
+        for i, (w, b) in enumerate(zip(weights, biases)):
+            if w.shape != (members, sizes[i], sizes[i + 1]) or b.reshape(members, -1).shape != (
+                    members, sizes[i + 1]):
+                raise ValueError(f"layer {i}: inconsistent shapes {w.shape}, {b.shape}")
+        blocks = []
+        for k in range(members):
+            for w, b in zip(weights, biases):
+                blocks += [np.ascontiguousarray(w[k], np.float32).ravel(),
+                           np.asarray(b, np.float32).reshape(members, -1)[k]]
+        params = np.ascontiguousarray(np.concatenate(blocks), np.float32)
+        self.n_in, self.n_out = sizes[0], sizes[-1]
+        lib = _library()
+        fp = ctypes.POINTER(ctypes.c_float)
+        c_sizes = (ctypes.c_int * len(sizes))(*sizes)
+        sc = np.ascontiguousarray(scale, np.float32)
+        sh = np.ascontiguousarray(shift, np.float32)
+        if sc.shape != (self.n_in,) or sh.shape != (self.n_in,):
+            raise ValueError(f"scale/shift: expected shape ({self.n_in},)")
+        handle = lib.morph_mlp_create(members, len(weights), c_sizes, params.ctypes.data_as(fp),
+                                      params.size, sc.ctypes.data_as(fp), sh.ctypes.data_as(fp),
+                                      float(clip) if clip is not None else 0.0,
+                                      ACTIVATION_CODES[activation])
+        if not handle:
+            raise MemoryError("morph_mlp_create: out of memory")
+        self._lib, self._handle = lib, ctypes.c_void_p(handle)
+        self._x = np.zeros(self.n_in, np.float32)
+        self._y = np.zeros(self.n_out, np.float32)
+        self._px, self._py = self._x.ctypes.data, self._y.ctypes.data
+        self._forward = lib.morph_mlp_forward
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        self._x[:] = obs
+        self._forward(self._handle, self._px, self._py)
+        return self._y.copy()
+
+    def __del__(self) -> None:
+        handle = getattr(self, "_handle", None)
+        if handle:
+            self._lib.morph_mlp_free(handle)
+            self._handle = None
+
+
+def try_compile(*args, **kwargs) -> CompiledForward | None:
+    """A :class:`CompiledForward`, or ``None`` (with one warning) if it cannot be built."""
+    if not compiler_available():
+        if not _warned:
+            warnings.warn("no gcc on the PATH: imitation policies use the slower numpy forward "
+                          "pass", RuntimeWarning, stacklevel=2)
+            _warned.append(True)
+        return None
+    return CompiledForward(*args, **kwargs)
