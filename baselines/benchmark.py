@@ -28,6 +28,7 @@ __all__ = ["DEFAULT_MODELS", "run_benchmark", "write_report", "main"]
 DEFAULT_MODELS: dict[str, tuple[str, str | None]] = {
     "nmpc": ("nmpc", None),
     "dagger": ("dagger", "checkpoints/dagger"),
+    "dagger_12net": ("dagger", "checkpoints/dagger_12net"),
     "dagger_3net": ("dagger", "checkpoints/dagger_3net"),
     "bc": ("bc", "checkpoints/bc"),
     "ppo": ("ppo", "checkpoints/ppo"),
@@ -84,21 +85,25 @@ def write_report(results: dict[str, Any], skipped: list[str], out_dir: Path, com
     machine = machine_description()
     header = ("| controller | success passable % [95% CI] | safe stop impassable % [95% CI] | "
               "collision % [95% CI] | clearance min / mean (m) | time to goal (s) | "
-              "mean abs action change | compute ms mean / p95 |")
+              "mean abs action change | compute ms mean / p95 | compute vs NMPC |")
     lines = [
         "# Benchmark: every controller on the same held-out episodes", "",
         f"{episodes} episodes of `MorphEntrance-v0`, seeds {seed}..{seed + episodes - 1} "
         "(disjoint from every training seed). Machine: " + machine + ".", "",
-        f"Command: `{command}`", "", header, "|" + "---|" * 8]
+        f"Command: `{command}`", "", header, "|" + "---|" * 9]
     rows = []
+    ref = results.get("nmpc", {}).get("compute_ms_mean")
     for name, s in results.items():
+        # how many times cheaper per action than the expert (the DAgger target is >= 100x)
+        ratio = (f"{ref / s['compute_ms_mean']:.0f}x cheaper" if ref and name != "nmpc"
+                 and s["compute_ms_mean"] > 0 else "")
         ttg = "n/a" if math.isnan(s["time_to_goal_mean"]) else f"{s['time_to_goal_mean']:.2f}"
         lines.append(
             f"| {name} | {_rate(s, 'success_rate_passable')} | "
             f"{_rate(s, 'success_rate_impassable')} | {_rate(s, 'collision_rate')} | "
             f"{s['clearance_min']:.3f} / {s['clearance_mean']:.3f} | {ttg} | "
             f"{s['action_change_mean']:.3f} | {s['compute_ms_mean']:.3f} / "
-            f"{s['compute_ms_p95']:.3f} |")
+            f"{s['compute_ms_p95']:.3f} | {ratio} |")
         rows.append({"controller": name, **{k: v for k, v in s.items()
                                               if not isinstance(v, (dict, list))}})
     if skipped:

@@ -364,7 +364,7 @@ def main(argv: list[str] | None = None) -> int:
                          "actions stay the expert's labels")
     ap.add_argument("--behaviour", metavar="KIND:PATH", default=None,
                     help="a trained policy that flies instead of the expert (e.g. "
-                         "dagger:checkpoints/dagger); the expert labels the states it visits")
+                         "dagger:checkpoints/dagger_12net); the expert labels the states it visits")
     ap.add_argument("--snapshots", action="store_true",
                     help="also save the simulator state before every step (start states for "
                          "expert-state resets in RL)")

@@ -482,6 +482,10 @@ def _expert_dataset(cfg: dict[str, Any], env: gym.Env, expert: Callable[[], Any]
         n_ep = len(data["episode_lengths"])
         if "seeds" in data and int(data["seeds"].max()) >= TRAINING_SEED_LIMIT:
             raise ValueError(f"dataset.path: {d['path']} holds seeds >= {TRAINING_SEED_LIMIT}")
+        if n_ep < int(d["episodes"]):          # e.g. one piece of a glob not recorded yet
+            raise ValueError(f"dataset.path: {d['path']} holds {n_ep} episodes "
+                             f"({', '.join(str(f) for f in files)}); dataset.episodes asks for "
+                             f"{d['episodes']}")
         if n_ep > int(d["episodes"]):          # use the first `episodes` episodes
             keep = data["episode_ids"] < int(d["episodes"])
             lengths = data["episode_lengths"][: int(d["episodes"])]
@@ -706,10 +710,12 @@ def load(kind: Kind, path: str | Path, env: gym.Env | None = None) -> ImitationP
     # BC and DAgger checkpoints hold the same network, so either loads as either kind.
     nets = [_mlp(sd, ck["hidden"], ck["activation"])
             for sd in [ck["state_dict"]] + list(ck.get("members", []))]
-    return ImitationPolicy(nets[0], Normalizer(ck["obs_mean"].numpy(), ck["obs_std"].numpy(),
-                                               clip=OBS_CLIP),
-                           Normalizer(ck["act_mean"].numpy(), ck["act_std"].numpy()),
-                           ck.get("drop_fields", []), members=nets[1:])
+    policy = ImitationPolicy(nets[0], Normalizer(ck["obs_mean"].numpy(), ck["obs_std"].numpy(),
+                                                 clip=OBS_CLIP),
+                             Normalizer(ck["act_mean"].numpy(), ck["act_std"].numpy()),
+                             ck.get("drop_fields", []), members=nets[1:])
+    policy._compiled_forward()       # build it now, not inside the first timed predict()
+    return policy
 
 
 def ensemble(paths: list[str | Path], out: str | Path, kind: Kind = "dagger") -> Path:

@@ -5,7 +5,7 @@ per array operation on this machine, so even a small MLP spends most of its time
 ``mlp_forward.c`` does the whole pass (standardisation, every layer of every ensemble member,
 averaging, clipping) in one ctypes call. It is compiled once per machine with the system C
 compiler (``-O3 -march=native``) and cached by content under ``<cache>/inference``
-(:mod:`morph_gym.nmpc.cache`). Without a C compiler the policies fall back to numpy (same
+(:mod:`morph_gym.cache`). Without a C compiler the policies fall back to numpy (same
 actions to float32 rounding, only slower) and say so once.
 """
 
@@ -18,7 +18,7 @@ from importlib import resources
 
 import numpy as np
 
-from morph_gym.nmpc.cache import content_key, cpu_model, shared_library
+from morph_gym.cache import content_key, cpu_model, shared_library
 
 __all__ = ["ACTIVATION_CODES", "CompiledForward", "compiler_available"]
 

@@ -5,7 +5,7 @@ All of them solve the same :class:`~morph_gym.nmpc.model.OCP` and share one inte
     backend = make_backend(ocp, cfg)             # builds (or loads from the cache) once
     result = backend.solve(x0, ps, guess)        # guess: (X (N+1, 15), U (N, 7), duals) or None
 
-Compiled code is cached on disk by content (see :mod:`morph_gym.nmpc.cache`): a second start with
+Compiled code is cached on disk by content (see :mod:`morph_gym.cache`): a second start with
 the same problem loads a shared library instead of compiling.
 """
 
@@ -20,7 +20,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from morph_gym.nmpc.cache import (alpaqa_cache_env, compile_lock, content_key, cpu_model,
+from morph_gym.cache import (alpaqa_cache_env, compile_lock, content_key, cpu_model,
                                   shared_library)
 from morph_gym.nmpc.config import NMPCConfig
 from morph_gym.nmpc.model import NPS, NU, NX, OCP

@@ -1,4 +1,7 @@
-"""Where compiled NMPC problems live: ``~/.cache/morph_gym`` (override: ``MORPH_GYM_CACHE_DIR``).
+"""Where compiled code lives: ``~/.cache/morph_gym`` (override: ``MORPH_GYM_CACHE_DIR``).
+
+The NMPC problems and the learners' forward pass (:mod:`baselines.inference`, under
+``<dir>/inference``) are compiled once per content and machine.
 
 CasADi-generated solvers are cached under ``<dir>/casadi`` by a hash of the problem's content;
 alpaqa caches its own builds by content under ``ALPAQA_CACHE_DIR``, which we point at
