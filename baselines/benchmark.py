@@ -28,6 +28,7 @@ __all__ = ["DEFAULT_MODELS", "run_benchmark", "write_report", "main"]
 DEFAULT_MODELS: dict[str, tuple[str, str | None]] = {
     "nmpc": ("nmpc", None),
     "dagger": ("dagger", "checkpoints/dagger"),
+    "dagger_seed1": ("dagger", "checkpoints/dagger_seed1"),
     "dagger_12net": ("dagger", "checkpoints/dagger_12net"),
     "dagger_3net": ("dagger", "checkpoints/dagger_3net"),
     "bc": ("bc", "checkpoints/bc"),
@@ -35,8 +36,14 @@ DEFAULT_MODELS: dict[str, tuple[str, str | None]] = {
     "ppo_seed1": ("ppo", "checkpoints/ppo_seed1"),
     "ppo_seed2": ("ppo", "checkpoints/ppo_seed2"),
     "ppo_penalty50": ("ppo", "checkpoints/ppo_penalty50"),
+    "ppo_expert_resets": ("ppo", "checkpoints/ppo_expert_resets"),
+    "ppo_expert_resets_seed1": ("ppo", "checkpoints/ppo_expert_resets_seed1"),
+    "ppo_expert_resets_seed2": ("ppo", "checkpoints/ppo_expert_resets_seed2"),
     "sac": ("sac", "checkpoints/sac"),
+    "sac_seed1": ("sac", "checkpoints/sac_seed1"),
     "td3": ("td3", "checkpoints/td3"),
+    "td3_seed1": ("td3", "checkpoints/td3_seed1"),
+    "td3_seed2": ("td3", "checkpoints/td3_seed2"),
     "random": ("random", None),
 }
 

@@ -124,3 +124,45 @@ def try_compile(*args, **kwargs) -> CompiledForward | None:
             _warned.append(True)
         return None
     return CompiledForward(*args, **kwargs)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m baselines.inference CKPT...``: time one observation through each checkpoint's
+    compiled and numpy forward pass (microseconds per ``predict``, one thread)."""
+    import argparse
+    import time
+    from pathlib import Path
+
+    from baselines.imitation import load
+    from morph_gym.bench import machine_description
+    from morph_gym.evaluate import one_thread
+
+    ap = argparse.ArgumentParser(prog="python -m baselines.inference", description=main.__doc__)
+    ap.add_argument("checkpoints", nargs="+", type=Path, help="BC/DAgger .pt files or run dirs")
+    ap.add_argument("--calls", type=int, default=20_000)
+    args = ap.parse_args(argv)
+    one_thread()
+    obs = np.random.default_rng(0).normal(size=(256, 27)).astype(np.float32)
+    print(f"machine: {machine_description()}; {args.calls} calls each")
+    print("| checkpoint | networks | hidden | compiled us / predict | numpy us / predict |")
+    print("|---|---:|---|---:|---:|")
+    for ck in args.checkpoints:
+        policy = load("bc" if (ck / "bc.pt").is_file() else "dagger", ck)
+        row = []
+        for compiled in (True, False):
+            policy.compiled = compiled
+            for k in range(500):                          # warm caches and the allocator
+                policy.predict(obs[k % 256])
+            n = args.calls if compiled else max(1, args.calls // 4)
+            t0 = time.perf_counter()
+            for k in range(n):
+                policy.predict(obs[k % 256])
+            row.append((time.perf_counter() - t0) / n * 1e6)
+        hidden = "x".join(str(m.out_features) for m in policy.model.net
+                          if hasattr(m, "out_features"))[:-2]
+        print(f"| {ck} | {len(policy.networks)} | {hidden} | {row[0]:.1f} | {row[1]:.1f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
