@@ -289,6 +289,8 @@ class ImitationPolicy:
             raise ValueError(f"obs: expected shape ({OBS_DIM},) or (n, {OBS_DIM}), got {o.shape}")
         if single and self.compiled and self._compiled_forward():
             return self._fast(o), None
+        if not np.isfinite(o).all():
+            raise ValueError("obs: non-finite values")
         h = o.reshape(-1, OBS_DIM) * self._scale - self._shift
         if self._clip is not None:
             np.clip(h, -self._clip, self._clip, out=h)

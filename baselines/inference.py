@@ -50,7 +50,7 @@ def _library() -> ctypes.CDLL:
     lib.morph_mlp_create.restype = ctypes.c_void_p
     lib.morph_mlp_create.argtypes = [ctypes.c_int, ctypes.c_int, ip, fp, ctypes.c_longlong, fp,
                                      fp, ctypes.c_float, ctypes.c_int]
-    lib.morph_mlp_forward.restype = None
+    lib.morph_mlp_forward.restype = ctypes.c_int
     lib.morph_mlp_forward.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
     lib.morph_mlp_free.argtypes = [ctypes.c_void_p]
     _LIB.append(lib)
@@ -105,7 +105,8 @@ class CompiledForward:
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         self._x[:] = obs
-        self._forward(self._handle, self._px, self._py)
+        if self._forward(self._handle, self._px, self._py):   # the C checks finiteness
+            raise ValueError(f"obs: non-finite values {np.asarray(obs).tolist()}")
         return self._y.copy()
 
     def __del__(self) -> None:

@@ -107,11 +107,14 @@ static void activate(float *restrict h, int n, int act) {
     }
 }
 
-/* out[n_out] = the policy's action for one observation x[n_in]. */
-void morph_mlp_forward(void *handle, const float *x, float *out) {
+/* out[n_out] = the policy's action for one observation x[n_in]; returns 1 (out untouched) if x
+ * holds a NaN or an infinity, 0 otherwise. */
+int morph_mlp_forward(void *handle, const float *x, float *out) {
     mlp_t *m = handle;
     const int n_in = m->sizes[0], n_out = m->sizes[m->n_layers];
     const float *p = m->params;
+    for (int i = 0; i < n_in; ++i)
+        if (!isfinite(x[i])) return 1;
     for (int j = 0; j < n_out; ++j) m->acc[j] = 0.f;
     for (int k = 0; k < m->n_members; ++k) {
         float *h = m->h0, *g = m->h1;
@@ -133,4 +136,5 @@ void morph_mlp_forward(void *handle, const float *x, float *out) {
         const float v = m->acc[j] / (float)m->n_members;
         out[j] = v < -1.f ? -1.f : (v > 1.f ? 1.f : v);
     }
+    return 0;
 }

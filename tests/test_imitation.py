@@ -172,8 +172,14 @@ def test_compiled_forward_matches_numpy_and_torch(activation):
         ref = np.mean([n(z).numpy() * 4.0 + 0.1 for n in nets], axis=0)
     np.testing.assert_allclose(one, np.clip(ref, -1, 1), atol=2e-5)
     assert np.abs(ref).max() > 1.0                               # the clip was exercised
+    bad = x[0].copy()
+    bad[3] = np.nan
+    with pytest.raises(ValueError, match="non-finite"):
+        pol.predict(bad)
     pol.compiled = False
     np.testing.assert_allclose(pol.predict(x[0])[0], one[0], atol=2e-6)
+    with pytest.raises(ValueError, match="non-finite"):
+        pol.predict(bad)
 
 
 def test_compiled_tanh_is_accurate():
