@@ -125,6 +125,15 @@ def test_dataset_cli(tmp_path, capsys):
                     "--expert", "scripted"]) == 0
     assert "transitions/s" in capsys.readouterr().out
     assert ds.load_dataset(out)["seeds"].tolist() == [5]
+    # a committed learner flies, the scripted expert labels; snapshots saved
+    assert ds.main(["--episodes", "1", "--seed", "5", "--output", str(out), "--expert", "scripted",
+                    "--behaviour", f"dagger:{ROOT / 'checkpoints' / 'dagger'}",
+                    "--snapshots"]) == 0
+    assert "behaviour success" in capsys.readouterr().out
+    data = ds.load_dataset(out)
+    assert len(data["executed_actions"]) == len(data["actions"]) == len(data["states/S"])
+    with pytest.raises(SystemExit):
+        ds.main(["--episodes", "1", "--output", str(out), "--behaviour", "dagger"])
 
 
 # --- building blocks ----------------------------------------------------------------------------
