@@ -1,0 +1,35 @@
+algo: td3
+seed: 2
+torch_threads: 1
+n_envs: 4
+total_timesteps: 300000
+policy: MlpPolicy
+policy_kwargs:
+  net_arch:
+  - 256
+  - 256
+action_noise: 0.1
+hyperparams:
+  learning_rate: 0.001
+  buffer_size: 300000
+  learning_starts: 5000
+  batch_size: 256
+  tau: 0.005
+  gamma: 0.99
+  train_freq: 1
+  gradient_steps: 1
+  policy_delay: 2
+normalize:
+  norm_obs: true
+  norm_reward: false
+  clip_obs: 10.0
+curriculum:
+  start: 0.0
+  end: 1.0
+  fraction: 0.8
+eval:
+  freq: 50000
+  episodes: 50
+  seed: 5000
+  difficulty: 1.0
+env: {}
