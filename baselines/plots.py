@@ -30,7 +30,8 @@ def plot_learning_curves(runs: dict[str, str | Path], output: str | Path) -> Pat
     import numpy as np
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 3.8))
-    for name, run in runs.items():
+    colors = plt.cm.tab20(np.linspace(0, 1, 20))       # distinct colours for up to 20 runs
+    for k, (name, run) in enumerate(runs.items()):
         c = read_progress(run)
         t = np.array(c["time/total_timesteps"])
         for ax, key in zip(axes, ["rollout/success_rate", "eval/success_rate",
@@ -39,13 +40,13 @@ def plot_learning_curves(runs: dict[str, str | Path], output: str | Path) -> Pat
                 y = np.array(c[key])
                 ok = ~np.isnan(y)
                 ax.plot(t[ok], y[ok], label=name, marker="o" if key.startswith("eval") else None,
-                        ms=3)
+                        ms=3, color=colors[k % 20], lw=1.2)
     for ax, title in zip(axes, ["training success rate (rollouts, curriculum difficulty)",
                                 "evaluation success rate (difficulty 1)", "episode return"]):
         ax.set_title(title, fontsize=10)
         ax.set_xlabel("environment steps")
         ax.grid(alpha=0.3)
-    axes[0].legend()
+    axes[1].legend(fontsize=7, ncol=2, loc="upper left")
     fig.tight_layout()
     output = Path(output)
     output.parent.mkdir(parents=True, exist_ok=True)
