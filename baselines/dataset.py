@@ -22,7 +22,11 @@ key                        rows            meaning
 ``episode_lengths``        episodes        ``total_steps`` of each episode
 ``seeds``                  episodes        the seed each episode was reset with
 ``expert_compute_ms``      ``sum(T_k)``    wall time of each expert ``predict`` call
-``metadata``               scalar          JSON string: env id, expert, seeds, transitions/s
+``executed_actions``       ``sum(T_k)``    the action the env executed (only with ``noise`` or a
+                                           ``behaviour`` policy; otherwise ``actions``)
+``states/<array>``         ``sum(T_k)``    the simulator's state before each step (``snapshots``)
+``metadata``               scalar          JSON string: env id, expert, seeds, transitions/s,
+                                           success of whatever flew (expert or ``behaviour``)
 =========================  ==============  ========================================================
 
 :func:`transitions` returns the aligned ``(observation, action)`` pairs a learner trains on.
@@ -177,8 +181,9 @@ def generate_dataset(expert: Any, episodes: int, seed: int, env: gym.Env | None 
     bar = tqdm(range(episodes), desc="dataset", unit="ep", disable=not progress)
     for k in bar:
         obs, info = env.reset(seed=seed + k)
-        if hasattr(expert, "reset"):
-            expert.reset()
+        for policy in (expert, behaviour):
+            if hasattr(policy, "reset"):
+                policy.reset()
         obs_l.append(obs)
         info_l.append(_info_row(info))
         n, collided = 0, False

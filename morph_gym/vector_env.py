@@ -73,8 +73,9 @@ class MorphEntranceVectorEnv(VectorEnv):
         """Start a share ``probability`` of the episodes from recorded states instead of a
         scenario's start (expert-state resets, cf. Nair et al. 2018): ``states`` stacks
         :meth:`Simulator.snapshot` rows (one key per ``Simulator.STATE_ARRAYS``) plus ``steps``
-        (the episode steps already taken, so the time limit stays that episode's). ``None``
-        switches it off."""
+        (the episode steps already taken, so the time limit stays that episode's). A restored
+        state brings its own scenario (it replaces a fixed ``scenario`` too). ``None`` switches
+        it off."""
         if states is None:
             self._start_states, self._start_prob = None, 0.0
             return
