@@ -131,7 +131,9 @@ def write_report(results: dict[str, Any], skipped: list[str], out_dir: Path, com
             w.writeheader()
             w.writerows(rows)
         names = list(results)
-        fig, axes = plt.subplots(1, 4, figsize=(16, 3.8))
+        # horizontal bars: one row per controller stays readable for many controllers
+        fig, axes = plt.subplots(1, 4, figsize=(16, 1.2 + 0.3 * len(names)), sharey=True)
+        y = list(range(len(names)))
         for ax, key, title in zip(axes, ["success_rate_passable", "success_rate_impassable",
                                          "collision_rate"],
                                   ["success (passable)", "safe stop (impassable)", "collision"]):
@@ -139,14 +141,15 @@ def write_report(results: dict[str, Any], skipped: list[str], out_dir: Path, com
             err = [[100 * (results[n][key] - results[n][key + "_ci95"][0]) for n in names],
                    [100 * (results[n][key + "_ci95"][1] - results[n][key]) for n in names]]
             err = [[0.0 if math.isnan(e) else max(0.0, e) for e in row] for row in err]
-            ax.bar(names, vals, yerr=err, capsize=3, color="#4c72b0")
-            ax.set_ylim(0, 105)
+            ax.barh(y, vals, xerr=err, capsize=2, color="#4c72b0")
+            ax.set_xlim(0, 105)
             ax.set_title(title + " (%)")
-        axes[3].bar(names, [results[n]["compute_ms_mean"] for n in names], color="#dd8452")
-        axes[3].set_yscale("log")
+            ax.grid(axis="x", alpha=0.3)
+        axes[3].barh(y, [results[n]["compute_ms_mean"] for n in names], color="#dd8452")
+        axes[3].set_xscale("log")
         axes[3].set_title("compute per action (ms, log)")
-        for ax in axes:
-            plt.setp(ax.get_xticklabels(), rotation=40, ha="right")
+        axes[0].set_yticks(y, names)
+        axes[0].invert_yaxis()
         fig.suptitle(f"MorphEntrance-v0, {episodes} held-out episodes (95 % intervals)")
         fig.tight_layout()
         fig.savefig(out_dir / "benchmark.png", dpi=90)
