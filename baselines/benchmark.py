@@ -29,6 +29,7 @@ DEFAULT_MODELS: dict[str, tuple[str, str | None]] = {
     "nmpc": ("nmpc", None),
     "dagger": ("dagger", "checkpoints/dagger"),
     "dagger_seed1": ("dagger", "checkpoints/dagger_seed1"),
+    "dagger_seed2": ("dagger", "checkpoints/dagger_seed2"),
     "dagger_12net": ("dagger", "checkpoints/dagger_12net"),
     "dagger_3net": ("dagger", "checkpoints/dagger_3net"),
     "bc": ("bc", "checkpoints/bc"),
