@@ -12,6 +12,7 @@ actions to float32 rounding, only slower) and say so once.
 from __future__ import annotations
 
 import ctypes
+import functools
 import shutil
 import warnings
 from importlib import resources
@@ -24,7 +25,6 @@ __all__ = ["ACTIVATION_CODES", "CompiledForward", "compiler_available"]
 
 ACTIVATION_CODES = {"tanh": 0, "relu": 1, "elu": 2}
 _FLAGS = ["-O3", "-march=native"]
-_LIB: list[ctypes.CDLL] = []
 _warned: list[bool] = []
 
 
@@ -33,9 +33,8 @@ def compiler_available() -> bool:
     return shutil.which("gcc") is not None
 
 
+@functools.cache
 def _library() -> ctypes.CDLL:
-    if _LIB:
-        return _LIB[0]
     src = resources.files("baselines").joinpath("mlp_forward.c").read_text()
 
     def generate(name: str) -> None:
@@ -53,7 +52,6 @@ def _library() -> ctypes.CDLL:
     lib.morph_mlp_forward.restype = ctypes.c_int
     lib.morph_mlp_forward.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
     lib.morph_mlp_free.argtypes = [ctypes.c_void_p]
-    _LIB.append(lib)
     return lib
 
 
@@ -159,8 +157,8 @@ def main(argv: list[str] | None = None) -> int:
             for k in range(n):
                 policy.predict(obs[k % 256])
             row.append((time.perf_counter() - t0) / n * 1e6)
-        hidden = "x".join(str(m.out_features) for m in policy.model.net
-                          if hasattr(m, "out_features"))[:-2]
+        widths = [m.out_features for m in policy.model.net if hasattr(m, "out_features")]
+        hidden = "x".join(str(w) for w in widths[:-1])     # the last layer is the action
         print(f"| {ck} | {len(policy.networks)} | {hidden} | {row[0]:.1f} | {row[1]:.1f} |")
     return 0
 

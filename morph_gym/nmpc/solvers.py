@@ -21,7 +21,7 @@ import casadi as ca
 import numpy as np
 
 from morph_gym.cache import (alpaqa_cache_env, compile_lock, content_key, cpu_model,
-                                  shared_library)
+                             shared_library)
 from morph_gym.nmpc.config import NMPCConfig
 from morph_gym.nmpc.model import NPS, NU, NX, OCP
 
