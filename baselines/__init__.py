@@ -1,7 +1,10 @@
 """Baseline controllers for morph-gym: RL (stable-baselines3) and imitation learning (BC, DAgger).
 
-``load_policy(kind, path, env)`` returns an object with ``predict(obs, deterministic=True)``, the
-same signature as the NMPC expert, so ``morph_gym.evaluate`` treats every controller alike.
+Installed as ``morph_gym_baselines`` (extra ``baselines``). ``load_policy(kind, path, env)``
+returns an object with ``predict(obs, deterministic=True)``, the same signature as the NMPC
+expert; the package registers ``ppo``, ``sac``, ``td3``, ``bc`` and ``dagger`` with
+``morph_gym.evaluate`` through the ``morph_gym.policies`` entry-point group, and its commands
+(``train``, ``benchmark``, ``dataset``) with the ``morph-gym`` CLI through ``morph_gym.commands``.
 """
 
 from __future__ import annotations
@@ -9,17 +12,35 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-__all__ = ["load_policy"]
+__all__ = ["load_policy", "RL_KINDS", "IMITATION_KINDS", "load_ppo", "load_sac", "load_td3",
+           "load_bc", "load_dagger"]
+
+RL_KINDS = ("ppo", "sac", "td3")
+IMITATION_KINDS = ("bc", "dagger")
 
 
 def load_policy(kind: str, path: str | Path, env: Any = None):
     """Load a trained baseline: ``kind`` in ppo, sac, td3 (SB3) or bc, dagger (imitation)."""
-    if kind in ("ppo", "sac", "td3"):
-        from baselines.rl import load
+    if kind in RL_KINDS:
+        from morph_gym_baselines.rl import load
 
         return load(kind, path, env)
-    if kind in ("bc", "dagger"):
-        from baselines.imitation import load
+    if kind in IMITATION_KINDS:
+        from morph_gym_baselines.imitation import load
 
         return load(kind, path, env)
-    raise ValueError(f"kind: unknown baseline {kind!r}")
+    raise ValueError(f"kind: unknown baseline {kind!r} (expected one of "
+                     f"{RL_KINDS + IMITATION_KINDS})")
+
+
+def _entry(kind: str):
+    def load(env: Any, model: str | None):
+        if model is None:
+            raise ValueError(f"--model: policy {kind!r} needs a trained model path")
+        return load_policy(kind, model, env)
+    load.__name__ = f"load_{kind}"
+    load.__doc__ = f"``morph_gym.policies`` entry point: a trained {kind} policy from ``model``."
+    return load
+
+
+load_ppo, load_sac, load_td3, load_bc, load_dagger = (_entry(k) for k in RL_KINDS + IMITATION_KINDS)

@@ -19,8 +19,9 @@ from typing import Any
 import gymnasium as gym
 
 import morph_gym  # noqa: F401
-from morph_gym.bench import machine_description
-from morph_gym.evaluate import evaluate, make_policy, merge_results, one_thread
+from morph_gym.system import machine_description
+from morph_gym.evaluate import evaluate, make_policy, merge_results
+from morph_gym.system import pin_torch_threads
 
 __all__ = ["DEFAULT_MODELS", "run_benchmark", "write_report", "main"]
 
@@ -171,7 +172,7 @@ def main(argv: list[str] | None = None) -> int:
                          "seed ranges are merged) with the benchmark's seeds and episodes")
     ap.add_argument("--out", type=Path, default=Path("docs/results"))
     args = ap.parse_args(argv)
-    one_thread()
+    pin_torch_threads(1)
     models = dict(DEFAULT_MODELS)
     for item in args.model:
         name, _, path = item.partition("=")

@@ -48,9 +48,9 @@ from torch import nn
 from tqdm.auto import tqdm
 
 import morph_gym  # noqa: F401  (registers the ids)
-from baselines.dataset import (concat_datasets, generate_dataset, load_dataset, make_expert,
+from morph_gym_baselines.dataset import (concat_datasets, generate_dataset, load_dataset, make_expert,
                                metadata, save_dataset)
-from baselines.dataset import transitions as dataset_transitions
+from morph_gym_baselines.dataset import transitions as dataset_transitions
 from morph_gym.core import ACTION_DIM, OBS_DIM, OBS_FIELDS
 
 __all__ = ["Normalizer", "MLP", "mirror", "field_mask", "ImitationPolicy", "fit_bc",
@@ -218,7 +218,7 @@ class ImitationPolicy:
     ``[-1, 1]`` of shape ``(7,)`` or ``(n, 7)``. Stateless (``reset()`` does nothing).
     ``members``: further networks of the same shape and normalisation; the policy then acts with
     the mean of their actions (a snapshot ensemble, e.g. of the last DAgger iterations).
-    A single observation goes through the compiled forward pass of :mod:`baselines.inference`
+    A single observation goes through the compiled forward pass of :mod:`morph_gym_baselines.inference`
     (``compiled=False``, or no C compiler: the numpy pass, which batches always use).
     """
 
@@ -266,7 +266,7 @@ class ImitationPolicy:
 
     def _compiled_forward(self) -> Any:
         if self._fast is None:
-            from baselines.inference import try_compile
+            from morph_gym_baselines.inference import try_compile
 
             fast = try_compile(self._w, [b[:, 0, :] for b in self._b], self._scale, self._shift,
                                self._clip, self.model.activation)
@@ -742,7 +742,7 @@ def ensemble(paths: list[str | Path], out: str | Path, kind: Kind = "dagger") ->
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m baselines.imitation bc|dagger --config FILE --output DIR --seed S``."""
+    """``python -m morph_gym_baselines.imitation bc|dagger --config FILE --output DIR --seed S``."""
     import argparse
 
     import yaml
@@ -752,7 +752,7 @@ def main(argv: list[str] | None = None) -> int:
 
         argv = sys.argv[1:]
     if argv and argv[0] == "ensemble":
-        ep = argparse.ArgumentParser(prog="python -m baselines.imitation ensemble",
+        ep = argparse.ArgumentParser(prog="python -m morph_gym_baselines.imitation ensemble",
                                      description="Average checkpoints of one run into one policy.")
         ep.add_argument("checkpoints", nargs="+", type=Path)
         ep.add_argument("--output", type=Path, required=True, help="the .pt file to write")
@@ -760,7 +760,7 @@ def main(argv: list[str] | None = None) -> int:
         a = ep.parse_args(argv[1:])
         print(f"saved {ensemble(a.checkpoints, a.output, a.kind)}")
         return 0
-    ap = argparse.ArgumentParser(prog="python -m baselines.imitation",
+    ap = argparse.ArgumentParser(prog="python -m morph_gym_baselines.imitation",
                                  description="Train a BC or DAgger policy on the NMPC expert "
                                              "(or `ensemble CKPT... --output FILE`).")
     ap.add_argument("kind", choices=["bc", "dagger"])

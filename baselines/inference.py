@@ -35,7 +35,7 @@ def compiler_available() -> bool:
 
 @functools.cache
 def _library() -> ctypes.CDLL:
-    src = resources.files("baselines").joinpath("mlp_forward.c").read_text()
+    src = resources.files("morph_gym_baselines").joinpath("mlp_forward.c").read_text()
 
     def generate(name: str) -> None:
         with open(name, "w") as fh:
@@ -126,21 +126,21 @@ def try_compile(*args, **kwargs) -> CompiledForward | None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m baselines.inference CKPT...``: time one observation through each checkpoint's
+    """``python -m morph_gym_baselines.inference CKPT...``: time one observation through each checkpoint's
     compiled and numpy forward pass (microseconds per ``predict``, one thread)."""
     import argparse
     import time
     from pathlib import Path
 
-    from baselines.imitation import load
-    from morph_gym.bench import machine_description
-    from morph_gym.evaluate import one_thread
+    from morph_gym_baselines.imitation import load
+    from morph_gym.system import machine_description
+    from morph_gym.system import pin_torch_threads
 
-    ap = argparse.ArgumentParser(prog="python -m baselines.inference", description=main.__doc__)
+    ap = argparse.ArgumentParser(prog="python -m morph_gym_baselines.inference", description=main.__doc__)
     ap.add_argument("checkpoints", nargs="+", type=Path, help="BC/DAgger .pt files or run dirs")
     ap.add_argument("--calls", type=int, default=20_000)
     args = ap.parse_args(argv)
-    one_thread()
+    pin_torch_threads(1)
     obs = np.random.default_rng(0).normal(size=(256, 27)).astype(np.float32)
     print(f"machine: {machine_description()}; {args.calls} calls each")
     print("| checkpoint | networks | hidden | compiled us / predict | numpy us / predict |")

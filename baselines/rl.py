@@ -32,7 +32,7 @@ from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 import morph_gym  # noqa: F401
-from morph_gym.bench import machine_description
+from morph_gym.system import machine_description
 from morph_gym.vector_env import MorphEntranceVectorEnv
 
 __all__ = ["MorphSB3VecEnv", "CurriculumCallback", "train", "load", "ALGOS", "make_train_env",
@@ -121,7 +121,7 @@ class CurriculumCallback(BaseCallback):
 
 def load_start_states(path: str | Path) -> dict[str, np.ndarray]:
     """The simulator snapshots of a dataset recorded with ``morph-gym dataset --snapshots``."""
-    from baselines.dataset import load_dataset
+    from morph_gym_baselines.dataset import load_dataset
 
     path = Path(path)
     if not path.is_file():

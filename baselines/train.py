@@ -9,8 +9,7 @@ import yaml
 
 __all__ = ["main", "RL", "IMITATION"]
 
-RL = ("ppo", "sac", "td3")
-IMITATION = ("bc", "dagger")
+from morph_gym_baselines import IMITATION_KINDS as IMITATION, RL_KINDS as RL
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -30,13 +29,13 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--config: {path} must hold a mapping")
     out = args.out or Path("runs") / args.algo / f"seed_{args.seed}"
     if args.algo in RL:
-        from baselines.rl import train
+        from morph_gym_baselines.rl import train
 
         if args.steps:
             config["total_timesteps"] = args.steps
         model = train(args.algo, config, out, args.seed, progress=not args.no_progress)
     else:
-        from baselines.imitation import train
+        from morph_gym_baselines.imitation import train
 
         model = train(args.algo, config, out, args.seed, progress=not args.no_progress)
     print(f"saved {model}")

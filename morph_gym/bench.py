@@ -15,8 +15,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import time
 from pathlib import Path
 
@@ -24,8 +22,9 @@ import gymnasium as gym
 import numpy as np
 
 import morph_gym  # noqa: F401  (registers the ids)
+from morph_gym.system import machine_description
 
-__all__ = ["bench_single", "bench_vector", "machine_description", "main"]
+__all__ = ["bench_single", "bench_vector", "main"]
 
 
 def bench_single(env_id: str, steps: int, seed: int = 0) -> float:
@@ -65,24 +64,6 @@ def bench_vector(num_envs: int, steps: int, seed: int = 0) -> float:
     rate = calls * num_envs / (time.perf_counter() - t0)
     vec.close()
     return rate
-
-
-def machine_description() -> str:
-    """CPU model, cores, numba threads and library versions, for result tables."""
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    import numba
-
-    return (f"{cpu}, {os.cpu_count()} cores, numba threads {numba.get_num_threads()}, "
-            f"Python {platform.python_version()}, numpy {np.__version__}, "
-            f"gymnasium {gym.__version__}")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,6 +1,6 @@
 """Where compiled code lives: ``~/.cache/morph_gym`` (override: ``MORPH_GYM_CACHE_DIR``).
 
-The NMPC problems and the learners' forward pass (:mod:`baselines.inference`, under
+The NMPC problems and the learners' forward pass (:mod:`morph_gym_baselines.inference`, under
 ``<dir>/inference``) are compiled once per content and machine.
 
 CasADi-generated solvers are cached under ``<dir>/casadi`` by a hash of the problem's content;

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from importlib.metadata import entry_points
 from pathlib import Path
 
 import numpy as np
@@ -25,10 +26,10 @@ def demo(episodes: int = 4, seed: int = 0, output: Path = Path("morph_gym_demo.p
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from tqdm import tqdm
 
     import morph_gym  # noqa: F401
     from morph_gym.render import plot_scenario, save_animation
+    from morph_gym.system import progress
 
     env = gym.make("MorphEntrance-v0", render_mode="rgb_array" if gif else None)
     rng = np.random.default_rng(seed)
@@ -38,7 +39,7 @@ def demo(episodes: int = 4, seed: int = 0, output: Path = Path("morph_gym_demo.p
         expert = NMPCPolicy(env)
     fig, axes = plt.subplots(2, episodes, figsize=(4.2 * episodes, 5.5), squeeze=False)
     frames = []
-    for k in tqdm(range(episodes), desc="demo", unit="ep"):
+    for k in progress(range(episodes), desc="demo", unit="ep"):
         obs, info = env.reset(seed=seed + k)
         if policy == "nmpc":
             expert.reset()
@@ -77,49 +78,62 @@ def demo(episodes: int = 4, seed: int = 0, output: Path = Path("morph_gym_demo.p
     return output
 
 
-def _delegate(module: str, what: str, argv: list[str]) -> int:
+# Commands of the core; installed packages add theirs through the ``morph_gym.commands``
+# entry-point group (name -> a module's ``main(argv) -> int``).
+CORE_COMMANDS = {
+    "demo": ("morph_gym.cli:demo_main", "fly a few episodes and save a picture of them"),
+    "bench": ("morph_gym.bench:main", "simulation throughput against Pendulum-v1"),
+    "evaluate": ("morph_gym.evaluate:main", "evaluate a controller on seeded episodes"),
+    "paper": ("morph_gym.nmpc.paper:main",
+              "run the paper's scenarios with the NMPC expert and save the figures"),
+}
+
+
+def commands() -> dict[str, tuple[str, str]]:
+    """Every ``morph-gym`` subcommand: name -> (``module:function``, one-line description)."""
+    out = dict(CORE_COMMANDS)
+    for ep in entry_points(group="morph_gym.commands"):
+        if ep.name not in out:
+            mod = ep.value.split(":")[0]
+            out[ep.name] = (ep.value, f"(from {mod.split('.')[0]}) python -m {mod} --help")
+    return out
+
+
+def _run(target: str, what: str, argv: list[str]) -> int:
+    module, func = target.split(":")
     try:
         mod = importlib.import_module(module)
     except ImportError as e:
-        print(f"morph-gym {what}: not available ({e})", file=sys.stderr)
+        print(f"morph-gym {what}: not available ({e}); is its extra installed?", file=sys.stderr)
         return 2
-    return int(mod.main(argv) or 0)
+    return int(getattr(mod, func)(argv) or 0)
+
+
+def demo_main(argv: list[str]) -> int:
+    """``morph-gym demo``: fly a few episodes and save a picture (and optionally a GIF)."""
+    ap = argparse.ArgumentParser(prog="morph-gym demo", description=demo_main.__doc__)
+    ap.add_argument("--episodes", type=int, default=4)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--policy", choices=["random", "nmpc"], default="random")
+    ap.add_argument("--output", type=Path, default=Path("morph_gym_demo.png"))
+    ap.add_argument("--gif", type=Path, help="also save the first episode as a GIF")
+    a = ap.parse_args(argv)
+    if a.episodes < 1:
+        ap.error("--episodes must be >= 1")
+    out = demo(a.episodes, a.seed, a.output, a.gif, a.policy)
+    print(f"saved {out}" + (f" and {a.gif}" if a.gif else ""))
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    commands = {
-        "demo": "fly a few episodes and save a picture of them",
-        "bench": "simulation throughput against Pendulum-v1 (python -m morph_gym.bench)",
-        "evaluate": "evaluate a controller on seeded episodes",
-        "paper": "run the paper's scenarios with the NMPC expert and save the figures",
-        "train": "train an RL or imitation baseline (ppo, sac, td3, bc, dagger)",
-        "benchmark": "evaluate every controller and write docs/results/",
-        "dataset": "roll the NMPC expert out and save a Minari-style dataset",
-    }
-    if not argv or argv[0] in ("-h", "--help") or argv[0] not in commands:
-        print("usage: morph-gym {" + ",".join(commands) + "} [options]\n")
-        for k, v in commands.items():
-            print(f"  {k:10s} {v}")
+    table = commands()
+    if not argv or argv[0] in ("-h", "--help") or argv[0] not in table:
+        print("usage: morph-gym {" + ",".join(table) + "} [options]\n")
+        for k, (_, doc) in table.items():
+            print(f"  {k:10s} {doc}")
         return 0 if argv and argv[0] in ("-h", "--help") else 2
-    cmd, rest = argv[0], argv[1:]
-    if cmd == "demo":
-        ap = argparse.ArgumentParser(prog="morph-gym demo", description=commands["demo"])
-        ap.add_argument("--episodes", type=int, default=4)
-        ap.add_argument("--seed", type=int, default=0)
-        ap.add_argument("--policy", choices=["random", "nmpc"], default="random")
-        ap.add_argument("--output", type=Path, default=Path("morph_gym_demo.png"))
-        ap.add_argument("--gif", type=Path, help="also save the first episode as a GIF")
-        a = ap.parse_args(rest)
-        if a.episodes < 1:
-            ap.error("--episodes must be >= 1")
-        out = demo(a.episodes, a.seed, a.output, a.gif, a.policy)
-        print(f"saved {out}" + (f" and {a.gif}" if a.gif else ""))
-        return 0
-    modules = {"bench": "morph_gym.bench", "evaluate": "morph_gym.evaluate",
-               "paper": "morph_gym.nmpc.paper", "train": "baselines.train",
-               "benchmark": "baselines.benchmark", "dataset": "baselines.dataset"}
-    return _delegate(modules[cmd], cmd, rest)
+    return _run(table[argv[0]][0], argv[0], argv[1:])
 
 
 if __name__ == "__main__":

@@ -25,6 +25,8 @@ from __future__ import annotations
 
 import math
 import os
+import sys
+import time
 from typing import Mapping
 
 import numpy as np
@@ -420,18 +422,18 @@ def ensure_compiled(cfg: EnvConfig) -> None:
             cold.append(name)
     if not cold:
         return
-    from rich.console import Console
-
-    with Console(stderr=True).status("morph-gym: compiling the simulator kernels (first run "
-                                     "only, cached on disk) ..."):
-        sim = Simulator(cfg, 1, _warm=False)
-        sim.reset_random(np.array([0]), np.full((1, sim.draws), 0.5), np.ones((1, 2)))
-        sim.step(np.zeros((1, ACTION_DIM)))
-        sim.reset_random(np.array([0]), np.full((1, sim.draws), 0.5), np.ones((1, 2)))
-        _step_parallel(sim.P, sim.C, sim.S, sim.cmd, sim.last_action, sim.ents, sim.n_ent,
-                       sim.goals, sim.n_goal, sim.ent_idx, sim.goal_idx, sim.active,
-                       np.zeros((1, ACTION_DIM)), sim.obs, sim.reward, sim.terminated, sim.info,
-                       1)
+    print("morph-gym: compiling the simulator kernels (first run only, cached on disk; "
+          "about a minute) ...", file=sys.stderr, flush=True)
+    t0 = time.perf_counter()
+    sim = Simulator(cfg, 1, _warm=False)
+    sim.reset_random(np.array([0]), np.full((1, sim.draws), 0.5), np.ones((1, 2)))
+    sim.step(np.zeros((1, ACTION_DIM)))
+    sim.reset_random(np.array([0]), np.full((1, sim.draws), 0.5), np.ones((1, 2)))
+    _step_parallel(sim.P, sim.C, sim.S, sim.cmd, sim.last_action, sim.ents, sim.n_ent,
+                   sim.goals, sim.n_goal, sim.ent_idx, sim.goal_idx, sim.active,
+                   np.zeros((1, ACTION_DIM)), sim.obs, sim.reward, sim.terminated, sim.info, 1)
+    print(f"morph-gym: kernels compiled in {time.perf_counter() - t0:.0f} s", file=sys.stderr,
+          flush=True)
 
 
 class Simulator:

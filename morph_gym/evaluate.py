@@ -19,16 +19,18 @@ import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from importlib.metadata import EntryPoint, entry_points
 from typing import Any, Callable, Protocol
 
 import gymnasium as gym
 import numpy as np
-from tqdm import tqdm
 
 import morph_gym  # noqa: F401  (registers the ids)
+from morph_gym.system import pin_torch_threads
+from morph_gym.system import progress as progress_bar
 
 __all__ = ["Policy", "RandomPolicy", "EpisodeResult", "evaluate", "summarize", "wilson",
-           "make_policy", "POLICY_LOADERS", "one_thread", "merge_results", "main"]
+           "make_policy", "register_policy", "policy_names", "merge_results", "main"]
 
 
 class Policy(Protocol):
@@ -155,10 +157,10 @@ def evaluate(policy: Policy, episodes: int, seed: int, env: gym.Env | None = Non
         raise ValueError(f"episodes: must be >= 1, got {episodes}")
     env = env if env is not None else gym.make(env_id, **env_kwargs)
     results = []
-    bar = tqdm(range(episodes), desc="evaluate", unit="ep", disable=not progress)
+    bar = progress_bar(range(episodes), desc="evaluate", unit="ep", disable=not progress)
     for k in bar:
         results.append(run_episode(env, policy, seed + k))
-        if progress and (k % 10 == 0 or k == episodes - 1):
+        if progress and hasattr(bar, "set_postfix") and (k % 10 == 0 or k == episodes - 1):
             s = summarize(results)
             bar.set_postfix(succ=f"{s['success_rate_passable']:.2f}",
                             coll=f"{s['collision_rate']:.2f}")
@@ -186,51 +188,68 @@ def merge_results(paths: list[str | Path]) -> tuple[dict[str, Any], list[Episode
     return {"seed": seeds[0], **summarize(episodes)}, episodes
 
 
+PolicyLoader = Callable[[gym.Env, "str | None"], Policy]
+ENTRY_POINT_GROUP = "morph_gym.policies"
+_LOADERS: dict[str, PolicyLoader] = {}
+_discovered = False
+
+
+def register_policy(name: str, loader: PolicyLoader, *, overwrite: bool = False) -> None:
+    """Make ``loader(env, model_path_or_None) -> policy`` available as ``--policy name``.
+
+    Other packages register through the ``morph_gym.policies`` entry-point group (the installed
+    baselines do), or by calling this on import.
+    """
+    if not overwrite and name in _LOADERS and _LOADERS[name] is not loader:
+        raise ValueError(f"policy {name!r} is already registered")
+    _LOADERS[name] = loader
+
+
+def _discover() -> None:
+    global _discovered
+    if _discovered:
+        return
+    _discovered = True
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        if ep.name not in _LOADERS:
+            _LOADERS[ep.name] = _lazy(ep)
+
+
+def _lazy(ep: EntryPoint) -> PolicyLoader:
+    """Import an entry point's loader only when that policy is asked for."""
+    def load(env: gym.Env, model: str | None) -> Policy:
+        return ep.load()(env, model)
+    return load
+
+
+def policy_names() -> list[str]:
+    """Every registered policy name (built-in and from installed packages)."""
+    _discover()
+    return sorted(_LOADERS)
+
+
+def make_policy(name: str, env: gym.Env, model: str | None = None) -> Policy:
+    """A registered policy by name (``random``, ``nmpc``, and those of installed packages)."""
+    names = policy_names()
+    if name not in _LOADERS:
+        raise ValueError(f"--policy: unknown policy {name!r} (expected one of {names})")
+    return _LOADERS[name](env, model)
+
+
 def _load_nmpc(env: gym.Env, model: str | None) -> Policy:
     from morph_gym.nmpc import NMPCPolicy
 
     return NMPCPolicy.from_config(model, env) if model else NMPCPolicy(env)
 
 
-def _load_baseline(kind: str) -> Callable[[gym.Env, str | None], Policy]:
-    def load(env: gym.Env, model: str | None) -> Policy:
-        if model is None:
-            raise ValueError(f"--model: policy {kind!r} needs a trained model path")
-        from baselines import load_policy
-
-        return load_policy(kind, model, env)
-    return load
-
-
-POLICY_LOADERS: dict[str, Callable[[gym.Env, str | None], Policy]] = {
-    "random": lambda env, model: RandomPolicy(env.action_space, seed=0),
-    "nmpc": _load_nmpc,
-    **{k: _load_baseline(k) for k in ("ppo", "sac", "td3", "bc", "dagger")},
-}
-
-
-def make_policy(name: str, env: gym.Env, model: str | None = None) -> Policy:
-    """A policy by name (``random``, ``nmpc``, ``ppo``, ``sac``, ``td3``, ``bc``, ``dagger``)."""
-    if name not in POLICY_LOADERS:
-        raise ValueError(f"--policy: unknown policy {name!r} (expected one of "
-                         f"{sorted(POLICY_LOADERS)})")
-    return POLICY_LOADERS[name](env, model)
-
-
-def one_thread() -> None:
-    """Time every controller on one thread (torch defaults to all cores; CasADi uses one)."""
-    try:
-        import torch
-
-        torch.set_num_threads(1)
-    except ImportError:  # pragma: no cover
-        pass
+register_policy("random", lambda env, model: RandomPolicy(env.action_space, seed=0))
+register_policy("nmpc", _load_nmpc)
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="morph-gym evaluate",
                                  description="Evaluate a controller on seeded episodes.")
-    ap.add_argument("--policy", required=True, choices=sorted(POLICY_LOADERS))
+    ap.add_argument("--policy", required=True, choices=policy_names())
     ap.add_argument("--model", help="trained model (RL/imitation) or NMPC config YAML")
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--seed", type=int, default=10_000)
@@ -239,7 +258,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--difficulty", type=float, help="randomisation difficulty in [0, 1]")
     ap.add_argument("--output", type=Path, help="write summary + episodes as JSON")
     args = ap.parse_args(argv)
-    one_thread()
+    pin_torch_threads(1)
     kwargs: dict[str, Any] = {}
     if args.scenario:
         kwargs["scenario"] = args.scenario

@@ -4,7 +4,7 @@ import json
 
 import gymnasium as gym
 
-from baselines.benchmark import main as benchmark_main, run_benchmark, write_report
+from morph_gym_baselines.benchmark import main as benchmark_main, run_benchmark, write_report
 from morph_gym.evaluate import RandomPolicy, evaluate
 
 

@@ -1,6 +1,6 @@
 """Imitation learning: expert dataset (Minari field names), BC, DAgger, checkpoints.
 
-Fast: every test uses the scripted PD expert (``baselines.dataset.ScriptedExpert``) instead of the
+Fast: every test uses the scripted PD expert (``morph_gym_baselines.dataset.ScriptedExpert``) instead of the
 NMPC, a handful of episodes and one or two epochs, except the imitation-quality tests which train
 for real on a tiny problem and fail when the learner does not imitate.
 """
@@ -18,8 +18,8 @@ import torch
 import yaml
 
 import morph_gym  # noqa: F401
-from baselines import dataset as ds
-from baselines import imitation as il
+from morph_gym_baselines import dataset as ds
+from morph_gym_baselines import imitation as il
 
 ROOT = Path(__file__).resolve().parents[1]
 MINARI_FIELDS = ("observations", "actions", "rewards", "terminations", "truncations")
@@ -161,7 +161,7 @@ def test_numpy_forward_matches_torch():
 
 @pytest.mark.parametrize("activation", ["tanh", "relu", "elu"])
 def test_compiled_forward_matches_numpy_and_torch(activation):
-    from baselines.inference import compiler_available
+    from morph_gym_baselines.inference import compiler_available
 
     if not compiler_available():
         pytest.skip("no C compiler")
@@ -192,7 +192,7 @@ def test_compiled_forward_matches_numpy_and_torch(activation):
 
 
 def test_compiled_tanh_is_accurate():
-    from baselines.inference import CompiledForward, compiler_available
+    from morph_gym_baselines.inference import CompiledForward, compiler_available
 
     if not compiler_available():
         pytest.skip("no C compiler")
@@ -409,10 +409,10 @@ def test_bc_imitates_the_scripted_expert_in_closed_loop(tmp_path):
 
 
 def test_evaluate_cli_loads_imitation_checkpoints(tmp_path, env, expert):
-    import baselines
+    import morph_gym_baselines as baselines
 
     if not hasattr(baselines, "load_policy"):
-        pytest.skip("baselines.load_policy is not wired yet")
+        pytest.skip("morph_gym_baselines.load_policy is not wired yet")
     from morph_gym.evaluate import make_policy
 
     ckpt = il.train("bc", tiny_config(), tmp_path, seed=0, expert=expert, progress=False)

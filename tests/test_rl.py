@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import yaml
 
-from baselines import load_policy
-from baselines.rl import MorphSB3VecEnv, train
+from morph_gym_baselines import load_policy
+from morph_gym_baselines.rl import MorphSB3VecEnv, train
 from morph_gym.evaluate import evaluate
 
 
@@ -62,8 +62,8 @@ def test_bad_config_key_raises(tmp_path):
 def test_expert_state_resets_from_a_snapshot_dataset(tmp_path):
     import gymnasium as gym
 
-    from baselines import dataset as ds
-    from baselines.rl import load_start_states
+    from morph_gym_baselines import dataset as ds
+    from morph_gym_baselines.rl import load_start_states
 
     env = gym.make("MorphEntrance-v0")
     data = ds.generate_dataset(ds.ScriptedExpert(env), 2, seed=7, env=env, progress=False,

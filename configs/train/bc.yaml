@@ -1,6 +1,6 @@
 # Behaviour cloning of the NMPC expert: `morph-gym train bc --config configs/train/bc.yaml`
-# (baselines.imitation.train("bc", cfg, out_dir, seed)). Keys are checked against
-# baselines.imitation.DEFAULTS; an unknown key raises. Every training seed is < 10000: the
+# (morph_gym_baselines.imitation.train("bc", cfg, out_dir, seed)). Keys are checked against
+# morph_gym_baselines.imitation.DEFAULTS; an unknown key raises. Every training seed is < 10000: the
 # benchmark holds out 10000..10499.
 expert: nmpc                  # nmpc (morph_gym.nmpc.NMPCPolicy) | scripted (PD controller, tests)
 env: {}                       # gym.make("MorphEntrance-v0", **env), e.g. {overrides: {...}}

@@ -2,7 +2,7 @@
 # configs/train/dagger.yaml --seed 0` reproduces checkpoints/dagger (docs/imitation.md).
 # Iteration 0 is BC on the expert data; iterations 1.. roll out the beta-mixture, the expert
 # labels every visited state, the learner is trained on the aggregate. A single observation costs
-# one call of the compiled forward pass (baselines.inference), about 10 us.
+# one call of the compiled forward pass (morph_gym_baselines.inference), about 10 us.
 # Differences from dagger_3x256.yaml (the 3x256 networks of checkpoints/dagger_3net and
 # dagger_12net), and why:
 # - network 3x128: 8 us per compiled pass; the 3x256 network's weights (560 kB) do not fit this

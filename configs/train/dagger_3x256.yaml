@@ -1,7 +1,7 @@
 # DAgger on the NMPC expert with 3x256 networks and snapshot ensembles (session 2; the published
 # DAgger policy is now configs/train/dagger.yaml's single 3x128 network).
 # `morph-gym train dagger --config configs/train/dagger_3x256.yaml`
-# (baselines.imitation.train("dagger", cfg, out_dir, seed)). Iteration 0 is BC on the expert
+# (morph_gym_baselines.imitation.train("dagger", cfg, out_dir, seed)). Iteration 0 is BC on the expert
 # dataset (shared with bc.yaml, so it is recorded once); iterations 1.. roll out the
 # beta-mixture, the expert labels every visited state, the learner is trained on the aggregate.
 # Every training seed is < 10000: the benchmark holds out 10000..10499.

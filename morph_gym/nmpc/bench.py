@@ -38,7 +38,7 @@ def machine() -> str:
     """CPU model, cores and versions (``morph_gym.bench``) plus CasADi's, for the results table."""
     import casadi
 
-    from morph_gym.bench import machine_description
+    from morph_gym.system import machine_description
 
     return f"{machine_description()}, CasADi {casadi.__version__}, one thread"
 
