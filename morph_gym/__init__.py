@@ -2,11 +2,14 @@
 
 Importing the package registers the environment ids:
 
-- ``MorphEntrance-v0``: a random scenario at every reset (200 steps = 10 s);
+- ``MorphEntrance-v0``: a random scenario at every reset (10 s episodes);
 - ``MorphEntrancePaper-v0``: a fixed paper scenario (``scenario="spherical"`` by default; also
-  ``"rectangular"``, ``"impassable"``, ``"impassable-1/2/3"``), 210 steps = 10.5 s.
+  ``"rectangular"``, ``"impassable"``, ``"impassable-1/2/3"``) with the packaged ``paper``
+  configuration (10.5 s episodes).
 
-Both have a native batched ``vector_entry_point``.
+Both have a native batched ``vector_entry_point``. The time limit is the config's
+``sim.episode_seconds`` over ``sim.dt``, applied by the envs themselves (so no ``TimeLimit``
+wrapper is registered and a changed ``dt`` keeps the episode's duration).
 """
 
 from gymnasium.envs.registration import register, registry
@@ -17,15 +20,14 @@ __version__ = "0.1.0"
 __all__ = ["EnvConfig", "load_config", "__version__"]
 
 _IDS = {
-    "MorphEntrance-v0": ({}, 200),
-    "MorphEntrancePaper-v0": ({"scenario": "spherical"}, 210),
+    "MorphEntrance-v0": {},
+    "MorphEntrancePaper-v0": {"scenario": "spherical", "config": "paper"},
 }
-for _id, (_kwargs, _steps) in _IDS.items():
+for _id, _kwargs in _IDS.items():
     if _id not in registry:
         register(
             id=_id,
             entry_point="morph_gym.env:MorphEntranceEnv",
             vector_entry_point="morph_gym.vector_env:MorphEntranceVectorEnv",
-            max_episode_steps=_steps,
             kwargs=_kwargs,
         )

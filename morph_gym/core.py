@@ -4,21 +4,7 @@ No Gymnasium in here. :class:`Simulator` holds the state of ``num_envs`` vehicle
 scenarios; both the single env (``num_envs=1``) and the native vector env drive it, so their
 per-env results are the same code and bit-identical under the same seeds.
 
-Observation layout (float32, relative to the vehicle; ``OBS_FIELDS`` is the one definition):
-
-=====  =====================  =====================================================================
-index  name                   meaning
-=====  =====================  =====================================================================
-0-2    goal_offset            active goal minus position (m), world frame
-3-5    velocity               world-frame velocity (m/s)
-6-7    attitude               roll phi, pitch theta (rad)
-8-11   arms                   servo angles ths1..ths4 (rad): pi/4 = X, pi/2 = H
-12-14  entrance_offset        next entrance's centre minus position (m); 0 when none is left
-15-16  entrance_type          one-hot (cylinder, rectangle); both 0 when none is left
-17-18  opening_size           opening width along y and height along z (m); 2 r for a cylinder
-19     wall_thickness         thickness of the next wall (m)
-20-26  last_command           the command applied at the previous step, in action units [-1, 1]
-=====  =====================  =====================================================================
+The array layouts (observation, action, state, info) are named once in :mod:`morph_gym.layout`.
 """
 
 from __future__ import annotations
@@ -27,7 +13,7 @@ import math
 import os
 import sys
 import time
-from typing import Mapping
+from typing import Any, Mapping
 
 import numpy as np
 import numba
@@ -40,43 +26,29 @@ from morph_gym.dynamics import (P_ARM, P_G, P_L, P_PROP, P_TAU_P, P_TAU_R, rk4_s
 from morph_gym.entrances import (E_A, E_B, E_PASSABLE, E_T, E_TYPE, E_X, E_Y, E_Z, N_ECOLS,
                                  Scenario, draws_per_scenario, pack_entrances, pack_goals,
                                  randomization_vector, sample_into, scenario_from_arrays)
+from morph_gym.layout import (A_ARMS, A_PITCH, A_ROLL, A_THRUST, ACTION_DIM, I_CLEARANCE,
+                              I_COLLISION, I_DENT, I_DGOAL, I_GOAL, I_GROUND, I_HELD, I_OUT,
+                              I_PASSABLE, I_PASSED, I_R_COLLISION, I_R_EFFORT, I_R_GOAL, I_R_HOLD,
+                              I_R_MORPH, I_R_PASS, I_R_PROGRESS, I_R_SMOOTH, I_SUBSTEPS, I_SUCCESS,
+                              I_WF, I_WR, INFO_KERNEL, INFO_TYPES, N_INFO, O_ARMS, O_ATT, O_CMD,
+                              O_ENT, O_GOAL, O_SIZE, O_THICK, O_TYPE, O_VEL, OBS, OBS_DIM,
+                              OBS_HIGH, OBS_LOW, S_ARMS, S_ATT, S_POS, S_VEL, ST_ARMS, ST_POS,
+                              ST_VEL, START, STATE_DIM)
 from morph_gym.params import EnvConfig
+from morph_gym.system import TorchThreadGuard
 
-__all__ = ["Simulator", "OBS_FIELDS", "OBS_DIM", "OBS_LOW", "OBS_HIGH", "INFO_FIELDS",
-           "INFO_BOOL", "INFO_INT",
-           "ACTION_DIM", "action_to_command", "command_to_action", "config_vector"]
+__all__ = ["Simulator", "OBS_FIELDS", "OBS_DIM", "OBS_LOW", "OBS_HIGH", "ACTION_DIM",
+           "action_to_command", "command_to_action", "config_vector"]
 
-OBS_FIELDS: tuple[tuple[str, int], ...] = (
-    ("goal_offset", 3), ("velocity", 3), ("attitude", 2), ("arms", 4), ("entrance_offset", 3),
-    ("entrance_type", 2), ("opening_size", 2), ("wall_thickness", 1), ("last_command", 7),
-)
-OBS_DIM = sum(n for _, n in OBS_FIELDS)
-ACTION_DIM = 7
-_OFFSET_MAX, _VEL_MAX, _SIZE_MAX, _THICK_MAX = 50.0, 30.0, 20.0, 5.0
-OBS_LOW = np.array([-_OFFSET_MAX] * 3 + [-_VEL_MAX] * 3 + [-math.pi] * 2 + [0.0] * 4
-                   + [-_OFFSET_MAX] * 3 + [0.0] * 2 + [0.0] * 2 + [0.0] + [-1.0] * 7,
-                   dtype=np.float32)
-OBS_HIGH = np.array([_OFFSET_MAX] * 3 + [_VEL_MAX] * 3 + [math.pi] * 2 + [math.pi / 2] * 4
-                    + [_OFFSET_MAX] * 3 + [1.0] * 2 + [_SIZE_MAX] * 2 + [_THICK_MAX] + [1.0] * 7,
-                    dtype=np.float32)
-
-# Per-env info columns written by the kernel.
-INFO_FIELDS = ("is_success", "collision", "ground_contact", "out_of_bounds", "passable",
-               "entrances_passed", "clearance", "width_front", "width_rear", "distance_to_goal",
-               "distance_to_entrance", "substeps", "held", "goal_index")
-INFO_BOOL = frozenset({"is_success", "collision", "ground_contact", "out_of_bounds", "passable",
-                       "held"})
-INFO_INT = frozenset({"entrances_passed", "substeps", "goal_index"})
-_INFO_CAST = tuple((c, name, bool if name in INFO_BOOL else int if name in INFO_INT else float)
-                   for c, name in enumerate(INFO_FIELDS))
-(I_SUCCESS, I_COLLISION, I_GROUND, I_OUT, I_PASSABLE, I_PASSED, I_CLEARANCE, I_WF, I_WR,
- I_DGOAL, I_DENT, I_SUBSTEPS, I_HELD, I_GOAL) = range(len(INFO_FIELDS))
-N_INFO = len(INFO_FIELDS)
+OBS_FIELDS = OBS.fields
+_NP_TYPES = {bool: np.bool_, int: np.int64, float: np.float64}
+_INFO_CAST = tuple((c, f.name, _NP_TYPES[INFO_TYPES[f.name]]) for c, f in enumerate(INFO_KERNEL))
 
 # Layout of the config vector read by the kernels.
 (C_DT, C_TMIN, C_TMAX, C_RMAX, C_PMAX, C_RSTEP, C_PSTEP, C_ALO, C_AHI, C_SERVO, C_GTOL,
  C_BXL, C_BYL, C_BZL, C_BXH, C_BYH, C_BZH, C_STOP, C_HOLD, C_HOLD_RANGE, C_FRAC, C_MAXSUB,
- W_PROGRESS, W_PASS, W_GOAL, W_COLLISION, W_MORPH, W_EFFORT, W_SMOOTH, W_HOLD, N_CONFIG) = range(31)
+ C_TERM_COLL, W_PROGRESS, W_PASS, W_GOAL, W_COLLISION, W_MORPH, W_EFFORT, W_SMOOTH, W_HOLD,
+ N_CONFIG) = range(32)
 
 _QUARTER = math.pi / 4
 # Batches at least this large are stepped on all of numba's threads (numba.set_num_threads, or the
@@ -102,6 +74,7 @@ def config_vector(cfg: EnvConfig) -> np.ndarray:
     c[C_BXH:C_BZH + 1] = sim.flight_box_high
     c[C_STOP], c[C_HOLD], c[C_HOLD_RANGE] = sim.stop_speed, sim.hold_distance, sim.hold_range
     c[C_FRAC], c[C_MAXSUB] = sim.substep_fraction, sim.max_substeps
+    c[C_TERM_COLL] = 1.0 if sim.terminate_on_collision else 0.0
     c[W_PROGRESS], c[W_PASS], c[W_GOAL], c[W_COLLISION] = (rw.progress, rw.pass_bonus,
                                                             rw.goal_bonus, rw.collision)
     c[W_MORPH], c[W_EFFORT], c[W_SMOOTH], c[W_HOLD] = rw.morph, rw.effort, rw.smooth, rw.hold
@@ -177,36 +150,40 @@ def _dist(S, i, q):
 def _observe(i, S, cmd, ents, n_ent, goals, ent_idx, goal_idx, obs):
     g = goal_idx[i]
     for c in range(3):
-        obs[i, c] = goals[i, g, c] - S[i, c]
-        obs[i, 3 + c] = S[i, 3 + c]
-    obs[i, 6], obs[i, 7] = S[i, 6], S[i, 7]
+        obs[i, O_GOAL + c] = goals[i, g, c] - S[i, S_POS + c]
+        obs[i, O_VEL + c] = S[i, S_VEL + c]
+    for c in range(2):
+        obs[i, O_ATT + c] = S[i, S_ATT + c]
     for c in range(4):
-        obs[i, 8 + c] = S[i, 8 + c]
+        obs[i, O_ARMS + c] = S[i, S_ARMS + c]
     k = ent_idx[i]
     if k < n_ent[i]:
-        obs[i, 12] = ents[i, k, E_X] - S[i, 0]
-        obs[i, 13] = ents[i, k, E_Y] - S[i, 1]
-        obs[i, 14] = ents[i, k, E_Z] - S[i, 2]
+        obs[i, O_ENT] = ents[i, k, E_X] - S[i, S_POS]
+        obs[i, O_ENT + 1] = ents[i, k, E_Y] - S[i, S_POS + 1]
+        obs[i, O_ENT + 2] = ents[i, k, E_Z] - S[i, S_POS + 2]
         cyl = ents[i, k, E_TYPE] == 0.0
-        obs[i, 15] = 1.0 if cyl else 0.0
-        obs[i, 16] = 0.0 if cyl else 1.0
-        obs[i, 17] = 2.0 * ents[i, k, E_A]
-        obs[i, 18] = 2.0 * ents[i, k, E_B]
-        obs[i, 19] = ents[i, k, E_T]
+        obs[i, O_TYPE] = 1.0 if cyl else 0.0
+        obs[i, O_TYPE + 1] = 0.0 if cyl else 1.0
+        obs[i, O_SIZE] = 2.0 * ents[i, k, E_A]
+        obs[i, O_SIZE + 1] = 2.0 * ents[i, k, E_B]
+        obs[i, O_THICK] = ents[i, k, E_T]
     else:
-        for c in range(12, 20):
+        for c in range(O_ENT, O_THICK + 1):
             obs[i, c] = 0.0
-    for c in range(7):
-        obs[i, 20 + c] = cmd[i, c]
+    for c in range(ACTION_DIM):
+        obs[i, O_CMD + c] = cmd[i, c]
     for c in range(obs.shape[1]):
         obs[i, c] = min(max(obs[i, c], OBS_LOW[c]), OBS_HIGH[c])
 
 
 @njit(cache=True)
-def _evaluate(i, S, P, C, ents, n_ent, goals, n_goal, ent_idx, goal_idx, sweep, info):
+def _evaluate(i, S, P, C, ents, n_ent, goals, n_goal, ent_idx, goal_idx, n_contact, sweep, info):
     """Flags, passing, goal switching and success of env ``i`` at its current state.
 
-    Returns ``(entrances passed now, final goal reached, failed, held)``.
+    Failure is wall contact, ground contact or leaving the flight box. With
+    ``sim.terminate_on_collision`` off, wall contact ends nothing (it is counted in
+    ``n_contact`` and voids success); ground contact and leaving the box still end the episode.
+    Returns ``(entrances passed now, final goal reached, failed, ends, held)``.
     """
     clearance = sweep[0]
     collided = clearance < 0.0
@@ -216,9 +193,12 @@ def _evaluate(i, S, P, C, ents, n_ent, goals, n_goal, ent_idx, goal_idx, sweep, 
         if S[i, c] < C[C_BXL + c] or S[i, c] > C[C_BXH + c]:
             out = True
     failed = collided or ground or out
+    ends = ground or out or (collided and C[C_TERM_COLL] != 0.0)
+    if collided:
+        n_contact[i] += 1
     k = ent_idx[i]
     passed = 0
-    while (not failed) and k < n_ent[i] and S[i, 0] > _pass_x(i, k, P, ents):
+    while (not ends) and k < n_ent[i] and S[i, 0] > _pass_x(i, k, P, ents):
         k += 1
         passed += 1
     ent_idx[i] = k
@@ -229,7 +209,7 @@ def _evaluate(i, S, P, C, ents, n_ent, goals, n_goal, ent_idx, goal_idx, sweep, 
         g += 1
         dg = _dist(S, i, goals[i, g])
     goal_idx[i] = g
-    reached = (not failed) and k >= n_ent[i] and g == last and dg <= C[C_GTOL]
+    reached = (not ends) and k >= n_ent[i] and g == last and dg <= C[C_GTOL]
     held = False
     passable = True
     dent = np.inf
@@ -240,10 +220,10 @@ def _evaluate(i, S, P, C, ents, n_ent, goals, n_goal, ent_idx, goal_idx, sweep, 
         dz = ents[i, k, E_Z] - S[i, 2]
         dent = math.sqrt(dx * dx + dy * dy + dz * dz)
         if not passable and not failed:
-            speed = math.sqrt(S[i, 3] ** 2 + S[i, 4] ** 2 + S[i, 5] ** 2)
-            gap = ents[i, k, E_X] - 0.5 * ents[i, k, E_T] - S[i, 0]   # centre to the wall face
+            speed = math.sqrt(S[i, S_VEL] ** 2 + S[i, S_VEL + 1] ** 2 + S[i, S_VEL + 2] ** 2)
+            gap = ents[i, k, E_X] - 0.5 * ents[i, k, E_T] - S[i, S_POS]   # centre to the face
             held = speed < C[C_STOP] and 0.0 < gap <= C[C_HOLD_RANGE]
-    info[i, I_SUCCESS] = 1.0 if (reached or held) else 0.0
+    info[i, I_SUCCESS] = 1.0 if (reached or held) and n_contact[i] == 0 else 0.0
     info[i, I_COLLISION] = 1.0 if collided else 0.0
     info[i, I_GROUND] = 1.0 if ground else 0.0
     info[i, I_OUT] = 1.0 if out else 0.0
@@ -257,20 +237,20 @@ def _evaluate(i, S, P, C, ents, n_ent, goals, n_goal, ent_idx, goal_idx, sweep, 
     info[i, I_SUBSTEPS] = sweep[2]
     info[i, I_HELD] = 1.0 if held else 0.0
     info[i, I_GOAL] = g
-    return passed, reached, failed, held
+    return passed, reached, failed, ends, held
 
 
 @njit(cache=True)
 def _step_range(lo, hi, P, C, S, cmd, last_action, ents, n_ent, goals, n_goal, ent_idx,
-                goal_idx, active, actions, obs, reward, terminated, info):
+                goal_idx, n_contact, active, actions, obs, reward, terminated, info):
     """Step envs ``lo..hi-1`` (scratch allocated once per call, nothing per env)."""
-    s0 = np.empty(12)
-    s1 = np.empty(12)
+    s0 = np.empty(STATE_DIM)
+    s1 = np.empty(STATE_DIM)
     pts0 = np.empty((N_POINTS, 3))
     pts1 = np.empty((N_POINTS, 3))
     sweep = np.empty(5)
     tgt = np.empty(3)
-    a = np.empty(7)
+    a = np.empty(ACTION_DIM)
     work = np.empty((5, 8))
     dt = C[C_DT]
     for i in range(lo, hi):
@@ -278,53 +258,66 @@ def _step_range(lo, hi, P, C, S, cmd, last_action, ents, n_ent, goals, n_goal, e
             continue
         p = P[i]
         g = p[P_G]
-        for c in range(7):
+        for c in range(ACTION_DIM):
             a[c] = min(max(actions[i, c], -1.0), 1.0)
         # commands with the paper's per-step rate bounds on roll/pitch and the servo slew rate
-        thrust = _thrust_from_action(a[0], g, C[C_TMIN], C[C_TMAX])
-        prev_phi = cmd[i, 1] * C[C_RMAX]
-        prev_theta = cmd[i, 2] * C[C_PMAX]
-        phi_d = min(max(a[1] * C[C_RMAX], prev_phi - C[C_RSTEP]), prev_phi + C[C_RSTEP])
-        theta_d = min(max(a[2] * C[C_PMAX], prev_theta - C[C_PSTEP]), prev_theta + C[C_PSTEP])
-        for c in range(12):
+        thrust = _thrust_from_action(a[A_THRUST], g, C[C_TMIN], C[C_TMAX])
+        prev_phi = cmd[i, A_ROLL] * C[C_RMAX]
+        prev_theta = cmd[i, A_PITCH] * C[C_PMAX]
+        phi_d = min(max(a[A_ROLL] * C[C_RMAX], prev_phi - C[C_RSTEP]), prev_phi + C[C_RSTEP])
+        theta_d = min(max(a[A_PITCH] * C[C_PMAX], prev_theta - C[C_PSTEP]),
+                      prev_theta + C[C_PSTEP])
+        for c in range(STATE_DIM):
             s0[c] = S[i, c]
-        rk4_step(s0[:8], thrust, phi_d, theta_d, p, dt, s1[:8], work)
+        rk4_step(s0[:S_ARMS], thrust, phi_d, theta_d, p, dt, s1[:S_ARMS], work)
         max_move = C[C_SERVO] * dt
         for m in range(4):
-            target = min(max(_QUARTER * (1.0 + a[3 + m]), C[C_ALO]), C[C_AHI])
-            s1[8 + m] = s0[8 + m] + min(max(target - s0[8 + m], -max_move), max_move)
-            cmd[i, 3 + m] = target / _QUARTER - 1.0
-        cmd[i, 0] = a[0]
-        cmd[i, 1] = phi_d / C[C_RMAX]
-        cmd[i, 2] = theta_d / C[C_PMAX]
+            target = min(max(_QUARTER * (1.0 + a[A_ARMS + m]), C[C_ALO]), C[C_AHI])
+            s1[S_ARMS + m] = s0[S_ARMS + m] + min(max(target - s0[S_ARMS + m], -max_move),
+                                                  max_move)
+            cmd[i, A_ARMS + m] = target / _QUARTER - 1.0
+        cmd[i, A_THRUST] = a[A_THRUST]
+        cmd[i, A_ROLL] = phi_d / C[C_RMAX]
+        cmd[i, A_PITCH] = theta_d / C[C_PMAX]
         sweep_clearance(s0, s1, dt, p, ents[i], n_ent[i], C[C_FRAC], int(C[C_MAXSUB]),
                         pts0, pts1, sweep)
         _target(i, S, P, ents, n_ent, goals, ent_idx, goal_idx, C[C_HOLD], tgt)
         d0 = _dist(S, i, tgt)
-        for c in range(12):
+        for c in range(STATE_DIM):
             S[i, c] = s1[c]
         d1 = _dist(S, i, tgt)
-        passed, reached, failed, held = _evaluate(i, S, P, C, ents, n_ent, goals, n_goal,
-                                                  ent_idx, goal_idx, sweep, info)
+        passed, reached, failed, ends, held = _evaluate(i, S, P, C, ents, n_ent, goals, n_goal,
+                                                        ent_idx, goal_idx, n_contact, sweep, info)
         morph = 0.0
         for m in range(4):
-            morph += (s1[8 + m] - _QUARTER) ** 2
+            morph += (s1[S_ARMS + m] - _QUARTER) ** 2
         effort = 0.0
         smooth = 0.0
-        for c in range(7):
+        for c in range(ACTION_DIM):
             effort += a[c] * a[c]
             smooth += (a[c] - last_action[i, c]) ** 2
             last_action[i, c] = a[c]
-        r = C[W_PROGRESS] * (d0 - d1) + C[W_PASS] * passed
+        # the reward and its terms (info); summed in this order so the total is the same float
+        # whatever terms are zero
+        info[i, I_R_PROGRESS] = C[W_PROGRESS] * (d0 - d1)
+        info[i, I_R_PASS] = C[W_PASS] * passed
+        info[i, I_R_GOAL] = C[W_GOAL] if reached else 0.0
+        info[i, I_R_COLLISION] = -C[W_COLLISION] if failed else 0.0
+        info[i, I_R_HOLD] = C[W_HOLD] if held else 0.0
+        info[i, I_R_MORPH] = -C[W_MORPH] * morph / 4.0
+        info[i, I_R_EFFORT] = -C[W_EFFORT] * effort / ACTION_DIM
+        info[i, I_R_SMOOTH] = -C[W_SMOOTH] * smooth / ACTION_DIM
+        r = info[i, I_R_PROGRESS] + info[i, I_R_PASS]
         if reached:
             r += C[W_GOAL]
         if failed:
             r -= C[W_COLLISION]
         if held:
             r += C[W_HOLD]
-        r -= C[W_MORPH] * morph / 4.0 + C[W_EFFORT] * effort / 7.0 + C[W_SMOOTH] * smooth / 7.0
+        r -= C[W_MORPH] * morph / 4.0 + C[W_EFFORT] * effort / ACTION_DIM \
+            + C[W_SMOOTH] * smooth / ACTION_DIM
         reward[i] = r
-        terminated[i] = failed or reached
+        terminated[i] = ends or reached
         if terminated[i]:
             active[i] = False
         _observe(i, S, cmd, ents, n_ent, goals, ent_idx, goal_idx, obs)
@@ -332,51 +325,59 @@ def _step_range(lo, hi, P, C, S, cmd, last_action, ents, n_ent, goals, n_goal, e
 
 @njit(cache=True)
 def _step_serial(P, C, S, cmd, last_action, ents, n_ent, goals, n_goal, ent_idx, goal_idx,
-                 active, actions, obs, reward, terminated, info):
+                 n_contact, active, actions, obs, reward, terminated, info):
     _step_range(0, S.shape[0], P, C, S, cmd, last_action, ents, n_ent, goals, n_goal, ent_idx,
-                goal_idx, active, actions, obs, reward, terminated, info)
+                goal_idx, n_contact, active, actions, obs, reward, terminated, info)
 
 
 @njit(cache=True, parallel=True)
 def _step_parallel(P, C, S, cmd, last_action, ents, n_ent, goals, n_goal, ent_idx, goal_idx,
-                   active, actions, obs, reward, terminated, info, n_chunks):
+                   n_contact, active, actions, obs, reward, terminated, info, n_chunks):
     # envs are independent: chunks give the same numbers whatever the thread count
     n = S.shape[0]
     for k in prange(n_chunks):
         _step_range(k * n // n_chunks, (k + 1) * n // n_chunks, P, C, S, cmd, last_action, ents,
-                    n_ent, goals, n_goal, ent_idx, goal_idx, active, actions, obs, reward,
-                    terminated, info)
+                     n_ent, goals, n_goal, ent_idx, goal_idx, n_contact, active, actions, obs,
+                    reward, terminated, info)
 
 
 @njit(cache=True)
-def _reset_eval(i, P, C, S, cmd, ents, n_ent, goals, n_goal, ent_idx, goal_idx, obs, info):
+def _reset_eval(i, P, C, S, cmd, ents, n_ent, goals, n_goal, ent_idx, goal_idx, n_contact, obs,
+                info):
     """Observation and info of env ``i`` right after it was (re)placed at its start."""
     s = S[i].copy()
     pts0 = np.empty((N_POINTS, 3))
     pts1 = np.empty((N_POINTS, 3))
     sweep = np.empty(5)
     sweep_clearance(s, s, C[C_DT], P[i], ents[i], n_ent[i], C[C_FRAC], 1, pts0, pts1, sweep)
-    _evaluate(i, S, P, C, ents, n_ent, goals, n_goal, ent_idx, goal_idx, sweep, info)
+    _evaluate(i, S, P, C, ents, n_ent, goals, n_goal, ent_idx, goal_idx, n_contact, sweep, info)
+    for c in range(I_R_PROGRESS, I_R_SMOOTH + 1):
+        info[i, c] = 0.0
     _observe(i, S, cmd, ents, n_ent, goals, ent_idx, goal_idx, obs)
 
 
 @njit(cache=True)
-def _place(i, base, tau, start, P, S, cmd, last_action, ent_idx, goal_idx, active, terminated,
-           reward):
+def _place(i, base, tau, start, P, S, cmd, last_action, ent_idx, goal_idx, n_contact, active,
+           terminated, reward):
     for c in range(base.shape[0]):
         P[i, c] = base[c]
     P[i, P_TAU_R] *= tau[0]
     P[i, P_TAU_P] *= tau[1]
-    for c in range(6):
-        S[i, c] = start[c]
-    S[i, 6] = 0.0
-    S[i, 7] = 0.0
+    for c in range(3):
+        S[i, S_POS + c] = start[ST_POS + c]
+        S[i, S_VEL + c] = start[ST_VEL + c]
+    S[i, S_ATT] = 0.0
+    S[i, S_ATT + 1] = 0.0
     for m in range(4):
-        S[i, 8 + m] = start[6 + m]
-    for c in range(7):
-        cmd[i, c] = 0.0 if c < 3 else start[3 + c] / _QUARTER - 1.0
-        last_action[i, c] = cmd[i, c]
+        S[i, S_ARMS + m] = start[ST_ARMS + m]
+    for c in range(ACTION_DIM):
+        cmd[i, c] = 0.0
+        last_action[i, c] = 0.0
+    for m in range(4):
+        cmd[i, A_ARMS + m] = start[ST_ARMS + m] / _QUARTER - 1.0
+        last_action[i, A_ARMS + m] = cmd[i, A_ARMS + m]
     ent_idx[i] = 0
+    n_contact[i] = 0
     goal_idx[i] = 0
     active[i] = True
     terminated[i] = False
@@ -385,7 +386,7 @@ def _place(i, base, tau, start, P, S, cmd, last_action, ent_idx, goal_idx, activ
 
 @njit(cache=True)
 def _reset_sampled(idx, U, TAU, R, base, C, P, S, start, cmd, last_action, ents, n_ent, goals,
-                   n_goal, ent_idx, goal_idx, active, terminated, reward, obs, info):
+                   n_goal, ent_idx, goal_idx, n_contact, active, terminated, reward, obs, info):
     """Draw a random scenario for each env in ``idx`` from its row of uniforms and place it."""
     pos = np.empty(3)
     for j in range(idx.shape[0]):
@@ -394,13 +395,14 @@ def _reset_sampled(idx, U, TAU, R, base, C, P, S, start, cmd, last_action, ents,
         n_ent[i] = n
         n_goal[i] = ng
         for c in range(3):
-            start[i, c] = pos[c]
-            start[i, 3 + c] = 0.0
+            start[i, ST_POS + c] = pos[c]
+            start[i, ST_VEL + c] = 0.0
         for m in range(4):
-            start[i, 6 + m] = _QUARTER
-        _place(i, base, TAU[j], start[i], P, S, cmd, last_action, ent_idx, goal_idx, active,
-               terminated, reward)
-        _reset_eval(i, P, C, S, cmd, ents, n_ent, goals, n_goal, ent_idx, goal_idx, obs, info)
+            start[i, ST_ARMS + m] = _QUARTER
+        _place(i, base, TAU[j], start[i], P, S, cmd, last_action, ent_idx, goal_idx, n_contact,
+               active, terminated, reward)
+        _reset_eval(i, P, C, S, cmd, ents, n_ent, goals, n_goal, ent_idx, goal_idx, n_contact,
+                    obs, info)
 
 
 _KERNELS = ("_step_serial", "_step_parallel", "_reset_sampled", "_reset_eval")
@@ -429,9 +431,11 @@ def ensure_compiled(cfg: EnvConfig) -> None:
     sim.reset_random(np.array([0]), np.full((1, sim.draws), 0.5), np.ones((1, 2)))
     sim.step(np.zeros((1, ACTION_DIM)))
     sim.reset_random(np.array([0]), np.full((1, sim.draws), 0.5), np.ones((1, 2)))
-    _step_parallel(sim.P, sim.C, sim.S, sim.cmd, sim.last_action, sim.ents, sim.n_ent,
-                   sim.goals, sim.n_goal, sim.ent_idx, sim.goal_idx, sim.active,
-                   np.zeros((1, ACTION_DIM)), sim.obs, sim.reward, sim.terminated, sim.info, 1)
+    with TorchThreadGuard():
+        _step_parallel(sim.P, sim.C, sim.S, sim.cmd, sim.last_action, sim.ents, sim.n_ent,
+                       sim.goals, sim.n_goal, sim.ent_idx, sim.goal_idx, sim.n_contact,
+                       sim.active, np.zeros((1, ACTION_DIM)), sim.obs, sim.reward,
+                       sim.terminated, sim.info, 1)
     print(f"morph-gym: kernels compiled in {time.perf_counter() - t0:.0f} s", file=sys.stderr,
           flush=True)
 
@@ -456,16 +460,17 @@ class Simulator:
         self.R = randomization_vector(cfg.randomization, cfg.vehicle)
         self.draws = draws_per_scenario(cfg.randomization)
         self.P = np.tile(self.base_params, (num_envs, 1))
-        self.S = np.zeros((num_envs, 12))
-        self.start = np.zeros((num_envs, 10))
-        self.cmd = np.zeros((num_envs, 7))
-        self.last_action = np.zeros((num_envs, 7))
+        self.S = np.zeros((num_envs, STATE_DIM))
+        self.start = np.zeros((num_envs, START.dim))
+        self.cmd = np.zeros((num_envs, ACTION_DIM))
+        self.last_action = np.zeros((num_envs, ACTION_DIM))
         self.ents = np.zeros((num_envs, max_entrances, N_ECOLS))
         self.n_ent = np.zeros(num_envs, dtype=np.int64)
         self.goals = np.zeros((num_envs, max_goals, 3))
         self.n_goal = np.ones(num_envs, dtype=np.int64)
         self.ent_idx = np.zeros(num_envs, dtype=np.int64)
         self.goal_idx = np.zeros(num_envs, dtype=np.int64)
+        self.n_contact = np.zeros(num_envs, dtype=np.int64)   # wall-contact steps this episode
         self.active = np.zeros(num_envs, dtype=np.bool_)
         self.obs = np.zeros((num_envs, OBS_DIM), dtype=np.float32)
         self.reward = np.zeros(num_envs)
@@ -475,7 +480,7 @@ class Simulator:
 
     # every per-env array that defines an episode's state (parameters, scenario, vehicle, flags)
     STATE_ARRAYS = ("P", "S", "start", "cmd", "last_action", "ents", "n_ent", "goals", "n_goal",
-                    "ent_idx", "goal_idx", "active", "obs", "reward", "terminated", "info")
+                    "ent_idx", "goal_idx", "n_contact", "active", "obs", "reward", "terminated", "info")
 
     def snapshot(self, i: int) -> dict[str, np.ndarray]:
         """Env ``i``'s complete episode state (copies), for :meth:`restore`."""
@@ -510,21 +515,31 @@ class Simulator:
         return sc
 
     def set_scenario(self, i: int, sc: Scenario, tau_scale=(1.0, 1.0)) -> None:
-        """Place env ``i`` at the start of ``sc``; ``tau_scale`` scales its attitude lags."""
+        """Place env ``i`` at the start of ``sc``; ``tau_scale`` scales its attitude lags.
+
+        A start in collision or outside the flight box raises ``ValueError`` and leaves env ``i``
+        as it was.
+        """
+        before = self.snapshot(i)
+        scenario_before = self._scenarios[i]
         self.n_ent[i] = pack_entrances(sc, self.cfg.vehicle, self.ents[i])
         self.n_goal[i] = pack_goals(sc, self.goals[i])
         st = sc.start
-        self.start[i] = (*st.position, *st.velocity, *st.arms)
+        self.start[i, START["position"]] = st.position
+        self.start[i, START["velocity"]] = st.velocity
+        self.start[i, START["arms"]] = st.arms
         _place(i, self.base_params, np.asarray(tau_scale, dtype=float), self.start[i], self.P,
-               self.S, self.cmd, self.last_action, self.ent_idx, self.goal_idx, self.active,
-               self.terminated, self.reward)
-        self._scenarios[i] = sc
+               self.S, self.cmd, self.last_action, self.ent_idx, self.goal_idx, self.n_contact,
+               self.active, self.terminated, self.reward)
         _reset_eval(i, self.P, self.C, self.S, self.cmd, self.ents, self.n_ent, self.goals,
-                    self.n_goal, self.ent_idx, self.goal_idx, self.obs, self.info)
+                    self.n_goal, self.ent_idx, self.goal_idx, self.n_contact, self.obs, self.info)
         if self.info[i, I_CLEARANCE] < 0.0 or self.info[i, I_GROUND] or self.info[i, I_OUT]:
+            clearance = self.info[i, I_CLEARANCE]
+            self.restore(i, before)
+            self._scenarios[i] = scenario_before
             raise ValueError(f"start.position: the vehicle starts in collision "
-                             f"(clearance {self.info[i, I_CLEARANCE]:.3f} m) or outside the "
-                             f"flight box")
+                             f"(clearance {clearance:.3f} m) or outside the flight box")
+        self._scenarios[i] = sc
 
     def reset_random(self, idx: np.ndarray, uniforms: np.ndarray, tau_scale: np.ndarray) -> None:
         """Place envs ``idx`` in random scenarios drawn from rows of ``uniforms`` (len(idx) x
@@ -532,22 +547,49 @@ class Simulator:
         idx = np.ascontiguousarray(idx, dtype=np.int64)
         _reset_sampled(idx, uniforms, tau_scale, self.R, self.base_params, self.C, self.P, self.S,
                        self.start, self.cmd, self.last_action, self.ents, self.n_ent, self.goals,
-                       self.n_goal, self.ent_idx, self.goal_idx, self.active, self.terminated,
-                       self.reward, self.obs, self.info)
+                       self.n_goal, self.ent_idx, self.goal_idx, self.n_contact, self.active,
+                       self.terminated, self.reward, self.obs, self.info)
         for i in idx:
             self._scenarios[i] = None
 
     def step(self, actions: np.ndarray) -> None:
         """Advance every active env by one control period; results land in the arrays."""
         args = (self.P, self.C, self.S, self.cmd, self.last_action, self.ents, self.n_ent,
-                self.goals, self.n_goal, self.ent_idx, self.goal_idx, self.active, actions,
-                self.obs, self.reward, self.terminated, self.info)
+                self.goals, self.n_goal, self.ent_idx, self.goal_idx, self.n_contact, self.active,
+                actions, self.obs, self.reward, self.terminated, self.info)
         if self.num_envs >= PARALLEL_MIN_ENVS and numba.get_num_threads() > 1:
-            _step_parallel(*args, 4 * numba.get_num_threads())
+            with TorchThreadGuard():
+                _step_parallel(*args, 4 * numba.get_num_threads())
         else:
             _step_serial(*args)
 
-    def info_dict(self, i: int) -> dict[str, float | bool | int]:
-        """The info of env ``i`` as a plain dict (booleans and ints where they are flags/counts)."""
+    def info_dict(self, i: int) -> dict[str, Any]:
+        """The info of env ``i``: every key of :data:`morph_gym.layout.INFO`, numpy-typed
+        (``np.bool_``, ``np.int64``, ``np.float64``), the same keys at reset and at every step."""
         row = self.info[i].tolist()   # Python floats: cheaper to cast than numpy scalars
-        return {name: cast(row[c]) for c, name, cast in _INFO_CAST}
+        out = {name: cast(row[c]) for c, name, cast in _INFO_CAST}
+        out.update(_derived(out["collision"], out["ground_contact"], out["out_of_bounds"],
+                            out["clearance"]))
+        return out
+
+    def info_arrays(self) -> dict[str, np.ndarray]:
+        """The info of every env as arrays (one entry per env), keys and types as
+        :meth:`info_dict`."""
+        info = self.info
+        out = {f.name: info[:, c].astype(_NP_TYPES[INFO_TYPES[f.name]])
+               for c, f in enumerate(INFO_KERNEL)}
+        out.update(_derived(out["collision"], out["ground_contact"], out["out_of_bounds"],
+                            out["clearance"]))
+        return out
+
+
+def _derived(collision, ground, out_of_bounds, clearance) -> dict[str, Any]:
+    """The info keys derived from the kernel's columns (scalars or arrays alike): ``failed`` (the
+    one failure definition: wall contact, ground contact or leaving the flight box),
+    ``constraint_violation`` (1 when clearance < 0) and ``cost`` (1.0 on a step with wall contact,
+    the safe-RL convention)."""
+    return {"failed": collision | ground | out_of_bounds,
+            "constraint_violation": np.int64(clearance < 0.0) if np.ndim(clearance) == 0
+            else (clearance < 0.0).astype(np.int64),
+            "cost": np.float64(collision) if np.ndim(collision) == 0
+            else collision.astype(np.float64)}

@@ -8,7 +8,7 @@ The env applies the actuator limits: roll/pitch commands change by at most 0.1 r
 slew at ``limits.servo_rate``. Out-of-range values are clipped; a NaN or a wrong shape raises.
 
 **Observation** ``Box((27,), float32)``, relative to the vehicle; layout in
-:data:`morph_gym.core.OBS_FIELDS` (goal offset, velocity, roll/pitch, servo angles, next entrance's
+:data:`morph_gym.layout.OBS` (goal offset, velocity, roll/pitch, servo angles, next entrance's
 centre offset, type one-hot, opening width/height, wall thickness, last applied command).
 
 **Reward** (weights in ``configs/env/default.yaml``, section ``reward``), per step:
@@ -22,18 +22,24 @@ Constraint reporting is separate from the reward: ``info["clearance"]``,
 ``info["constraint_violation"]``.
 
 **Episode end**: ``terminated`` on a collision with a wall (judged from the real geometry,
-continuously in time), ground contact, leaving the flight box, or reaching the final goal within
-``goal_tolerance`` after passing every entrance; ``truncated`` only by the time limit
-(``max_episode_steps``, 200 steps = 10 s by default).
+continuously in time; with ``sim.terminate_on_collision: false`` the episode flies on through wall
+contacts), ground contact, leaving the flight box, or reaching the final goal within
+``goal_tolerance`` after passing every entrance; ``truncated`` only by the time limit,
+``sim.episode_seconds / sim.dt`` steps (200 by default; the env applies it itself, so a changed
+``dt`` keeps the episode's duration).
 
 **Success** (``info["is_success"]``): on a passable scenario, every entrance passed and the final
-goal reached without collision; before an impassable entrance, no collision and the vehicle held
-(slower than ``stop_speed``) in front of the wall, within ``hold_range`` of its face (read
-it at the episode's last step).
+goal reached without any wall contact; before an impassable entrance, no contact and the vehicle
+held (slower than ``stop_speed``) in front of the wall, within ``hold_range`` of its face (read it
+at the episode's last step).
 
-**Info**: ``is_success, collision, ground_contact, out_of_bounds, passable, entrances_passed,
-clearance, width_front, width_rear, distance_to_goal, distance_to_entrance, held, goal_index,
-substeps, constraint_violation, scenario`` (the last only at reset).
+**Info**: the same keys, numpy-typed, at reset and at every step (:data:`morph_gym.layout.INFO`):
+``is_success, collision, ground_contact, out_of_bounds, passable, entrances_passed, clearance,
+width_front, width_rear, distance_to_goal, distance_to_entrance, substeps, held, goal_index``, the
+reward's terms ``reward_progress, reward_pass, reward_goal, reward_collision, reward_hold,
+reward_morph, reward_effort, reward_smooth`` (they sum to the reward), ``failed`` (wall contact,
+ground contact or leaving the flight box), ``constraint_violation`` and ``cost`` (1.0 on a step
+with wall contact). The scenario is ``env.unwrapped.scenario``.
 """
 
 from __future__ import annotations
@@ -45,36 +51,56 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from morph_gym.core import ACTION_DIM, OBS_HIGH, OBS_LOW, Simulator
+from morph_gym.core import Simulator
 from morph_gym.entrances import Scenario, resolve_scenario
+from morph_gym.layout import ACTION_DIM, OBS_HIGH, OBS_LOW, STATE
 from morph_gym.params import EnvConfig, load_config
 
-__all__ = ["MorphEntranceEnv", "resolve_config", "check_action", "start_episode", "episode_draws"]
+__all__ = ["MorphEntranceEnv", "resolve_config", "check_action", "check_seed", "start_episode",
+           "episode_draws"]
 
 
 def resolve_config(config: EnvConfig | str | Path | Mapping[str, Any] | None,
                    overrides: Mapping[str, Any] | None = None) -> EnvConfig:
-    """An :class:`EnvConfig` from an object, a YAML path, a (partial) mapping, or the default."""
+    """An :class:`EnvConfig` from an object, a YAML path or packaged name (``"paper"``), a
+    (partial) mapping merged over the default, or the default; then ``overrides``. Every merge is
+    the strict deep merge of :mod:`morph_gym.config`."""
+    if overrides is not None and not isinstance(overrides, Mapping):
+        raise ValueError(f"overrides: expected a mapping, got {type(overrides).__name__}")
     if isinstance(config, EnvConfig):
         return config.replace(**overrides) if overrides else config
     if config is None or isinstance(config, (str, Path)):
         return load_config(config, overrides)
     if isinstance(config, Mapping):
-        merged = dict(config)
-        if overrides:
-            merged = {**merged, **overrides}
-        return load_config(None, merged)
-    raise ValueError(f"config: expected an EnvConfig, a path or a mapping, got {type(config)}")
+        cfg = load_config(None, config)
+        return cfg.replace(**overrides) if overrides else cfg
+    raise ValueError(f"config: expected an EnvConfig, a path or a mapping, got "
+                     f"{type(config).__name__}")
 
 
 def check_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
-    """The action as float64 of ``shape``; raises ``ValueError`` on a wrong shape or NaN/inf."""
-    a = np.asarray(action, dtype=np.float64)
+    """The action as float64 of ``shape``; ``ValueError`` on a wrong shape, a non-real dtype
+    (bool, complex, strings, objects) or NaN/inf."""
+    a = np.asarray(action)
+    if a.dtype.kind not in "fiu":
+        raise ValueError(f"action: expected real numbers, got dtype {a.dtype}")
     if a.shape != shape:
         raise ValueError(f"action: expected shape {shape}, got {a.shape}")
+    a = a.astype(np.float64, copy=False)
     if not np.isfinite(a).all():
         raise ValueError(f"action: contains NaN or inf: {a}")
     return a
+
+
+def check_seed(seed: Any) -> int | None:
+    """``seed`` as an int (or None); ``ValueError`` for anything else (floats, bools, strings)."""
+    if seed is None:
+        return None
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
+        raise ValueError(f"seed: expected an integer or None, got {seed!r}")
+    if seed < 0:
+        raise ValueError(f"seed: must be >= 0, got {seed}")
+    return int(seed)
 
 
 def episode_draws(rng: np.random.Generator, n_uniforms: int, tau_spread: float, fixed: bool
@@ -104,9 +130,10 @@ class MorphEntranceEnv(gym.Env):
     Args:
         scenario: fixed scenario (mapping, YAML/JSON path, paper name, or :class:`Scenario`);
             ``None`` draws a random one at every reset.
-        config: :class:`EnvConfig`, a YAML path or a partial mapping merged over the default.
-        overrides: nested overrides merged over ``config``, e.g.
-            ``{"randomization": {"difficulty": 0.3}}``.
+        config: :class:`EnvConfig`, a YAML path, a packaged config name (``"paper"``) or a
+            partial mapping merged over the default.
+        overrides: nested overrides merged over ``config`` (strictly: an unknown key raises),
+            e.g. ``{"randomization": {"difficulty": 0.3}}``.
         render_mode: ``"rgb_array"`` or ``"human"``.
         max_entrances, max_goals: capacity of the scenario arrays.
     """
@@ -119,15 +146,20 @@ class MorphEntranceEnv(gym.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode: expected one of {self.metadata['render_modes']}, "
                              f"got {render_mode!r}")
+        for name, v in (("max_entrances", max_entrances), ("max_goals", max_goals)):
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+                raise ValueError(f"{name}: expected a positive integer, got {v!r}")
         self.cfg = resolve_config(config, overrides)
         self.fixed_scenario = None if scenario is None else resolve_scenario(scenario)
-        self.sim = Simulator(self.cfg, 1, max_entrances, max_goals)
+        self.sim = Simulator(self.cfg, 1, int(max_entrances), int(max_goals))
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.cfg.sim.dt))}
         self.action_space = spaces.Box(-1.0, 1.0, (ACTION_DIM,), np.float32)
         self.observation_space = spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32)
+        self.max_episode_steps = self.cfg.sim.max_episode_steps
         self._action = np.zeros((1, ACTION_DIM))
         self._obs_std = self.cfg.noise.observation_std
+        self._steps = 0
         self._needs_reset = True
         self._renderer = None
         self._path: list[np.ndarray] = []
@@ -139,8 +171,31 @@ class MorphEntranceEnv(gym.Env):
 
     @property
     def state(self) -> np.ndarray:
-        """Full simulator state ``[p(3), v(3), phi, theta, ths(4)]`` (a copy)."""
+        """Full simulator state (a copy), laid out as :data:`morph_gym.layout.STATE`."""
         return self.sim.S[0].copy()
+
+    @property
+    def position(self) -> np.ndarray:
+        """The vehicle's world-frame position (a copy)."""
+        return self.sim.S[0, STATE["position"]].copy()
+
+    def snapshot(self) -> dict[str, Any]:
+        """The complete episode state (simulator arrays, step count, random generator), for
+        :meth:`restore`: the restored env continues exactly as this one would."""
+        return {"sim": self.sim.snapshot(0), "steps": self._steps,
+                "needs_reset": self._needs_reset, "path": [p.copy() for p in self._path],
+                "rng": self.np_random.bit_generator.state}
+
+    def restore(self, snap: Mapping[str, Any]) -> None:
+        """Put the env in the state :meth:`snapshot` recorded."""
+        missing = {"sim", "steps", "needs_reset", "path", "rng"} - set(snap)
+        if missing:
+            raise ValueError(f"snapshot: missing {sorted(missing)}")
+        self.sim.restore(0, snap["sim"])
+        self._steps = int(snap["steps"])
+        self._needs_reset = bool(snap["needs_reset"])
+        self._path = [np.asarray(p).copy() for p in snap["path"]]
+        self.np_random.bit_generator.state = snap["rng"]
 
     def _observation(self) -> np.ndarray:
         obs = self.sim.obs[0].copy()
@@ -149,24 +204,22 @@ class MorphEntranceEnv(gym.Env):
             np.clip(obs, OBS_LOW, OBS_HIGH, out=obs)
         return obs
 
-    def _info(self) -> dict[str, Any]:
-        info = self.sim.info_dict(0)
-        info["constraint_violation"] = int(info["clearance"] < 0.0)
-        return info
-
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed)
+        seed = check_seed(seed)
+        if options is not None and not isinstance(options, Mapping):
+            raise ValueError(f"options: expected a mapping, got {type(options).__name__}")
         fixed = self.fixed_scenario
         if options and options.get("scenario") is not None:
             fixed = resolve_scenario(options["scenario"])
+        super().reset(seed=seed)
+        self._needs_reset = True     # stays so if the new episode cannot start
         start_episode(self.sim, 0, self.np_random, self.cfg, fixed)
         self._needs_reset = False
-        self._path = [self.sim.S[0, :3].copy()]
-        info = self._info()
-        info["scenario"] = self.scenario.to_dict()
+        self._steps = 0
+        self._path = [self.position]
         if self.render_mode == "human":
             self.render()
-        return self._observation(), info
+        return self._observation(), self.sim.info_dict(0)
 
     def step(self, action):
         if self._needs_reset:
@@ -174,13 +227,16 @@ class MorphEntranceEnv(gym.Env):
                                "call reset() first")
         self._action[0] = check_action(action, (ACTION_DIM,))
         self.sim.step(self._action)
+        self._steps += 1
         terminated = bool(self.sim.terminated[0])
-        self._needs_reset = terminated
+        truncated = not terminated and self._steps >= self.max_episode_steps
+        self._needs_reset = terminated or truncated
         if self.render_mode is not None:
-            self._path.append(self.sim.S[0, :3].copy())
+            self._path.append(self.position)
             if self.render_mode == "human":
                 self.render()
-        return self._observation(), float(self.sim.reward[0]), terminated, False, self._info()
+        return (self._observation(), float(self.sim.reward[0]), terminated, truncated,
+                self.sim.info_dict(0))
 
     def set_difficulty(self, difficulty: float) -> None:
         """Curriculum: change ``randomization.difficulty`` (0..1) for the next episodes."""

@@ -7,7 +7,6 @@ environment and the NMPC expert all read the same :class:`EnvConfig` object.
 
 from __future__ import annotations
 
-import copy
 import math
 from dataclasses import dataclass, field, fields
 from importlib import resources
@@ -15,7 +14,8 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
-import yaml
+
+from morph_gym.config import deep_merge, load_layered
 
 __all__ = [
     "VehicleParams",
@@ -27,6 +27,7 @@ __all__ = [
     "EnvConfig",
     "load_config",
     "default_config_path",
+    "env_config_path",
     "finite_number",
 ]
 
@@ -189,8 +190,13 @@ class SimParams(_Section):
     hold_range: float
     substep_fraction: float
     max_substeps: int
+    terminate_on_collision: bool
 
     def _validated(self, prefix: str) -> "SimParams":
+        if not isinstance(self.terminate_on_collision, (bool, np.bool_)):
+            raise ValueError(f"{prefix}terminate_on_collision: expected true or false, got "
+                             f"{self.terminate_on_collision!r}")
+        object.__setattr__(self, "terminate_on_collision", bool(self.terminate_on_collision))
         _positive(prefix, self, "dt", "episode_seconds", "goal_tolerance", "stop_speed",
                   "hold_distance", "hold_range", "substep_fraction")
         lo = _vector(prefix + "flight_box_low", self.flight_box_low, 3)
@@ -199,14 +205,17 @@ class SimParams(_Section):
             raise ValueError(f"{prefix}flight_box_low: must be below flight_box_high on every axis")
         object.__setattr__(self, "flight_box_low", lo)
         object.__setattr__(self, "flight_box_high", hi)
-        if int(self.max_substeps) != self.max_substeps or self.max_substeps < 1:
+        if (isinstance(self.max_substeps, bool) or finite_number(prefix + "max_substeps",
+                                                                 self.max_substeps)
+                != int(self.max_substeps) or self.max_substeps < 1):
             raise ValueError(f"{prefix}max_substeps: must be a positive integer")
         object.__setattr__(self, "max_substeps", int(self.max_substeps))
         return self
 
     @property
     def max_episode_steps(self) -> int:
-        return int(round(self.episode_seconds / self.dt))
+        """The time limit in steps: ``episode_seconds / dt``, the one source for every env."""
+        return max(1, int(round(self.episode_seconds / self.dt)))
 
 
 @dataclass(frozen=True)
@@ -327,46 +336,51 @@ class EnvConfig:
         return {k: getattr(self, k).to_dict() for k in _SECTIONS}
 
     def replace(self, **overrides: Any) -> "EnvConfig":
-        """A copy with nested overrides, e.g. ``cfg.replace(sim={"dt": 0.02})``."""
-        return EnvConfig.from_dict(_merge(self.to_dict(), overrides), source=self.source)
+        """A copy with nested overrides, e.g. ``cfg.replace(sim={"dt": 0.02})`` (strict deep
+        merge: an unknown key raises naming its dotted path)."""
+        return EnvConfig.from_dict(deep_merge(self.to_dict(), overrides), source=self.source)
 
 
-def _merge(base: dict[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
-    out = copy.deepcopy(base)
-    for k, v in overrides.items():
-        if isinstance(v, Mapping) and isinstance(out.get(k), dict):
-            out[k] = _merge(out[k], v)
-        else:
-            out[k] = v
-    return out
+def env_config_path(name: str = "default") -> Path:
+    """Path of a packaged env configuration (``configs/env/<name>.yaml``)."""
+    stem = name[:-5] if name.endswith(".yaml") else name
+    return Path(str(resources.files("morph_gym.configs").joinpath("env", f"{stem}.yaml")))
 
 
 def default_config_path() -> Path:
     """Path of the packaged default configuration (``configs/env/default.yaml``)."""
-    return Path(str(resources.files("morph_gym.configs").joinpath("env", "default.yaml")))
+    return env_config_path("default")
+
+
+def _resolve_env_file(name: str | Path, here: Path | None = None) -> Path:
+    """A config file by path (relative to ``here`` for ``extends``) or packaged name."""
+    p = Path(name)
+    if here is not None and not p.is_absolute() and (here / p).is_file():
+        return here / p
+    if p.is_file():
+        return p
+    if not p.suffix or p.suffix == ".yaml" and p.parent == Path("."):
+        packaged = env_config_path(str(p))
+        if packaged.is_file():
+            return packaged
+    raise ValueError(f"config: no such file {name}")
 
 
 def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None
                 ) -> EnvConfig:
-    """Load an :class:`EnvConfig` from YAML (default: the packaged default), with nested overrides.
+    """Load an :class:`EnvConfig`: the packaged default, then ``path`` (a YAML file or a packaged
+    name such as ``"paper"``, with its ``extends:`` chain) merged over it, then ``overrides``.
 
-    A partial YAML file is merged over the default, so a user config may hold only what it changes.
+    Every merge is strict and deep: an unknown key raises ``ValueError`` naming its dotted path,
+    so a user file may hold only what it changes and a typo cannot pass silently.
     """
     base_path = default_config_path()
-    with open(base_path) as fh:
-        data = yaml.safe_load(fh)
+    data = load_layered(base_path)
     source = str(base_path)
     if path is not None:
-        path = Path(path)
-        if not path.is_file():
-            raise ValueError(f"config: no such file {path}")
-        with open(path) as fh:
-            user = yaml.safe_load(fh) or {}
-        if not isinstance(user, Mapping):
-            raise ValueError(f"config: {path} must hold a mapping")
-        data = _merge(data, user)
-        source = str(path)
-    if overrides:
-        data = _merge(data, overrides)
+        p = _resolve_env_file(path)
+        data = deep_merge(data, load_layered(p, resolve=_resolve_env_file))
+        source = str(p)
+    if overrides is not None:
+        data = deep_merge(data, overrides)
     return EnvConfig.from_dict(data, source=source)
-

@@ -12,7 +12,8 @@ import sys
 
 import numpy as np
 
-__all__ = ["machine_description", "cpu_model", "pin_torch_threads", "progress"]
+__all__ = ["machine_description", "cpu_model", "pin_torch_threads", "progress",
+           "TorchThreadGuard"]
 
 
 def cpu_model() -> str:
@@ -65,3 +66,25 @@ def progress(iterable, *, desc: str, unit: str = "it", total: int | None = None,
                   file=sys.stderr, flush=True)
         return iterable
     return tqdm(iterable, desc=desc, unit=unit, total=total, disable=disable)
+
+
+class TorchThreadGuard:
+    """Keeps torch's intra-op thread count across a call into numba's parallel kernels.
+
+    numba's OpenMP threading layer sets the calling thread's OpenMP thread count when it launches
+    a parallel loop; torch reads the same setting, so a process that pinned torch to one thread
+    would find it at numba's count after one vector-env step (and a small network's train step
+    ~20x slower while both pools spin). The guard restores torch's count after the call. It costs
+    two attribute reads when torch is loaded and nothing when it is not; it never imports torch.
+    """
+
+    __slots__ = ("_torch", "_n")
+
+    def __enter__(self) -> "TorchThreadGuard":
+        self._torch = sys.modules.get("torch")
+        self._n = self._torch.get_num_threads() if self._torch is not None else 0
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._torch is not None and self._torch.get_num_threads() != self._n:
+            self._torch.set_num_threads(self._n)

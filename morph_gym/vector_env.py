@@ -18,13 +18,12 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from morph_gym.core import ACTION_DIM, INFO_BOOL, INFO_FIELDS, INFO_INT, OBS_HIGH, OBS_LOW, Simulator
+from morph_gym.core import Simulator
 from morph_gym.entrances import resolve_scenario
-from morph_gym.env import check_action, episode_draws, resolve_config
+from morph_gym.env import check_action, check_seed, episode_draws, resolve_config
+from morph_gym.layout import ACTION_DIM, OBS_HIGH, OBS_LOW
 
 __all__ = ["MorphEntranceVectorEnv"]
-
-
 
 class MorphEntranceVectorEnv(VectorEnv):
     """``num_envs`` morphing quadrotors stepped together; same arguments as the single env plus
@@ -44,13 +43,20 @@ class MorphEntranceVectorEnv(VectorEnv):
         if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
             raise ValueError(f"autoreset_mode: {mode} is not supported (NEXT_STEP or SAME_STEP)")
         self.metadata = {**self.metadata, "autoreset_mode": mode}
+        self.autoreset_mode = mode
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) \
+                or num_envs < 1:
+            raise ValueError(f"num_envs: expected a positive integer, got {num_envs!r}")
         self.cfg = resolve_config(config, overrides)
         self.num_envs = int(num_envs)
         self.fixed_scenario = None if scenario is None else resolve_scenario(scenario)
+        if max_episode_steps is not None and (
+                isinstance(max_episode_steps, bool)
+                or not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1):
+            raise ValueError(f"max_episode_steps: expected a positive integer, got "
+                             f"{max_episode_steps!r}")
         self.max_episode_steps = (self.cfg.sim.max_episode_steps if max_episode_steps is None
                                   else int(max_episode_steps))
-        if self.max_episode_steps < 1:
-            raise ValueError(f"max_episode_steps: must be >= 1, got {self.max_episode_steps}")
         self.sim = Simulator(self.cfg, self.num_envs, max_entrances, max_goals)
         self.render_mode = render_mode
         self.single_action_space = spaces.Box(-1.0, 1.0, (ACTION_DIM,), np.float32)
@@ -61,6 +67,7 @@ class MorphEntranceVectorEnv(VectorEnv):
                                                  for _ in range(self.num_envs)]
         self._steps = np.zeros(self.num_envs, dtype=np.int64)
         self._done = np.ones(self.num_envs, dtype=np.bool_)
+        self._started = False
         self._truncated = np.zeros(self.num_envs, dtype=np.bool_)
         self._obs_std = self.cfg.noise.observation_std
         self._all = np.ones(self.num_envs, dtype=np.bool_)
@@ -137,28 +144,20 @@ class MorphEntranceVectorEnv(VectorEnv):
         return obs
 
     def _infos(self) -> dict[str, Any]:
-        info: dict[str, Any] = {}
+        info: dict[str, Any] = self.sim.info_arrays()
         mask = self._all
-        for c, name in enumerate(INFO_FIELDS):
-            col = self.sim.info[:, c]
-            if name in INFO_BOOL:
-                col = col.astype(np.bool_)
-            elif name in INFO_INT:
-                col = col.astype(np.int64)
-            else:
-                col = col.copy()
-            info[name] = col
+        for name in list(info):
             info["_" + name] = mask
-        info["constraint_violation"] = (self.sim.info[:, INFO_FIELDS.index("clearance")] < 0
-                                        ).astype(np.int64)
-        info["_constraint_violation"] = mask
         return info
 
     def reset(self, *, seed: int | list[int | None] | None = None,
               options: dict[str, Any] | None = None):
         if seed is not None:
-            seeds = ([seed + i for i in range(self.num_envs)] if isinstance(seed, int)
-                     else list(seed))
+            if isinstance(seed, (list, tuple)):
+                seeds = [check_seed(s) for s in seed]
+            else:
+                first = check_seed(seed)
+                seeds = [first + i for i in range(self.num_envs)]
             if len(seeds) != self.num_envs:
                 raise ValueError(f"seed: expected {self.num_envs} seeds, got {len(seeds)}")
             for i, s in enumerate(seeds):
@@ -172,11 +171,16 @@ class MorphEntranceVectorEnv(VectorEnv):
         mask = self._all if mask is None else np.asarray(mask, dtype=np.bool_)
         if mask.shape != (self.num_envs,):
             raise ValueError(f"reset_mask: expected shape ({self.num_envs},), got {mask.shape}")
+        if not self._started and not mask.all():
+            raise ValueError("reset_mask: the first reset must reset every env")
         self._reset_envs(np.flatnonzero(mask), scenario)
+        self._started = True
         self._truncated[:] = False
         return self._observations(), self._infos()
 
     def step(self, actions):
+        if not self._started:
+            raise RuntimeError("step() called before reset(); call reset() first")
         actions = check_action(actions, (self.num_envs, ACTION_DIM))
         mode = self.metadata["autoreset_mode"]
         reset_now = self._done.copy() if mode == AutoresetMode.NEXT_STEP else None

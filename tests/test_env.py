@@ -8,6 +8,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import morph_gym  # noqa: F401  (registers the ids)
 from morph_gym.core import OBS_DIM, command_to_action
+from morph_gym.layout import INFO, OBS
 
 
 def test_gymnasium_check_env():
@@ -19,7 +20,9 @@ def test_sb3_check_env():
 
 
 def test_make_by_module_path_and_paper_ids():
-    assert gym.make("morph_gym:MorphEntrance-v0").spec.max_episode_steps == 200
+    env = gym.make("morph_gym:MorphEntrance-v0")
+    # the env applies its own time limit (episode_seconds / dt), no TimeLimit wrapper
+    assert env.spec.max_episode_steps is None and env.unwrapped.max_episode_steps == 200
     for name in ("spherical", "rectangular", "impassable", "impassable-1", "impassable-2",
                  "impassable-3"):
         env = gym.make("MorphEntrancePaper-v0", scenario=name)
@@ -80,11 +83,10 @@ def test_reset_options_scenario_and_info_keys():
     env = gym.make("MorphEntrance-v0")
     obs, info = env.reset(seed=0, options={"scenario": "rectangular"})
     assert env.unwrapped.scenario.name == "rectangular"
-    for key in ("is_success", "collision", "passable", "entrances_passed", "clearance",
-                "width_front", "width_rear", "distance_to_goal", "scenario"):
-        assert key in info
-    assert obs[15:17].tolist() == [0.0, 1.0]               # a rectangle ahead
-    assert obs[17:20] == pytest.approx([0.4, 0.5, 0.1])
+    assert set(info) == set(INFO)
+    assert obs[OBS["entrance_type"]].tolist() == [0.0, 1.0]               # a rectangle ahead
+    assert obs[OBS["opening_size"]] == pytest.approx([0.4, 0.5])
+    assert obs[OBS["wall_thickness"]] == pytest.approx([0.1])
 
 
 def test_scripted_pass_through_wide_entrance(cfg):
@@ -97,7 +99,7 @@ def test_scripted_pass_through_wide_entrance(cfg):
     obs, info = env.reset(seed=0)
     total, passed_at = 0.0, None
     for t in range(200):
-        goal_dx, goal_dz, vx, vz = obs[0], obs[2], obs[3], obs[5]
+        (goal_dx, _, goal_dz), (vx, _, vz) = obs[OBS["goal_offset"]], obs[OBS["velocity"]]
         pitch = np.clip(0.5 * goal_dx - 1.2 * vx, -1, 1)
         thrust = np.clip(0.5 * goal_dz - 0.5 * vz, -1, 1)
         a = np.array([thrust, 0, pitch, 1, 1, 1, 1], np.float32)

@@ -226,7 +226,7 @@ def test_mirror_augmentation_is_a_symmetry_of_the_env(seed):
     """Flying the mirrored scenario with mirrored actions gives the mirrored observations."""
     env = gym.make("MorphEntrance-v0")
     obs, info = env.reset(seed=seed)
-    twin = gym.make("MorphEntrance-v0", scenario=_mirror_scenario(info["scenario"]))
+    twin = gym.make("MorphEntrance-v0", scenario=_mirror_scenario(env.unwrapped.scenario.to_dict()))
     mobs, _ = twin.reset(seed=seed)
     rng = np.random.default_rng(seed)
     a = np.zeros(7, np.float32)

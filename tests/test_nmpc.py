@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import morph_gym  # noqa: F401  (registers the env ids)
+from morph_gym.layout import OBS
 from morph_gym.nmpc import NMPCPolicy, load_nmpc_config, obs_to_problem
 from morph_gym.nmpc.model import NU, NX, build_ocp
 from morph_gym.nmpc.solvers import SolveResult
@@ -37,7 +38,7 @@ def run(policy, scenario: str):
     obs, info = env.reset(seed=0)
     policy.reset()
     rows = []
-    for _ in range(env.spec.max_episode_steps):
+    for _ in range(env.unwrapped.max_episode_steps):
         a, _ = policy.predict(obs, deterministic=True)
         assert a.dtype == np.float32 and env.action_space.contains(a)
         obs, _, term, trunc, info = env.step(a)
@@ -196,7 +197,7 @@ def test_rti_converges_to_the_nlp_solution(expert, expert_env):
 
     obs, _ = expert_env.reset(seed=0)
     expert.reset()
-    while obs[12] > 0.7:                # fly the expert up to the first wall
+    while obs[OBS.start("entrance_offset")] > 0.7:     # fly the expert up to the first wall
         a, _ = expert.predict(obs)
         obs, *_ = expert_env.step(a)
     common = dict(horizon=12, codegen=False)

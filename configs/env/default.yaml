@@ -28,7 +28,7 @@ limits:
 
 sim:
   dt: 0.05                      # s, control period (one RK4 step)
-  episode_seconds: 10.0         # time limit used by the vector env (gym.register uses 200 steps)
+  episode_seconds: 10.0         # time limit (s): every env truncates at episode_seconds / dt steps
   goal_tolerance: 0.2           # m, the final goal counts as reached within this distance
   flight_box_low: [-2.0, -4.0, 0.0]
   flight_box_high: [16.0, 4.0, 5.0]
@@ -37,6 +37,9 @@ sim:
   hold_range: 1.5               # m, a "held" vehicle's centre is at most this far in front of that face
   substep_fraction: 0.5         # a vehicle point moves at most this share of the thinnest wall per sub-step
   max_substeps: 1024            # cap on collision sub-steps per control step
+  terminate_on_collision: true  # false: fly on through wall contacts (info["cost"] = 1 on each),
+                                # entrances and the goal still count, success needs no contact;
+                                # ground contact and leaving the flight box always end the episode
 
 reward:
   progress: 10.0                # per metre of progress towards the active target

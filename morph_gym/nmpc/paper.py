@@ -64,7 +64,7 @@ def run_scenario(policy: Any, name: str, seed: int = 0, through_collisions: bool
 
     record(0.0, info, np.array([cfg.vehicle.gravity, 0, 0]))
     t_goal = t_hit = math.nan
-    steps = env.spec.max_episode_steps
+    steps = env.unwrapped.max_episode_steps
     for k in range(steps):
         a, _ = policy.predict(obs, deterministic=True)
         obs, _, term, trunc, info = env.step(a)

@@ -1,0 +1,139 @@
+"""Loading and merging configuration files: one convention for the env, the NMPC and training.
+
+Owns: safe, bounded YAML/JSON loading (errors name the file), the one strict deep merge (an
+unknown key raises naming its dotted path), and ``extends:`` (a file states only its differences
+from its base). Imports nothing from the rest of the package.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+import yaml
+
+__all__ = ["load_file", "deep_merge", "load_layered", "MAX_YAML_NODES", "MAX_FILE_BYTES"]
+
+# A configuration or scenario file is small; these bounds stop a YAML alias bomb (a few lines
+# that expand to billions of nodes) or a stray binary from hanging or exhausting memory.
+MAX_FILE_BYTES = 4 * 1024 * 1024
+MAX_YAML_NODES = 200_000
+
+
+def _expanded_size(node: yaml.Node, memo: dict[int, int]) -> int:
+    """Nodes the document holds once every alias is expanded (memoised per node, so an alias
+    chain is measured without being expanded)."""
+    key = id(node)
+    if key not in memo:
+        memo[key] = MAX_YAML_NODES + 1          # a node being measured: recursion guard
+        if isinstance(node, yaml.SequenceNode):
+            n = 1 + sum(_expanded_size(c, memo) for c in node.value)
+        elif isinstance(node, yaml.MappingNode):
+            n = 1 + sum(_expanded_size(k, memo) + _expanded_size(v, memo) for k, v in node.value)
+        else:
+            n = 1
+        memo[key] = min(n, MAX_YAML_NODES + 1)
+    return memo[key]
+
+
+def _safe_yaml(text: str) -> Any:
+    loader = yaml.SafeLoader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        if _expanded_size(node, {}) > MAX_YAML_NODES:
+            raise yaml.YAMLError(f"more than {MAX_YAML_NODES} nodes once aliases are expanded "
+                                 "(an alias bomb?)")
+        return loader.construct_document(node)
+    finally:
+        loader.dispose()
+
+
+def load_file(path: str | Path, what: str = "config") -> Any:
+    """The content of a YAML or JSON file (``.json`` is parsed as JSON, anything else as YAML).
+
+    Every failure is a ``ValueError`` that names ``what`` and the path: a missing file, a binary
+    or non-UTF-8 file, a file over ``MAX_FILE_BYTES``, a parse error, an alias bomb.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"{what}: no such file {p}")
+    size = p.stat().st_size
+    if size > MAX_FILE_BYTES:
+        raise ValueError(f"{what}: {p} is {size} bytes (more than {MAX_FILE_BYTES}); not a config")
+    try:
+        text = p.read_text(encoding="utf-8")
+    except UnicodeDecodeError as e:
+        raise ValueError(f"{what}: {p} is not UTF-8 text ({e.reason} at byte {e.start})") from None
+    if "\x00" in text:
+        raise ValueError(f"{what}: {p} is a binary file, not YAML/JSON")
+    try:
+        if p.suffix.lower() == ".json":
+            return json.loads(text)
+        return _safe_yaml(text)
+    except (yaml.YAMLError, json.JSONDecodeError, RecursionError) as e:
+        raise ValueError(f"{what}: cannot parse {p}: {e}") from None
+
+
+def deep_merge(base: Mapping[str, Any], over: Mapping[str, Any] | None, where: str = "",
+               open_keys: frozenset[str] = frozenset()) -> dict[str, Any]:
+    """``over`` merged into a deep copy of ``base``: mappings merge key by key, anything else
+    replaces. A key of ``over`` that ``base`` lacks raises ``ValueError`` naming its dotted path,
+    except below a dotted path listed in ``open_keys`` (free-form sections); a mapping given where
+    ``base`` holds a value (or the reverse) raises too."""
+    if over is None:
+        return copy.deepcopy(dict(base))
+    if not isinstance(over, Mapping):
+        raise ValueError(f"{where.rstrip('.') or 'config'}: expected a mapping, got "
+                         f"{type(over).__name__} {over!r}"[:200])
+    out = copy.deepcopy(dict(base))
+    free = where.rstrip(".") in open_keys
+    for k, v in over.items():
+        key = f"{where}{k}"
+        if not isinstance(k, str):
+            raise ValueError(f"{key}: keys must be strings, got {type(k).__name__}")
+        if k not in out:
+            if not free:
+                raise ValueError(f"{key}: unknown key (expected one of {sorted(out)})")
+            out[k] = copy.deepcopy(v)
+        elif isinstance(out[k], Mapping):
+            if not isinstance(v, Mapping):
+                raise ValueError(f"{key}: expected a mapping, got {v!r}"[:200])
+            out[k] = deep_merge(out[k], v, key + ".", open_keys)
+        elif isinstance(v, Mapping) and out[k] is not None:
+            raise ValueError(f"{key}: expected a value, got a mapping")
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def load_layered(path: str | Path, what: str = "config",
+                 resolve: Callable[[str, Path], Path] | None = None,
+                 open_keys: frozenset[str] = frozenset(), _seen: tuple[Path, ...] = ()
+                 ) -> dict[str, Any]:
+    """A mapping from ``path`` with its ``extends:`` chain applied (base first, then this file,
+    strictly merged). ``extends`` names a file relative to this one, or whatever ``resolve(name,
+    this_dir)`` turns it into (e.g. a packaged config name). Cycles raise ``ValueError``."""
+    p = Path(path).resolve()
+    if p in _seen:
+        raise ValueError(f"{what}: extends cycle {' -> '.join(str(s) for s in (*_seen, p))}")
+    data = load_file(p, what)
+    if data is None:
+        data = {}
+    if not isinstance(data, Mapping):
+        raise ValueError(f"{what}: {p} must hold a mapping, got {type(data).__name__}")
+    data = dict(data)
+    base_name = data.pop("extends", None)
+    if base_name is None:
+        return data
+    if not isinstance(base_name, str):
+        raise ValueError(f"{what}: {p}: extends must be a file name, got {base_name!r}")
+    base_path = resolve(base_name, p.parent) if resolve else p.parent / base_name
+    base = load_layered(base_path, what, resolve, open_keys, (*_seen, p))
+    try:
+        return deep_merge(base, data, open_keys=open_keys)
+    except ValueError as e:
+        raise ValueError(f"{what}: {p}: {e}") from None
