@@ -11,15 +11,35 @@ from pathlib import Path
 
 import numpy as np
 
+from morph_gym.layout import A_THRUST, ACTION_DIM, OBS
+
 __all__ = ["main", "demo"]
+
+
+class SmoothRandomPolicy:
+    """Smoothed random actions around hover (pure random actions crash in a few steps), with a
+    little height hold so the demo's paths stay in view."""
+
+    def __init__(self, seed: int = 0):
+        self.rng = np.random.default_rng(seed)
+        self.a = np.zeros(ACTION_DIM, np.float32)
+
+    def reset(self) -> None:
+        self.a[:] = 0.0
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        a = np.clip(0.9 * self.a + 0.1 * self.rng.uniform(-1, 1, ACTION_DIM), -1, 1)
+        height_error = obs[OBS["goal_offset"]][2]
+        a[A_THRUST] = 0.3 * a[A_THRUST] + 0.05 * np.clip(height_error, -1, 1)
+        self.a = a.astype(np.float32)
+        return self.a.copy(), None
 
 
 def demo(episodes: int = 4, seed: int = 0, output: Path = Path("morph_gym_demo.png"),
          gif: Path | None = None, policy: str = "random") -> Path:
     """Fly ``episodes`` episodes on random scenarios and save a picture of their paths.
 
-    ``policy="random"`` flies smoothed random actions around hover (pure random actions crash in a
-    few steps); ``"nmpc"`` flies the expert.
+    ``policy="random"`` flies :class:`SmoothRandomPolicy`; ``"nmpc"`` flies the expert.
     """
     import gymnasium as gym
     import matplotlib
@@ -29,43 +49,38 @@ def demo(episodes: int = 4, seed: int = 0, output: Path = Path("morph_gym_demo.p
 
     import morph_gym  # noqa: F401
     from morph_gym.render import plot_scenario, save_animation
+    from morph_gym.rollout import rollout
     from morph_gym.system import progress
 
     env = gym.make("MorphEntrance-v0", render_mode="rgb_array" if gif else None)
-    rng = np.random.default_rng(seed)
     if policy == "nmpc":
         from morph_gym.nmpc import NMPCPolicy
 
-        expert = NMPCPolicy(env)
+        pilot = NMPCPolicy(env)
+    else:
+        pilot = SmoothRandomPolicy(seed)
     fig, axes = plt.subplots(2, episodes, figsize=(4.2 * episodes, 5.5), squeeze=False)
     frames = []
+    base = env.unwrapped
     for k in progress(range(episodes), desc="demo", unit="ep"):
-        obs, info = env.reset(seed=seed + k)
-        if policy == "nmpc":
-            expert.reset()
-        path = [env.unwrapped.state[:3]]
-        a = np.zeros(7, np.float32)
-        while True:
-            if policy == "nmpc":
-                a, _ = expert.predict(obs, deterministic=True)
-            else:
-                a = np.clip(0.9 * a + 0.1 * rng.uniform(-1, 1, 7), -1, 1).astype(np.float32)
-                a[0] = 0.3 * a[0] + 0.05 * np.clip(obs[2], -1, 1)
-            obs, r, term, trunc, info = env.step(a)
-            path.append(env.unwrapped.state[:3])
-            if gif and k == 0 and len(path) % 2 == 0:    # every other step keeps it quick
+        path, last = [], {}
+
+        def record(step, first=(k == 0)):
+            path.append(base.position)
+            last.update(step.info)
+            if gif and first and step.t % 2 == 1:     # every other step keeps it quick
                 frames.append(env.render())
-            if term or trunc:
-                break
-        sc = env.unwrapped.scenario
-        plot_scenario(axes[0, k], axes[1, k], sc, env.unwrapped.cfg, np.array(path),
-                      env.unwrapped.state)
-        outcome = ("success" if info["is_success"] else "collision" if info["collision"]
-                   else "crash" if info["ground_contact"] or info["out_of_bounds"] else "timeout")
+
+        result = rollout(env, pilot, seed + k, on_step=record)
+        sc = base.scenario
+        path.insert(0, np.asarray(sc.start.position, dtype=float))
+        plot_scenario(axes[0, k], axes[1, k], sc, base.cfg, np.array(path), base.state)
+        outcome = ("success" if result.success else "collision" if last["collision"]
+                   else "crash" if last["failed"] else "timeout")
         kind = "/".join(e.type for e in sc.entrances)
         axes[0, k].set_title(f"seed {seed + k}: {kind}, "
-                             f"{'passable' if sc.passable(env.unwrapped.cfg.vehicle) else 'impassable'}"
-                             f"\n{outcome} after {len(path) - 1} steps", fontsize=9)
+                             f"{'passable' if result.passable else 'impassable'}"
+                             f"\n{outcome} after {result.steps} steps", fontsize=9)
     fig.suptitle(f"morph-gym demo: MorphEntrance-v0, {policy} policy (top: x-y, bottom: x-z)")
     fig.tight_layout()
     output = Path(output)
@@ -73,7 +88,7 @@ def demo(episodes: int = 4, seed: int = 0, output: Path = Path("morph_gym_demo.p
     fig.savefig(output, dpi=90)
     plt.close(fig)
     if gif and frames:
-        save_animation(frames, gif, fps=int(round(0.5 / env.unwrapped.cfg.sim.dt)))
+        save_animation(frames, gif, fps=int(round(0.5 / base.cfg.sim.dt)))
     env.close()
     return output
 

@@ -16,26 +16,23 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import time
-from dataclasses import dataclass
+import os
 from pathlib import Path
 from importlib.metadata import EntryPoint, entry_points
-from typing import Any, Callable, Protocol
+from typing import Any, Callable
 
 import gymnasium as gym
 import numpy as np
 
 import morph_gym  # noqa: F401  (registers the ids)
+from morph_gym.config import load_file
+from morph_gym.rollout import EpisodeResult, Policy, TimingHistogram, rollout
 from morph_gym.system import pin_torch_threads
 from morph_gym.system import progress as progress_bar
 
 __all__ = ["Policy", "RandomPolicy", "EpisodeResult", "evaluate", "summarize", "wilson",
+           "write_results", "check_output_path", "make_env",
            "make_policy", "register_policy", "policy_names", "merge_results", "main"]
-
-
-class Policy(Protocol):
-    def predict(self, obs: np.ndarray, state: Any = None, episode_start: Any = None,
-                deterministic: bool = True) -> tuple[np.ndarray, Any]: ...
 
 
 class RandomPolicy:
@@ -48,20 +45,6 @@ class RandomPolicy:
     def predict(self, obs, state=None, episode_start=None, deterministic=True):
         a = self.rng.uniform(self.space.low, self.space.high).astype(np.float32)
         return a, None
-
-
-@dataclass
-class EpisodeResult:
-    seed: int
-    passable: bool
-    success: bool
-    collision: bool
-    clearance_min: float
-    steps: int
-    time_to_goal: float | None
-    action_change: float
-    compute_ms: list[float]
-    entrances_passed: int
 
 
 def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -83,39 +66,6 @@ def _mean_ci(x: np.ndarray) -> tuple[float, list[float]]:
     return m, [m - h, m + h]
 
 
-def run_episode(env: gym.Env, policy: Policy, seed: int) -> EpisodeResult:
-    """Run one episode from ``env.reset(seed=seed)`` to its end."""
-    obs, info = env.reset(seed=seed)
-    if hasattr(policy, "reset"):
-        policy.reset()
-    passable = env.unwrapped.scenario.passable(env.unwrapped.cfg.vehicle)
-    dt = env.unwrapped.cfg.sim.dt
-    clear = info["clearance"]
-    prev = None
-    changes, compute = [], []
-    steps = 0
-    collided = False
-    while True:
-        t0 = time.perf_counter()
-        action, _ = policy.predict(obs, deterministic=True)
-        compute.append((time.perf_counter() - t0) * 1e3)
-        action = np.asarray(action, dtype=np.float32)
-        if prev is not None:
-            changes.append(float(np.mean(np.abs(action - prev))))
-        prev = action
-        obs, _, term, trunc, info = env.step(action)
-        steps += 1
-        clear = min(clear, info["clearance"])
-        collided = collided or info["collision"] or info["ground_contact"] or info["out_of_bounds"]
-        if term or trunc:
-            break
-    success = bool(info["is_success"]) and not collided
-    ttg = steps * dt if (success and passable) else None
-    return EpisodeResult(seed, passable, success, collided, float(clear), steps, ttg,
-                         float(np.mean(changes)) if changes else 0.0, compute,
-                         int(info["entrances_passed"]))
-
-
 def summarize(results: list[EpisodeResult]) -> dict[str, Any]:
     """Aggregate episode results into the benchmark's metrics (rates with 95 % intervals)."""
     n = len(results)
@@ -126,8 +76,11 @@ def summarize(results: list[EpisodeResult]) -> dict[str, Any]:
     kc = sum(r.collision for r in results)
     clear = np.array([r.clearance_min for r in results if math.isfinite(r.clearance_min)])
     ttg = np.array([r.time_to_goal for r in pas if r.time_to_goal is not None])
-    comp = np.concatenate([r.compute_ms for r in results]) if results else np.zeros(0)
     ttg_mean, ttg_ci = _mean_ci(ttg)
+    steps = sum(r.steps for r in results)
+    hist = TimingHistogram()
+    for r in results:
+        hist = hist.merge(r.compute_hist)
     return {
         "episodes": n,
         "passable_episodes": len(pas),
@@ -143,9 +96,12 @@ def summarize(results: list[EpisodeResult]) -> dict[str, Any]:
         "time_to_goal_mean": ttg_mean,
         "time_to_goal_ci95": ttg_ci,
         "action_change_mean": float(np.mean([r.action_change for r in results])) if n else 0.0,
-        "compute_ms_mean": float(comp.mean()) if len(comp) else math.nan,
-        "compute_ms_p95": float(np.percentile(comp, 95)) if len(comp) else math.nan,
-        "compute_ms_max": float(comp.max()) if len(comp) else math.nan,
+        "compute_ms_mean": (sum(r.compute_ms_mean * r.steps for r in results) / steps
+                            if steps else math.nan),
+        "compute_ms_p50": hist.percentile(50),
+        "compute_ms_p95": hist.percentile(95),
+        "compute_ms_p99": hist.percentile(99),
+        "compute_ms_max": max((r.compute_ms_max for r in results), default=math.nan),
     }
 
 
@@ -159,7 +115,7 @@ def evaluate(policy: Policy, episodes: int, seed: int, env: gym.Env | None = Non
     results = []
     bar = progress_bar(range(episodes), desc="evaluate", unit="ep", disable=not progress)
     for k in bar:
-        results.append(run_episode(env, policy, seed + k))
+        results.append(rollout(env, policy, seed + k))
         if progress and hasattr(bar, "set_postfix") and (k % 10 == 0 or k == episodes - 1):
             s = summarize(results)
             bar.set_postfix(succ=f"{s['success_rate_passable']:.2f}",
@@ -167,25 +123,62 @@ def evaluate(policy: Policy, episodes: int, seed: int, env: gym.Env | None = Non
     return summarize(results), results
 
 
+def _episode_from_row(row: dict[str, Any], path: str | Path) -> EpisodeResult:
+    """An episode row of an evaluation file; rows that list every step's compute time (the
+    format before per-episode timing summaries) are summarised on the way in."""
+    row = dict(row)
+    if "compute_ms" in row:
+        times = [float(c) for c in row.pop("compute_ms")]
+        hist = TimingHistogram()
+        for c in times:
+            hist.add(c)
+        row.update(compute_ms_mean=float(np.mean(times)), compute_ms_max=max(times),
+                   compute_ms_p95=hist.percentile(95), compute_hist=hist.to_json())
+    if "compute_hist" not in row:
+        raise ValueError(f"--results: {path} has no per-episode compute times")
+    return EpisodeResult.from_json(row)
+
+
 def merge_results(paths: list[str | Path]) -> tuple[dict[str, Any], list[EpisodeResult]]:
-    """Merge ``evaluate --output`` files over disjoint seed ranges into one summary.
+    """Merge ``evaluate --output`` files over disjoint seed ranges into one summary (the same
+    summary one run over the whole range gives: timing percentiles merge through the
+    per-episode histograms).
 
     Raises ``ValueError`` if a file lacks per-episode compute times, seeds repeat, or the seeds do
     not form one contiguous range (the result would not be "the same episodes").
     """
     episodes: list[EpisodeResult] = []
     for p in paths:
-        data = json.loads(Path(p).read_text())
+        data = load_file(p, "--results")
         for row in data.get("episode_results", []):
-            if "compute_ms" not in row:
-                raise ValueError(f"--results: {p} has no per-episode compute times (old format)")
-            episodes.append(EpisodeResult(**row))
+            episodes.append(_episode_from_row(row, p))
     seeds = sorted(r.seed for r in episodes)
     if not seeds or len(set(seeds)) != len(seeds) or seeds != list(range(seeds[0], seeds[0] +
                                                                           len(seeds))):
         raise ValueError("--results: the files' seeds must be distinct and contiguous")
     episodes.sort(key=lambda r: r.seed)
     return {"seed": seeds[0], **summarize(episodes)}, episodes
+
+
+def write_results(path: Path, summary: dict[str, Any], episodes: list[EpisodeResult]) -> None:
+    """An evaluation file: the summary and one row per episode (timing as a histogram)."""
+    path.write_text(json.dumps({**summary, "episode_results": [r.to_json() for r in episodes]},
+                               default=float))
+
+
+def check_output_path(path: Path) -> Path:
+    """``path`` if a file can be written there (checked before any work starts)."""
+    path = Path(path)
+    if path.exists() and path.is_dir():
+        raise ValueError(f"--output: {path} is a directory")
+    parent = path.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ValueError(f"--output: cannot create {parent}: {e.strerror}") from None
+    if not os.access(parent, os.W_OK):
+        raise ValueError(f"--output: {parent} is not writable")
+    return path
 
 
 PolicyLoader = Callable[[gym.Env, "str | None"], Policy]
@@ -256,30 +249,60 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--env-id", default="MorphEntrance-v0")
     ap.add_argument("--scenario", help="fixed scenario (paper name or YAML/JSON path)")
     ap.add_argument("--difficulty", type=float, help="randomisation difficulty in [0, 1]")
+    ap.add_argument("--overrides", type=json.loads, default=None,
+                    help="JSON merged over the env config exactly as gym.make(..., overrides=)")
     ap.add_argument("--output", type=Path, help="write summary + episodes as JSON")
     args = ap.parse_args(argv)
-    pin_torch_threads(1)
-    kwargs: dict[str, Any] = {}
-    if args.scenario:
-        kwargs["scenario"] = args.scenario
-    if args.difficulty is not None:
-        kwargs["overrides"] = {"randomization": {"difficulty": args.difficulty}}
-    env = gym.make(args.env_id, **kwargs)
-    policy = make_policy(args.policy, env, args.model)
+    try:
+        if args.episodes < 1:
+            raise ValueError(f"--episodes: must be >= 1, got {args.episodes}")
+        if args.seed < 0:
+            raise ValueError(f"--seed: must be >= 0, got {args.seed}")
+        if args.output is not None:
+            check_output_path(args.output)
+        env = make_env(args.env_id, scenario=args.scenario, difficulty=args.difficulty,
+                       overrides=args.overrides)
+        pin_torch_threads(1)
+        policy = make_policy(args.policy, env, args.model)
+    except ValueError as e:
+        ap.error(str(e))
     summary, episodes = evaluate(policy, args.episodes, args.seed, env=env)
-    summary = {"policy": args.policy, "model": args.model, "seed": args.seed, **summary}
+    summary = {"policy": args.policy, "model": args.model, "seed": args.seed,
+               "env_id": args.env_id, "overrides": args.overrides, **summary}
     if hasattr(policy, "stats"):
         summary["policy_stats"] = policy.stats
     for k, v in summary.items():
         if not isinstance(v, (list, dict)):
             print(f"{k:28s} {v}")
     if args.output:
-        args.output.parent.mkdir(parents=True, exist_ok=True)
-        # per-episode results keep the compute times (0.1 us resolution) so that runs over
-        # disjoint seed ranges can be merged exactly (merge_results)
-        rows = [{**vars(r), "compute_ms": [round(c, 4) for c in r.compute_ms]} for r in episodes]
-        args.output.write_text(json.dumps({**summary, "episode_results": rows}, default=float))
+        write_results(args.output, summary, episodes)
     return 0
+
+
+def make_env(env_id: str = "MorphEntrance-v0", *, scenario: str | None = None,
+             difficulty: float | None = None, overrides: dict[str, Any] | None = None,
+             **kwargs: Any) -> gym.Env:
+    """A morph-gym env for evaluation: ``ValueError`` for an id that is not one of ours."""
+    from gymnasium.error import Error as GymError
+
+    try:
+        spec = gym.spec(env_id)
+    except GymError as e:
+        raise ValueError(f"--env-id: {e}") from None
+    ours = [k for k, v in gym.registry.items() if str(v.entry_point).startswith("morph_gym.")]
+    if env_id not in ours:
+        raise ValueError(f"--env-id: {env_id} is not a morph-gym env (expected one of {ours})")
+    if overrides is not None and not isinstance(overrides, dict):
+        raise ValueError(f"--overrides: expected a JSON object, got {overrides!r}")
+    if difficulty is not None:
+        overrides = dict(overrides or {})
+        overrides["randomization"] = {**overrides.get("randomization", {}),
+                                      "difficulty": difficulty}
+    if scenario:
+        kwargs["scenario"] = scenario
+    if overrides:
+        kwargs["overrides"] = overrides
+    return gym.make(env_id, **kwargs)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,168 @@
+"""The one episode loop, and the one definition of an episode's outcome.
+
+Owns: flying a policy for one seeded episode (``rollout``) and what counts as failure and success
+over an episode. Failure is ``info["failed"]`` at any step (wall contact, ground contact or
+leaving the flight box; :mod:`morph_gym.core` derives it); success is ``info["is_success"]`` at
+the last step of an episode without failure. Evaluation, datasets, DAgger, the paper runner and
+the demo all fly through here and differ only in what they record (``on_step``).
+
+Imports nothing heavier than numpy and the env.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Protocol
+
+import gymnasium as gym
+import numpy as np
+
+__all__ = ["Policy", "Step", "EpisodeResult", "TimingHistogram", "rollout"]
+
+
+class Policy(Protocol):
+    """Anything with SB3's ``predict`` signature (and optionally ``reset()``, called at the
+    start of every episode)."""
+
+    def predict(self, obs: np.ndarray, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, Any]: ...
+
+
+@dataclass
+class Step:
+    """One step as the loop saw it: ``obs`` is what the policy acted on."""
+
+    t: int
+    obs: np.ndarray
+    action: np.ndarray
+    reward: float
+    next_obs: np.ndarray
+    terminated: bool
+    truncated: bool
+    info: dict[str, Any]
+    compute_ms: float
+
+
+class TimingHistogram:
+    """Compute times on a log grid (2 % wide bins from 1 us to 10 s): percentiles of runs over
+    disjoint seed ranges merge exactly, and a JSON row stays a few hundred bytes."""
+
+    LOW_MS, RATIO = 1e-3, 1.02
+    N_BINS = int(math.ceil(math.log(1e7) / math.log(1.02)))
+
+    def __init__(self, counts: dict[int, int] | None = None):
+        self.counts: dict[int, int] = dict(counts or {})
+
+    def add(self, ms: float) -> None:
+        b = 0 if ms <= self.LOW_MS else min(self.N_BINS - 1,
+                                            int(math.log(ms / self.LOW_MS) / math.log(self.RATIO)))
+        self.counts[b] = self.counts.get(b, 0) + 1
+
+    def merge(self, other: "TimingHistogram") -> "TimingHistogram":
+        out = TimingHistogram(self.counts)
+        for b, n in other.counts.items():
+            out.counts[b] = out.counts.get(b, 0) + n
+        return out
+
+    @property
+    def n(self) -> int:
+        return sum(self.counts.values())
+
+    def percentile(self, q: float) -> float:
+        """The upper edge (ms) of the bin holding the ``q``-th percentile (nan when empty)."""
+        total = self.n
+        if total == 0:
+            return math.nan
+        rank, seen = q / 100.0 * total, 0
+        for b in sorted(self.counts):
+            seen += self.counts[b]
+            if seen >= rank:
+                return self.LOW_MS * self.RATIO ** (b + 1)
+        return self.LOW_MS * self.RATIO ** (max(self.counts) + 1)
+
+    def to_json(self) -> dict[str, int]:
+        return {str(b): n for b, n in sorted(self.counts.items())}
+
+    @classmethod
+    def from_json(cls, d: dict[str, int]) -> "TimingHistogram":
+        return cls({int(b): int(n) for b, n in d.items()})
+
+
+@dataclass
+class EpisodeResult:
+    """One episode's outcome, as evaluation files store it."""
+
+    seed: int
+    passable: bool
+    success: bool
+    collision: bool                 # failure at any step: wall, ground or out of the flight box
+    clearance_min: float
+    steps: int
+    time_to_goal: float | None
+    action_change: float
+    entrances_passed: int
+    compute_ms_mean: float
+    compute_ms_max: float
+    compute_ms_p95: float
+    compute_hist: TimingHistogram = field(default_factory=TimingHistogram, repr=False)
+
+    def to_json(self) -> dict[str, Any]:
+        d = {k: v for k, v in vars(self).items() if k != "compute_hist"}
+        d["compute_hist"] = self.compute_hist.to_json()
+        return d
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> "EpisodeResult":
+        d = dict(d)
+        d["compute_hist"] = TimingHistogram.from_json(d.get("compute_hist", {}))
+        return cls(**d)
+
+
+def rollout(env: gym.Env, policy: Policy, seed: int, *,
+            on_step: Callable[[Step], None] | None = None,
+            options: dict[str, Any] | None = None) -> EpisodeResult:
+    """Fly ``policy`` for one episode from ``env.reset(seed=seed, options=options)`` to its end
+    (termination or the time limit); ``on_step`` sees every step. ``predict`` is timed."""
+    obs, info = env.reset(seed=seed, options=options)
+    if hasattr(policy, "reset"):
+        policy.reset()
+    base = env.unwrapped
+    passable = base.scenario.passable(base.cfg.vehicle)
+    dt = base.cfg.sim.dt
+    clear = float(info["clearance"])
+    failed = bool(info["failed"])
+    prev = None
+    change_sum, hist = 0.0, TimingHistogram()
+    total_ms, max_ms, steps = 0.0, 0.0, 0
+    while True:
+        t0 = time.perf_counter()
+        action, _ = policy.predict(obs, deterministic=True)
+        ms = (time.perf_counter() - t0) * 1e3
+        hist.add(ms)
+        total_ms += ms
+        max_ms = max(max_ms, ms)
+        action = np.asarray(action, dtype=np.float32)
+        if prev is not None:
+            change_sum += float(np.mean(np.abs(action - prev)))
+        prev = action
+        next_obs, reward, term, trunc, info = env.step(action)
+        if on_step is not None:
+            on_step(Step(steps, obs, action, float(reward), next_obs, bool(term), bool(trunc),
+                         info, ms))
+        steps += 1
+        obs = next_obs
+        clear = min(clear, float(info["clearance"]))
+        failed = failed or bool(info["failed"])
+        if term or trunc:
+            break
+    success = bool(info["is_success"]) and not failed
+    return EpisodeResult(
+        seed=seed, passable=passable, success=success, collision=failed,
+        clearance_min=clear, steps=steps,
+        time_to_goal=steps * dt if (success and passable) else None,
+        action_change=change_sum / (steps - 1) if steps > 1 else 0.0,
+        entrances_passed=int(info["entrances_passed"]),
+        compute_ms_mean=total_ms / steps, compute_ms_max=max_ms,
+        compute_ms_p95=hist.percentile(95), compute_hist=hist)
