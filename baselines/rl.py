@@ -4,7 +4,7 @@
   autoreset) to SB3's ``VecEnv``: ``terminal_observation``, ``TimeLimit.truncated`` and
   ``is_success`` in each env's info, so ``VecMonitor``, ``VecNormalize`` and ``EvalCallback``
   work unchanged.
-- :func:`train` reads an rl-zoo-style config (``configs/train/{ppo,sac,td3}.yaml``), trains with a
+- :func:`train` reads a training config (``configs/train/{ppo,sac,td3}.yaml``), trains with a
   progress bar, a difficulty curriculum and periodic evaluation (success rate logged), writes
   CSV learning curves, and saves the model, its ``VecNormalize`` statistics, the exact config and
   the seed side by side.
@@ -99,12 +99,17 @@ class MorphSB3VecEnv(VecEnv):
 
 class CurriculumCallback(BaseCallback):
     """Raise ``randomization.difficulty`` linearly from ``start`` to ``end`` over the first
-    ``fraction`` of training (the training env only; evaluation runs at full difficulty)."""
+    ``fraction`` of training (the training env only; evaluation runs at full difficulty).
+    ``total=None`` takes the length of the ``learn`` call (so rl-zoo3's ``-n`` rescales it)."""
 
-    def __init__(self, start: float, end: float, fraction: float, total: int):
+    def __init__(self, start: float, end: float, fraction: float, total: int | None = None):
         super().__init__()
         self.start, self.end, self.fraction, self.total = start, end, fraction, total
         self._last = None
+
+    def _on_training_start(self) -> None:
+        if self.total is None:
+            self.total = self.model._total_timesteps
 
     def _difficulty(self) -> float:
         f = min(1.0, self.num_timesteps / max(1.0, self.fraction * self.total))
@@ -266,7 +271,9 @@ class SB3Policy:
 
 
 def load(algo: str, path: str | Path, env: gym.Env | None = None) -> SB3Policy:
-    """Load ``model.zip`` (a file or its run directory) with its ``vecnormalize.pkl`` if present."""
+    """Load ``model.zip`` (a file or its run directory) with its ``vecnormalize.pkl`` if present:
+    next to the model, or in rl-zoo3's layout (``<run>/<env id>.zip`` with
+    ``<run>/<env id>/vecnormalize.pkl``)."""
     path = Path(path)
     if path.is_dir():
         model_path = path / "model.zip" if (path / "model.zip").is_file() else path / "best_model.zip"
@@ -276,6 +283,8 @@ def load(algo: str, path: str | Path, env: gym.Env | None = None) -> SB3Policy:
         raise ValueError(f"--model: no SB3 model at {model_path}")
     model = ALGOS[algo].load(model_path, device="cpu")
     norm = model_path.parent / "vecnormalize.pkl"
+    if not norm.is_file():
+        norm = model_path.with_suffix("") / "vecnormalize.pkl"
     vec_normalize = None
     if norm.is_file():
         import pickle
