@@ -1,4 +1,5 @@
-# PPO on MorphEntrance-v0 (rl-zoo style). `morph-gym train ppo --config configs/train/ppo.yaml`
+# PPO on MorphEntrance-v0. `morph-gym train ppo --config configs/train/ppo.yaml`
+# The same values for rl-zoo3: configs/rlzoo/ppo.yml (docs/rl.md).
 # The curriculum starts from openings wider than the X configuration (difficulty 0) and reaches the
 # full randomisation at 80 % of the run.
 algo: ppo

@@ -1,8 +1,9 @@
-# SAC on MorphEntrance-v0 (rl-zoo style). `morph-gym train sac --config configs/train/sac.yaml`
+# SAC on MorphEntrance-v0. `morph-gym train sac --config configs/train/sac.yaml`
+# The same values for rl-zoo3: configs/rlzoo/sac.yml (docs/rl.md).
 algo: sac
 torch_threads: 1             # see baselines/rl.py
 n_envs: 4                     # 4 transitions per vector step
-total_timesteps: 300000      # the low end of issue 4's 3e5..1e6 (about 30 min on one core)
+total_timesteps: 300000      # about 30 min on one core
 policy: MlpPolicy
 policy_kwargs: {net_arch: [256, 256]}
 hyperparams:

@@ -1,8 +1,9 @@
-# TD3 on MorphEntrance-v0 (rl-zoo style). `morph-gym train td3 --config configs/train/td3.yaml`
+# TD3 on MorphEntrance-v0. `morph-gym train td3 --config configs/train/td3.yaml`
+# The same values for rl-zoo3: configs/rlzoo/td3.yml (docs/rl.md).
 algo: td3
 torch_threads: 1             # see baselines/rl.py
 n_envs: 4                     # 4 transitions per vector step
-total_timesteps: 300000      # the low end of issue 4's 3e5..1e6 (about 30 min on one core)
+total_timesteps: 300000      # about 30 min on one core
 policy: MlpPolicy
 policy_kwargs: {net_arch: [256, 256]}
 action_noise: 0.1             # Gaussian exploration noise (std, action units)
