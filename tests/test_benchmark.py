@@ -3,6 +3,7 @@
 import json
 
 import gymnasium as gym
+import pytest
 
 from morph_gym_baselines.benchmark import main as benchmark_main, run_benchmark, write_report
 from morph_gym.evaluate import RandomPolicy, evaluate
@@ -25,13 +26,10 @@ def test_report_from_tiny_runs(tmp_path):
 def test_reused_results_must_match_seed(tmp_path):
     bad = tmp_path / "r.json"
     bad.write_text(json.dumps({"seed": 1, "episodes": 3}))
-    try:
+    with pytest.raises(SystemExit) as exit_info:   # a mismatching --results file is refused
         benchmark_main(["--episodes", "3", "--controllers", "random", "--results",
                         f"random={bad}", "--out", str(tmp_path)])
-    except SystemExit as e:
-        assert e.code == 2
-    else:
-        raise AssertionError("a mismatching --results file must be refused")
+    assert exit_info.value.code == 2
 
 
 def test_merged_shards_equal_one_run(tmp_path):
@@ -45,9 +43,5 @@ def test_merged_shards_equal_one_run(tmp_path):
     assert [e.seed for e in eps] == list(range(10_000, 10_005)) and merged["episodes"] == 5
     for k in ("success_rate_passable", "collision_rate", "clearance_min", "passable_episodes"):
         assert merged[k] == whole[k]
-    try:
-        merge_results([tmp_path / "a.json", tmp_path / "all.json"])   # repeated seeds
-    except ValueError as e:
-        assert "distinct" in str(e)
-    else:
-        raise AssertionError("overlapping shards must be refused")
+    with pytest.raises(ValueError, match="distinct"):                # repeated seeds
+        merge_results([tmp_path / "a.json", tmp_path / "all.json"])

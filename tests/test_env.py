@@ -32,7 +32,7 @@ def test_zero_action_is_hover_level_x(cfg):
     obs0, _ = env.reset(seed=0)
     for _ in range(50):
         obs, r, term, trunc, info = env.step(np.zeros(7, np.float32))
-    assert np.array_equal(env.unwrapped.state, env.unwrapped.state)  # no NaN
+    assert np.isfinite(env.unwrapped.state).all()
     assert np.allclose(env.unwrapped.state[:3], [0.0, 0.5, 1.0], atol=1e-12)
     assert info["width_front"] == pytest.approx(cfg.vehicle.x_width)
 

@@ -409,12 +409,10 @@ def test_bc_imitates_the_scripted_expert_in_closed_loop(tmp_path):
 
 
 def test_evaluate_cli_loads_imitation_checkpoints(tmp_path, env, expert):
-    import morph_gym_baselines as baselines
-
-    if not hasattr(baselines, "load_policy"):
-        pytest.skip("morph_gym_baselines.load_policy is not wired yet")
     from morph_gym.evaluate import make_policy
 
     ckpt = il.train("bc", tiny_config(), tmp_path, seed=0, expert=expert, progress=False)
     pol = make_policy("bc", env, str(ckpt))
-    assert pol.predict(env.reset(seed=0)[0])[0].shape == (7,)
+    obs = env.reset(seed=0)[0]
+    assert pol.predict(obs)[0].shape == (7,)
+    np.testing.assert_array_equal(pol.predict(obs)[0], il.load("bc", ckpt, env).predict(obs)[0])

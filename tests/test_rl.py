@@ -18,7 +18,10 @@ def test_sb3_adapter_autoreset_and_infos():
     assert done.all() and all(i["TimeLimit.truncated"] for i in infos)
     assert all("terminal_observation" in i and "is_success" in i for i in infos)
     assert not np.array_equal(infos[0]["terminal_observation"], obs[0])   # obs is the reset one
-    assert venv.env_method("set_difficulty", 0.5) is not None
+    sim = venv.venv.sim
+    assert sim.cfg.randomization.difficulty == 1.0
+    venv.env_method("set_difficulty", 0.5)
+    assert sim.cfg.randomization.difficulty == 0.5
 
 
 def test_sb3_adapter_seeding_is_reproducible():
