@@ -283,12 +283,6 @@ def make_env(env_id: str = "MorphEntrance-v0", *, scenario: str | None = None,
              difficulty: float | None = None, overrides: dict[str, Any] | None = None,
              **kwargs: Any) -> gym.Env:
     """A morph-gym env for evaluation: ``ValueError`` for an id that is not one of ours."""
-    from gymnasium.error import Error as GymError
-
-    try:
-        spec = gym.spec(env_id)
-    except GymError as e:
-        raise ValueError(f"--env-id: {e}") from None
     ours = [k for k, v in gym.registry.items() if str(v.entry_point).startswith("morph_gym.")]
     if env_id not in ours:
         raise ValueError(f"--env-id: {env_id} is not a morph-gym env (expected one of {ours})")
