@@ -8,7 +8,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import morph_gym  # noqa: F401  (registers the ids)
 from morph_gym.core import OBS_DIM, command_to_action
-from morph_gym.layout import INFO, OBS
+from morph_gym.layout import A_PITCH, INFO, OBS
 
 
 def test_gymnasium_check_env():
@@ -178,3 +178,149 @@ def test_command_round_trip(cfg):
     assert np.allclose(command_to_action(action_to_command(a, cfg), cfg), a)
     u = action_to_command(np.zeros(7), cfg)
     assert u[0] == cfg.vehicle.gravity and np.allclose(u[3:], np.pi / 4)
+
+
+# -- the info contract, collisions, snapshots, bad input -----------------------------------------
+
+def _structure(info):
+    return {k: type(v) for k, v in info.items()}
+
+
+def test_info_has_one_structure_at_reset_and_every_step():
+    """50 episodes of both entrance types: the same keys with the same numpy types at reset and
+    at every step (what Minari's DataCollector and torchrl need)."""
+    env = gym.make("MorphEntrance-v0")
+    seen = None
+    kinds = set()
+    rng = np.random.default_rng(0)
+    for seed in range(50):
+        _, info = env.reset(seed=seed)
+        kinds.update(e.type for e in env.unwrapped.scenario.entrances)
+        seen = seen or _structure(info)
+        assert _structure(info) == seen and set(info) == set(INFO)
+        assert all(isinstance(v, (np.bool_, np.int64, np.float64)) for v in info.values())
+        for _ in range(8):
+            _, _, term, trunc, info = env.step(rng.uniform(-1, 1, 7).astype(np.float32))
+            assert _structure(info) == seen
+            if term or trunc:
+                break
+    assert kinds == {"cylinder", "rectangle"}
+    vec = gym.make_vec("MorphEntrance-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    _, vinfo = vec.reset(seed=0)
+    _, *_, vinfo2 = vec.step(np.zeros((3, 7), np.float32))
+    assert set(vinfo) == set(vinfo2) == set(INFO) | {"_" + k for k in INFO}
+    assert vec.autoreset_mode == vec.metadata["autoreset_mode"]
+
+
+def test_reward_terms_sum_to_the_reward():
+    env = gym.make("MorphEntrance-v0")
+    env.reset(seed=1)
+    rng = np.random.default_rng(1)
+    terms = [k for k in INFO if k.startswith("reward_")]
+    assert len(terms) == 8
+    for _ in range(60):
+        _, r, term, trunc, info = env.step(rng.uniform(-1, 1, 7).astype(np.float32))
+        assert sum(info[k] for k in terms) == pytest.approx(r, abs=1e-12)
+        if term or trunc:
+            assert info["reward_collision"] == (-10.0 if info["failed"] else 0.0)
+            break
+
+
+_GRAZE = {"start": {"position": [0.0, 0.0, 1.5]}, "goals": [[3.0, 0.0, 1.5]],
+          "entrances": [{"type": "rectangle", "center": [1.5, 0.3, 1.5], "width": 0.5,
+                         "height": 0.6, "thickness": 0.1}]}
+
+
+def _fly_straight(env):
+    env.reset(seed=0)
+    a = np.zeros(7, np.float32)
+    a[A_PITCH] = 0.5                   # nose down: accelerate along +x through the wall
+    out = []
+    for _ in range(60):
+        _, _, term, trunc, info = env.step(a)
+        out.append(info)
+        if term or trunc:
+            break
+    return out
+
+
+def test_terminate_on_collision_off_flies_on_through_contacts():
+    stop = _fly_straight(gym.make("MorphEntrance-v0", scenario=_GRAZE))
+    assert stop[-1]["collision"] and stop[-1]["failed"] and stop[-1]["cost"] == 1.0
+    fly = _fly_straight(gym.make("MorphEntrance-v0", scenario=_GRAZE,
+                                 overrides={"sim": {"terminate_on_collision": False}}))
+    hits = [i for i in fly if i["collision"]]
+    assert len(fly) > len(stop) and len(hits) >= 1
+    assert all(i["cost"] == float(i["collision"]) for i in fly)
+    assert fly[-1]["entrances_passed"] == 1          # the entrance still counts after contact
+    assert not any(i["is_success"] for i in fly)     # success needs a contact-free episode
+
+
+def test_snapshot_restore_continues_identically():
+    env = gym.make("MorphEntrance-v0", overrides={"noise": {"observation_std": 0.01}}).unwrapped
+    env.reset(seed=5)
+    rng = np.random.default_rng(5)
+    acts = rng.uniform(-0.3, 0.3, (30, 7)).astype(np.float32)
+    for a in acts[:10]:
+        env.step(a)
+    snap = env.snapshot()
+    first = [env.step(a) for a in acts[10:]]
+    twin = gym.make("MorphEntrance-v0", overrides={"noise": {"observation_std": 0.01}}).unwrapped
+    twin.reset(seed=99)
+    twin.restore(snap)
+    second = [twin.step(a) for a in acts[10:]]
+    for (o1, r1, t1, u1, i1), (o2, r2, t2, u2, i2) in zip(first, second):
+        assert np.array_equal(o1, o2) and r1 == r2 and (t1, u1) == (t2, u2) and i1 == i2
+    with pytest.raises(ValueError, match="snapshot: missing"):
+        twin.restore({"sim": snap["sim"]})
+
+
+def test_failed_reset_leaves_the_env_needing_reset():
+    env = gym.make("MorphEntrance-v0").unwrapped
+    env.reset(seed=0)
+    before = env.state
+    # in front of the wall, but the arms reach into it: only the placed vehicle shows it
+    inside = {"start": {"position": [1.9, 0.6, 1.0]}, "goals": [[3.0, 0.0, 1.0]],
+              "entrances": [{"type": "cylinder", "center": [2.0, 0.0, 1.0], "radius": 0.2,
+                             "thickness": 0.1}]}
+    with pytest.raises(ValueError, match="start.position"):
+        env.reset(seed=1, options={"scenario": inside})
+    assert np.array_equal(env.state, before)              # the simulator is as it was
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(7, np.float32))
+    vec = gym.make_vec("MorphEntrance-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    vec.reset(seed=0)
+    rows = vec.unwrapped.sim.S.copy()
+    with pytest.raises(ValueError, match="start.position"):
+        vec.reset(seed=0, options={"scenario": inside})
+    assert np.array_equal(vec.unwrapped.sim.S[1], rows[1])
+
+
+@pytest.mark.parametrize("action, match", [
+    (np.ones(7, dtype=bool), "real numbers"),
+    (np.ones(7, dtype=complex), "real numbers"),
+    (["0.1"] * 7, "real numbers"),
+    (np.zeros(6), "shape"),
+    (np.full(7, np.nan), "NaN"),
+])
+def test_bad_actions_raise(action, match):
+    env = gym.make("MorphEntrance-v0").unwrapped
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=match):
+        env.step(action)
+
+
+@pytest.mark.parametrize("seed", [1.5, True, "3", -1])
+def test_bad_seeds_raise(seed):
+    with pytest.raises(ValueError, match="seed"):
+        gym.make("MorphEntrance-v0").unwrapped.reset(seed=seed)
+
+
+def test_bad_constructor_arguments_raise():
+    with pytest.raises(ValueError, match="max_entrances"):
+        gym.make("MorphEntrance-v0", max_entrances="4")
+    with pytest.raises(ValueError, match="num_envs"):
+        gym.make_vec("MorphEntrance-v0", num_envs=2.7, vectorization_mode="vector_entry_point")
+    vec = gym.make_vec("MorphEntrance-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    with pytest.raises(RuntimeError, match="before reset"):
+        vec.step(np.zeros((2, 7), np.float32))
