@@ -218,15 +218,16 @@ class MorphEntranceVectorEnv(VectorEnv):
         self.cfg = self.sim.cfg
 
     def render(self):
-        """An RGB frame of env 0."""
+        """An RGB frame of env 0; its path is the positions at the frames rendered in its episode."""
         if self.render_mode is None:
             return None
         from morph_gym.render import Renderer
 
         if self._renderer is None:
             self._renderer = Renderer(self.cfg, human=False)
-        return self._renderer.draw(self.sim.scenario(0), self.sim.S[0],
-                                   self.sim.S[0:1, :3].copy(), self.sim.info_dict(0))
+        sc = self.sim.scenario(0)
+        path = self._renderer.trail(sc, self.sim.S[0, :3], int(self._steps[0]))
+        return self._renderer.draw(sc, self.sim.S[0], path, self.sim.info_dict(0))
 
     def close_extras(self, **kwargs):
         if self._renderer is not None:

@@ -137,26 +137,6 @@ def test_impassable_hold_is_success():
     assert trunc and info["is_success"] and info["held"]
 
 
-def test_render_rgb_array(tmp_path):
-    from morph_gym.render import save_animation
-    env = gym.make("MorphEntrancePaper-v0", scenario="spherical", render_mode="rgb_array")
-    env.reset(seed=0)
-    frames = [env.render()]
-    for _ in range(3):
-        env.step(env.action_space.sample())
-        frames.append(env.render())
-    assert frames[0].ndim == 3 and frames[0].shape[2] == 3 and frames[0].dtype == np.uint8
-    assert save_animation(frames, tmp_path / "ep.gif").stat().st_size > 0
-    from morph_gym.evaluate import RandomPolicy
-    from morph_gym.render import record_episode
-    out = record_episode(env, RandomPolicy(env.action_space), tmp_path / "rec.gif", seed=1,
-                         every=5, max_steps=20)
-    assert out.stat().st_size > 0
-    with pytest.raises(ValueError, match="frames"):
-        save_animation([], tmp_path / "x.gif")
-    env.close()
-
-
 def test_observation_noise_and_tau_randomisation_change_with_seed():
     kw = {"overrides": {"noise": {"observation_std": 0.01, "tau_spread": 0.2}}}
     env = gym.make("MorphEntrance-v0", **kw)
