@@ -6,7 +6,12 @@ reset as they end, resets included in the time):
 - ``Pendulum-v1`` through ``gym.make`` (the yardstick),
 - ``MorphEntrance-v0`` through ``gym.make`` (time limit and checker wrappers included),
 - the native vector env through ``gym.make_vec(..., vectorization_mode="vector_entry_point")`` at
-  1, 64 and 1024 envs (autoreset included).
+  1, 64 and 1024 envs (autoreset included);
+
+and milliseconds per ``render()`` frame (``rgb_array``, a frame after every random step, episodes
+reset as they end, only ``render()`` timed) of ``MorphEntrance-v0`` and of ``CartPole-v1`` (the
+yardstick; it needs pygame, ``pip install "gymnasium[classic-control]"``) and their ratio.
+``--only sim`` or ``--only render`` runs one part.
 
 Actions are drawn before timing so that the sampler is not measured.
 """
@@ -17,6 +22,7 @@ import argparse
 import json
 import time
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -24,7 +30,9 @@ import numpy as np
 import morph_gym  # noqa: F401  (registers the ids)
 from morph_gym.system import machine_description
 
-__all__ = ["bench_single", "bench_vector", "main"]
+__all__ = ["bench_single", "bench_vector", "bench_render", "main"]
+
+RENDER_TARGET = 5.0     # MorphEntrance-v0's frame at most this many times CartPole-v1's
 
 
 def bench_single(env_id: str, steps: int, seed: int = 0) -> float:
@@ -66,15 +74,88 @@ def bench_vector(num_envs: int, steps: int, seed: int = 0) -> float:
     return rate
 
 
+def bench_render(env_id: str, frames: int, seed: int = 0) -> float:
+    """Mean milliseconds per ``render()`` of ``gym.make(env_id, render_mode="rgb_array")``, one frame
+    after every step of uniformly random actions (resets included in the run, not in the time).
+    Raises ``gymnasium.error.DependencyNotInstalled`` when the env cannot render here."""
+    if frames < 1:
+        raise ValueError(f"frames: must be >= 1, got {frames}")
+    env = gym.make(env_id, render_mode="rgb_array")
+    env.reset(seed=seed)
+    space = env.action_space
+    space.seed(seed)
+    acts = [space.sample() for _ in range(frames + 20)]
+    try:
+        for a in acts[:20]:                 # warm-up: first-call compilation, caches
+            env.render()
+            if any(env.step(a)[2:4]):
+                env.reset()
+        env.reset(seed=seed)
+        total = 0.0
+        for a in acts[20:]:
+            if any(env.step(a)[2:4]):
+                env.reset()
+            t0 = time.perf_counter()
+            env.render()
+            total += time.perf_counter() - t0
+    finally:
+        env.close()
+    return 1e3 * total / frames
+
+
+def _render_section(frames: int) -> dict[str, Any]:
+    """Print and return the render timings: per env ``ms_per_frame`` (``None`` and ``not_measured``,
+    the reason, for an env that cannot render here), and the ``ratio`` when both were measured."""
+    out: dict[str, Any] = {"frames": frames}
+    print(f"render: ms per rgb_array frame (gym.make), a frame after every random step, "
+          f"{frames} frames")
+    ms: dict[str, float | None] = {}
+    for env_id in ("MorphEntrance-v0", "CartPole-v1"):
+        try:
+            ms[env_id] = bench_render(env_id, frames)
+            out[env_id] = {"ms_per_frame": ms[env_id]}
+            print(f"{env_id:40s} {ms[env_id]:8.3f} ms")
+        except gym.error.DependencyNotInstalled as e:
+            ms[env_id] = None
+            out[env_id] = {"ms_per_frame": None, "not_measured": str(e)}
+            print(f"{env_id:40s} not measured: {e}")
+    ours, ref = ms["MorphEntrance-v0"], ms["CartPole-v1"]
+    if ours is not None and ref is not None:
+        out["ratio"] = ours / ref
+        print(f"target render <= {RENDER_TARGET:g}x CartPole-v1: "
+              f"{'met' if ours <= RENDER_TARGET * ref else 'MISSED'} ({ours / ref:.2f}x)")
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="morph-gym bench", description=__doc__.split("\n")[0])
     ap.add_argument("--steps", type=int, default=100_000, help="steps per single-env run")
     ap.add_argument("--vector-steps", type=int, default=2_000_000,
                     help="env-steps per vector-env run")
     ap.add_argument("--sizes", type=int, nargs="+", default=[1, 64, 1024])
+    ap.add_argument("--render-frames", type=int, default=1000,
+                    help="frames per render run (MorphEntrance-v0 and CartPole-v1)")
+    ap.add_argument("--only", choices=("sim", "render"),
+                    help="run only the step-throughput part or only the render part")
     ap.add_argument("--output", type=Path, help="write the results as JSON here")
     args = ap.parse_args(argv)
+    if args.render_frames < 1:
+        ap.error(f"--render-frames: must be >= 1, got {args.render_frames}")
 
+    print(f"machine: {machine_description()}")
+    result: dict[str, Any] = {"machine": machine_description()}
+    if args.only != "render":
+        result["results"] = _sim_section(args)
+    if args.only != "sim":
+        result["render_ms_per_frame"] = _render_section(args.render_frames)
+    if args.output:
+        args.output.parent.mkdir(parents=True, exist_ok=True)
+        args.output.write_text(json.dumps(result, indent=2))
+    return 0
+
+
+def _sim_section(args: argparse.Namespace) -> list[dict]:
+    """Run, print and return the steps-per-second rows."""
     rows = []
     pend = bench_single("Pendulum-v1", args.steps)
     rows.append(("Pendulum-v1 (gym.make)", 1, pend))
@@ -82,7 +163,6 @@ def main(argv: list[str] | None = None) -> int:
     for n in args.sizes:
         steps = args.vector_steps if n >= 64 else max(args.steps, 20 * n)
         rows.append(("MorphEntrance-v0 vector_entry_point", n, bench_vector(n, steps)))
-    print(f"machine: {machine_description()}")
     print(f"{'env':40s} {'envs':>6s} {'steps/s':>12s} {'x Pendulum':>11s}")
     for name, n, rate in rows:
         print(f"{name:40s} {n:6d} {rate:12,.0f} {rate / pend:11.2f}")
@@ -93,12 +173,7 @@ def main(argv: list[str] | None = None) -> int:
     if big:
         print(f"target vector@1024 >= 25x Pendulum: "
               f"{'met' if big[0][2] >= 25 * pend else 'MISSED'} ({big[0][2] / pend:.1f}x)")
-    if args.output:
-        args.output.parent.mkdir(parents=True, exist_ok=True)
-        args.output.write_text(json.dumps({"machine": machine_description(), "results": [
-            {"env": name, "num_envs": n, "steps_per_s": rate} for name, n, rate in rows]},
-            indent=2))
-    return 0
+    return [{"env": name, "num_envs": n, "steps_per_s": rate} for name, n, rate in rows]
 
 
 if __name__ == "__main__":
