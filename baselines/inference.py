@@ -126,17 +126,17 @@ def try_compile(*args, **kwargs) -> CompiledForward | None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m morph_gym_baselines.inference CKPT...``: time one observation through each checkpoint's
-    compiled and numpy forward pass (microseconds per ``predict``, one thread)."""
+    """``python -m morph_gym_baselines.inference CKPT...``: time one observation through each
+    checkpoint's compiled and numpy forward pass (microseconds per ``predict``, one thread)."""
     import argparse
     import time
     from pathlib import Path
 
-    from morph_gym_baselines.imitation import load
-    from morph_gym.system import machine_description
-    from morph_gym.system import pin_torch_threads
+    from morph_gym.system import machine_description, pin_torch_threads
+    from morph_gym_baselines import load_policy
 
-    ap = argparse.ArgumentParser(prog="python -m morph_gym_baselines.inference", description=main.__doc__)
+    ap = argparse.ArgumentParser(prog="python -m morph_gym_baselines.inference",
+                                 description=main.__doc__)
     ap.add_argument("checkpoints", nargs="+", type=Path, help="BC/DAgger .pt files or run dirs")
     ap.add_argument("--calls", type=int, default=20_000)
     args = ap.parse_args(argv)
@@ -146,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
     print("| checkpoint | networks | hidden | compiled us / predict | numpy us / predict |")
     print("|---|---:|---|---:|---:|")
     for ck in args.checkpoints:
-        policy = load("bc" if (ck / "bc.pt").is_file() else "dagger", ck)
+        policy = load_policy("bc" if (ck / "bc.pt").is_file() else "dagger", ck)
         row = []
         for compiled in (True, False):
             policy.compiled = compiled
