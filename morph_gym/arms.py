@@ -1,4 +1,4 @@
-"""Arm kinematics and the vehicle's shape in the world (PAPER.md sec. 1.2).
+"""Arm kinematics and the vehicle's shape in the world (docs/model.md, sections 2 and 5).
 
 Servo angles ``ths_i`` in [0, pi/2]; pi/4 on every arm is the X configuration, pi/2 the H one.
 Drawing frame of the paper: +y is the vehicle's front (arms 1 and 4), +x its right. The drawing's +y

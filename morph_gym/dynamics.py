@@ -1,4 +1,4 @@
-"""Translational and attitude dynamics of the morphing quadrotor (PAPER.md sec. 1.1).
+"""Translational and attitude dynamics of the morphing quadrotor (docs/model.md, section 4).
 
 State ``x = [px, py, pz, vx, vy, vz, phi, theta]`` in the world frame, yaw fixed to 0; input
 ``(T, phi_d, theta_d)`` with ``T`` the mass-normalised thrust. The formula functions below use only

@@ -94,7 +94,7 @@ def _positive(prefix: str, obj: Any, *names: str, allow_zero: bool = False) -> N
 
 @dataclass(frozen=True)
 class VehicleParams(_Section):
-    """Physical parameters of the morphing quadrotor (PAPER.md sec. 1)."""
+    """Physical parameters of the morphing quadrotor (docs/model.md, sections 3-5)."""
 
     gravity: float
     drag: tuple[float, float, float]
@@ -153,7 +153,7 @@ class VehicleParams(_Section):
 
 @dataclass(frozen=True)
 class Limits(_Section):
-    """Actuator limits applied by the environment (PAPER.md sec. 2, bounds)."""
+    """Actuator limits applied by the environment (docs/model.md, section 3)."""
 
     thrust: tuple[float, float]
     roll_max: float

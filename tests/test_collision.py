@@ -1,4 +1,5 @@
-"""Honest collision checking against hand-built cases (PAPER.md: the real geometry, in time)."""
+"""Honest collision checking against hand-built cases: the real geometry, continuously in time
+(docs/model.md, section 7)."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""The NMPC expert on the env's honest checker (issue 3, Tests).
+"""The NMPC expert on the env's honest checker (docs/nmpc.md).
 
 The compiled solver is built (or loaded from the on-disk cache) once per module; the closed-loop
 scenario runs are marked ``slow``. Timings are measured by ``python -m morph_gym.nmpc.bench``, not

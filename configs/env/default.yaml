@@ -1,6 +1,7 @@
 # The default configuration of MorphEntrance-v0: every physical constant, actuator limit, reward
 # weight and randomisation range lives here (and nowhere in code). The NMPC expert builds its CasADi
-# model from the same `vehicle` and `limits` sections. Paper values from ../shared/PAPER.md, sec. 1-2.
+# model from the same `vehicle` and `limits` sections. Paper values: Papadimitriou et al., ECC 2021;
+# the model and every [choice] the paper leaves open: docs/model.md.
 #
 # Load it (or a copy with overrides) with `morph_gym.load_config(path, **overrides)`.
 

@@ -1,4 +1,4 @@
-# The default expert: the paper's NMPC with the exact geometry constraint (issue 3, req. 3).
+# The default expert: the paper's NMPC with the exact geometry constraint (docs/model.md, section 9).
 # Physical constants (gravity, drag, time constants, arm geometry, actuator limits) are NOT here:
 # they come from the env's EnvConfig (configs/env/default.yaml). Load with
 # `NMPCPolicy.from_config("configs/nmpc/paper.yaml", env)`; keyword overrides win over this file.
@@ -19,7 +19,8 @@ weights:
 paper:               # settings of the paper formulation (unused here)
   d_safe: 0.3                # m: the width constraint acts inside this ball around the centre
   tighten: 0.0               # m: shrink the hole radius / half sizes and the width limit [choice]
-  normalise: true            # scale every [h]_+ factor to ~1 inside the wall (Known facts, issue 3)
+  normalise: true            # scale every [h]_+ factor to ~1 inside the wall (the raw products
+                             #    are ~1e-5, too small for a penalty solver) [choice]
   penalty: 2000.0            # weight of the squared products in the penalty form
   fold_distance: 0.0         # m: >0 folds u_r's arms ahead of a passable opening (remedy for the
                              #    parking local minimum; 0 = the paper's u_r, always X)
@@ -32,7 +33,7 @@ exact:
   margin_max: 0.03           #   the H cross-section it is), at most margin_max m, on top
   slab_margin: 0.1           # m: the constraint acts this far in front of/behind the wall, >= the
                              #    distance a point moves in one sample, so no sample pair skips it
-  funnel_gain: 100.0
+  funnel_gain: 100.0         # 1/m: outside that band the allowed opening grows by gain * d^2
   fold_distance: 1.5         # m: within this distance of a narrower opening the arm reference
                              #    u_r moves from X to the fold that fits it (paper: always X)
   fold_margin: 0.06          # m: that fold leaves this much room on each side (an opening the X
@@ -43,7 +44,7 @@ exact:
   hold_gap: 0.1              #    a hold point this far outside the constraint band, in front of it
   multistart: false          # also try a folded, centred guess through a passable opening when
                              #    the plan stops in front of it (the parking local minimum)
-  guess_speed: 1.0           # m/s along that guess         # 1/m: outside that band the allowed opening grows by gain * d^2
+  guess_speed: 1.0           # m/s along that guess
 
 solver_options:
   ipopt: {max_iter: 100, tol: 1.0e-4, acceptable_tol: 1.0e-2}

@@ -1,4 +1,5 @@
-# The paper's NMPC (../shared/PAPER.md, sec. 2), as faithful as the paper allows.
+# The paper's NMPC (Papadimitriou et al., ECC 2021; docs/model.md, section 9), as faithful as the
+# paper allows.
 # Physical constants (gravity, drag, time constants, arm geometry, actuator limits) are NOT here:
 # they come from the env's EnvConfig (configs/env/default.yaml). Load with
 # `NMPCPolicy.from_config("configs/nmpc/paper.yaml", env)`; keyword overrides win over this file.
@@ -18,11 +19,12 @@ weights:
 paper:
   d_safe: 0.3                # m: the width constraint acts inside this ball around the centre
   tighten: 0.0               # m: shrink the hole radius / half sizes and the width limit [choice]
-  normalise: true            # scale every [h]_+ factor to ~1 inside the wall (Known facts, issue 3)
+  normalise: true            # scale every [h]_+ factor to ~1 inside the wall (the raw products
+                             #    are ~1e-5, too small for a penalty solver) [choice]
   penalty: 2000.0            # weight of the squared products in the penalty form
   fold_distance: 1.5         # m: within this distance of a passable opening u_r's arms fold to fit
                              #    it. 0 = the paper's literal u_r (always X), which parks in front
-                             #    of the wall (the local minimum of issue 3, measured): [choice]
+                             #    of the wall (a local minimum, docs/nmpc.md): [choice]
   fold_margin: 0.02
   multistart: false          # the paper has no second start (set true to add the through-guess)
 

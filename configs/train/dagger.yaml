@@ -9,7 +9,8 @@
 #   CPU's 512 kB L2 cache (~20 us per pass); 2x256 was tried too (docs/imitation.md);
 # - the initial data adds the states the 12-network DAgger ensemble visits, labelled by the
 #   expert (`morph-gym dataset --episodes 400 --seed 2000 --behaviour
-#   dagger:checkpoints/dagger_12net --output data/il/rti_ens12_2000.npz`);
+#   dagger:checkpoints/dagger_12net --output data/il/rti_ens12_2000.npz`; that file is tracked, the
+#   untracked dagger_12net is rebuilt as in docs/results/README.md);
 # - more DAgger episodes (10 x 80) and one network at the end (ensemble_last: 1).
 # Every training seed is < 10000: the benchmark holds out 10000..10499, validation is 9000.. .
 expert: nmpc

@@ -1,12 +1,14 @@
-# DAgger on the NMPC expert with 3x256 networks and snapshot ensembles (session 2; the published
-# DAgger policy is now configs/train/dagger.yaml's single 3x128 network).
+# DAgger on the NMPC expert with 3x256 networks and snapshot ensembles (the recipe of the
+# dagger_3net and dagger_12net controllers; the published DAgger policy, checkpoints/dagger, is
+# configs/train/dagger.yaml's single 3x128 network).
 # `morph-gym train dagger --config configs/train/dagger_3x256.yaml`
 # (morph_gym_baselines.imitation.train("dagger", cfg, out_dir, seed)). Iteration 0 is BC on the expert
 # dataset (shared with bc.yaml, so it is recorded once); iterations 1.. roll out the
 # beta-mixture, the expert labels every visited state, the learner is trained on the aggregate.
 # Every training seed is < 10000: the benchmark holds out 10000..10499.
-# This file with --seed 0 reproduces checkpoints/dagger_3net/dagger.pt; checkpoints/dagger_12net/dagger.pt
-# is the ensemble of its runs with seeds 0..3 (docs/imitation.md). Expert: the RTI NMPC;
+# This file with --seed 0 rebuilds checkpoints/dagger_3net/dagger.pt; checkpoints/dagger_12net/dagger.pt
+# is the ensemble of its runs with seeds 0..3 (docs/results/README.md, "Rebuilding the other
+# checkpoints"). Expert: the RTI NMPC;
 # dataset: `morph-gym dataset --episodes 200 --seed 0 --noise 0.05 --output
 # data/il/rti_dart_0.npz` and `--seed 200 --noise 0.1 --output data/il/rti_dart_200.npz`).
 expert: nmpc

@@ -2,7 +2,7 @@
 algo: sac
 torch_threads: 1             # see baselines/rl.py
 n_envs: 4                     # 4 transitions per vector step
-total_timesteps: 300000      # the low end of issue 4's 3e5..1e6 (about 30 min on one core)
+total_timesteps: 300000      # 3e5 (30-50 min on one core of a shared 2-core machine)
 policy: MlpPolicy
 policy_kwargs: {net_arch: [256, 256]}
 hyperparams:

@@ -1,8 +1,9 @@
-"""The geometry-aware NMPC expert (PAPER.md sec. 2; issue 3).
+"""The geometry-aware NMPC expert (docs/model.md, section 9; docs/nmpc.md).
 
 ``NMPCPolicy(env)`` is the default expert (``configs/nmpc/exact.yaml``: the paper's cost with the
 exact geometry constraint); ``NMPCPolicy(env, formulation="paper")`` is the faithful paper scheme.
-Backends: CasADi IPOPT / fatrop (multiple shooting) and alpaqa PANOC (single shooting, ALM).
+Backends: SQP real-time iteration with HPIPM (the default), CasADi IPOPT / fatrop (multiple
+shooting) and alpaqa PANOC (single shooting, ALM).
 """
 
 from morph_gym.nmpc.config import NMPCConfig, load_nmpc_config, nmpc_config_path

@@ -6,7 +6,7 @@ fly paper scenario 1 (``spherical``, or ``--scenario``) closed loop in the env a
 per-solve time (mean / p95 / max), iterations, fallbacks, and the honest outcome (entrances passed,
 collision, minimum clearance; the paper formulation is flown through its collisions, as in
 :mod:`morph_gym.nmpc.paper`). Single-threaded (``OMP_NUM_THREADS=1`` etc. are set before the
-numerical libraries load). Targets from issue 3: mean <= 3 ms, p95 <= 5 ms, max <= 10 ms.
+numerical libraries load). The expert's speed targets: mean <= 3 ms, p95 <= 5 ms, max <= 10 ms.
 
     python -m morph_gym.nmpc.bench [--pairs exact:ipopt paper:panoc ...] [--scenario spherical]
 """
@@ -120,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
         except Exception as exc:  # report and go on with the other backends
             rows.append({"formulation": form, "solver": solver, "error": repr(exc)[:80]})
         print(table(rows[-1:]).splitlines()[-1], file=sys.stderr, flush=True)
-    print(f"scenario: {args.scenario}; targets (issue 3): mean <= 3 ms, p95 <= 5 ms, max <= 10 ms")
+    print(f"scenario: {args.scenario}; speed targets: mean <= 3 ms, p95 <= 5 ms, max <= 10 ms")
     print(table(rows))
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1) + "\n")

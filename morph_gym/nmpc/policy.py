@@ -217,9 +217,9 @@ class NMPCPolicy:
     def _through_guess(self, x0: np.ndarray, ps: np.ndarray):
         """A guess that lines up on the entrance axis, folds to H, crosses slowly, then flies on.
 
-        Remedy for the parking local minimum (issue 3, Known facts): a solver warm-started from a
-        plan that stops in front of the wall keeps stopping; this second start, in the order the
-        geometry needs (centre, fold, cross), lets it find the way through when there is one.
+        Remedy for the parking local minimum (docs/model.md, section 9.6): a solver warm-started
+        from a plan that stops in front of the wall keeps stopping; this second start, in the order
+        the geometry needs (centre, fold, cross), lets it find the way through when there is one.
         The cheaper successful solution of the two starts wins.
         """
         N, ts = self.N, self.cfg.ts
