@@ -1,9 +1,8 @@
-# SAC on MorphEntrance-v0. `morph-gym train sac --config configs/train/sac.yaml`
-# The same values for rl-zoo3: configs/rlzoo/sac.yml (docs/rl.md).
+# SAC on MorphEntrance-v0 (rl-zoo style). `morph-gym train sac --config configs/train/sac.yaml`
 algo: sac
 torch_threads: 1             # see baselines/rl.py
 n_envs: 4                     # 4 transitions per vector step
-total_timesteps: 300000      # about 30 min on one core
+total_timesteps: 300000      # 3e5 (30-50 min on one core of a shared 2-core machine)
 policy: MlpPolicy
 policy_kwargs: {net_arch: [256, 256]}
 hyperparams:
