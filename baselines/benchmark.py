@@ -91,7 +91,10 @@ def write_report(results: dict[str, Any], skipped: list[str], out_dir: Path, com
     import matplotlib.pyplot as plt
 
     out_dir.mkdir(parents=True, exist_ok=True)
-    machine = machine_description()
+    # the machine the numbers were measured on: reused evaluations carry theirs
+    here = machine_description()
+    machines = sorted({s.get("machine") or here for s in results.values()}) or [here]
+    machine = "; ".join(machines)
     header = ("| controller | success passable % [95% CI] | safe stop impassable % [95% CI] | "
               "collision % [95% CI] | clearance min / mean (m) | time to goal (s) | "
               "mean abs action change | compute ms mean / p95 | compute vs NMPC |")
@@ -196,6 +199,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             data = json.loads(Path(files[0]).read_text())
             data.pop("episode_results", None)
+            data.pop("compute_hist", None)
         if data.get("seed") != args.seed or data.get("episodes") != args.episodes:
             ap.error(f"--results: {paths} has seed {data.get('seed')} / {data.get('episodes')} "
                      f"episodes, the benchmark {args.seed} / {args.episodes}")

@@ -27,7 +27,7 @@ import numpy as np
 import morph_gym  # noqa: F401  (registers the ids)
 from morph_gym.config import load_file
 from morph_gym.rollout import EpisodeResult, Policy, TimingHistogram, rollout
-from morph_gym.system import pin_torch_threads
+from morph_gym.system import machine_description, pin_torch_threads
 from morph_gym.system import progress as progress_bar
 
 __all__ = ["Policy", "RandomPolicy", "EpisodeResult", "evaluate", "summarize", "wilson",
@@ -66,7 +66,8 @@ def _mean_ci(x: np.ndarray) -> tuple[float, list[float]]:
     return m, [m - h, m + h]
 
 
-def summarize(results: list[EpisodeResult]) -> dict[str, Any]:
+def summarize(results: list[EpisodeResult], hist: TimingHistogram | None = None
+              ) -> dict[str, Any]:
     """Aggregate episode results into the benchmark's metrics (rates with 95 % intervals)."""
     n = len(results)
     pas = [r for r in results if r.passable]
@@ -78,9 +79,10 @@ def summarize(results: list[EpisodeResult]) -> dict[str, Any]:
     ttg = np.array([r.time_to_goal for r in pas if r.time_to_goal is not None])
     ttg_mean, ttg_ci = _mean_ci(ttg)
     steps = sum(r.steps for r in results)
-    hist = TimingHistogram()
-    for r in results:
-        hist = hist.merge(r.compute_hist)
+    if hist is None:
+        hist = TimingHistogram()
+        for r in results:
+            hist = hist.merge(r.compute_hist)
     return {
         "episodes": n,
         "passable_episodes": len(pas),
@@ -123,46 +125,59 @@ def evaluate(policy: Policy, episodes: int, seed: int, env: gym.Env | None = Non
     return summarize(results), results
 
 
-def _episode_from_row(row: dict[str, Any], path: str | Path) -> EpisodeResult:
-    """An episode row of an evaluation file; rows that list every step's compute time (the
-    format before per-episode timing summaries) are summarised on the way in."""
-    row = dict(row)
-    if "compute_ms" in row:
-        times = [float(c) for c in row.pop("compute_ms")]
-        hist = TimingHistogram()
-        for c in times:
-            hist.add(c)
-        row.update(compute_ms_mean=float(np.mean(times)), compute_ms_max=max(times),
-                   compute_ms_p95=hist.percentile(95), compute_hist=hist.to_json())
-    if "compute_hist" not in row:
-        raise ValueError(f"--results: {path} has no per-episode compute times")
-    return EpisodeResult.from_json(row)
+def _episodes_from_file(data: dict[str, Any], path: str | Path
+                        ) -> tuple[list[EpisodeResult], TimingHistogram]:
+    """The episodes and the run's compute-time histogram of an evaluation file; a file that
+    lists every step's compute time per episode (the older format) is summarised on the way."""
+    episodes, hist = [], TimingHistogram.from_json(data.get("compute_hist", {}))
+    for row in data.get("episode_results", []):
+        row = dict(row)
+        if "compute_ms" in row:
+            times = [float(c) for c in row.pop("compute_ms")]
+            own = TimingHistogram()
+            for c in times:
+                own.add(c)
+            hist = hist.merge(own)
+            row.update(compute_ms_mean=float(np.mean(times)), compute_ms_max=max(times),
+                       compute_ms_p95=own.percentile(95))
+        episodes.append(EpisodeResult.from_json(row))
+    if episodes and hist.n == 0:
+        raise ValueError(f"--results: {path} has no compute-time histogram")
+    return episodes, hist
 
 
 def merge_results(paths: list[str | Path]) -> tuple[dict[str, Any], list[EpisodeResult]]:
     """Merge ``evaluate --output`` files over disjoint seed ranges into one summary (the same
-    summary one run over the whole range gives: timing percentiles merge through the
-    per-episode histograms).
+    summary one run over the whole range gives: timing percentiles merge through the runs'
+    histograms).
 
-    Raises ``ValueError`` if a file lacks per-episode compute times, seeds repeat, or the seeds do
-    not form one contiguous range (the result would not be "the same episodes").
+    Raises ``ValueError`` if a file lacks compute times, seeds repeat, or the seeds do not form
+    one contiguous range (the result would not be "the same episodes").
     """
     episodes: list[EpisodeResult] = []
+    hist = TimingHistogram()
     for p in paths:
-        data = load_file(p, "--results")
-        for row in data.get("episode_results", []):
-            episodes.append(_episode_from_row(row, p))
+        eps, h = _episodes_from_file(load_file(p, "--results"), p)
+        episodes += eps
+        hist = hist.merge(h)
     seeds = sorted(r.seed for r in episodes)
     if not seeds or len(set(seeds)) != len(seeds) or seeds != list(range(seeds[0], seeds[0] +
                                                                           len(seeds))):
         raise ValueError("--results: the files' seeds must be distinct and contiguous")
     episodes.sort(key=lambda r: r.seed)
-    return {"seed": seeds[0], **summarize(episodes)}, episodes
+    return {"seed": seeds[0], **summarize(episodes, hist)}, episodes
 
 
-def write_results(path: Path, summary: dict[str, Any], episodes: list[EpisodeResult]) -> None:
-    """An evaluation file: the summary and one row per episode (timing as a histogram)."""
-    path.write_text(json.dumps({**summary, "episode_results": [r.to_json() for r in episodes]},
+def write_results(path: Path, summary: dict[str, Any], episodes: list[EpisodeResult],
+                  hist: TimingHistogram | None = None) -> None:
+    """An evaluation file: the summary, the run's compute-time histogram and one row per
+    episode (its timing as mean, p95 and max)."""
+    if hist is None:
+        hist = TimingHistogram()
+        for r in episodes:
+            hist = hist.merge(r.compute_hist)
+    path.write_text(json.dumps({**summary, "compute_hist": hist.to_json(),
+                                "episode_results": [r.to_json() for r in episodes]},
                                default=float))
 
 
@@ -268,7 +283,8 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(str(e))
     summary, episodes = evaluate(policy, args.episodes, args.seed, env=env)
     summary = {"policy": args.policy, "model": args.model, "seed": args.seed,
-               "env_id": args.env_id, "overrides": args.overrides, **summary}
+               "env_id": args.env_id, "overrides": args.overrides,
+               "machine": machine_description(), **summary}
     if hasattr(policy, "stats"):
         summary["policy_stats"] = policy.stats
     for k, v in summary.items():

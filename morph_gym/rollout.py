@@ -92,7 +92,8 @@ class TimingHistogram:
 
 @dataclass
 class EpisodeResult:
-    """One episode's outcome, as evaluation files store it."""
+    """One episode's outcome, as evaluation files store it (the compute-time histogram stays in
+    memory; a file keeps one histogram for the whole run)."""
 
     seed: int
     passable: bool
@@ -109,15 +110,14 @@ class EpisodeResult:
     compute_hist: TimingHistogram = field(default_factory=TimingHistogram, repr=False)
 
     def to_json(self) -> dict[str, Any]:
-        d = {k: v for k, v in vars(self).items() if k != "compute_hist"}
-        d["compute_hist"] = self.compute_hist.to_json()
-        return d
+        """The row of an evaluation file (compute times to 4 significant digits: their noise is
+        larger; every other value exact, so merged shards equal one run)."""
+        return {k: float(f"{v:.4g}") if k.startswith("compute_ms") else v
+                for k, v in vars(self).items() if k != "compute_hist"}
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> "EpisodeResult":
-        d = dict(d)
-        d["compute_hist"] = TimingHistogram.from_json(d.get("compute_hist", {}))
-        return cls(**d)
+        return cls(**{k: v for k, v in d.items() if k != "compute_hist"})
 
 
 def rollout(env: gym.Env, policy: Policy, seed: int, *,
