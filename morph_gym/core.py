@@ -557,11 +557,15 @@ class Simulator:
         args = (self.P, self.C, self.S, self.cmd, self.last_action, self.ents, self.n_ent,
                 self.goals, self.n_goal, self.ent_idx, self.goal_idx, self.n_contact, self.active,
                 actions, self.obs, self.reward, self.terminated, self.info)
-        if self.num_envs >= PARALLEL_MIN_ENVS and numba.get_num_threads() > 1:
-            with TorchThreadGuard():
-                _step_parallel(*args, 4 * numba.get_num_threads())
-        else:
+        if self.num_envs < PARALLEL_MIN_ENVS:
             _step_serial(*args)
+            return
+        with TorchThreadGuard():      # numba.get_num_threads() launches the pool too
+            threads = numba.get_num_threads()
+            if threads > 1:
+                _step_parallel(*args, 4 * threads)
+            else:
+                _step_serial(*args)
 
     def info_dict(self, i: int) -> dict[str, Any]:
         """The info of env ``i``: every key of :data:`morph_gym.layout.INFO`, numpy-typed

@@ -33,7 +33,9 @@ def machine_description() -> str:
     import gymnasium as gym
     import numba
 
-    return (f"{cpu_model()}, {os.cpu_count()} cores, numba threads {numba.get_num_threads()}, "
+    with TorchThreadGuard():          # asking numba launches its thread pool
+        threads = numba.get_num_threads()
+    return (f"{cpu_model()}, {os.cpu_count()} cores, numba threads {threads}, "
             f"Python {platform.python_version()}, numpy {np.__version__}, "
             f"gymnasium {gym.__version__}")
 
