@@ -21,8 +21,10 @@ import time
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
+from morph_gym.system import cpu_model
+
 __all__ = ["cache_root", "cache_dir", "alpaqa_cache_env", "compile_lock", "content_key",
-           "cpu_model", "shared_library"]
+           "cpu_model", "shared_library", "verified"]
 
 
 def _log(msg: str) -> None:
@@ -79,18 +81,23 @@ def content_key(*parts: Any) -> str:
     return h.hexdigest()[:20]
 
 
-def cpu_model() -> str:
-    """The CPU model (``-march=native`` code is only valid on the CPU that built it)."""
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    import platform
+def _digest(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return f"{path.stat().st_size} {h.hexdigest()}"
 
-    return platform.processor() or platform.machine()
+
+def verified(so: Path) -> bool:
+    """Whether ``so`` is the library this cache wrote: its size and SHA-256 match the record
+    beside it (``<name>.sha256``). A truncated, emptied or replaced file does not match, and
+    loading it could crash the process (SIGBUS), so it is rebuilt instead."""
+    record = so.with_name(so.name + ".sha256")
+    try:
+        return so.is_file() and record.read_text().strip() == _digest(so)
+    except OSError:
+        return False
 
 
 def shared_library(stem: str, generate: Callable[[str], None], what: str, verbose: bool,
@@ -101,13 +108,15 @@ def shared_library(stem: str, generate: Callable[[str], None], what: str, verbos
     determines the code (sources, flags and, for ``-march=native``, :func:`cpu_model`)."""
     d = cache_dir(kind)
     so = d / f"{stem}.so"
-    if so.is_file():
+    if verified(so):
         if verbose:
             _log(f"{what}: loading cached compiled code {so.name}")
         return so, False
     with compile_lock(d):
-        if so.is_file():
+        if verified(so):
             return so, False
+        if so.exists():
+            _log(f"{what}: cached {so.name} does not match its record (corrupt?); rebuilding")
         t0 = time.perf_counter()
         if verbose:
             _log(f"{what}: compiling to C (once; cached in {d}) ...")
@@ -123,6 +132,10 @@ def shared_library(stem: str, generate: Callable[[str], None], what: str, verbos
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode:
             raise RuntimeError(f"{what}: gcc failed ({' '.join(cmd)}):\n{proc.stderr[-2000:]}")
+        record = so.with_name(so.name + ".sha256")
+        record.with_suffix(".tmp").write_text(_digest(tmp))
+        # the record goes first: a reader that sees the new library also sees its record
+        os.replace(record.with_suffix(".tmp"), record)
         os.replace(tmp, so)
         src.unlink(missing_ok=True)
         if verbose:

@@ -1,0 +1,54 @@
+"""Compiled-code cache: built once, verified before every load, rebuilt when corrupt."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from morph_gym.cache import content_key, shared_library, verified
+
+pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
+
+_SRC = "double answer(void) { return 42.0; }\n"
+
+
+def _build(calls):
+    def generate(name):
+        calls.append(name)
+        with open(name, "w") as fh:
+            fh.write(_SRC)
+    return shared_library(f"t_{content_key(_SRC)}", generate, "test", verbose=False,
+                          kind="test")
+
+
+def _answer(so):
+    """Load ``so`` in a fresh process (a library mapped here must not be damaged afterwards)."""
+    code = ("import ctypes, sys; lib = ctypes.CDLL(sys.argv[1]); "
+            "lib.answer.restype = ctypes.c_double; print(lib.answer())")
+    out = subprocess.run([sys.executable, "-c", code, str(so)], capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 0, out.stderr
+    return float(out.stdout)
+
+
+@pytest.mark.parametrize("damage", ["truncate", "empty", "record"])
+def test_a_corrupt_library_is_rebuilt_not_loaded(tmp_path, monkeypatch, damage):
+    monkeypatch.setenv("MORPH_GYM_CACHE_DIR", str(tmp_path))
+    calls = []
+    so, built = _build(calls)
+    assert built and verified(so) and _answer(so) == 42.0
+    so2, built2 = _build(calls)
+    assert so2 == so and not built2 and len(calls) == 1          # cached: no second build
+    if damage == "truncate":
+        so.write_bytes(so.read_bytes()[: so.stat().st_size // 2])
+    elif damage == "empty":
+        so.write_bytes(b"")
+    else:
+        so.with_name(so.name + ".sha256").unlink()
+    assert not verified(so)
+    so3, built3 = _build(calls)
+    assert built3 and len(calls) == 2 and verified(so3)
+    assert _answer(so3) == 42.0
