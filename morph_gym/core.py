@@ -514,12 +514,26 @@ class Simulator:
             self._scenarios[i] = sc
         return sc
 
+    def check_scenario(self, sc: Scenario) -> None:
+        """``ValueError`` if ``sc`` does not fit this simulator: a goal outside the flight box
+        or below the ground, more entrances or goals than the arrays hold."""
+        lo, hi = self.cfg.sim.flight_box_low, self.cfg.sim.flight_box_high
+        for k, g in enumerate(sc.goals):
+            if not all(lo[c] < g[c] < hi[c] for c in range(3)) or g[2] <= 0.0:
+                raise ValueError(f"goals[{k}]: {list(g)} is outside the flight box {list(lo)} .. "
+                                 f"{list(hi)} (sim.flight_box_low/high) or below the ground")
+        if len(sc.entrances) > self.ents.shape[1] or len(sc.goals) > self.goals.shape[1]:
+            raise ValueError(f"entrances: {len(sc.entrances)} entrances / {len(sc.goals)} goals "
+                             f"do not fit max_entrances={self.ents.shape[1]} / "
+                             f"max_goals={self.goals.shape[1]}")
+
     def set_scenario(self, i: int, sc: Scenario, tau_scale=(1.0, 1.0)) -> None:
         """Place env ``i`` at the start of ``sc``; ``tau_scale`` scales its attitude lags.
 
         A start in collision or outside the flight box raises ``ValueError`` and leaves env ``i``
         as it was.
         """
+        self.check_scenario(sc)
         before = self.snapshot(i)
         scenario_before = self._scenarios[i]
         self.n_ent[i] = pack_entrances(sc, self.cfg.vehicle, self.ents[i])

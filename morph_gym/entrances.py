@@ -24,9 +24,9 @@ from pathlib import Path
 from typing import Any, Literal, Mapping, Sequence
 
 import numpy as np
-import yaml
 from numba import njit
 
+from morph_gym.config import load_file
 from morph_gym.params import Randomization, VehicleParams, finite_number
 
 __all__ = ["Entrance", "Start", "Scenario", "PAPER_SCENARIOS", "paper_scenario", "resolve_scenario",
@@ -204,10 +204,15 @@ class Scenario:
 
     @classmethod
     def from_file(cls, path: str | Path) -> "Scenario":
+        """A scenario from a YAML or JSON file (read safely; errors name the file)."""
         path = Path(path)
-        text = path.read_text()
-        data = json.loads(text) if path.suffix == ".json" else yaml.safe_load(text)
-        return cls.from_dict(data, name=path.stem)
+        data = load_file(path, "scenario")
+        if not isinstance(data, Mapping):
+            raise ValueError(f"scenario: {path} must hold a mapping, got {type(data).__name__}")
+        try:
+            return cls.from_dict(data, name=path.stem)
+        except ValueError as e:
+            raise ValueError(f"scenario {path}: {e}") from None
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {"start": self.start.to_dict(), "goals": [list(g) for g in self.goals],

@@ -152,6 +152,8 @@ class MorphEntranceEnv(gym.Env):
         self.cfg = resolve_config(config, overrides)
         self.fixed_scenario = None if scenario is None else resolve_scenario(scenario)
         self.sim = Simulator(self.cfg, 1, int(max_entrances), int(max_goals))
+        if self.fixed_scenario is not None:
+            self.sim.check_scenario(self.fixed_scenario)
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.cfg.sim.dt))}
         self.action_space = spaces.Box(-1.0, 1.0, (ACTION_DIM,), np.float32)

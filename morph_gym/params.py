@@ -34,7 +34,7 @@ __all__ = [
 
 def finite_number(name: str, value: Any) -> float:
     """``value`` as a finite float; ``ValueError`` naming ``name`` otherwise (booleans too)."""
-    if isinstance(value, bool):
+    if isinstance(value, (bool, np.bool_, str, bytes)):
         raise ValueError(f"{name}: expected a number, got {value!r}")
     try:
         v = float(value)
@@ -330,7 +330,24 @@ class EnvConfig:
         if missing:
             raise ValueError(f"{missing[0]}: missing config section")
         sections = {k: t.from_dict(data[k], where=k) for k, t in _SECTIONS.items()}
-        return cls(**sections, source=source)
+        cfg = cls(**sections, source=source)
+        cfg._check_ranges_in_flight_box()
+        return cfg
+
+    def _check_ranges_in_flight_box(self) -> None:
+        """Random starts and entrances must lie in the flight box (above the ground)."""
+        r, sim = self.randomization, self.sim
+        z_lo, z_hi = sim.flight_box_low[2], sim.flight_box_high[2]
+        for name in ("start_height", "entrance_height"):
+            lo, hi = getattr(r, name)
+            if lo <= max(z_lo, 0.0) or hi >= z_hi:
+                raise ValueError(f"randomization.{name}: {[lo, hi]} must lie inside the flight "
+                                 f"box's height range ({max(z_lo, 0.0)}, {z_hi})")
+        y_lo, y_hi = sim.flight_box_low[1], sim.flight_box_high[1]
+        lo, hi = r.start_lateral
+        if lo <= y_lo or hi >= y_hi:
+            raise ValueError(f"randomization.start_lateral: {[lo, hi]} must lie inside the "
+                             f"flight box ({y_lo}, {y_hi})")
 
     def to_dict(self) -> dict[str, Any]:
         return {k: getattr(self, k).to_dict() for k in _SECTIONS}

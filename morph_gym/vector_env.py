@@ -58,6 +58,8 @@ class MorphEntranceVectorEnv(VectorEnv):
         self.max_episode_steps = (self.cfg.sim.max_episode_steps if max_episode_steps is None
                                   else int(max_episode_steps))
         self.sim = Simulator(self.cfg, self.num_envs, max_entrances, max_goals)
+        if self.fixed_scenario is not None:
+            self.sim.check_scenario(self.fixed_scenario)
         self.render_mode = render_mode
         self.single_action_space = spaces.Box(-1.0, 1.0, (ACTION_DIM,), np.float32)
         self.single_observation_space = spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32)

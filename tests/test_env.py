@@ -304,3 +304,25 @@ def test_bad_constructor_arguments_raise():
     vec = gym.make_vec("MorphEntrance-v0", num_envs=2, vectorization_mode="vector_entry_point")
     with pytest.raises(RuntimeError, match="before reset"):
         vec.step(np.zeros((2, 7), np.float32))
+
+
+def test_nonsense_scenarios_and_configs_raise(tmp_path):
+    far = {"start": [0, 0, 1], "goals": [[1e9, 0, 1]], "entrances": []}
+    with pytest.raises(ValueError, match=r"goals\[0\].*flight box"):
+        gym.make("MorphEntrance-v0", scenario=far)
+    low = {"start": [0, 0, 1], "goals": [[3, 0, -0.5]], "entrances": []}
+    with pytest.raises(ValueError, match=r"goals\[0\]"):
+        gym.make_vec("MorphEntrance-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                     scenario=low)
+    with pytest.raises(ValueError, match=r"randomization\.start_height"):
+        gym.make("MorphEntrance-v0", overrides={"randomization": {"start_height": [-1.0, 0.5]}})
+    with pytest.raises(ValueError, match=r"sim\.dt.*number"):
+        gym.make("MorphEntrance-v0", overrides={"sim": {"dt": "0.05"}})
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("start: [0, 0\n")
+    with pytest.raises(ValueError, match=r"bad\.yaml"):
+        gym.make("MorphEntrance-v0", scenario=str(bad))
+    blob = tmp_path / "blob.json"
+    blob.write_bytes(b"\xff\xfe\x00garbage")
+    with pytest.raises(ValueError, match=r"blob\.json"):
+        gym.make("MorphEntrance-v0", scenario=str(blob))
