@@ -32,6 +32,7 @@ from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 import morph_gym  # noqa: F401
+from morph_gym.layout import ACTION_DIM, OBS_DIM
 from morph_gym.system import machine_description
 from morph_gym.vector_env import MorphEntranceVectorEnv
 
@@ -260,7 +261,14 @@ class SB3Policy:
         self.vec_normalize = vec_normalize
 
     def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        """The action for one observation ``(OBS_DIM,)`` or a batch ``(n, OBS_DIM)``;
+        ``ValueError`` on another shape or a non-finite value."""
         obs = np.asarray(obs, dtype=np.float32)
+        if obs.ndim not in (1, 2) or obs.shape[-1] != OBS_DIM:
+            raise ValueError(f"obs: expected shape ({OBS_DIM},) or (n, {OBS_DIM}), got "
+                             f"{obs.shape}")
+        if not np.isfinite(obs).all():
+            raise ValueError("obs: contains NaN or inf")
         if self.vec_normalize is not None:
             obs = self.vec_normalize.normalize_obs(obs).astype(np.float32)
         action, _ = self.model.predict(obs, deterministic=deterministic)
@@ -281,7 +289,26 @@ def load(algo: str, path: str | Path, env: gym.Env | None = None) -> SB3Policy:
         model_path = path
     if not model_path.is_file():
         raise ValueError(f"--model: no SB3 model at {model_path}")
+    if algo not in ALGOS:
+        raise ValueError(f"kind: expected one of {sorted(ALGOS)}, got {algo!r}")
+    try:
+        import zipfile
+
+        with zipfile.ZipFile(model_path) as zf:
+            data = json.loads(zf.read("data"))
+    except (zipfile.BadZipFile, KeyError, ValueError, OSError) as e:
+        raise ValueError(f"--model: {model_path} is not a readable SB3 model ({e})") from None
+    # SB3 stores the policy class, whose name tells the algorithm family
+    policy_init = str(data.get("policy_class", {}).get("__init__", ""))
+    expected = {"ppo": "ActorCriticPolicy", "sac": "SACPolicy", "td3": "TD3Policy"}[algo]
+    if f"{expected}.__init__" not in policy_init:
+        found = policy_init.split()[1].split(".")[0] if policy_init.count(" ") > 1 else "?"
+        raise ValueError(f"--model: {model_path} is not a {algo} model (its policy is {found})")
     model = ALGOS[algo].load(model_path, device="cpu")
+    if model.observation_space.shape != (OBS_DIM,) or model.action_space.shape != (ACTION_DIM,):
+        raise ValueError(f"--model: {model_path} was trained on observations "
+                         f"{model.observation_space.shape} and actions "
+                         f"{model.action_space.shape}, not ({OBS_DIM},) / ({ACTION_DIM},)")
     norm = model_path.parent / "vecnormalize.pkl"
     if not norm.is_file():
         norm = model_path.with_suffix("") / "vecnormalize.pkl"
@@ -289,7 +316,14 @@ def load(algo: str, path: str | Path, env: gym.Env | None = None) -> SB3Policy:
     if norm.is_file():
         import pickle
 
-        with open(norm, "rb") as fh:
-            vec_normalize = pickle.load(fh)   # statistics only; no env is attached
+        try:
+            with open(norm, "rb") as fh:
+                vec_normalize = pickle.load(fh)   # statistics only; no env is attached
+        except (pickle.UnpicklingError, EOFError, AttributeError, ImportError) as e:
+            raise ValueError(f"--model: {norm} is not readable ({type(e).__name__}: {e})"
+                             ) from None
+        if not isinstance(vec_normalize, VecNormalize):
+            raise ValueError(f"--model: {norm} holds a {type(vec_normalize).__name__}, "
+                             "not VecNormalize statistics")
         vec_normalize.training = False
     return SB3Policy(model, vec_normalize)

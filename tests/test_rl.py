@@ -1,5 +1,7 @@
 """RL baselines: the SB3 adapter over the native vector env and tiny training runs of each algo."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import yaml
@@ -7,6 +9,8 @@ import yaml
 from morph_gym_baselines import load_policy
 from morph_gym_baselines.rl import MorphSB3VecEnv, train
 from morph_gym.evaluate import evaluate
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_sb3_adapter_autoreset_and_infos():
@@ -92,3 +96,40 @@ def test_expert_state_resets_from_a_snapshot_dataset(tmp_path):
                                         progress=False), tmp_path / "plain.npz")
     with pytest.raises(ValueError, match="snapshots"):
         load_start_states(tmp_path / "plain.npz")
+
+
+
+@pytest.fixture(scope="module")
+def tiny_ppo(tmp_path_factory):
+    """A PPO run of a few hundred steps in a temporary folder (no committed checkpoint)."""
+    out = tmp_path_factory.mktemp("ppo")
+    cfg = yaml.safe_load(open(ROOT / "configs/train/ppo.yaml"))
+    cfg.update(total_timesteps=128, n_envs=2, eval={"freq": 10_000, "episodes": 1, "seed": 5000})
+    cfg["hyperparams"].update(n_steps=64, batch_size=64, n_epochs=1)
+    train("ppo", cfg, out, seed=0, progress=False)
+    return out
+
+
+def test_loading_refuses_wrong_or_broken_checkpoints(tmp_path, tiny_ppo):
+    from morph_gym_baselines.rl import load
+
+    with pytest.raises(ValueError, match="not a sac model"):
+        load("sac", tiny_ppo)
+    broken = tmp_path / "model.zip"
+    broken.write_bytes((tiny_ppo / "model.zip").read_bytes()[:4000])
+    with pytest.raises(ValueError, match="not a readable SB3 model"):
+        load("ppo", broken)
+    bad_stats = tmp_path / "run"
+    bad_stats.mkdir()
+    (bad_stats / "model.zip").write_bytes((tiny_ppo / "model.zip").read_bytes())
+    (bad_stats / "vecnormalize.pkl").write_bytes(b"garbage")
+    with pytest.raises(ValueError, match="vecnormalize.pkl is not readable"):
+        load("ppo", bad_stats)
+
+
+def test_rl_policies_refuse_bad_observations(tiny_ppo):
+    policy = load_policy("ppo", tiny_ppo)
+    with pytest.raises(ValueError, match="NaN"):
+        policy.predict(np.full(27, np.nan, np.float32))
+    with pytest.raises(ValueError, match="shape"):
+        policy.predict(np.zeros(26, np.float32))
