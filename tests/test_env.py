@@ -40,14 +40,6 @@ def test_zero_action_is_hover_level_x(cfg):
     assert info["width_front"] == pytest.approx(cfg.vehicle.x_width)
 
 
-@pytest.mark.parametrize("bad", [np.zeros(6), np.zeros((1, 7)), [np.nan] * 7, [np.inf] + [0] * 6])
-def test_bad_actions_raise(bad):
-    env = gym.make("MorphEntrance-v0")
-    env.reset(seed=0)
-    with pytest.raises(ValueError, match="action"):
-        env.step(bad)
-
-
 def test_step_after_termination_raises():
     env = gym.make("MorphEntrancePaper-v0", scenario="spherical").unwrapped
     env.reset(seed=0)
@@ -277,6 +269,8 @@ def test_failed_reset_leaves_the_env_needing_reset():
 
 
 @pytest.mark.parametrize("action, match", [
+    (np.zeros((1, 7)), "shape"),
+    ([np.inf] + [0] * 6, "NaN or inf"),
     (np.ones(7, dtype=bool), "real numbers"),
     (np.ones(7, dtype=complex), "real numbers"),
     (["0.1"] * 7, "real numbers"),
