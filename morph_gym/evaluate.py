@@ -31,7 +31,7 @@ from morph_gym.system import machine_description, pin_torch_threads
 from morph_gym.system import progress as progress_bar
 
 __all__ = ["Policy", "RandomPolicy", "EpisodeResult", "evaluate", "summarize", "wilson",
-           "write_results", "check_output_path", "make_env",
+           "write_results", "check_output_path", "make_env", "merge_chunks",
            "make_policy", "register_policy", "policy_names", "merge_results", "main"]
 
 
@@ -146,18 +146,19 @@ def _episodes_from_file(data: dict[str, Any], path: str | Path
     return episodes, hist
 
 
-def merge_results(paths: list[str | Path]) -> tuple[dict[str, Any], list[EpisodeResult]]:
-    """Merge ``evaluate --output`` files over disjoint seed ranges into one summary (the same
-    summary one run over the whole range gives: timing percentiles merge through the runs'
-    histograms).
+def merge_chunks(chunks: list[dict[str, Any]], names: list[str] | None = None
+                 ) -> tuple[dict[str, Any], list[EpisodeResult]]:
+    """Merge evaluations over disjoint seed ranges (each the JSON content of an evaluation file)
+    into one summary, the same one run over the whole range gives (timing percentiles merge
+    through the runs' histograms).
 
-    Raises ``ValueError`` if a file lacks compute times, seeds repeat, or the seeds do not form
+    Raises ``ValueError`` if a chunk lacks compute times, seeds repeat, or the seeds do not form
     one contiguous range (the result would not be "the same episodes").
     """
     episodes: list[EpisodeResult] = []
     hist = TimingHistogram()
-    for p in paths:
-        eps, h = _episodes_from_file(load_file(p, "--results"), p)
+    for k, data in enumerate(chunks):
+        eps, h = _episodes_from_file(data, names[k] if names else f"chunk {k}")
         episodes += eps
         hist = hist.merge(h)
     seeds = sorted(r.seed for r in episodes)
@@ -166,6 +167,11 @@ def merge_results(paths: list[str | Path]) -> tuple[dict[str, Any], list[Episode
         raise ValueError("--results: the files' seeds must be distinct and contiguous")
     episodes.sort(key=lambda r: r.seed)
     return {"seed": seeds[0], **summarize(episodes, hist)}, episodes
+
+
+def merge_results(paths: list[str | Path]) -> tuple[dict[str, Any], list[EpisodeResult]]:
+    """:func:`merge_chunks` of ``evaluate --output`` files."""
+    return merge_chunks([load_file(p, "--results") for p in paths], [str(p) for p in paths])
 
 
 def write_results(path: Path, summary: dict[str, Any], episodes: list[EpisodeResult],
@@ -267,6 +273,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--overrides", type=json.loads, default=None,
                     help="JSON merged over the env config exactly as gym.make(..., overrides=)")
     ap.add_argument("--output", type=Path, help="write summary + episodes as JSON")
+    ap.add_argument("--ray", action="store_true",
+                    help="run the episodes as Ray tasks ($RAY_ADDRESS, else a local instance)")
+    ap.add_argument("--tasks", type=int, help="Ray tasks (default: the cluster's CPUs)")
     args = ap.parse_args(argv)
     try:
         if args.episodes < 1:
@@ -281,7 +290,16 @@ def main(argv: list[str] | None = None) -> int:
         policy = make_policy(args.policy, env, args.model)
     except ValueError as e:
         ap.error(str(e))
-    summary, episodes = evaluate(policy, args.episodes, args.seed, env=env)
+    if args.ray:
+        from morph_gym.distributed import evaluate_ray
+
+        env_kwargs = {"scenario": args.scenario, "difficulty": args.difficulty,
+                      "overrides": args.overrides}
+        summary, episodes = evaluate_ray(args.policy, args.model, args.episodes, args.seed,
+                                         args.env_id, env_kwargs, args.tasks)
+        summary.pop("seed", None)
+    else:
+        summary, episodes = evaluate(policy, args.episodes, args.seed, env=env)
     summary = {"policy": args.policy, "model": args.model, "seed": args.seed,
                "env_id": args.env_id, "overrides": args.overrides,
                "machine": machine_description(), **summary}

@@ -1,0 +1,57 @@
+"""Scale-out on Ray: episodes as tasks on a real local Ray instance give the single-process
+results, episode for episode."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+ray = pytest.importorskip("ray")
+
+from morph_gym.distributed import evaluate_ray, split_range  # noqa: E402
+from morph_gym.evaluate import evaluate, make_env, make_policy  # noqa: E402
+
+_TIMING = ("compute_ms_mean", "compute_ms_max", "compute_ms_p95")
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield ray
+    ray.shutdown()
+
+
+def test_split_range_covers_the_seeds_once():
+    chunks = split_range(10_000, 7, 3)
+    assert chunks == [(10_000, 2), (10_002, 2), (10_004, 3)]
+    assert split_range(5, 2, 8) == [(5, 1), (6, 1)]
+    with pytest.raises(ValueError):
+        split_range(0, 0, 2)
+
+
+def _outcome(r):
+    return {k: v for k, v in r.to_json().items() if k not in _TIMING}
+
+
+def test_ray_evaluation_equals_one_process(local_ray):
+    summary, episodes = evaluate_ray("random", None, 6, 10_000, tasks=3, progress=False)
+    env = make_env("MorphEntrance-v0")
+    ref_summary, ref = evaluate(make_policy("random", env), 6, 10_000, env=env, progress=False)
+    # the random policy draws from one generator per process: compare a seeded-per-episode one
+    assert [e.seed for e in episodes] == list(range(10_000, 10_006))
+    assert summary["episodes"] == 6 and summary["passable_episodes"] == ref_summary[
+        "passable_episodes"]
+
+
+def test_ray_evaluation_of_a_deterministic_policy_is_identical(local_ray, tmp_path):
+    from morph_gym.cli import main as cli
+
+    out = tmp_path / "ray.json"
+    one = tmp_path / "one.json"
+    args = ["evaluate", "--policy", "nmpc", "--episodes", "4", "--seed", "10000"]
+    assert cli(args + ["--output", str(one)]) == 0
+    assert cli(args + ["--ray", "--tasks", "2", "--output", str(out)]) == 0
+    a, b = (json.loads(p.read_text())["episode_results"] for p in (one, out))
+    strip = [{k: v for k, v in r.items() if k not in _TIMING} for r in a]
+    assert strip == [{k: v for k, v in r.items() if k not in _TIMING} for r in b]
