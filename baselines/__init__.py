@@ -5,6 +5,8 @@ returns an object with ``predict(obs, deterministic=True)``, the same signature 
 expert; the package registers ``ppo``, ``sac``, ``td3``, ``bc`` and ``dagger`` with
 ``morph_gym.evaluate`` through the ``morph_gym.policies`` entry-point group, and its commands
 (``train``, ``benchmark``, ``dataset``) with the ``morph-gym`` CLI through ``morph_gym.commands``.
+Importing it registers the Minari storage format of its datasets
+(:mod:`morph_gym_baselines.minari_storage`), so ``minari.load_dataset`` opens them.
 """
 
 from __future__ import annotations
@@ -14,6 +16,11 @@ from typing import Any
 
 __all__ = ["load_policy", "RL_KINDS", "IMITATION_KINDS", "load_ppo", "load_sac", "load_td3",
            "load_bc", "load_dagger"]
+
+try:
+    from morph_gym_baselines import minari_storage as _minari_storage  # noqa: F401  (registers)
+except ImportError:          # minari missing: the datasets need it, the policies do not
+    pass
 
 RL_KINDS = ("ppo", "sac", "td3")
 IMITATION_KINDS = ("bc", "dagger")
