@@ -1,61 +1,87 @@
-"""Expert demonstrations: ``morph-gym dataset --episodes N --seed S --output FILE [--expert nmpc]``.
+"""Expert demonstrations as `Minari <https://minari.farama.org>`_ datasets.
 
-The expert (the NMPC by default, any object with ``predict(obs, deterministic=True)`` and
-optionally ``reset()``) is rolled out on randomised ``MorphEntrance-v0`` episodes; episode ``k`` is
-``env.reset(seed=seed + k)``. Training seeds must stay below 10 000: the benchmark holds out seeds
+``morph-gym dataset --policy nmpc --episodes N --seed S --dataset-id morph/NAME-v0`` rolls the
+expert (the NMPC, or the scripted PD controller) out on randomised ``MorphEntrance-v0`` episodes,
+episode ``k`` reset with seed ``S + k``, and writes the Minari dataset ``morph/NAME-v0`` under
+``$MINARI_DATASETS_PATH`` (Minari's default: ``~/.minari/datasets``). ``minari.load_dataset``
+opens it (after importing :mod:`morph_gym_baselines`, which registers the storage format:
+:mod:`morph_gym_baselines.minari_storage`), ``recover_environment()`` rebuilds the env with the
+kwargs it was made with. Training seeds must stay below 10 000: the benchmark holds out seeds
 10 000..10 499.
 
-The file is an ``.npz`` with `Minari <https://minari.farama.org>`_'s field names, the episodes
-concatenated in order (Minari keeps one HDF5 group per episode; ``h5py`` is not a dependency here):
+Each episode (``EpisodeData``; ``T`` steps):
 
-=========================  ==============  ========================================================
-key                        rows            meaning
-=========================  ==============  ========================================================
-``observations``           ``sum(T_k+1)``  as in Minari: initial *and* final observation of each
-                                           episode, so one more row per episode than steps
-``actions``                ``sum(T_k)``    expert action at each step (float32, (7,))
-``rewards``                ``sum(T_k)``    reward after each step
-``terminations``           ``sum(T_k)``    ``terminated`` after each step
-``truncations``            ``sum(T_k)``    ``truncated`` after each step (time limit)
-``infos/<key>``            ``sum(T_k+1)``  the env's scalar infos, reset info first (as Minari)
-``episode_ids``            ``sum(T_k)``    episode id of each step (``id`` in Minari)
-``episode_lengths``        episodes        ``total_steps`` of each episode
-``seeds``                  episodes        the seed each episode was reset with
-``expert_compute_ms``      ``sum(T_k)``    wall time of each expert ``predict`` call
-``executed_actions``       ``sum(T_k)``    the action the env executed (only with ``noise`` or a
-                                           ``behaviour`` policy; otherwise ``actions``)
-``states/<array>``         ``sum(T_k)``    the simulator's state before each step (``snapshots``)
-``metadata``               scalar          JSON string: env id, expert, seeds, transitions/s,
-                                           success of whatever flew (expert or ``behaviour``)
-=========================  ==============  ========================================================
+============================  ===========  =====================================================
+field                         rows         meaning
+============================  ===========  =====================================================
+``observations``              ``T + 1``    the reset observation, then one after every step
+``actions``                   ``T``        the action the env executed
+``rewards``                   ``T``        the reward of each step
+``terminations``              ``T``        ``terminated`` after each step
+``truncations``               ``T``        ``truncated`` after each step (the time limit)
+``infos[key]``                ``T + 1``    every key of :data:`morph_gym.layout.INFO`, as the env
+                                           returns it (reset info first)
+``infos["expert_action"]``    ``T + 1``    the expert's action at ``observations[t]``: the label
+                                           a learner imitates; it differs from ``actions`` with
+                                           DART noise or a ``behaviour`` policy; NaN on the final
+                                           observation (nothing is decided there)
+``infos["state"][array]``     ``T + 1``    with ``--snapshots``: the simulator's state at
+                                           ``observations[t]`` (``Simulator.STATE_ARRAYS`` and
+                                           ``steps``), the start states of RL's expert-state
+                                           resets (:func:`morph_gym_baselines.rl.load_start_states`)
+============================  ===========  =====================================================
 
-:func:`transitions` returns the aligned ``(observation, action)`` pairs a learner trains on.
+Every episode's reset seed is in its Minari metadata (``dataset.storage.get_episode_metadata``,
+see :func:`episode_seeds`); the recording's summary (expert, noise, seconds, transitions per
+second, success and failure rates, expert call times and statistics) is
+``dataset.storage.metadata["morph_gym"]`` (:func:`summary`). :func:`transitions` gives the aligned
+``(observation, label)`` pairs a learner trains on; :func:`open_dataset` opens a dataset by id
+(optionally under a given root folder) or by its local folder.
+
+``python -m morph_gym_baselines.dataset convert OLD.npz --dataset-id morph/NAME-v0`` converts a
+dataset of the earlier ``.npz`` format: it replays every episode (reset seed and executed actions),
+checks that the env reproduces the recorded observations, rewards and ends exactly, and records the
+env's full infos on the way.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
+import os
 import time
+import warnings
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator, Sequence
 
 import gymnasium as gym
+import minari
 import numpy as np
+from minari.data_collector.episode_buffer import EpisodeBuffer
+from minari.dataset.minari_dataset import MinariDataset, parse_dataset_id
+from minari.storage.datasets_root_dir import get_dataset_path
 from tqdm.auto import tqdm
 
-import morph_gym  # noqa: F401  (registers the ids)
-from morph_gym.core import OBS_DIM, command_to_action
+import morph_gym
+from morph_gym.core import command_to_action
+from morph_gym.layout import INFO, OBS, OBS_DIM
+from morph_gym_baselines.minari_storage import FORMAT
 
-__all__ = ["INFO_KEYS", "ScriptedExpert", "make_expert", "generate_dataset", "save_dataset",
-           "load_dataset", "concat_datasets", "metadata", "transitions", "episodes", "main"]
+__all__ = ["ScriptedExpert", "make_expert", "record_episodes", "episode_buffer", "create_dataset",
+           "generate_dataset", "dataset_exists", "open_dataset", "summary", "episode_seeds",
+           "transitions", "outcomes", "episode_outcome", "convert", "main", "FORMAT",
+           "TRAINING_SEED_LIMIT"]
 
-INFO_KEYS = ("is_success", "collision", "ground_contact", "out_of_bounds", "passable",
-             "entrances_passed", "clearance", "width_front", "width_rear", "distance_to_goal",
-             "distance_to_entrance", "held", "goal_index", "substeps", "constraint_violation")
-_STEP_KEYS = ("actions", "rewards", "terminations", "truncations", "episode_ids",
-              "expert_compute_ms")
+TRAINING_SEED_LIMIT = 10_000        # the benchmark's held-out seeds start here
+_DATASETS_PATH = "MINARI_DATASETS_PATH"
+
+_GOAL, _VEL, _ENT = OBS["goal_offset"], OBS["velocity"], OBS["entrance_offset"]
+# the one-hot's and the opening's components, in the layout's documented order
+_CYL, _RECT = OBS.start("entrance_type"), OBS.start("entrance_type") + 1        # (cylinder, rect)
+_WIDTH, _HEIGHT = OBS.start("opening_size"), OBS.start("opening_size") + 1      # (along y, along z)
+_THICK = OBS.start("wall_thickness")
 
 
 class ScriptedExpert:
@@ -87,18 +113,18 @@ class ScriptedExpert:
         """Stateless; present for the policy protocol."""
 
     def _passable(self, o: np.ndarray) -> bool:
-        if o[15] > 0.5:                                     # cylinder, opening_size = 2 r
-            return 0.5 * o[17] > math.hypot(self.hw, self.hh)
-        return 0.5 * o[17] > self.hw and 0.5 * o[18] > self.hh
+        if o[_CYL] > 0.5:                                   # cylinder: opening_size = 2 r
+            return 0.5 * o[_WIDTH] > math.hypot(self.hw, self.hh)
+        return 0.5 * o[_WIDTH] > self.hw and 0.5 * o[_HEIGHT] > self.hh
 
     def _one(self, o: np.ndarray) -> np.ndarray:
-        goal, vel, ent = o[0:3].astype(float), o[3:6].astype(float), o[12:15].astype(float)
-        has_ent = o[15] + o[16] > 0.5
+        goal, vel, ent = o[_GOAL].astype(float), o[_VEL].astype(float), o[_ENT].astype(float)
+        has_ent = o[_CYL] + o[_RECT] > 0.5
         target = goal.copy()
         fold = False
         vmax_x = self.speed
         if has_ent:
-            face = ent[0] - 0.5 * o[19]                    # distance to the wall's front face
+            face = ent[0] - 0.5 * o[_THICK]                # distance to the wall's front face
             if self._passable(o):
                 target[1:] = ent[1:]
                 err = float(np.max(np.abs(ent[1:])))
@@ -107,7 +133,7 @@ class ScriptedExpert:
                 if face < self.reach + 0.6 and err > self.tol:
                     vmax_x = 0.1
             else:
-                target = np.array([ent[0] - 0.5 * o[19] - self.hold, ent[1], ent[2]])
+                target = np.array([face - self.hold, ent[1], ent[2]])
         v_des = self.kp * target
         v_des[0] = np.clip(v_des[0], -self.speed, vmax_x)
         v_des[1:] = np.clip(v_des[1:], -0.8, 0.8)
@@ -142,243 +168,487 @@ def make_expert(name: str, env: gym.Env, **options: Any) -> Any:
     raise ValueError(f"expert: unknown expert {name!r} (expected 'nmpc' or 'scripted')")
 
 
-def _info_row(info: dict[str, Any]) -> list[float]:
-    return [float(info[k]) for k in INFO_KEYS]
+# --- recording ---------------------------------------------------------------------------------
+def _final_row(rows: list[np.ndarray], width: int) -> np.ndarray:
+    """``rows`` stacked, plus a NaN row for the final observation (no decision there)."""
+    return np.concatenate([np.asarray(rows, np.float32).reshape(-1, width),
+                           np.full((1, width), np.nan, np.float32)])
 
 
-def generate_dataset(expert: Any, episodes: int, seed: int, env: gym.Env | None = None,
-                     progress: bool = True, noise: float = 0.0, behaviour: Any = None,
-                     snapshots: bool = False) -> dict[str, np.ndarray]:
-    """Roll ``expert`` out on ``episodes`` episodes seeded ``seed + k``; Minari-named arrays.
+def episode_buffer(eid: int | None, seed: int, obs: list[np.ndarray], actions: list[np.ndarray],
+                    rewards: list[float], terms: list[bool], truncs: list[bool],
+                    infos: dict[str, list], labels: list[np.ndarray],
+                    extra: dict[str, Any] | None = None) -> EpisodeBuffer:
+    """One episode as Minari's ``EpisodeBuffer`` (the fields of the module docstring)."""
+    info = {k: np.asarray(v) for k, v in infos.items()}
+    info["expert_action"] = _final_row(labels, len(labels[0]) if labels else 7)
+    info.update(extra or {})
+    return EpisodeBuffer(id=eid, seed=int(seed), observations=np.asarray(obs, np.float32),
+                         actions=np.asarray(actions, np.float32).reshape(len(actions), -1),
+                         rewards=np.asarray(rewards, np.float64).tolist(),
+                         terminations=np.asarray(terms, bool).tolist(),
+                         truncations=np.asarray(truncs, bool).tolist(), infos=info)
 
-    Returns the arrays described in the module docstring; ``metadata`` holds the measured
-    transitions per second (expert compute and simulation together). ``noise > 0`` injects
-    Gaussian noise of that standard deviation (action units) into the *executed* action, DART
-    style (Laskey et al. 2017), so that the data covers the expert's recoveries from the small
-    errors a learner makes; ``actions`` stays the expert's clean label and the executed action is
-    saved as ``executed_actions``. ``behaviour`` (a policy with ``predict``): it flies instead of
-    the expert, which only labels the states it visits (one DAgger-style pass with a fixed learner,
-    e.g. to collect the states a trained ensemble visits for distilling it); noise is added to the
-    behaviour's action then. ``snapshots``: also save the simulator's complete state before
-    every step (``states/<array>`` and ``states/steps``, one row per action), the start states of
-    expert-state resets in RL (:meth:`morph_gym.vector_env.MorphEntranceVectorEnv.set_start_states`).
+
+class _Snapshots:
+    """The simulator's state at every observation of an episode (``--snapshots``)."""
+
+    def __init__(self) -> None:
+        self.rows: list[dict[str, np.ndarray]] = []
+        self.steps: list[int] = []
+
+    def take(self, env: gym.Env) -> None:
+        snap = env.unwrapped.snapshot()
+        self.rows.append(snap["sim"])
+        self.steps.append(int(snap["steps"]))
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        out = {k: np.stack([r[k] for r in self.rows]) for k in self.rows[0]}
+        out["steps"] = np.asarray(self.steps, np.int64)
+        return out
+
+
+def record_episodes(expert: Any, episodes: int, seed: int, env: gym.Env | None = None,
+                    progress: bool = True, noise: float = 0.0, behaviour: Any = None,
+                    snapshots: bool = False) -> tuple[list[EpisodeBuffer], dict[str, Any]]:
+    """Roll ``expert`` out on ``episodes`` episodes seeded ``seed + k``.
+
+    Returns Minari ``EpisodeBuffer`` s (fields in the module docstring) and the recording's
+    summary (transitions per second counts expert compute and simulation together).
+    ``noise > 0`` adds Gaussian noise of that standard deviation (action units, clipped to
+    [-1, 1]) to the *executed* action, DART style (Laskey et al. 2017), so that the data covers the
+    expert's recoveries from the small errors a learner makes; ``infos["expert_action"]`` stays the
+    expert's clean label. ``behaviour`` (a policy with ``predict``) flies instead of the expert,
+    which only labels the states it visits (one DAgger-style pass with a fixed learner); noise is
+    added to the behaviour's action then. ``snapshots``: also record the simulator's complete state
+    at every observation.
     """
-    if episodes < 1:
-        raise ValueError(f"episodes: must be >= 1, got {episodes}")
-    if seed < 0:
-        raise ValueError(f"seed: must be >= 0, got {seed}")
+    if isinstance(episodes, bool) or int(episodes) != episodes or episodes < 1:
+        raise ValueError(f"episodes: must be an integer >= 1, got {episodes}")
+    if isinstance(seed, bool) or int(seed) != seed or seed < 0:
+        raise ValueError(f"seed: must be an integer >= 0, got {seed}")
     if not (math.isfinite(noise) and noise >= 0):
         raise ValueError(f"noise: must be a finite number >= 0, got {noise}")
-    rng = np.random.default_rng(seed)
-    executed: list[np.ndarray] = []
     env = env if env is not None else gym.make("MorphEntrance-v0")
-    obs_l, info_l = [], []
-    snaps: list[dict[str, np.ndarray]] = []
-    snap_steps: list[int] = []
-    step = {k: [] for k in _STEP_KEYS}
-    lengths, successes, collisions = [], [], []
+    rng = np.random.default_rng(seed)
+    buffers: list[EpisodeBuffer] = []
+    successes, failures, steps, all_ms = [], [], 0, []
     t_start = time.perf_counter()
-    bar = tqdm(range(episodes), desc="dataset", unit="ep", disable=not progress)
+    bar = tqdm(range(int(episodes)), desc="dataset", unit="ep", disable=not progress)
     for k in bar:
-        obs, info = env.reset(seed=seed + k)
+        s = int(seed) + k
+        obs, info = env.reset(seed=s)
         for policy in (expert, behaviour):
             if hasattr(policy, "reset"):
                 policy.reset()
-        obs_l.append(obs)
-        info_l.append(_info_row(info))
-        n, collided = 0, False
+        O, A, R, TE, TR, labels, ms = [obs], [], [], [], [], [], []
+        infos = {key: [info[key]] for key in INFO}
+        snap = _Snapshots() if snapshots else None
+        failed = False
         while True:
-            if snapshots:
-                snaps.append(env.unwrapped.sim.snapshot(0))
-                snap_steps.append(n)
+            if snap is not None:
+                snap.take(env)
             t0 = time.perf_counter()
-            action, _ = expert.predict(obs, deterministic=True)
-            step["expert_compute_ms"].append((time.perf_counter() - t0) * 1e3)
-            action = np.asarray(action, dtype=np.float32).reshape(-1)
-            run = action
+            label, _ = expert.predict(obs, deterministic=True)
+            ms.append((time.perf_counter() - t0) * 1e3)
+            label = np.asarray(label, dtype=np.float32).reshape(-1)
+            run = label
             if behaviour is not None:
                 run = np.asarray(behaviour.predict(obs, deterministic=True)[0],
                                  dtype=np.float32).reshape(-1)
             if noise > 0:
                 run = np.clip(run + rng.normal(0.0, noise, run.shape), -1, 1).astype(np.float32)
-            if noise > 0 or behaviour is not None:
-                executed.append(run)
             obs, reward, term, trunc, info = env.step(run)
-            n += 1
-            collided |= bool(info["collision"] or info["ground_contact"] or info["out_of_bounds"])
-            obs_l.append(obs)
-            info_l.append(_info_row(info))
-            step["actions"].append(action)
-            step["rewards"].append(reward)
-            step["terminations"].append(term)
-            step["truncations"].append(trunc)
-            step["episode_ids"].append(k)
+            failed |= bool(info["failed"])
+            O.append(obs)
+            A.append(run)
+            R.append(reward)
+            TE.append(term)
+            TR.append(trunc)
+            labels.append(label)
+            for key in INFO:
+                infos[key].append(info[key])
             if term or trunc:
                 break
-        lengths.append(n)
-        successes.append(bool(info["is_success"]) and not collided)
-        collisions.append(collided)
+        if snap is not None:
+            snap.take(env)
+        extra = {"state": snap.arrays()} if snap is not None else None
+        buffers.append(episode_buffer(k, s, O, A, R, TE, TR, infos, labels, extra))
+        steps += len(A)
+        all_ms += ms
+        successes.append(bool(info["is_success"]) and not failed)
+        failures.append(failed)
         elapsed = time.perf_counter() - t_start
-        bar.set_postfix(tps=f"{sum(lengths) / elapsed:.0f}",
-                        succ=f"{np.mean(successes):.2f}", coll=f"{np.mean(collisions):.2f}")
+        bar.set_postfix(tps=f"{steps / elapsed:.0f}", succ=f"{np.mean(successes):.2f}",
+                        fail=f"{np.mean(failures):.2f}")
     elapsed = time.perf_counter() - t_start
-    total = int(sum(lengths))
-    infos = np.asarray(info_l, dtype=np.float64)
-    data: dict[str, np.ndarray] = {
-        "observations": np.asarray(obs_l, dtype=np.float32).reshape(-1, OBS_DIM),
-        "actions": np.asarray(step["actions"], dtype=np.float32),
-        "rewards": np.asarray(step["rewards"], dtype=np.float64),
-        "terminations": np.asarray(step["terminations"], dtype=bool),
-        "truncations": np.asarray(step["truncations"], dtype=bool),
-        "episode_ids": np.asarray(step["episode_ids"], dtype=np.int64),
-        "episode_lengths": np.asarray(lengths, dtype=np.int64),
-        "seeds": np.arange(seed, seed + episodes, dtype=np.int64),
-        "expert_compute_ms": np.asarray(step["expert_compute_ms"], dtype=np.float64),
-    }
-    if snapshots:
-        for key in snaps[0]:
-            data[f"states/{key}"] = np.stack([sn[key] for sn in snaps])
-        data["states/steps"] = np.asarray(snap_steps, dtype=np.int64)
-    if noise > 0 or behaviour is not None:
-        data["executed_actions"] = np.asarray(executed, dtype=np.float32)
-    for j, key in enumerate(INFO_KEYS):
-        col = infos[:, j]
-        data[f"infos/{key}"] = col.astype(bool) if key in _BOOL_INFOS else (
-            col.astype(np.int64) if key in _INT_INFOS else col)
     meta = {"env_id": env.spec.id if env.spec is not None else None,
-            "expert": type(expert).__name__, "episodes": episodes, "seed": seed,
-            "total_steps": total, "seconds": elapsed,
-            "transitions_per_second": total / elapsed if elapsed > 0 else math.inf,
-            "success_rate": float(np.mean(successes)),
-            "collision_rate": float(np.mean(collisions)),
-            "expert_compute_ms_mean": float(np.mean(step["expert_compute_ms"])),
-            "noise": float(noise),
-            "behaviour": None if behaviour is None else type(behaviour).__name__}
+            "expert": type(expert).__name__, "episodes": int(episodes), "seed": int(seed),
+            "total_steps": steps, "seconds": elapsed,
+            "transitions_per_second": steps / elapsed if elapsed > 0 else math.inf,
+            "success_rate": float(np.mean(successes)), "failure_rate": float(np.mean(failures)),
+            **_compute_stats(all_ms), "noise": float(noise),
+            "behaviour": None if behaviour is None else type(behaviour).__name__,
+            "snapshots": bool(snapshots)}
     if hasattr(expert, "stats"):
         meta["expert_stats"] = _jsonable(expert.stats)
-    data["metadata"] = np.array(json.dumps(meta))
-    return data
+    return buffers, meta
 
 
-_BOOL_INFOS = {"is_success", "collision", "ground_contact", "out_of_bounds", "passable", "held",
-               "constraint_violation"}
-_INT_INFOS = {"entrances_passed", "goal_index", "substeps"}
+def _compute_stats(ms: Sequence[float]) -> dict[str, float]:
+    """Wall time of the expert calls (ms): mean, median, 95th percentile, maximum."""
+    ms = np.asarray(ms, np.float64)
+    return {"expert_compute_ms_mean": float(ms.mean()),
+            "expert_compute_ms_p50": float(np.percentile(ms, 50)),
+            "expert_compute_ms_p95": float(np.percentile(ms, 95)),
+            "expert_compute_ms_max": float(ms.max())}
 
 
 def _jsonable(x: Any) -> Any:
     return json.loads(json.dumps(x, default=lambda o: o.item() if hasattr(o, "item") else str(o)))
 
 
-def metadata(data: dict[str, np.ndarray]) -> dict[str, Any]:
-    """The JSON metadata of a dataset as a dict."""
-    return json.loads(str(data["metadata"]))
+@contextlib.contextmanager
+def _datasets_root(root: str | Path | None) -> Iterator[None]:
+    """Minari resolves dataset ids under ``$MINARI_DATASETS_PATH``: point it at ``root`` for the
+    duration (``None``: leave it)."""
+    if root is None:
+        yield
+        return
+    old = os.environ.get(_DATASETS_PATH)
+    os.environ[_DATASETS_PATH] = str(Path(root).resolve())
+    try:
+        yield
+    finally:
+        if old is None:
+            os.environ.pop(_DATASETS_PATH, None)
+        else:
+            os.environ[_DATASETS_PATH] = old
 
 
-def save_dataset(data: dict[str, np.ndarray], path: str | Path) -> Path:
-    """Write ``data`` to a compressed ``.npz`` (the suffix is added if missing)."""
-    path = Path(path)
-    if path.suffix != ".npz":
-        path = path.with_name(path.name + ".npz")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(path, **data)
-    return path
+def _check_id(dataset_id: str) -> str:
+    try:
+        parse_dataset_id(dataset_id)
+    except (ValueError, TypeError):
+        raise ValueError(f"dataset-id: {dataset_id!r} is not a Minari id "
+                         "(namespace/name-vN, e.g. morph/nmpc-expert-v0)") from None
+    return dataset_id
 
 
-def load_dataset(path: str | Path) -> dict[str, np.ndarray]:
-    """Read a dataset written by :func:`save_dataset` (no pickles); checks the field layout."""
-    with np.load(Path(path), allow_pickle=False) as f:
+def _id_arg(value: str) -> str:
+    try:
+        return _check_id(value)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def _exists(dataset_id: str, root: str | Path | None = None) -> Path | None:
+    """Where ``dataset_id`` already is (under ``root`` or ``$MINARI_DATASETS_PATH``), or None."""
+    with _datasets_root(root):
+        where = get_dataset_path(dataset_id)
+    return where if where.exists() else None
+
+
+def dataset_exists(dataset_id: str, root: str | Path | None = None) -> bool:
+    """Whether the Minari dataset ``dataset_id`` exists under ``root`` (default
+    ``$MINARI_DATASETS_PATH``)."""
+    return _exists(_check_id(dataset_id), root) is not None
+
+
+def _algorithm(meta: dict[str, Any]) -> str:
+    who = meta.get("expert", "expert")
+    if meta.get("behaviour"):
+        who = f"{meta['behaviour']} flies, {who} labels"
+    if meta.get("noise"):
+        who += f", DART noise {meta['noise']:g}"
+    return who
+
+
+def create_dataset(dataset_id: str, buffers: Sequence[EpisodeBuffer], env: gym.Env,
+                   meta: dict[str, Any], root: str | Path | None = None,
+                   data_format: str = FORMAT, description: str | None = None) -> MinariDataset:
+    """Write ``buffers`` as the Minari dataset ``dataset_id`` (under ``root``, default
+    ``$MINARI_DATASETS_PATH``); ``meta`` becomes ``metadata["morph_gym"]``.
+
+    ``env`` must come from ``gym.make`` (its spec, kwargs included, is what
+    ``recover_environment()`` rebuilds).
+    """
+    _check_id(dataset_id)
+    spec = getattr(env, "spec", None)
+    if spec is None:
+        raise ValueError("env: make it with gym.make (the dataset records its spec so that "
+                         "recover_environment() can rebuild it)")
+    try:
+        spec.to_json()
+    except TypeError as e:
+        raise ValueError(f"env: its gym.make kwargs are not JSON-serialisable ({e}); pass a "
+                         "scenario or config by name, path or plain mapping") from None
+    if not buffers:
+        raise ValueError("buffers: a dataset needs at least one episode")
+    if _exists(dataset_id, root):
+        raise ValueError(f"dataset-id: {dataset_id} already exists at {_exists(dataset_id, root)}"
+                         "; choose another name or version")
+    with _datasets_root(root), warnings.catch_warnings():
+            # the author/contact/permalink fields Minari asks for are optional here
+        warnings.filterwarnings("ignore", message=r"`(author|author_email|code_permalink|"
+                                r"eval_env)` is set to None")
+        ds = minari.create_dataset_from_buffers(
+            dataset_id, list(buffers), env=env, algorithm_name=_algorithm(meta),
+            description=description or _describe(meta, buffers), data_format=data_format,
+            requirements=[f"morph-gym=={morph_gym.__version__}"], jpeg_encoding=False)
+    ds.storage.update_metadata({"morph_gym": _jsonable(meta)})
+    return ds
+
+
+def _describe(meta: dict[str, Any], buffers: Sequence[EpisodeBuffer]) -> str:
+    seeds = [b.seed for b in buffers if b.seed is not None]
+    span = f", reset seeds {min(seeds)}..{max(seeds)}" if seeds else ""
+    return (f"morph-gym {meta.get('env_id', '')} demonstrations: {_algorithm(meta)}; "
+            f"{len(buffers)} episodes{span}. infos['expert_action'] is the expert's label of "
+            "each observation (NaN on the final one).")
+
+
+def generate_dataset(expert: Any, episodes: int, seed: int, dataset_id: str,
+                     env: gym.Env | None = None, root: str | Path | None = None,
+                     progress: bool = True, noise: float = 0.0, behaviour: Any = None,
+                     snapshots: bool = False, data_format: str = FORMAT) -> MinariDataset:
+    """:func:`record_episodes` then :func:`create_dataset`: the Minari dataset ``dataset_id``."""
+    _check_id(dataset_id)
+    env = env if env is not None else gym.make("MorphEntrance-v0")
+    if _exists(dataset_id, root):        # refuse an existing id before recording, not after
+        raise ValueError(f"dataset-id: {dataset_id} already exists at {_exists(dataset_id, root)}"
+                         "; choose another name or version")
+    buffers, meta = record_episodes(expert, episodes, seed, env=env, progress=progress,
+                                    noise=noise, behaviour=behaviour, snapshots=snapshots)
+    return create_dataset(dataset_id, buffers, env, meta, root=root, data_format=data_format)
+
+
+# --- reading -----------------------------------------------------------------------------------
+def open_dataset(source: str | Path, root: str | Path | None = None) -> MinariDataset:
+    """A Minari dataset by id (under ``root``, default ``$MINARI_DATASETS_PATH`` as
+    ``minari.load_dataset``) or by its local folder (the one holding ``data/metadata.json``)."""
+    p = Path(source)
+    if p.suffix == ".npz":
+        raise ValueError(f"dataset: {source} is an .npz file of the earlier format; convert it: "
+                         f"python -m morph_gym_baselines.dataset convert {source} --dataset-id "
+                         "morph/NAME-v0")
+    for data in (p / "data", p):
+        if (data / "metadata.json").is_file():
+            return MinariDataset(data.resolve())
+    try:
+        _check_id(str(source))
+    except ValueError:
+        raise FileNotFoundError(f"dataset: {source} is neither a Minari dataset folder nor a "
+                                "Minari id (namespace/name-vN)") from None
+    with _datasets_root(root):
+        where = get_dataset_path(str(source))
+        if not (where / "data").is_dir():
+            raise FileNotFoundError(
+                f"dataset: no Minari dataset {source} at {where} (record it with "
+                f"`MINARI_DATASETS_PATH={get_dataset_path()} morph-gym dataset --dataset-id "
+                f"{source} ...`)")
+        return minari.load_dataset(str(source))
+
+
+def summary(dataset: MinariDataset) -> dict[str, Any]:
+    """The recording's summary (``metadata["morph_gym"]``; empty for other datasets)."""
+    return dict(dataset.storage.metadata.get("morph_gym") or {})
+
+
+def episode_seeds(dataset: MinariDataset) -> list[int | None]:
+    """The reset seed of each episode (Minari's episode metadata)."""
+    return [m.get("seed") for m in dataset.storage.get_episode_metadata(dataset.episode_indices)]
+
+
+def episode_outcome(episode: Any) -> tuple[bool, bool]:
+    """``(success, failed)`` of an episode (``EpisodeData`` or ``EpisodeBuffer``): success at the
+    last step without any failure (wall or ground contact, leaving the flight box) on the way."""
+    failed = bool(np.any(np.asarray(episode.infos["failed"])[1:]))
+    return bool(np.asarray(episode.infos["is_success"])[-1]) and not failed, failed
+
+
+def _episodes_with_seeds(source: Any) -> Iterator[tuple[Any, int | None]]:
+    """``(episode, reset seed)`` pairs of a dataset, of datasets, or of ``EpisodeBuffer`` s."""
+    if isinstance(source, MinariDataset):
+        source = [source]
+    for item in source:
+        if isinstance(item, MinariDataset):
+            yield from zip(item.iterate_episodes(), episode_seeds(item))
+        elif isinstance(item, EpisodeBuffer):
+            yield item, item.seed
+        else:
+            raise ValueError(f"dataset: expected Minari datasets or episode buffers, got "
+                             f"{type(item).__name__}")
+
+
+def transitions(source: Any, episodes: int | None = None
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(observations, labels, episode_ids, seeds)`` of the first ``episodes`` episodes (all by
+    default) of ``source`` (a Minari dataset, several in order, or ``EpisodeBuffer`` s): every
+    observation an action was taken at, the expert's label there (``infos["expert_action"]``, else
+    the executed action), its episode's position and, per episode, the reset seed (-1: none)."""
+    O, A, E, seeds = [], [], [], []
+    for ep, s in _episodes_with_seeds(source):
+        if episodes is not None and len(seeds) >= episodes:
+            break
+        infos = ep.infos or {}
+        labels = infos["expert_action"][:-1] if "expert_action" in infos else ep.actions
+        O.append(np.asarray(ep.observations[:-1], np.float32).reshape(-1, OBS_DIM))
+        A.append(np.asarray(labels, np.float32))
+        E.append(np.full(len(O[-1]), len(seeds), np.int64))
+        seeds.append(-1 if s is None else int(s))
+    if not seeds:
+        raise ValueError("dataset: no episodes")
+    return np.concatenate(O), np.concatenate(A), np.concatenate(E), np.asarray(seeds, np.int64)
+
+
+def outcomes(source: Any, episodes: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Per episode of ``source`` (as :func:`transitions`): ``(success, failed)`` booleans, see
+    :func:`episode_outcome`."""
+    out = []
+    for ep, _ in _episodes_with_seeds(source):
+        if episodes is not None and len(out) >= episodes:
+            break
+        out.append(episode_outcome(ep))
+    res = np.asarray(out, bool).reshape(-1, 2)
+    return res[:, 0], res[:, 1]
+
+
+# --- conversion of the earlier .npz format -----------------------------------------------------
+_NPZ_FIELDS = ("observations", "actions", "rewards", "terminations", "truncations",
+               "episode_lengths", "seeds")
+
+
+def convert(npz: str | Path, dataset_id: str, root: str | Path | None = None,
+            env_id: str | None = None, progress: bool = True,
+            data_format: str = FORMAT) -> MinariDataset:
+    """The Minari dataset ``dataset_id`` holding the episodes of an ``.npz`` of the earlier
+    format (``actions``: the expert's labels, ``executed_actions``: what the env executed, when
+    they differ; ``infos/<key>``, ``states/<array>``, JSON ``metadata``).
+
+    Every episode is replayed (its seed, its executed actions) in ``gym.make(env_id)`` (default:
+    the npz's ``env_id``); the replay must reproduce the recorded observations, rewards, ends and
+    infos exactly, so the dataset holds the env's full current infos (and fresh snapshots when
+    the npz had ``states/``).
+    """
+    _check_id(dataset_id)
+    path = Path(npz)
+    with np.load(path, allow_pickle=False) as f:
         data = {k: f[k] for k in f.files}
-    missing = [k for k in ("observations", "actions", "rewards", "terminations", "truncations",
-                           "episode_ids", "episode_lengths") if k not in data]
+    missing = [k for k in _NPZ_FIELDS if k not in data]
     if missing:
-        raise ValueError(f"{path}: not a morph-gym dataset, missing {missing}")
-    n, e = len(data["actions"]), len(data["episode_lengths"])
-    if len(data["observations"]) != n + e:
-        raise ValueError(f"{path}: observations has {len(data['observations'])} rows, "
-                         f"expected actions + episodes = {n + e}")
-    return data
-
-
-def transitions(data: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(obs, action, episode_id)`` aligned per step: each episode's final observation dropped."""
-    lengths = data["episode_lengths"]
-    starts = np.concatenate([[0], np.cumsum(lengths + 1)[:-1]])
-    idx = np.concatenate([s + np.arange(n) for s, n in zip(starts, lengths)])
-    return data["observations"][idx], data["actions"], data["episode_ids"]
-
-
-def episodes(data: dict[str, np.ndarray]):
-    """Iterate the episodes as Minari-like dicts (``id``, ``seed``, ``total_steps``, fields)."""
-    lengths = data["episode_lengths"]
+        raise ValueError(f"{path}: not a morph-gym npz dataset, missing {missing}")
+    meta = json.loads(str(data["metadata"])) if "metadata" in data else {}
+    env = gym.make(env_id or meta.get("env_id") or "MorphEntrance-v0")
+    lengths = data["episode_lengths"].astype(np.int64)
     o0 = np.concatenate([[0], np.cumsum(lengths + 1)])
     a0 = np.concatenate([[0], np.cumsum(lengths)])
-    info_keys = [k for k in data if k.startswith("infos/")]
-    for i, n in enumerate(lengths):
-        yield {"id": i, "seed": int(data["seeds"][i]) if "seeds" in data else None,
-               "total_steps": int(n),
-               "observations": data["observations"][o0[i]:o0[i + 1]],
-               **{k: data[k][a0[i]:a0[i + 1]] for k in ("actions", "rewards", "terminations",
-                                                        "truncations")},
-               "infos": {k[6:]: data[k][o0[i]:o0[i + 1]] for k in info_keys}}
+    if len(data["observations"]) != o0[-1] or len(data["actions"]) != a0[-1]:
+        raise ValueError(f"{path}: observations/actions rows do not match episode_lengths")
+    executed = data.get("executed_actions", data["actions"])
+    old_infos = {k[len("infos/"):]: v for k, v in data.items() if k.startswith("infos/")}
+    snapshots = any(k.startswith("states/") for k in data)
+    buffers = []
+    for k in tqdm(range(len(lengths)), desc=f"convert {path.name}", unit="ep",
+                  disable=not progress):
+        seed = int(data["seeds"][k])
+        obs, info = env.reset(seed=seed)
+        O, R, TE, TR = [obs], [], [], []
+        infos = {key: [info[key]] for key in INFO}
+        snap = _Snapshots() if snapshots else None
+        steps = slice(a0[k], a0[k + 1])
+        for a in executed[steps]:
+            if snap is not None:
+                snap.take(env)
+            obs, reward, term, trunc, info = env.step(a)
+            O.append(obs)
+            R.append(reward)
+            TE.append(term)
+            TR.append(trunc)
+            for key in INFO:
+                infos[key].append(info[key])
+            if term or trunc:
+                break
+        if snap is not None:
+            snap.take(env)
+        rows = slice(o0[k], o0[k + 1])
+        checks = {"observations": (np.asarray(O), data["observations"][rows]),
+                  "rewards": (np.asarray(R), data["rewards"][steps]),
+                  "terminations": (np.asarray(TE), data["terminations"][steps]),
+                  "truncations": (np.asarray(TR), data["truncations"][steps])}
+        checks.update({f"infos/{key}": (np.asarray(infos[key]), old[rows])
+                       for key, old in old_infos.items() if key in infos})
+        for name, (got, want) in checks.items():
+            if got.shape != want.shape or not np.array_equal(got.astype(want.dtype), want):
+                raise ValueError(f"{path}: episode {k} (seed {seed}): the env does not reproduce "
+                                 f"the recorded {name} (another env version or config?)")
+        extra = {"state": snap.arrays()} if snap is not None else None
+        buffers.append(episode_buffer(k, seed, O, list(executed[steps]), R, TE, TR, infos,
+                                       list(data["actions"][steps]), extra))
+    success, failed = outcomes(buffers)
+    meta = {k: v for k, v in meta.items() if k != "collision_rate"}   # now failure_rate
+    meta.update(converted_from=path.name, episodes=len(buffers),
+                success_rate=float(success.mean()), failure_rate=float(failed.mean()))
+    if "expert_compute_ms" in data:
+        meta.update(_compute_stats(data["expert_compute_ms"]))
+    return create_dataset(dataset_id, buffers, env, meta, root=root, data_format=data_format)
 
 
-def concat_datasets(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
-    """Join datasets recorded in pieces (episode ids renumbered, metadata merged)."""
-    if not parts:
-        raise ValueError("parts: need at least one dataset")
-    out: dict[str, np.ndarray] = {}
-    offset = 0
-    ids = []
-    for p in parts:
-        ids.append(p["episode_ids"] + offset)
-        offset += len(p["episode_lengths"])
-    shared = [k for k in parts[0] if all(k in p for p in parts)]   # e.g. executed_actions
-    for k in shared:
-        if k == "metadata":
-            continue
-        out[k] = np.concatenate([p[k] for p in parts])
-    out["episode_ids"] = np.concatenate(ids)
-    metas = [metadata(p) for p in parts]
-    steps = sum(m["total_steps"] for m in metas)
-    secs = sum(m["seconds"] for m in metas)
-    eps = sum(m["episodes"] for m in metas)
-    meta = {**metas[0], "episodes": eps, "total_steps": steps, "seconds": secs,
-            "transitions_per_second": steps / secs if secs > 0 else math.inf,
-            "success_rate": sum(m["success_rate"] * m["episodes"] for m in metas) / eps,
-            "collision_rate": sum(m["collision_rate"] * m["episodes"] for m in metas) / eps,
-            "expert_compute_ms_mean": float(np.mean(out["expert_compute_ms"])),
-            "parts": [{k: m[k] for k in ("seed", "episodes", "seconds")} for m in metas]}
-    meta.pop("expert_stats", None)
-    out["metadata"] = np.array(json.dumps(meta))
-    return out
+# --- command line ------------------------------------------------------------------------------
+def _convert_main(argv: list[str]) -> int:
+    ap = argparse.ArgumentParser(prog="python -m morph_gym_baselines.dataset convert",
+                                 description="Convert an .npz dataset of the earlier format into "
+                                             "a Minari dataset (replaying and checking it).")
+    ap.add_argument("npz", type=Path)
+    ap.add_argument("--dataset-id", required=True, type=_id_arg)
+    ap.add_argument("--env-id", default=None, help="default: the npz's own env id")
+    args = ap.parse_args(argv)
+    ds = convert(args.npz, args.dataset_id, env_id=args.env_id)
+    print(f"{args.dataset_id}: {ds.total_episodes} episodes, {ds.total_steps} steps at "
+          f"{ds.storage.data_path.parent} ({ds.storage.get_size():.1f} MB)")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``morph-gym dataset``: roll the expert out and save the demonstrations."""
-    ap = argparse.ArgumentParser(prog="morph-gym dataset",
-                                 description="Record expert demonstrations (Minari field names, "
-                                             "npz).")
+    """``morph-gym dataset``: roll the expert out and write the demonstrations as a Minari dataset
+    (``convert OLD.npz --dataset-id ID``: convert an earlier ``.npz``)."""
+    import sys
+
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] == "convert":
+        return _convert_main(argv[1:])
+    ap = argparse.ArgumentParser(
+        prog="morph-gym dataset",
+        description="Record expert demonstrations as a Minari dataset under "
+                    "$MINARI_DATASETS_PATH (default ~/.minari/datasets). `convert OLD.npz "
+                    "--dataset-id ID` converts a dataset of the earlier .npz format.")
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--seed", type=int, default=0,
                     help="episode k uses seed + k; keep below 10000 (benchmark seeds)")
-    ap.add_argument("--output", type=Path, required=True)
-    ap.add_argument("--expert", choices=["nmpc", "scripted"], default="nmpc")
+    ap.add_argument("--dataset-id", required=True, type=_id_arg,
+                    help="Minari id of the new dataset, e.g. morph/nmpc-expert-v0")
+    ap.add_argument("--policy", "--expert", dest="policy", choices=["nmpc", "scripted"],
+                    default="nmpc", help="the expert that labels every state")
     ap.add_argument("--env-id", default="MorphEntrance-v0")
     ap.add_argument("--noise", type=float, default=0.0,
-                    help="std of Gaussian noise added to the executed action (DART); the saved "
-                         "actions stay the expert's labels")
+                    help="std of Gaussian noise added to the executed action (DART); "
+                         "infos['expert_action'] stays the expert's label")
     ap.add_argument("--behaviour", metavar="KIND:PATH", default=None,
                     help="a trained policy that flies instead of the expert (e.g. "
                          "dagger:checkpoints/dagger_12net); the expert labels the states it visits")
     ap.add_argument("--snapshots", action="store_true",
-                    help="also save the simulator state before every step (start states for "
-                         "expert-state resets in RL)")
+                    help="also record the simulator state at every observation (start states "
+                         "for expert-state resets in RL)")
+    ap.add_argument("--data-format", default=FORMAT,
+                    help=f"Minari storage format (default {FORMAT}; hdf5 and arrow need Minari's "
+                         "extras)")
     args = ap.parse_args(argv)
-    if args.seed + args.episodes > 10_000:
+    if args.seed + args.episodes > TRAINING_SEED_LIMIT:
         print(f"warning: seeds {args.seed}..{args.seed + args.episodes - 1} overlap the "
               "benchmark's held-out seeds (10000..10499)")
+    if _exists(args.dataset_id):
+        ap.error(f"--dataset-id: {args.dataset_id} already exists at {_exists(args.dataset_id)}")
     env = gym.make(args.env_id)
-    expert = make_expert(args.expert, env)
     behaviour = None
     if args.behaviour:
         from morph_gym.evaluate import make_policy
@@ -387,14 +657,16 @@ def main(argv: list[str] | None = None) -> int:
         if not sep or not path:
             ap.error(f"--behaviour: expected KIND:PATH, got {args.behaviour!r}")
         behaviour = make_policy(kind, env, path)
-    data = generate_dataset(expert, args.episodes, args.seed, env=env, noise=args.noise,
-                            behaviour=behaviour, snapshots=args.snapshots)
-    path = save_dataset(data, args.output)
-    m = metadata(data)
-    print(f"{path}: {m['episodes']} episodes, {m['total_steps']} transitions in "
-          f"{m['seconds']:.1f} s = {m['transitions_per_second']:.1f} transitions/s; "
+    expert = make_expert(args.policy, env)
+    ds = generate_dataset(expert, args.episodes, args.seed, args.dataset_id, env=env,
+                          noise=args.noise, behaviour=behaviour, snapshots=args.snapshots,
+                          data_format=args.data_format)
+    m = summary(ds)
+    print(f"{args.dataset_id} ({ds.storage.data_path.parent}): {m['episodes']} episodes, "
+          f"{m['total_steps']} transitions in {m['seconds']:.1f} s = "
+          f"{m['transitions_per_second']:.1f} transitions/s; "
           f"{'behaviour' if behaviour is not None else 'expert'} success "
-          f"{m['success_rate']:.3f}, collisions {m['collision_rate']:.3f}")
+          f"{m['success_rate']:.3f}, failures {m['failure_rate']:.3f}")
     return 0
 
 

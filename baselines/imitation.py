@@ -26,6 +26,11 @@ action is executed instead of the learner's when they differ by more than ``max_
 queries; it keeps the rollouts out of crashes so that the later states of an episode are visited
 too. The policy that is evaluated and saved never uses the expert.
 
+**Data**: Minari datasets (:mod:`morph_gym_baselines.dataset`), named by ``dataset.id`` (ids under
+``dataset.root``, or local dataset folders); the learner imitates ``infos["expert_action"]``.
+The DAgger aggregate stays in memory; ``dagger.save_data: morph/NAME-v0`` also writes every
+iteration's relabelled episodes as a Minari dataset (under ``dataset.root``).
+
 Seeds: every training episode uses a seed below 10 000 (dataset ``dataset.seed + k``, DAgger
 iteration ``i`` ``dagger.seed + (i - 1) * episodes_per_iteration + k``, validation rollouts
 ``eval.seed + k``); the benchmark holds out 10 000..10 499.
@@ -44,20 +49,21 @@ from typing import Any, Callable, Literal
 import gymnasium as gym
 import numpy as np
 import torch
+from minari.data_collector.episode_buffer import EpisodeBuffer
+from minari.dataset.minari_dataset import MinariDataset
 from torch import nn
 from tqdm.auto import tqdm
 
 import morph_gym  # noqa: F401  (registers the ids)
-from morph_gym_baselines.dataset import (concat_datasets, generate_dataset, load_dataset, make_expert,
-                               metadata, save_dataset)
-from morph_gym_baselines.dataset import transitions as dataset_transitions
-from morph_gym.core import ACTION_DIM, OBS_DIM, OBS_FIELDS
+from morph_gym.layout import ACTION_DIM, INFO, OBS, OBS_DIM, mirror_action, mirror_obs
+from morph_gym_baselines.dataset import (TRAINING_SEED_LIMIT, create_dataset, dataset_exists,
+                                         episode_buffer, make_expert, open_dataset, outcomes,
+                                         record_episodes, summary, transitions)
 
 __all__ = ["Normalizer", "MLP", "mirror", "field_mask", "ImitationPolicy", "fit_bc",
            "beta_schedule", "dagger_rollout", "train", "load", "ensemble", "DEFAULTS",
            "TRAINING_SEED_LIMIT"]
 
-TRAINING_SEED_LIMIT = 10_000        # the benchmark's held-out seeds start here
 OBS_CLIP = 10.0                     # standardised observations are clipped to +-10
 Kind = Literal["bc", "dagger"]
 
@@ -65,13 +71,17 @@ DEFAULTS: dict[str, Any] = {
     "expert": "nmpc",
     "expert_options": {},                        # keyword overrides for the expert (NMPC config)
     "env": {},                                   # gym.make kwargs, e.g. {"overrides": {...}}
-    "dataset": {"path": None, "episodes": 100, "seed": 0, "save": None},
+    # id: Minari dataset id(s) or local dataset folder(s); root: where the ids live (as
+    # MINARI_DATASETS_PATH; None: that variable, else Minari's ~/.minari/datasets); no id: record
+    # `episodes` expert episodes from `seed` (kept in memory, or written as the dataset `save`)
+    "dataset": {"id": None, "root": None, "episodes": 100, "seed": 0, "save": None},
     "network": {"hidden": [256, 256], "activation": "tanh", "drop_fields": []},
     "training": {"lr": 1e-3, "weight_decay": 0.0, "batch_size": 256, "epochs": 200,
                  "val_fraction": 0.1, "patience": 20, "threads": 1, "mirror": False},
     "eval": {"episodes": 50, "seed": 9000},
     "dagger": {"iterations": 5, "episodes_per_iteration": 20, "seed": 1000,
-               "epochs_per_iteration": 60, "save_data": None, "drop_failed_labels": False,
+               "epochs_per_iteration": 60, "drop_failed_labels": False,
+               "save_data": None,                # Minari id for the relabelled DAgger episodes
                "ensemble_last": 1,
                "beta": {"schedule": "exponential", "start": 0.5, "decay": 0.5},
                "fallback": {"enabled": True, "max_deviation": 0.6, "min_clearance": 0.03}},
@@ -92,6 +102,10 @@ def _merge(base: dict[str, Any], over: dict[str, Any] | None, where: str = "") -
 
 def resolve_config(config: dict[str, Any] | None) -> dict[str, Any]:
     """The config merged over :data:`DEFAULTS`; unknown keys and bad values raise naming the key."""
+    if "path" in ((config or {}).get("dataset") or {}):
+        raise ValueError("dataset.path: the .npz datasets are Minari datasets now: name them with "
+                         "dataset.id (and dataset.root); convert an .npz with `python -m "
+                         "morph_gym_baselines.dataset convert FILE.npz --dataset-id morph/NAME-v0`")
     cfg = _merge(DEFAULTS, config)
     t, d, e = cfg["training"], cfg["dagger"], cfg["eval"]
     if not 0.0 <= t["val_fraction"] < 1.0:
@@ -119,39 +133,23 @@ def resolve_config(config: dict[str, Any] | None) -> dict[str, Any]:
 
 # ---------------------------------------------------------------------------------------------
 def field_mask(drop_fields: list[str] | tuple[str, ...]) -> np.ndarray:
-    """A (27,) float32 mask: 0 on the named :data:`morph_gym.core.OBS_FIELDS`, 1 elsewhere."""
-    names = [n for n, _ in OBS_FIELDS]
-    mask = np.ones(OBS_DIM, np.float32)
-    start = 0
-    for name, size in OBS_FIELDS:
-        if name in drop_fields:
-            mask[start:start + size] = 0.0
-        start += size
-    bad = sorted(set(drop_fields) - set(names))
+    """A (27,) float32 mask: 0 on the named fields of :data:`morph_gym.layout.OBS`, 1 elsewhere."""
+    bad = sorted(set(drop_fields) - set(OBS.names))
     if bad:
-        raise ValueError(f"network.drop_fields: unknown fields {bad} (expected some of {names})")
+        raise ValueError(f"network.drop_fields: unknown fields {bad} (expected some of "
+                         f"{OBS.names})")
+    mask = np.ones(OBS_DIM, np.float32)
+    for name in drop_fields:
+        mask[OBS[name]] = 0.0
     return mask
 
 
-# The task is symmetric under the mirror y -> -y (dynamics, costs, randomisation ranges and flight
-# box all are): lateral offsets, lateral velocity and roll change sign, and the arms swap sides
-# (1 <-> 4 front, 2 <-> 3 rear, same angles; morph_gym.arms.arm_tips).
-_OBS_NEG = np.array([1, 4, 6, 13, 21])
-_OBS_PERM = np.arange(OBS_DIM)
-_OBS_PERM[8:12] = [11, 10, 9, 8]
-_OBS_PERM[23:27] = [26, 25, 24, 23]
-_ACT_PERM = np.array([0, 1, 2, 6, 5, 4, 3])
-
-
 def mirror(obs: np.ndarray, act: np.ndarray | None = None):
-    """The mirror image (y -> -y) of observations ``(n, 27)`` and, if given, actions ``(n, 7)``."""
-    o = np.asarray(obs)[..., _OBS_PERM].copy()
-    o[..., _OBS_NEG] *= -1
-    if act is None:
-        return o
-    a = np.asarray(act)[..., _ACT_PERM].copy()
-    a[..., 1] *= -1
-    return o, a
+    """The mirror image (y -> -y, the task's symmetry: :func:`morph_gym.layout.mirror_obs`,
+    :func:`~morph_gym.layout.mirror_action`) of observations ``(n, 27)`` and, if given, actions
+    ``(n, 7)``."""
+    o = mirror_obs(obs)
+    return o if act is None else (o, mirror_action(act))
 
 
 class Normalizer:
@@ -398,11 +396,16 @@ def beta_schedule(iteration: int, beta: dict[str, Any], iterations: int) -> floa
 
 def dagger_rollout(env: gym.Env, learner: ImitationPolicy, expert: Any, seed: int, beta: float,
                    rng: np.random.Generator, fallback: dict[str, Any],
-                   drop_failed: bool = False) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+                   drop_failed: bool = False, episodes: list[EpisodeBuffer] | None = None
+                   ) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
     """One DAgger episode: the mixture acts, the expert labels every visited state.
 
     Returns ``(observations, expert_actions, stats)`` with ``stats`` counting expert queries,
-    steps executed by the expert (beta draws and fallbacks) and the outcome.
+    steps executed by the expert (beta draws and fallbacks) and the outcome. ``episodes``: append
+    the whole episode there as a Minari ``EpisodeBuffer`` (the fields of
+    :mod:`morph_gym_baselines.dataset`, plus ``infos["expert_failed"]``, True where the expert's
+    solve failed, and ``infos["executor"]``: 0 learner, 1 expert by the beta draw, 2 expert by the
+    fallback; -1 on the final observation), every label kept.
     """
     obs, info = env.reset(seed=seed)
     if hasattr(expert, "reset"):
@@ -412,11 +415,11 @@ def dagger_rollout(env: gym.Env, learner: ImitationPolicy, expert: Any, seed: in
     dev_max = float(fallback.get("max_deviation", math.inf))
     clear_min = float(fallback.get("min_clearance", -math.inf))
     clearance = float(info["clearance"])
-    O, A = [], []
+    O, A, executed, R, TE, TR, failed_l, who = [obs], [], [], [], [], [], [], []
+    infos = {key: [info[key]] for key in INFO}
     st = {"queries": 0, "expert_steps": 0, "fallback_steps": 0, "steps": 0, "expert_ms": 0.0,
           "failed_labels": 0}
-    keep: list[bool] = []
-    collided = False
+    failed_any = False
     while True:
         t0 = time.perf_counter()
         a_exp, _ = expert.predict(obs, deterministic=True)
@@ -427,26 +430,37 @@ def dagger_rollout(env: gym.Env, learner: ImitationPolicy, expert: Any, seed: in
         failed = fails is not None and fails0 is not None and fails > fails0
         fails0 = fails
         st["failed_labels"] += int(failed)
-        keep.append(not (failed and drop_failed))
-        O.append(obs)
+        failed_l.append(failed)
         A.append(a_exp)
         a_l, _ = learner.predict(obs)
         if rng.random() < beta:
-            a, st["expert_steps"] = a_exp, st["expert_steps"] + 1
+            a, st["expert_steps"], by = a_exp, st["expert_steps"] + 1, 1
         elif use_fb and (float(np.max(np.abs(a_l - a_exp))) > dev_max or clearance < clear_min):
-            a, st["fallback_steps"] = a_exp, st["fallback_steps"] + 1
+            a, st["fallback_steps"], by = a_exp, st["fallback_steps"] + 1, 2
         else:
-            a = a_l
-        obs, _, term, trunc, info = env.step(a)
+            a, by = a_l, 0
+        obs, reward, term, trunc, info = env.step(a)
+        O.append(obs)
+        executed.append(np.asarray(a, np.float32))
+        R.append(reward)
+        TE.append(term)
+        TR.append(trunc)
+        who.append(by)
+        for key in INFO:
+            infos[key].append(info[key])
         st["steps"] += 1
         clearance = float(info["clearance"])
-        collided |= bool(info["collision"] or info["ground_contact"] or info["out_of_bounds"])
+        failed_any |= bool(info["failed"])
         if term or trunc:
             break
-    st["success"] = bool(info["is_success"]) and not collided
-    st["collision"] = collided
-    k = np.asarray(keep, bool)
-    return np.asarray(O, np.float32)[k], np.asarray(A, np.float32)[k], st
+    st["success"] = bool(info["is_success"]) and not failed_any
+    st["collision"] = failed_any
+    if episodes is not None:
+        extra = {"expert_failed": np.asarray(failed_l + [False]),
+                 "executor": np.asarray(who + [-1], np.int64)}
+        episodes.append(episode_buffer(None, seed, O, executed, R, TE, TR, infos, A, extra))
+    keep = ~(np.asarray(failed_l, bool) & drop_failed)
+    return np.asarray(O[:-1], np.float32)[keep], np.asarray(A, np.float32)[keep], st
 
 
 # ---------------------------------------------------------------------------------------------
@@ -463,50 +477,69 @@ def _new_policy(obs: np.ndarray, act: np.ndarray, network: dict[str, Any]) -> Im
                            network.get("drop_fields", []))
 
 
-def _dataset_files(path: str | None) -> list[Path]:
-    """The dataset file(s) ``path`` names: a file, or a glob pattern (pieces, joined by seed)."""
-    if not path:
-        return []
-    if any(c in str(path) for c in "*?["):
-        p = Path(path)
-        return sorted(p.parent.glob(p.name))
-    return [Path(path)] if Path(path).exists() else []
-
-
 def _expert_dataset(cfg: dict[str, Any], env: gym.Env, expert: Callable[[], Any], progress: bool
-                    ) -> dict[str, np.ndarray]:
+                    ) -> dict[str, Any]:
+    """The data the learner starts from: the Minari dataset(s) ``dataset.id`` (their first
+    ``dataset.episodes`` episodes, in the listed order), else a fresh expert recording (written
+    as the dataset ``dataset.save`` when set). Returns ``obs``, ``act`` (labels), ``ep``
+    (episode ids), ``episodes`` and the expert's rates and speed on that data."""
     d = cfg["dataset"]
-    files = _dataset_files(d["path"])
-    if files:
-        parts = [load_dataset(f) for f in files]
-        parts.sort(key=lambda p: int(p["seeds"][0]) if "seeds" in p else 0)
-        data = parts[0] if len(parts) == 1 else concat_datasets(parts)
-        n_ep = len(data["episode_lengths"])
-        if "seeds" in data and int(data["seeds"].max()) >= TRAINING_SEED_LIMIT:
-            raise ValueError(f"dataset.path: {d['path']} holds seeds >= {TRAINING_SEED_LIMIT}")
-        if n_ep < int(d["episodes"]):          # e.g. one piece of a glob not recorded yet
-            raise ValueError(f"dataset.path: {d['path']} holds {n_ep} episodes "
-                             f"({', '.join(str(f) for f in files)}); dataset.episodes asks for "
-                             f"{d['episodes']}")
-        if n_ep > int(d["episodes"]):          # use the first `episodes` episodes
-            keep = data["episode_ids"] < int(d["episodes"])
-            lengths = data["episode_lengths"][: int(d["episodes"])]
-            n_obs = int(lengths.sum() + len(lengths))
-            data = {**{k: v[keep] for k, v in data.items()
-                       if k in ("actions", "rewards", "terminations", "truncations",
-                                "episode_ids", "expert_compute_ms")},
-                    **{k: v[:n_obs] for k, v in data.items()
-                       if k == "observations" or k.startswith("infos/")},
-                    "episode_lengths": lengths, "seeds": data["seeds"][: int(d["episodes"])],
-                    "metadata": data["metadata"]}
-        return data
-    data = generate_dataset(expert(), int(d["episodes"]), int(d["seed"]), env=env,
-                            progress=progress)
-    target = d["save"] or (d["path"] if d["path"] and not any(c in d["path"] for c in "*?[")
-                           else None)
-    if target:
-        save_dataset(data, target)
-    return data
+    want = int(d["episodes"])
+    stats: dict[str, Any] = {}
+    if d["id"]:
+        ids = [d["id"]] if isinstance(d["id"], (str, Path)) else list(d["id"])
+        source: Any = [open_dataset(i, d["root"]) for i in ids]
+        n_ep = sum(ds.total_episodes for ds in source)
+        if n_ep < want:
+            raise ValueError(f"dataset.id: {', '.join(map(str, ids))} hold {n_ep} episodes; "
+                             f"dataset.episodes asks for {want}")
+        metas = [summary(ds) for ds in source]
+        secs = sum(m.get("seconds", math.nan) for m in metas)
+        steps = sum(m.get("total_steps", math.nan) for m in metas)
+        ms = sum(m.get("expert_compute_ms_mean", math.nan) * m.get("total_steps", math.nan)
+                 for m in metas)
+        stats = {"transitions_per_second": steps / secs if secs > 0 else math.nan,
+                 "expert_compute_ms_mean": ms / steps if steps > 0 else math.nan}
+    else:
+        source, meta = record_episodes(expert(), want, int(d["seed"]), env=env, progress=progress)
+        stats = {k: meta[k] for k in ("transitions_per_second", "expert_compute_ms_mean")}
+        if d["save"]:
+            create_dataset(d["save"], source, env, meta, root=d["root"])
+    obs, act, ep, seeds = transitions(source, want)
+    if int(seeds.max()) >= TRAINING_SEED_LIMIT:
+        raise ValueError(f"dataset.id: {d['id']} holds reset seeds >= {TRAINING_SEED_LIMIT} (the "
+                         "benchmark's held-out seeds)")
+    success, failed = outcomes(source, want)
+    return {"obs": obs, "act": act, "ep": ep, "episodes": len(seeds),
+            "success_rate": float(success.mean()), "failure_rate": float(failed.mean()), **stats}
+
+
+def _save_dagger_data(dataset_id: str, saved: MinariDataset | None,
+                      episodes: list[EpisodeBuffer], env: gym.Env, iteration: int, beta: float,
+                      cfg: dict[str, Any]) -> MinariDataset:
+    """Write one DAgger iteration's relabelled episodes to the Minari dataset ``dataset_id``
+    (under ``dataset.root``): created at the first iteration, extended at the next ones; each
+    episode's metadata holds its ``dagger_iteration`` and ``beta``."""
+    first = 0 if saved is None else saved.total_episodes
+    if saved is None:
+        d = cfg["dagger"]
+        meta = {"env_id": env.spec.id if env.spec is not None else None, "expert": cfg["expert"],
+                "behaviour": "DAgger mixture", "seed": int(d["seed"]),
+                "episodes_per_iteration": int(d["episodes_per_iteration"]),
+                "dagger": d, "expert_datasets": cfg["dataset"]["id"]}
+        saved = create_dataset(
+            dataset_id, episodes, env, meta, root=cfg["dataset"]["root"],
+            description="morph-gym DAgger rollouts: the beta-mixture of learner and expert flies "
+                        "(infos['executor']: 0 learner, 1 expert by the beta draw, 2 expert by the "
+                        "fallback), infos['expert_action'] is the expert's label of every state "
+                        "(infos['expert_failed']: its solve failed); episode metadata: "
+                        "dagger_iteration, beta.")
+    else:
+        saved.update_dataset_from_buffer(episodes)
+    saved.storage.update_episode_metadata(
+        [{"dagger_iteration": int(iteration), "beta": float(beta)} for _ in episodes],
+        range(first, first + len(episodes)))
+    return saved
 
 
 def _evaluate(policy: ImitationPolicy, env: gym.Env, ev: dict[str, Any]) -> dict[str, Any]:
@@ -595,9 +628,11 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
         return made[0]
 
     t_start = time.perf_counter()
+    save_data = cfg["dagger"]["save_data"] if kind == "dagger" else None
+    if save_data and dataset_exists(save_data, cfg["dataset"]["root"]):
+        raise ValueError(f"dagger.save_data: the dataset {save_data} exists already")
     data = _expert_dataset(cfg, env, get_expert, progress)
-    meta = metadata(data) if "metadata" in data else {}
-    obs, act, ep = dataset_transitions(data)
+    obs, act, ep = data["obs"], data["act"], data["ep"]
     torch.manual_seed(seed)                       # the initial weights follow the seed too
     policy = _new_policy(obs, act, cfg["network"])
     curve: list[dict[str, Any]] = []
@@ -605,12 +640,12 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
                  desc=f"{kind} it0" if kind == "dagger" else "bc", curve=curve,
                  extra={"iteration": 0} if kind == "dagger" else None)
     queries = len(act)
-    result: dict[str, Any] = {"dataset_episodes": int(len(data["episode_lengths"])),
+    result: dict[str, Any] = {"dataset_episodes": data["episodes"],
                               "dataset_transitions": int(len(act)),
-                              "expert_dataset_success_rate": meta.get("success_rate"),
-                              "expert_dataset_collision_rate": meta.get("collision_rate"),
-                              "expert_compute_ms_mean": meta.get("expert_compute_ms_mean"),
-                              "dataset_transitions_per_second": meta.get("transitions_per_second"),
+                              "expert_dataset_success_rate": data["success_rate"],
+                              "expert_dataset_failure_rate": data["failure_rate"],
+                              "expert_compute_ms_mean": data["expert_compute_ms_mean"],
+                              "dataset_transitions_per_second": data["transitions_per_second"],
                               "fit": fit}
     if kind == "dagger":
         d = cfg["dagger"]
@@ -619,7 +654,7 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
         rows = [{"iteration": 0, "beta": 1.0, "expert_queries": queries,
                  "dataset_transitions": len(act), "fallback_steps": 0, "expert_steps": 0,
                  "rollout_success": math.nan, "rollout_collision": math.nan,
-                 "expert_ms_per_query": meta.get("expert_compute_ms_mean", math.nan),
+                 "expert_ms_per_query": data["expert_compute_ms_mean"],
                  "val_loss": fit["val_loss"], **_rates(ev)}]
         O, A, E = [obs], [act], [ep]
         next_ep = int(ep.max()) + 1
@@ -627,6 +662,7 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
         if keep < 1:
             raise ValueError(f"dagger.ensemble_last: must be >= 1, got {keep}")
         snapshots: list[dict[str, Any]] = []
+        saved: MinariDataset | None = None
         bar = tqdm(range(1, int(d["iterations"]) + 1), desc="dagger", unit="it",
                    disable=not progress)
         for it in bar:
@@ -634,10 +670,12 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
             stats = []
             eps_bar = tqdm(range(int(d["episodes_per_iteration"])), desc=f"rollouts it{it}",
                            unit="ep", disable=not progress, leave=False)
+            recorded: list[EpisodeBuffer] = []
             for k in eps_bar:
                 s = int(d["seed"]) + (it - 1) * int(d["episodes_per_iteration"]) + k
                 o, a, st = dagger_rollout(env, policy, get_expert(), s, beta, rng,
-                                          d["fallback"], bool(d["drop_failed_labels"]))
+                                          d["fallback"], bool(d["drop_failed_labels"]),
+                                          episodes=recorded if save_data else None)
                 O.append(o)
                 A.append(a)
                 E.append(np.full(len(a), next_ep))
@@ -665,14 +703,13 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
                             coll=f"{rows[-1]['collision_rate']:.2f}")
             _write_csv(out_dir / "dagger_curve.csv", rows)
             _write_csv(out_dir / "learning_curve.csv", curve)
-            if d["save_data"]:                 # the aggregate (expert data + DAgger labels)
-                np.savez_compressed(d["save_data"], observations=all_o, actions=all_a,
-                                    episode_ids=all_e)
+            if save_data:                      # this iteration's relabelled episodes
+                saved = _save_dagger_data(save_data, saved, recorded, env, it, beta, cfg)
             # a usable checkpoint after every iteration (long runs may be stopped early)
             _save(kind, policy, cfg, seed, out_dir,
                   {**result, "expert_queries": queries, "iterations": rows, "fit": fit,
                    "completed_iterations": it, "seconds": time.perf_counter() - t_start})
-        _plot_dagger(rows, meta.get("success_rate"), out_dir / "dagger_success_vs_queries.png")
+        _plot_dagger(rows, data["success_rate"], out_dir / "dagger_success_vs_queries.png")
         if len(snapshots) > 1:            # the policy averages the last `ensemble_last` iterates
             policy.members = [_mlp(sd, cfg["network"]["hidden"], cfg["network"]["activation"])
                               for sd in snapshots[:-1]]

@@ -119,35 +119,48 @@ class CurriculumCallback(BaseCallback):
         return True
 
 
-def load_start_states(path: str | Path) -> dict[str, np.ndarray]:
-    """The simulator snapshots of a dataset recorded with ``morph-gym dataset --snapshots``."""
-    from morph_gym_baselines.dataset import load_dataset
+def load_start_states(dataset: str | Path, root: str | Path | None = None
+                      ) -> dict[str, np.ndarray]:
+    """The simulator states of a Minari dataset recorded with ``morph-gym dataset --snapshots``
+    (``dataset``: its id, under ``root`` or ``$MINARI_DATASETS_PATH``, or its local folder): every
+    state an action was taken from (each episode's final state is not a start), stacked as
+    :meth:`morph_gym.vector_env.MorphEntranceVectorEnv.set_start_states` takes them."""
+    from morph_gym_baselines.dataset import open_dataset
 
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(
-            f"start_states.path: no file {path}; record one with `morph-gym dataset --episodes "
-            f"200 --seed 4000 --snapshots --output {path}`")
-    data = load_dataset(path)
-    states = {k[len("states/"):]: v for k, v in data.items() if k.startswith("states/")}
-    if not states:
-        raise ValueError(f"start_states.path: {path} has no simulator snapshots (record it with "
-                         "--snapshots)")
-    return states
+    try:
+        ds = open_dataset(dataset, root)
+    except FileNotFoundError as e:
+        raise FileNotFoundError(f"start_states.dataset: {e}; record it with `morph-gym dataset "
+                                "--episodes 200 --seed 4000 --snapshots --dataset-id "
+                                f"{dataset}`") from None
+    parts: dict[str, list[np.ndarray]] = {}
+    for ep in ds.iterate_episodes():
+        state = (ep.infos or {}).get("state")
+        if not state:
+            raise ValueError(f"start_states.dataset: {dataset} has no simulator snapshots "
+                             "(record it with --snapshots)")
+        for k, v in state.items():
+            parts.setdefault(k, []).append(v[:-1])
+    return {k: np.concatenate(v) for k, v in parts.items()}
 
 
 def make_train_env(n_envs: int, seed: int, env_kwargs: dict[str, Any],
                    normalize: dict[str, Any] | None,
                    start_states: dict[str, Any] | None = None) -> VecEnv:
     """The training VecEnv: native batched env, ``VecMonitor``, optional ``VecNormalize``;
-    ``start_states: {path, probability}`` starts that share of the training episodes from
-    recorded expert states (expert-state resets)."""
+    ``start_states: {dataset, root, probability}`` starts that share of the training episodes
+    from the expert states of a Minari dataset (expert-state resets; see
+    :func:`load_start_states`)."""
     base = MorphSB3VecEnv(n_envs, seed=seed, **env_kwargs)
     if start_states:
-        unknown = sorted(set(start_states) - {"path", "probability"})
+        unknown = sorted(set(start_states) - {"dataset", "root", "probability"})
         if unknown:
-            raise ValueError(f"start_states.{unknown[0]}: unknown key (expected path, probability)")
-        base.venv.set_start_states(load_start_states(start_states["path"]),
+            raise ValueError(f"start_states.{unknown[0]}: unknown key (expected dataset, root, "
+                             "probability)")
+        if "dataset" not in start_states:
+            raise ValueError("start_states.dataset: missing (a Minari dataset id or folder)")
+        base.venv.set_start_states(load_start_states(start_states["dataset"],
+                                                     start_states.get("root")),
                                    float(start_states.get("probability", 0.5)))
     venv: VecEnv = VecMonitor(base)
     if normalize:

@@ -1,4 +1,4 @@
-"""Imitation learning: expert dataset (Minari field names), BC, DAgger, checkpoints.
+"""Imitation learning: BC, DAgger, checkpoints (the expert datasets: tests/test_dataset.py).
 
 Fast: every test uses the scripted PD expert (``morph_gym_baselines.dataset.ScriptedExpert``) instead of the
 NMPC, a handful of episodes and one or two epochs, except the imitation-quality tests which train
@@ -22,7 +22,6 @@ from morph_gym_baselines import dataset as ds
 from morph_gym_baselines import imitation as il
 
 ROOT = Path(__file__).resolve().parents[1]
-MINARI_FIELDS = ("observations", "actions", "rewards", "terminations", "truncations")
 
 
 @pytest.fixture(scope="module")
@@ -49,91 +48,6 @@ def tiny_config(**over):
         else:
             cfg[k] = v
     return cfg
-
-
-# --- dataset ------------------------------------------------------------------------------------
-def test_dataset_one_episode_has_minari_fields(env, expert):
-    data = ds.generate_dataset(expert, 1, seed=3, env=env, progress=False)
-    for key in MINARI_FIELDS + ("episode_ids", "infos/is_success", "infos/clearance"):
-        assert key in data, key
-    T = int(data["episode_lengths"][0])
-    assert T >= 1
-    assert data["observations"].shape == (T + 1, 27)           # initial and final observation
-    assert data["actions"].shape == (T, 7) and data["actions"].dtype == np.float32
-    for k in ("rewards", "terminations", "truncations", "episode_ids"):
-        assert data[k].shape == (T,), k
-    assert data["infos/clearance"].shape == (T + 1,)            # reset info first, as in Minari
-    assert data["terminations"][-1] or data["truncations"][-1]
-    assert not (data["terminations"][:-1] | data["truncations"][:-1]).any()
-    assert (data["episode_ids"] == 0).all() and data["seeds"].tolist() == [3]
-    # the first observation is the reset observation of seed 3, the actions are the expert's
-    obs0, _ = env.reset(seed=3)
-    np.testing.assert_array_equal(data["observations"][0], obs0)
-    o, a, _ = ds.transitions(data)
-    np.testing.assert_allclose(expert.predict(o)[0], a, atol=1e-6)
-    meta = ds.metadata(data)
-    assert meta["transitions_per_second"] > 0 and meta["total_steps"] == T
-
-
-def test_dataset_save_load_concat_round_trip(tmp_path, env, expert):
-    a = ds.generate_dataset(expert, 2, seed=0, env=env, progress=False)
-    b = ds.generate_dataset(expert, 1, seed=2, env=env, progress=False)
-    path = ds.save_dataset(a, tmp_path / "demo")
-    assert path.suffix == ".npz"
-    back = ds.load_dataset(path)
-    for k in a:
-        np.testing.assert_array_equal(back[k], a[k])
-    both = ds.concat_datasets([a, b])
-    whole = ds.generate_dataset(expert, 3, seed=0, env=env, progress=False)
-    for k in ("observations", "actions", "episode_ids", "episode_lengths", "seeds"):
-        np.testing.assert_array_equal(both[k], whole[k])
-    eps = list(ds.episodes(both))
-    assert [e["seed"] for e in eps] == [0, 1, 2]
-    assert all(len(e["observations"]) == e["total_steps"] + 1 for e in eps)
-
-
-def test_dataset_noise_executes_noisy_actions_and_keeps_clean_labels(env, expert):
-    clean = ds.generate_dataset(expert, 1, seed=3, env=env, progress=False)
-    noisy = ds.generate_dataset(expert, 1, seed=3, env=env, progress=False, noise=0.2)
-    assert "executed_actions" not in clean and "executed_actions" in noisy
-    ex, lab = noisy["executed_actions"], noisy["actions"]
-    assert ex.shape == lab.shape and np.all(np.abs(ex) <= 1)
-    assert 0.05 < float(np.std(ex - lab)) < 0.25           # about the requested 0.2 (clipped)
-    # the first label is the same state's clean expert action; later states differ
-    np.testing.assert_allclose(noisy["actions"][0], clean["actions"][0], atol=1e-6)
-    assert not np.allclose(noisy["observations"][5], clean["observations"][5])
-    with pytest.raises(ValueError, match="noise"):
-        ds.generate_dataset(expert, 1, seed=3, env=env, progress=False, noise=-0.1)
-
-
-def test_dataset_behaviour_flies_and_the_expert_labels(env, expert):
-    class Hover:                       # a fixed "learner": always the same action
-        def predict(self, obs, deterministic=True):
-            return np.zeros(7, np.float32), None
-
-    data = ds.generate_dataset(expert, 1, seed=3, env=env, progress=False, behaviour=Hover())
-    np.testing.assert_array_equal(data["executed_actions"], 0.0)
-    clean = ds.generate_dataset(expert, 1, seed=3, env=env, progress=False)
-    np.testing.assert_allclose(data["actions"][0], clean["actions"][0], atol=1e-6)
-    assert not np.allclose(data["actions"][3], 0.0)          # labels are the expert's
-    assert ds.metadata(data)["behaviour"] == "Hover"
-
-
-def test_dataset_cli(tmp_path, capsys):
-    out = tmp_path / "d.npz"
-    assert ds.main(["--episodes", "1", "--seed", "5", "--output", str(out),
-                    "--expert", "scripted"]) == 0
-    assert "transitions/s" in capsys.readouterr().out
-    assert ds.load_dataset(out)["seeds"].tolist() == [5]
-    # a committed learner flies, the scripted expert labels; snapshots saved
-    assert ds.main(["--episodes", "1", "--seed", "5", "--output", str(out), "--expert", "scripted",
-                    "--behaviour", f"dagger:{ROOT / 'checkpoints' / 'dagger'}",
-                    "--snapshots"]) == 0
-    assert "behaviour success" in capsys.readouterr().out
-    data = ds.load_dataset(out)
-    assert len(data["executed_actions"]) == len(data["actions"]) == len(data["states/S"])
-    with pytest.raises(SystemExit):
-        ds.main(["--episodes", "1", "--output", str(out), "--behaviour", "dagger"])
 
 
 # --- building blocks ----------------------------------------------------------------------------
@@ -348,9 +262,14 @@ def test_bc_one_epoch_then_load_and_predict(tmp_path, env, expert):
 
 
 def test_same_seed_same_weights(tmp_path, expert):
-    cfg = tiny_config(dataset={"episodes": 2, "seed": 0, "path": str(tmp_path / "d.npz")})
+    """Recording (and saving) the data, then training from the saved Minari dataset, gives the
+    same weights."""
+    rec = tiny_config(dataset={"episodes": 2, "seed": 0, "save": "morph/d-v0",
+                               "root": str(tmp_path)})
+    saved = tiny_config(dataset={"episodes": 2, "id": "morph/d-v0", "root": str(tmp_path)})
     sd = [torch.load(il.train("bc", cfg, tmp_path / str(k), seed=3, expert=expert,
-                              progress=False), weights_only=True)["state_dict"] for k in range(2)]
+                              progress=False), weights_only=True)["state_dict"]
+          for k, cfg in enumerate((rec, saved))]
     assert all(torch.equal(sd[0][k], sd[1][k]) for k in sd[0])
 
 

@@ -60,32 +60,20 @@ def test_bad_config_key_raises(tmp_path):
 
 
 def test_expert_state_resets_from_a_snapshot_dataset(tmp_path):
+    """PPO trains with a share of its episodes started from a Minari dataset's expert states
+    (the pool itself: tests/test_dataset.py)."""
     import gymnasium as gym
 
     from morph_gym_baselines import dataset as ds
-    from morph_gym_baselines.rl import load_start_states
 
     env = gym.make("MorphEntrance-v0")
-    data = ds.generate_dataset(ds.ScriptedExpert(env), 2, seed=7, env=env, progress=False,
-                               snapshots=True)
-    n = len(data["actions"])
-    assert len(data["states/S"]) == n and len(data["states/steps"]) == n
-    # the snapshot before step t holds the observation the expert acted on
-    first = np.concatenate([[0], np.cumsum(data["episode_lengths"] + 1)[:-1]])
-    obs_rows = np.concatenate([np.arange(f, f + L) for f, L in zip(first,
-                                                                   data["episode_lengths"])])
-    np.testing.assert_array_equal(data["states/obs"], data["observations"][obs_rows])
-    path = ds.save_dataset(data, tmp_path / "states.npz")
-    states = load_start_states(path)
-    assert set(states) >= {"S", "P", "ents", "steps"}
+    ds.generate_dataset(ds.ScriptedExpert(env), 2, seed=7, dataset_id="morph/states-v0", env=env,
+                        root=tmp_path, progress=False, snapshots=True)
     cfg = yaml.safe_load(open("configs/train/ppo_expert_resets.yaml"))
     cfg.update(total_timesteps=256, n_envs=4, eval={"freq": 0})
-    cfg["start_states"]["path"] = str(path)
+    cfg["start_states"].update(dataset="morph/states-v0", root=str(tmp_path))
     cfg["hyperparams"].update(n_steps=64, batch_size=64, n_epochs=1)
     assert train("ppo", cfg, tmp_path / "run", seed=0, progress=False).is_file()
-    with pytest.raises(FileNotFoundError, match="--snapshots"):
-        load_start_states(tmp_path / "nope.npz")
-    ds.save_dataset(ds.generate_dataset(ds.ScriptedExpert(env), 1, seed=7, env=env,
-                                        progress=False), tmp_path / "plain.npz")
-    with pytest.raises(ValueError, match="snapshots"):
-        load_start_states(tmp_path / "plain.npz")
+    cfg["start_states"]["path"] = "x.npz"
+    with pytest.raises(ValueError, match="start_states.path"):
+        train("ppo", cfg, tmp_path / "bad", seed=0, progress=False)

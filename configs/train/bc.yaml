@@ -4,11 +4,13 @@
 # benchmark holds out 10000..10499.
 expert: nmpc                  # nmpc (morph_gym.nmpc.NMPCPolicy) | scripted (PD controller, tests)
 env: {}                       # gym.make("MorphEntrance-v0", **env), e.g. {overrides: {...}}
-dataset:
-  path: data/il/rti_dart_*.npz    # file or glob of pieces (joined by seed); recorded if none
-  episodes: 400               # expert episodes (seeds seed .. seed + episodes - 1)
-  seed: 0
-  save: null                  # where to write a freshly recorded dataset (default: path)
+dataset:                      # Minari datasets (morph_gym_baselines.dataset)
+  id: [morph/rti-dart-0-v0, morph/rti-dart-200-v0]   # ids (joined in this order) or local folders
+  root: data/minari           # the folder holding the ids (as MINARI_DATASETS_PATH); null: that
+                              # variable, else ~/.minari/datasets
+  episodes: 400               # the first 400 episodes of the ids
+  seed: 0                     # without an id: record `episodes` expert episodes from this seed
+  save: null                  # without an id: the Minari id to write that recording to
 network:
   hidden: [256, 256, 256]
   activation: tanh            # tanh | relu | elu

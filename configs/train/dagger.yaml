@@ -8,14 +8,15 @@
 # - network 3x128: 8 us per compiled pass; the 3x256 network's weights (560 kB) do not fit this
 #   CPU's 512 kB L2 cache (~20 us per pass); 2x256 was tried too (docs/imitation.md);
 # - the initial data adds the states the 12-network DAgger ensemble visits, labelled by the
-#   expert (`morph-gym dataset --episodes 400 --seed 2000 --behaviour
-#   dagger:checkpoints/dagger_12net --output data/il/rti_ens12_2000.npz`);
+#   expert (`MINARI_DATASETS_PATH=data/minari morph-gym dataset --episodes 400 --seed 2000
+#   --behaviour dagger:checkpoints/dagger_12net --dataset-id morph/rti-ens12-2000-v0`);
 # - more DAgger episodes (10 x 80) and one network at the end (ensemble_last: 1).
 # Every training seed is < 10000: the benchmark holds out 10000..10499, validation is 9000.. .
 expert: nmpc
 env: {}
 dataset:
-  path: data/il/rti_*.npz       # rti_dart_0, rti_dart_200 (DART) and rti_ens12_2000
+  id: [morph/rti-dart-0-v0, morph/rti-dart-200-v0, morph/rti-ens12-2000-v0]   # DART + ensemble
+  root: data/minari
   episodes: 800
   seed: 0
   save: null
@@ -41,5 +42,5 @@ dagger:
   epochs_per_iteration: 30
   beta: {schedule: exponential, start: 0.5, decay: 0.5}
   fallback: {enabled: true, max_deviation: 0.6, min_clearance: 0.03}
-  save_data: null
+  save_data: null               # a Minari id: also write the relabelled DAgger episodes
   ensemble_last: 1

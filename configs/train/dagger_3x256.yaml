@@ -1,5 +1,5 @@
-# DAgger on the NMPC expert with 3x256 networks and snapshot ensembles (session 2; the published
-# DAgger policy is now configs/train/dagger.yaml's single 3x128 network).
+# DAgger on the NMPC expert with 3x256 networks and snapshot ensembles (the published DAgger
+# policy is configs/train/dagger.yaml's single 3x128 network).
 # `morph-gym train dagger --config configs/train/dagger_3x256.yaml`
 # (morph_gym_baselines.imitation.train("dagger", cfg, out_dir, seed)). Iteration 0 is BC on the expert
 # dataset (shared with bc.yaml, so it is recorded once); iterations 1.. roll out the
@@ -7,12 +7,13 @@
 # Every training seed is < 10000: the benchmark holds out 10000..10499.
 # This file with --seed 0 reproduces checkpoints/dagger_3net/dagger.pt; checkpoints/dagger_12net/dagger.pt
 # is the ensemble of its runs with seeds 0..3 (docs/imitation.md). Expert: the RTI NMPC;
-# dataset: `morph-gym dataset --episodes 200 --seed 0 --noise 0.05 --output
-# data/il/rti_dart_0.npz` and `--seed 200 --noise 0.1 --output data/il/rti_dart_200.npz`).
+# dataset: `MINARI_DATASETS_PATH=data/minari morph-gym dataset --episodes 200 --seed 0 --noise 0.05
+# --dataset-id morph/rti-dart-0-v0` and `--seed 200 --noise 0.1 --dataset-id morph/rti-dart-200-v0`).
 expert: nmpc
 env: {}
-dataset:
-  path: data/il/rti_dart_*.npz    # the same expert data as bc.yaml (DART-noised rollouts)
+dataset:                      # the same expert data as bc.yaml (DART-noised rollouts)
+  id: [morph/rti-dart-0-v0, morph/rti-dart-200-v0]
+  root: data/minari
   episodes: 400
   seed: 0
   save: null
@@ -44,5 +45,5 @@ dagger:
     enabled: true
     max_deviation: 0.6        # |a_learner - a_expert|_inf > this (action units), or
     min_clearance: 0.03       # the last step's clearance to a wall < this (m)
-  save_data: null             # npz file for the aggregate (observations, expert labels)
+  save_data: null             # a Minari id: also write the relabelled DAgger episodes
   ensemble_last: 3            # the saved policy averages the networks of the last 3 iterations

@@ -3,8 +3,9 @@
 # approach, the fold and the passage from the first update on, not only after learning to get
 # there. Everything else is configs/train/ppo.yaml (curriculum included); evaluation always starts
 # from the scenarios' real starts.
-# Start states: `morph-gym dataset --episodes 200 --seed 4000 --snapshots
-#   --output data/rl/expert_states_4000.npz` (the expert's full simulator state before every step).
+# Start states: `MINARI_DATASETS_PATH=data/rl morph-gym dataset --episodes 200 --seed 4000
+#   --snapshots --dataset-id morph/nmpc-states-4000-v0` (a Minari dataset with the expert's full
+#   simulator state at every step).
 # `morph-gym train ppo --config configs/train/ppo_expert_resets.yaml --seed 0`
 algo: ppo
 torch_threads: 1
@@ -26,6 +27,6 @@ hyperparams:
   max_grad_norm: 0.5
 normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0, gamma: 0.99}
 curriculum: {start: 0.0, end: 1.0, fraction: 0.8}
-start_states: {path: data/rl/expert_states_4000.npz, probability: 0.5}
+start_states: {dataset: morph/nmpc-states-4000-v0, root: data/rl, probability: 0.5}
 eval: {freq: 100000, episodes: 50, seed: 5000, difficulty: 1.0}
 env: {}
