@@ -67,11 +67,16 @@ from tqdm.auto import tqdm
 import morph_gym
 from morph_gym.core import command_to_action
 from morph_gym.layout import INFO, OBS, OBS_DIM
-from morph_gym_baselines.minari_storage import FORMAT
+from morph_gym_baselines.minari_storage import FORMAT as COMPACT_FORMAT
+
+# New datasets use Minari's own HDF5 storage (opens with plain ``minari.load_dataset``, extra
+# ``minari[hdf5]``); the committed training data uses the compact zip-lzma storage registered by
+# this package (5x smaller on disk).
+FORMAT = "hdf5"
 
 __all__ = ["ScriptedExpert", "make_expert", "record_episodes", "episode_buffer", "create_dataset",
            "generate_dataset", "dataset_exists", "open_dataset", "summary", "episode_seeds",
-           "transitions", "outcomes", "episode_outcome", "convert", "main", "FORMAT",
+           "transitions", "outcomes", "episode_outcome", "convert", "main", "FORMAT", "COMPACT_FORMAT",
            "TRAINING_SEED_LIMIT"]
 
 TRAINING_SEED_LIMIT = 10_000        # the benchmark's held-out seeds start here
@@ -521,7 +526,7 @@ _NPZ_FIELDS = ("observations", "actions", "rewards", "terminations", "truncation
 
 def convert(npz: str | Path, dataset_id: str, root: str | Path | None = None,
             env_id: str | None = None, progress: bool = True,
-            data_format: str = FORMAT) -> MinariDataset:
+            data_format: str = COMPACT_FORMAT) -> MinariDataset:
     """The Minari dataset ``dataset_id`` holding the episodes of an ``.npz`` of the earlier
     format (``actions``: the expert's labels, ``executed_actions``: what the env executed, when
     they differ; ``infos/<key>``, ``states/<array>``, JSON ``metadata``).
@@ -640,8 +645,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="also record the simulator state at every observation (start states "
                          "for expert-state resets in RL)")
     ap.add_argument("--data-format", default=FORMAT,
-                    help=f"Minari storage format (default {FORMAT}; hdf5 and arrow need Minari's "
-                         "extras)")
+                    help=f"Minari storage format (default {FORMAT}, Minari's own; "
+                         f"{COMPACT_FORMAT}: this package's compact storage, 5x smaller)")
     args = ap.parse_args(argv)
     if args.seed + args.episodes > TRAINING_SEED_LIMIT:
         print(f"warning: seeds {args.seed}..{args.seed + args.episodes - 1} overlap the "

@@ -9,6 +9,9 @@ NMPC, a few episodes each.
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import gymnasium as gym
@@ -55,7 +58,14 @@ def test_cli_writes_a_minari_dataset_that_round_trips(datasets_path, capsys):
     assert (datasets_path / "morph" / "demo-v0" / "data" / "metadata.json").is_file()
     data = minari.load_dataset("morph/demo-v0")
     assert data.total_episodes == 2 and ds.episode_seeds(data) == [5, 6]
-    assert data.storage.metadata["data_format"] == minari_storage.FORMAT
+    assert data.storage.metadata["data_format"] == ds.FORMAT == "hdf5"
+    # Minari's own format: a process that never imports this project opens it
+    check = ("import minari; d = minari.load_dataset('morph/demo-v0'); "
+             "print(d.total_episodes, d.recover_environment().spec.id)")
+    out = subprocess.run([sys.executable, "-c", check], capture_output=True, text=True,
+                         timeout=120, env={**os.environ, "MINARI_DATASETS_PATH": str(datasets_path)})
+    assert out.returncode == 0, out.stderr[-1500:]
+    assert out.stdout.split() == ["2", "MorphEntrance-v0"]
     env = data.recover_environment()
     expert = ds.ScriptedExpert(env)
     steps = 0
@@ -171,7 +181,7 @@ def test_storage_round_trip_append_and_bad_input(tmp_path, env):
                              truncations=[False] * (n - 1) + [True], infos=infos)
 
     data = ds.create_dataset("morph/raw-v0", [episode(1, 3), episode(2, 5)], env,
-                             {"note": "test"}, root=tmp_path)
+                             {"note": "test"}, root=tmp_path, data_format=ds.COMPACT_FORMAT)
     data.update_dataset_from_buffer([episode(3, 1)])
     back = ds.open_dataset(tmp_path / "morph" / "raw-v0")          # a local folder
     assert back.total_episodes == 3 and back.total_steps == 9
