@@ -1,7 +1,9 @@
-# The default expert: the paper's NMPC with the exact geometry constraint (issue 3, req. 3).
+# The default expert: the paper's NMPC cost with the exact geometry constraint (docs/nmpc.md).
+# This file sets every NMPC key, solver options included (the code has no defaults of its own);
+# other files state only their differences (`extends: exact.yaml`, e.g. paper.yaml).
 # Physical constants (gravity, drag, time constants, arm geometry, actuator limits) are NOT here:
 # they come from the env's EnvConfig (configs/env/default.yaml). Load with
-# `NMPCPolicy.from_config("configs/nmpc/paper.yaml", env)`; keyword overrides win over this file.
+# `NMPCPolicy(env)` or `load_nmpc_config()`; keyword overrides win over this file.
 formulation: exact           # exact: every body corner and arm tip inside the opening while in the slab
 solver: rti                  # rti (SQP real-time iteration, HPIPM) | fatrop | ipopt | panoc (alpaqa);
                              #   rti is the fastest correct one (docs/nmpc.md)
@@ -19,7 +21,7 @@ weights:
 paper:               # settings of the paper formulation (unused here)
   d_safe: 0.3                # m: the width constraint acts inside this ball around the centre
   tighten: 0.0               # m: shrink the hole radius / half sizes and the width limit [choice]
-  normalise: true            # scale every [h]_+ factor to ~1 inside the wall (Known facts, issue 3)
+  normalise: true            # scale every [h]_+ factor to ~1 inside the wall (the literal products are ~1e-5)
   penalty: 2000.0            # weight of the squared products in the penalty form
   fold_distance: 0.0         # m: >0 folds u_r's arms ahead of a passable opening (remedy for the
                              #    parking local minimum; 0 = the paper's u_r, always X)
@@ -32,7 +34,7 @@ exact:
   margin_max: 0.03           #   the H cross-section it is), at most margin_max m, on top
   slab_margin: 0.1           # m: the constraint acts this far in front of/behind the wall, >= the
                              #    distance a point moves in one sample, so no sample pair skips it
-  funnel_gain: 100.0
+  funnel_gain: 100.0         # 1/m: outside that band the allowed opening grows by gain * d^2
   fold_distance: 1.5         # m: within this distance of a narrower opening the arm reference
                              #    u_r moves from X to the fold that fits it (paper: always X)
   fold_margin: 0.06          # m: that fold leaves this much room on each side (an opening the X
@@ -43,18 +45,24 @@ exact:
   hold_gap: 0.1              #    a hold point this far outside the constraint band, in front of it
   multistart: false          # also try a folded, centred guess through a passable opening when
                              #    the plan stops in front of it (the parking local minimum)
-  guess_speed: 1.0           # m/s along that guess         # 1/m: outside that band the allowed opening grows by gain * d^2
+  guess_speed: 1.0           # m/s along that guess
 
-solver_options:
-  ipopt: {max_iter: 100, tol: 1.0e-4, acceptable_tol: 1.0e-2}
+solver_options:              # one section per backend; each key is read by that backend
+  ipopt: {max_iter: 100, tol: 1.0e-4, acceptable_tol: 1.0e-2, acceptable_iter: 3, mu_init: 1.0e-2,
+          mu_strategy: adaptive, linear_solver: mumps,
+          warm_start_bound_push: 1.0e-6, warm_start_mult_bound_push: 1.0e-6}
   fatrop: {max_iter: 100, tol: 1.0e-4, mu_init: 1.0e-3}   # mu_init: 27 -> 19 iterations a step
-  panoc: {tolerance: 1.0e-3, max_iter: 2000, alm_max_iter: 20, initial_penalty: 1.0e4,
-          lbfgs_memory: 20, symbolic: sx}   # sx: unrolled (slow compile, fast run) | mx
-  # rti: one QP per step (sqp_iter), up to cold_iter on a cold start; HPIPM mode/tol/iter_max;
+  panoc: {tolerance: 1.0e-3, dual_tolerance: 1.0e-3, max_iter: 2000, alm_max_iter: 20,
+          initial_penalty: 1.0e+4, lbfgs_memory: 20,
+          symbolic: sx}              # sx: unrolled (slow compile, fast run) | mx
+  # rti: one QP per step (sqp_iter), up to cold_iter on a cold start, stopping once a step is
+  # below step_tol; HPIPM mode/tol/iter_max/mu0, qp_warm_start (0 off, 1 primal, 2 primal-dual);
   # geometry rows with more than `screen` m of room at the linearisation point are left out;
+  # regularization is added to the QP Hessian's diagonal;
   # soft/soft2: linear/quadratic weights of the geometry rows' slacks (0 = hard constraints)
   rti: {sqp_iter: 1, cold_iter: 3, step_tol: 1.0e-4, mode: speed_abs, tol: 1.0e-3, iter_max: 50,
-        mu0: 100.0, screen: 0.5, regularization: 1.0e-6, soft: 100.0, soft2: 100.0}
+        mu0: 100.0, qp_warm_start: 0, screen: 0.5, regularization: 1.0e-6, soft: 100.0,
+        soft2: 100.0}
 
 timeout: 1.0                 # s per solve; a slower or failed solve falls back to the shifted plan
 warm_start: true             # from the previous plan, shifted one step

@@ -3,6 +3,10 @@
 Only controller settings live here (formulation, solver, horizon, weights, solver options). Every
 physical constant (gravity, drag, attitude lag, arm geometry, actuator limits) comes from the env's
 :class:`~morph_gym.params.EnvConfig`, so the controller and the simulator share one model.
+
+Every value, solver options included, is set in ``configs/nmpc/exact.yaml`` (the base of every
+NMPC config); another file states only its differences (``extends: exact.yaml``). Loading and
+merging follow :mod:`morph_gym.config`: an unknown key raises naming its dotted path.
 """
 
 from __future__ import annotations
@@ -13,39 +17,55 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Literal, Mapping
 
-import yaml
+from morph_gym.config import deep_merge, load_layered
 
-__all__ = ["NMPCConfig", "load_nmpc_config", "nmpc_config_path", "FORMULATIONS", "SOLVERS"]
+__all__ = ["NMPCConfig", "load_nmpc_config", "nmpc_config_path", "backend_options",
+           "FORMULATIONS", "SOLVERS", "OPTION_TYPES", "UNSUPPORTED"]
 
 FORMULATIONS = ("paper", "exact")
 SOLVERS = ("ipopt", "fatrop", "panoc", "rti")
 
+# The options each backend reads and their types. Their values live only in the YAML files.
+OPTION_TYPES: dict[str, dict[str, type]] = {
+    "ipopt": {"max_iter": int, "tol": float, "acceptable_tol": float, "acceptable_iter": int,
+              "mu_init": float, "mu_strategy": str, "linear_solver": str,
+              "warm_start_bound_push": float, "warm_start_mult_bound_push": float},
+    "fatrop": {"max_iter": int, "tol": float, "mu_init": float},
+    "panoc": {"tolerance": float, "dual_tolerance": float, "max_iter": int, "alm_max_iter": int,
+              "initial_penalty": float, "lbfgs_memory": int, "symbolic": str},
+    "rti": {"sqp_iter": int, "cold_iter": int, "step_tol": float, "mode": str, "tol": float,
+            "iter_max": int, "mu0": float, "qp_warm_start": int, "screen": float,
+            "regularization": float, "soft": float, "soft2": float},
+}
+
+# (formulation, solver) pairs that do not fly the paper scenarios, and why (docs/nmpc.md,
+# "Formulation x solver").
+UNSUPPORTED: dict[tuple[str, str], str] = {}
+
+_WHAT = "NMPC config"
+_KEYS = ("formulation", "solver", "horizon", "ts", "weights", "paper", "exact", "solver_options",
+         "timeout", "warm_start", "warm_start_duals", "codegen", "accept_feasible",
+         "feasibility_tol")
+
 
 def nmpc_config_path(name: str = "exact") -> Path:
     """Path of a packaged NMPC config (``configs/nmpc/<name>.yaml``)."""
-    return Path(str(resources.files("morph_gym.configs").joinpath("nmpc", f"{name}.yaml")))
+    stem = name[:-5] if name.endswith(".yaml") else name
+    return Path(str(resources.files("morph_gym.configs").joinpath("nmpc", f"{stem}.yaml")))
 
 
-def _merge(base: dict[str, Any], over: Mapping[str, Any], where: str = "") -> dict[str, Any]:
-    out = copy.deepcopy(base)
-    for k, v in over.items():
-        key = f"{where}{k}"
-        if k not in out:
-            raise ValueError(f"{key}: unknown NMPC config key (expected one of {sorted(out)})")
-        if isinstance(out[k], dict) and k != "solver_options":
-            if not isinstance(v, Mapping):
-                raise ValueError(f"{key}: expected a mapping, got {v!r}")
-            out[k] = _merge(out[k], v, key + ".")
-        elif k == "solver_options":
-            if not isinstance(v, Mapping):
-                raise ValueError(f"{key}: expected a mapping, got {v!r}")
-            for s, opts in v.items():
-                if s not in SOLVERS:
-                    raise ValueError(f"{key}.{s}: unknown solver (expected one of {SOLVERS})")
-                out[k][s] = {**out[k].get(s, {}), **dict(opts or {})}
-        else:
-            out[k] = copy.deepcopy(v)
-    return out
+def _resolve(name: str | Path, here: Path | None = None) -> Path:
+    """An NMPC config by path (relative to ``here`` for ``extends``) or packaged name."""
+    p = Path(name)
+    if here is not None and not p.is_absolute() and (here / p).is_file():
+        return here / p
+    if p.is_file():
+        return p
+    if p.parent == Path(".") and p.suffix in ("", ".yaml"):
+        packaged = nmpc_config_path(str(p))
+        if packaged.is_file():
+            return packaged
+    raise ValueError(f"config: no such NMPC config {name}")
 
 
 def _weights(d: Mapping[str, Any]) -> dict[str, Any]:
@@ -59,6 +79,54 @@ def _weights(d: Mapping[str, Any]) -> dict[str, Any]:
         if set(d[k]) != {"roll", "pitch", "thrust", "arms"}:
             raise ValueError(f"weights.{k}: expected keys roll, pitch, thrust, arms")
     return d
+
+
+def _option(solver: str, key: str, value: Any) -> Any:
+    """``value`` checked against :data:`OPTION_TYPES` (an int is a valid float)."""
+    kind = OPTION_TYPES[solver][key]
+    where = f"solver_options.{solver}.{key}"
+    if kind is str:
+        if not isinstance(value, str):
+            raise ValueError(f"{where}: expected a string, got {value!r}")
+        return value
+    if isinstance(value, str):
+        hint = " (YAML reads 1.0e4 as a string: write 1.0e+4)" if "e" in value.lower() else ""
+        raise ValueError(f"{where}: expected a number, got the string {value!r}{hint}")
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{where}: expected a number, got {value!r}")
+    if kind is int and int(value) != value:
+        raise ValueError(f"{where}: expected an integer, got {value!r}")
+    return kind(value)
+
+
+def _solver_options(d: Mapping[str, Any], solver: str) -> dict[str, dict[str, Any]]:
+    """Every section checked: known solvers, known keys, the right types; the selected solver's
+    section complete (the backends have no defaults of their own)."""
+    if not isinstance(d, Mapping):
+        raise ValueError(f"solver_options: expected a mapping, got {d!r}")
+    out = {}
+    for s, opts in d.items():
+        if s not in OPTION_TYPES:
+            raise ValueError(f"solver_options.{s}: unknown solver (expected one of {SOLVERS})")
+        if not isinstance(opts, Mapping):
+            raise ValueError(f"solver_options.{s}: expected a mapping, got {opts!r}")
+        for k in opts:
+            if k not in OPTION_TYPES[s]:
+                raise ValueError(f"solver_options.{s}.{k}: unknown option (the {s} backend reads "
+                                 f"{sorted(OPTION_TYPES[s])})")
+        out[s] = {k: _option(s, k, v) for k, v in opts.items()}
+    missing = sorted(set(OPTION_TYPES[solver]) - set(out.get(solver, {})))
+    if missing:
+        raise ValueError(f"solver_options.{solver}: missing {missing} (every option is set in "
+                         f"configs/nmpc/exact.yaml)")
+    return out
+
+
+def backend_options(cfg: "NMPCConfig", solver: str) -> dict[str, Any]:
+    """The options of ``solver`` in ``cfg``, checked again where a backend is built (a config
+    made without :meth:`NMPCConfig.from_dict` is checked too): ``ValueError`` naming
+    ``solver_options.<solver>.<key>`` on a missing, unknown or ill-typed option."""
+    return _solver_options({solver: cfg.solver_options.get(solver, {})}, solver)[solver]
 
 
 @dataclass(frozen=True)
@@ -83,25 +151,36 @@ class NMPCConfig:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], source: str = "") -> "NMPCConfig":
+        """Validate a complete mapping (as :func:`load_nmpc_config` builds it)."""
+        missing = [k for k in _KEYS if k not in d]
+        if missing:
+            raise ValueError(f"{_WHAT}: missing keys {missing}")
+        unknown = sorted(set(d) - set(_KEYS))
+        if unknown:
+            raise ValueError(f"{unknown[0]}: unknown key (expected one of {sorted(_KEYS)})")
         if d["formulation"] not in FORMULATIONS:
             raise ValueError(f"formulation: expected one of {FORMULATIONS}, "
                              f"got {d['formulation']!r}")
         if d["solver"] not in SOLVERS:
             raise ValueError(f"solver: expected one of {SOLVERS}, got {d['solver']!r}")
+        why = UNSUPPORTED.get((d["formulation"], d["solver"]))
+        if why:
+            raise ValueError(f"solver: {d['solver']} with the {d['formulation']} formulation is "
+                             f"not supported: {why}")
         n = d["horizon"]
         if isinstance(n, bool) or int(n) != n or n < 2:
             raise ValueError(f"horizon: expected an integer >= 2, got {n!r}")
         ts = float(d["ts"])
         if not ts > 0:
             raise ValueError(f"ts: must be positive, got {ts}")
-        room = float(d["exact"].get("margin_room", 0.0))
+        room = float(d["exact"]["margin_room"])
         if not 0.0 <= room < 1.0:
             raise ValueError(f"exact.margin_room: must be in [0, 1), got {room}")
         if not float(d["timeout"]) > 0:
             raise ValueError(f"timeout: must be positive, got {d['timeout']}")
         return cls(formulation=d["formulation"], solver=d["solver"], horizon=int(n), ts=ts,
                    weights=_weights(d["weights"]), paper=dict(d["paper"]), exact=dict(d["exact"]),
-                   solver_options={k: dict(v) for k, v in d["solver_options"].items()},
+                   solver_options=_solver_options(d["solver_options"], d["solver"]),
                    timeout=float(d["timeout"]), warm_start=bool(d["warm_start"]),
                    warm_start_duals=bool(d["warm_start_duals"]),
                    accept_feasible=bool(d["accept_feasible"]),
@@ -118,31 +197,41 @@ class NMPCConfig:
                 "feasibility_tol": self.feasibility_tol}
 
     def replace(self, **overrides: Any) -> "NMPCConfig":
-        """A copy with (nested) overrides, e.g. ``cfg.replace(solver="ipopt")``."""
-        return NMPCConfig.from_dict(_merge(self.to_dict(), overrides), source=self.source)
+        """A copy with (nested, strictly merged) overrides, e.g. ``cfg.replace(solver="ipopt")``;
+        ``formulation`` here is one key like any other (see :func:`load_nmpc_config`)."""
+        return NMPCConfig.from_dict(deep_merge(self.to_dict(), overrides), source=self.source)
 
     @property
     def options(self) -> dict[str, Any]:
-        """Options of the selected solver."""
-        return dict(self.solver_options.get(self.solver, {}))
+        """Options of the selected solver (complete and type-checked)."""
+        return dict(self.solver_options[self.solver])
 
 
 def load_nmpc_config(path: str | Path | None = None, **overrides: Any) -> NMPCConfig:
-    """Load the default (``exact.yaml``), merge a (partial) YAML file over it, then overrides."""
+    """Load an :class:`NMPCConfig`: ``configs/nmpc/exact.yaml`` (every key), then ``path`` (a
+    YAML file or a packaged name such as ``"paper"``, with its ``extends:`` chain) merged over it,
+    then the keyword overrides.
+
+    Without ``path``, ``formulation="paper"`` selects the packaged file of that formulation
+    (``configs/nmpc/paper.yaml``) and the other overrides merge on top of it; with ``path``,
+    ``formulation`` is an override like any other key.
+    """
     base = nmpc_config_path("exact")
-    with open(base) as fh:
-        data = yaml.safe_load(fh)
+    data = load_layered(base, _WHAT, resolve=_resolve)
     source = str(base)
+    if path is None and "formulation" in overrides:
+        form = overrides["formulation"]
+        if form not in FORMULATIONS:
+            raise ValueError(f"formulation: expected one of {FORMULATIONS}, got {form!r}")
+        path = form
     if path is not None:
-        p = Path(path)
-        if not p.is_file() and not p.suffix:
-            p = nmpc_config_path(str(path))        # a packaged name: "paper", "exact"
-        if not p.is_file():
-            raise ValueError(f"config: no such NMPC config {path}")
-        with open(p) as fh:
-            user = yaml.safe_load(fh) or {}
-        data = _merge(data, user)
+        p = _resolve(path)
+        layered = load_layered(p, _WHAT, resolve=_resolve)
+        try:
+            data = deep_merge(data, layered)
+        except ValueError as e:
+            raise ValueError(f"{_WHAT}: {p}: {e}") from None
         source = str(p)
     if overrides:
-        data = _merge(data, overrides)
+        data = deep_merge(data, overrides)
     return NMPCConfig.from_dict(data, source=source)

@@ -1,4 +1,5 @@
-"""Solver backends for the NMPC: CasADi IPOPT / fatrop on multiple shooting, alpaqa PANOC (ALM).
+"""Solver backends for the NMPC: SQP real-time iteration (HPIPM), CasADi IPOPT / fatrop on multiple
+shooting, alpaqa PANOC (ALM).
 
 All of them solve the same :class:`~morph_gym.nmpc.model.OCP` and share one interface::
 
@@ -6,7 +7,9 @@ All of them solve the same :class:`~morph_gym.nmpc.model.OCP` and share one inte
     result = backend.solve(x0, ps, guess)        # guess: (X (N+1, 15), U (N, 7), duals) or None
 
 Compiled code is cached on disk by content (see :mod:`morph_gym.cache`): a second start with
-the same problem loads a shared library instead of compiling.
+the same problem loads a shared library instead of compiling. Every option a backend reads comes
+from ``cfg.solver_options[<solver>]`` (set in ``configs/nmpc/exact.yaml``; no defaults in code), and
+a missing, unknown or ill-typed option raises ``ValueError`` when the backend is built.
 """
 
 from __future__ import annotations
@@ -22,8 +25,8 @@ import numpy as np
 
 from morph_gym.cache import (alpaqa_cache_env, compile_lock, content_key, cpu_model,
                              shared_library)
-from morph_gym.nmpc.config import NMPCConfig
-from morph_gym.nmpc.model import NPS, NU, NX, OCP
+from morph_gym.nmpc.config import NMPCConfig, backend_options
+from morph_gym.nmpc.model import NMPC_RATE, NPS, NU, NX, OCP
 
 __all__ = ["SolveResult", "Backend", "MultipleShooting", "PanocBackend", "RTIBackend",
            "make_backend"]
@@ -118,7 +121,7 @@ def _ms_nlp(ocp: OCP):
 
 def _shift_maps(N: int, nG: int) -> tuple[np.ndarray, np.ndarray]:
     """Index maps that shift the multipliers of constraints (g) and bounds (x) by one stage."""
-    nr = 6
+    nr = NMPC_RATE.dim
     starts, k0 = [], 0
     for k in range(N):
         size = NX + nr + (nG if k >= 1 else 0)
@@ -155,26 +158,15 @@ class MultipleShooting(Backend):
         nG = ocp.G.size1_out(0) if ocp.G is not None else 0
         self.gmap, self.xmap = _shift_maps(ocp.N, nG)
         assert self.gmap.size == self.lbg.size and self.xmap.size == self.nw
-        opts = dict(cfg.solver_options.get(solver, {}))
+        o = backend_options(cfg, solver)
         self.timeout = cfg.timeout
         if solver == "ipopt":
-            ip = {"print_level": 0, "sb": "yes", "max_iter": int(opts.pop("max_iter", 100)),
-                  "tol": float(opts.pop("tol", 1e-4)),
-                  "acceptable_tol": float(opts.pop("acceptable_tol", 1e-2)),
-                  "acceptable_iter": int(opts.pop("acceptable_iter", 3)),
-                  "max_cpu_time": float(cfg.timeout),
-                  "warm_start_init_point": "yes", "warm_start_bound_push": 1e-6,
-                  "warm_start_mult_bound_push": 1e-6, "mu_init": float(opts.pop("mu_init", 1e-2)),
-                  "mu_strategy": str(opts.pop("mu_strategy", "adaptive")),
-                  "linear_solver": str(opts.pop("linear_solver", "mumps"))}
-            ip.update(opts)
+            ip = {"print_level": 0, "sb": "yes", "max_cpu_time": float(cfg.timeout),
+                  "warm_start_init_point": "yes", **o}
             sopts = {"ipopt": ip, "print_time": False, "error_on_fail": False}
         else:
-            fo = {"print_level": 0, "max_iter": int(opts.pop("max_iter", 100)),
-                  "tol": float(opts.pop("tol", 1e-4))}
-            fo.update(opts)
-            sopts = {"fatrop": fo, "structure_detection": "auto", "equality": eq,
-                     "print_time": False, "error_on_fail": False}
+            sopts = {"fatrop": {"print_level": 0, **o}, "structure_detection": "auto",
+                     "equality": eq, "print_time": False, "error_on_fail": False}
         self.sopts = sopts
         self.accept_feasible = cfg.accept_feasible
         self.feas_tol = cfg.feasibility_tol
@@ -268,8 +260,11 @@ class PanocBackend(Backend):
 
         t0 = time.perf_counter()
         N = ocp.N
-        o = dict(cfg.solver_options.get("panoc", {}))
-        sym = ca.SX if str(o.get("symbolic", "sx")).lower() == "sx" else ca.MX
+        o = backend_options(cfg, "panoc")
+        if o["symbolic"] not in ("sx", "mx"):
+            raise ValueError(f"solver_options.panoc.symbolic: expected sx or mx, "
+                             f"got {o['symbolic']!r}")
+        sym = ca.SX if o["symbolic"] == "sx" else ca.MX
         U = sym.sym("U", NU, N)
         p = sym.sym("p", NX + NPS)
         x0, ps = p[:NX], p[NX:]
@@ -307,15 +302,13 @@ class PanocBackend(Backend):
                 _log(f"panoc: building the {ocp.formulation} problem (alpaqa compiles once and "
                      f"caches it in {d}) ...")
             self.problem = prob.compile(sym=sym.sym)
-        tol = float(o.get("tolerance", 1e-3))
         self.panoc = alpaqa.PANOCSolver(
-            {"stop_crit": alpaqa.FPRNorm, "max_iter": int(o.get("max_iter", 2000)),
+            {"stop_crit": alpaqa.FPRNorm, "max_iter": o["max_iter"],
              "max_time": float(cfg.timeout)},
-            alpaqa.LBFGSDirection({"memory": int(o.get("lbfgs_memory", 20))}))
-        self.almp = {"tolerance": tol, "dual_tolerance": float(o.get("dual_tolerance", tol)),
-                     "initial_penalty": float(o.get("initial_penalty", 1e4)),
-                     "max_iter": int(o.get("alm_max_iter", 20)), "max_time": float(cfg.timeout),
-                     "print_interval": 0}
+            alpaqa.LBFGSDirection({"memory": o["lbfgs_memory"]}))
+        self.almp = {"tolerance": o["tolerance"], "dual_tolerance": o["dual_tolerance"],
+                     "initial_penalty": o["initial_penalty"], "max_iter": o["alm_max_iter"],
+                     "max_time": float(cfg.timeout), "print_interval": 0}
         self.solver_alm = alpaqa.ALMSolver(self.almp, self.panoc)
         self.build_seconds = time.perf_counter() - t0
         self.compiled = None          # alpaqa decides (and prints) whether its cache had it
@@ -372,17 +365,15 @@ class RTIBackend(Backend):
 
         t0 = time.perf_counter()
         N = ocp.N
-        o = dict(cfg.solver_options.get("rti", {}))
-        self.sqp_iter = int(o.get("sqp_iter", 1))
-        self.cold_iter = int(o.get("cold_iter", 3))
-        self.step_tol = float(o.get("step_tol", 1e-4))
-        self.screen = float(o.get("screen", 0.5))
+        o = backend_options(cfg, "rti")
+        self.sqp_iter, self.cold_iter = o["sqp_iter"], o["cold_iter"]
+        self.step_tol, self.screen = o["step_tol"], o["screen"]
         self.timeout = cfg.timeout
-        reg = float(o.get("regularization", 1e-6))
+        reg = o["regularization"]
         nr = len(ocp.rate_bound)
         self.nG = ocp.G.size1_out(0) if ocp.G is not None else 0
         self.nr, self.ng = nr, nr + self.nG
-        mode = str(o.get("mode", "speed_abs"))
+        mode = o["mode"]
         if mode not in _HPIPM_MODES:
             raise ValueError(f"solver_options.rti.mode: expected one of {sorted(_HPIPM_MODES)}, "
                              f"got {mode!r}")
@@ -416,8 +407,7 @@ class RTIBackend(Backend):
         p = self._ptr
         self.handle = ctypes.c_void_p(lib.morph_rti_create(
             N, NX, NU, nr, self.nG, _HPIPM_MODES[mode],
-            int(o.get("iter_max", 50)), float(o.get("tol", 1e-3)), float(o.get("mu0", 1e2)),
-            int(o.get("warm_start", 0)), float(o.get("soft", 1e2)), float(o.get("soft2", 1e2)),
+            o["iter_max"], o["tol"], o["mu0"], o["qp_warm_start"], o["soft"], o["soft2"],
             p(g_lb), p(g_ub), p(np.asarray(ocp.u_lb, float)),
             p(np.asarray(ocp.u_ub, float))))
         self._dX = np.zeros((N + 1, NX))
