@@ -1,4 +1,4 @@
-"""The NMPC expert on the env's honest checker (issue 3, Tests).
+"""The NMPC expert on the env's honest checker.
 
 The compiled solver is built (or loaded from the on-disk cache) once per module; the closed-loop
 scenario runs are marked ``slow``. Timings are measured by ``python -m morph_gym.nmpc.bench``, not
@@ -7,17 +7,55 @@ asserted here.
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import types
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
 import morph_gym  # noqa: F401  (registers the env ids)
-from morph_gym.layout import OBS
-from morph_gym.nmpc import NMPCPolicy, load_nmpc_config, obs_to_problem
-from morph_gym.nmpc.model import NU, NX, build_ocp
+from morph_gym.config import load_file
+from morph_gym.layout import A_ARMS, A_PITCH, A_ROLL, OBS, STATE
+from morph_gym.nmpc import NMPCConfig, NMPCPolicy, load_nmpc_config, obs_to_problem
+from morph_gym.nmpc import policy as policy_module
+from morph_gym.nmpc.config import OPTION_TYPES, SOLVERS, UNSUPPORTED
+from morph_gym.nmpc.model import NMPC_STATE, NU, NX, build_ocp
 from morph_gym.nmpc.solvers import SolveResult
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# load_nmpc_config("paper").to_dict() as it was when paper.yaml repeated exact.yaml in full, plus
+# the solver options whose values the backends held in code (acceptable_iter, mu_init,
+# mu_strategy, linear_solver and the warm-start pushes of IPOPT, PANOC's dual_tolerance, RTI's
+# qp_warm_start), with the same values; initial_penalty was the string "1.0e4".
+PAPER_CONFIG = {
+    "formulation": "paper", "solver": "fatrop", "horizon": 40, "ts": 0.05,
+    "weights": {"state": [5, 5, 9, 9, 9, 9, 1, 1],
+                "input": {"roll": 5, "pitch": 5, "thrust": 10, "arms": 9},
+                "rate": {"roll": 20, "pitch": 20, "thrust": 20, "arms": 10},
+                "centre": [0, 10, 10], "centre_radius": 1.0},
+    "paper": {"d_safe": 0.3, "tighten": 0.0, "normalise": True, "penalty": 2000.0,
+              "fold_distance": 1.5, "fold_margin": 0.02, "multistart": False},
+    "exact": {"margin": 0.003, "margin_room": 0.3, "margin_max": 0.03, "slab_margin": 0.1,
+              "funnel_gain": 100.0, "fold_distance": 1.5, "fold_margin": 0.06, "unfold_gap": 0.1,
+              "hold_impassable": True, "hold_gap": 0.1, "multistart": False, "guess_speed": 1.0},
+    "solver_options": {
+        "ipopt": {"max_iter": 100, "tol": 1e-4, "acceptable_tol": 1e-2, "acceptable_iter": 3,
+                  "mu_init": 1e-2, "mu_strategy": "adaptive", "linear_solver": "mumps",
+                  "warm_start_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6},
+        "fatrop": {"max_iter": 100, "tol": 1e-4, "mu_init": 1e-3},
+        "panoc": {"tolerance": 1e-3, "dual_tolerance": 1e-3, "max_iter": 2000,
+                  "alm_max_iter": 20, "initial_penalty": 1e4, "lbfgs_memory": 20,
+                  "symbolic": "sx"},
+        "rti": {"sqp_iter": 1, "cold_iter": 3, "step_tol": 1e-4, "mode": "speed_abs",
+                "tol": 1e-3, "iter_max": 50, "mu0": 100.0, "qp_warm_start": 0, "screen": 0.5,
+                "regularization": 1e-6, "soft": 100.0, "soft2": 100.0}},
+    "timeout": 1.0, "warm_start": True, "warm_start_duals": True, "codegen": True,
+    "accept_feasible": True, "feasibility_tol": 1e-6,
+}
 
 
 @pytest.fixture(scope="module")
@@ -62,6 +100,89 @@ def test_config_overrides_and_validation():
         load_nmpc_config(solver="snopt")
 
 
+def test_paper_yaml_states_only_its_differences():
+    raw = load_file(ROOT / "configs" / "nmpc" / "paper.yaml")
+    assert raw["extends"] == "exact.yaml"
+    assert set(raw) == {"extends", "formulation", "solver", "weights", "paper", "exact"}
+    cfg = load_nmpc_config("paper")
+    assert cfg.to_dict() == PAPER_CONFIG
+    assert load_nmpc_config(ROOT / "configs" / "nmpc" / "paper.yaml") == cfg
+
+
+def test_solver_options_are_all_in_yaml():
+    """exact.yaml sets exactly the options each backend reads (the backends have no defaults)."""
+    cfg = load_nmpc_config()
+    assert set(cfg.solver_options) == set(SOLVERS)
+    for s in SOLVERS:
+        assert set(cfg.solver_options[s]) == set(OPTION_TYPES[s]), s
+        for k, v in cfg.solver_options[s].items():
+            assert isinstance(v, OPTION_TYPES[s][k]), (s, k, v)
+
+
+def test_unknown_solver_option_raises_with_its_path(tmp_path):
+    with pytest.raises(ValueError, match=r"solver_options\.rti\.sqp_iterr"):
+        load_nmpc_config(solver_options={"rti": {"sqp_iterr": 2}})
+    with pytest.raises(ValueError, match=r"solver_options\.snopt"):
+        load_nmpc_config(solver_options={"snopt": {}})
+    user = tmp_path / "mine.yaml"
+    user.write_text("extends: paper\nsolver_options:\n  fatrop: {max_iterr: 3}\n")
+    with pytest.raises(ValueError, match=r"mine\.yaml.*solver_options\.fatrop\.max_iterr"):
+        load_nmpc_config(user)
+    user.write_text("extends: paper\nhorizon: 30\n")
+    cfg = load_nmpc_config(user)
+    assert (cfg.formulation, cfg.solver, cfg.horizon) == ("paper", "fatrop", 30)
+    with pytest.raises(ValueError, match=r"solver_options\.panoc\.initial_penalty.*1\.0e\+4"):
+        load_nmpc_config(solver_options={"panoc": {"initial_penalty": "1.0e4"}})
+    with pytest.raises(ValueError, match=r"solver_options\.rti\.iter_max.*integer"):
+        load_nmpc_config(solver_options={"rti": {"iter_max": 2.5}})
+
+
+def test_backend_refuses_missing_or_unknown_options(expert_env):
+    """A config built around the loader (no merge) still cannot hand a backend a default or a
+    typo: the backend checks its options when it is built."""
+    d = load_nmpc_config(horizon=5, codegen=False).to_dict()
+    del d["solver_options"]["rti"]["screen"]
+    with pytest.raises(ValueError, match=r"solver_options\.rti: missing \['screen'\]"):
+        NMPCConfig.from_dict(d)
+    cfg = load_nmpc_config(horizon=5, codegen=False)
+    opts = {**cfg.solver_options, "rti": {**cfg.solver_options["rti"], "sqp_iterr": 2}}
+    bad = dataclasses.replace(cfg, solver_options=opts)
+    with pytest.raises(ValueError, match=r"solver_options\.rti\.sqp_iterr"):
+        NMPCPolicy(expert_env, config=bad, verbose=False)
+
+
+@pytest.fixture
+def no_build(monkeypatch):
+    """NMPCPolicy without building a solver: the config logic alone (a private backend cache, so
+    the stand-in never reaches another test)."""
+    monkeypatch.setattr(policy_module, "_BACKENDS", {})
+
+    def fake_backend(ocp, cfg, verbose=True):
+        return types.SimpleNamespace(ocp=ocp, name=cfg.solver, build_seconds=0.0, compiled=False)
+
+    monkeypatch.setattr(policy_module, "make_backend", fake_backend)
+
+
+def test_formulation_keyword_is_the_packaged_file(expert_env, no_build):
+    paper = NMPCPolicy(expert_env, formulation="paper", verbose=False)
+    assert paper.cfg == NMPCPolicy.from_config("paper", expert_env, verbose=False).cfg
+    assert paper.cfg == load_nmpc_config("paper") and paper.cfg.to_dict() == PAPER_CONFIG
+    # other overrides merge on top of the chosen formulation's file
+    tuned = NMPCPolicy(expert_env, formulation="paper", horizon=30, verbose=False).cfg
+    assert tuned == load_nmpc_config("paper", horizon=30)
+    assert (tuned.solver, tuned.horizon, tuned.weights["centre_radius"]) == ("fatrop", 30, 1.0)
+    assert NMPCPolicy(expert_env, formulation="exact", verbose=False).cfg == load_nmpc_config()
+    with pytest.raises(ValueError, match="formulation"):
+        NMPCPolicy(expert_env, formulation="papr", verbose=False)
+
+
+@pytest.mark.parametrize("pair", sorted(UNSUPPORTED))
+def test_unsupported_pair_refuses_at_construction(expert_env, pair):
+    form, solver = pair
+    with pytest.raises(ValueError, match=rf"{solver} with the {form} formulation.*use"):
+        NMPCPolicy(expert_env, formulation=form, solver=solver, verbose=False)
+
+
 def test_model_matches_simulator(cfg):
     """One RK4 step of the CasADi model equals one env step (same formulas, same constants)."""
     env = gym.make("MorphEntrancePaper-v0", scenario="spherical")
@@ -73,13 +194,15 @@ def test_model_matches_simulator(cfg):
     x0, _ = obs_to_problem(obs, env.unwrapped.cfg, ocp_cfg := load_nmpc_config())
     from morph_gym.core import action_to_command
     u = action_to_command(a, env.unwrapped.cfg)
-    u[1] = np.clip(u[1], -0.1, 0.1)          # the env's per-step rate limit from a level start
-    u[2] = np.clip(u[2], -0.1, 0.1)
-    u[3:] = s0[8:12] + np.clip(u[3:] - s0[8:12], -0.25, 0.25)
+    for i in (A_ROLL, A_PITCH):              # the env's per-step rate limit from a level start
+        u[i] = np.clip(u[i], -0.1, 0.1)
+    arms, pos = STATE["arms"], STATE["position"]
+    u[A_ARMS:] = s0[arms] + np.clip(u[A_ARMS:] - s0[arms], -0.25, 0.25)
     x1 = np.asarray(ocp.F(x0, u)).ravel()
     s1 = env.unwrapped.state
-    assert np.allclose(x1[:3], s1[:3] - s0[:3], atol=1e-9)
-    assert np.allclose(x1[3:12], s1[3:12], atol=1e-9)
+    assert np.allclose(x1[NMPC_STATE["position"]], s1[pos] - s0[pos], atol=1e-9)
+    rest = slice(STATE.start("velocity"), STATE.dim)       # the NMPC state starts with STATE
+    assert np.allclose(x1[rest], s1[rest], atol=1e-9)
     assert ocp_cfg.ts == env.unwrapped.cfg.sim.dt
     env.close()
 

@@ -32,15 +32,54 @@ import numpy as np
 
 from morph_gym.arms import arm_tips, lateral_widths
 from morph_gym.dynamics import attitude_rates, translational_accel
+from morph_gym.layout import ACTION, STATE, Layout
 from morph_gym.nmpc.config import NMPCConfig
 from morph_gym.params import EnvConfig
 
-__all__ = ["NX", "NU", "NPS", "OCP", "build_ocp", "casadi_numpy_mode", "vehicle_points_sym",
-           "NO_ENTRANCE", "PS_GOAL", "PS_CYL", "PS_CENTRE", "PS_A", "PS_B", "PS_HT", "PS_QC",
-           "PS_ARM"]
+__all__ = ["NX", "NU", "NPS", "NMPC_STATE", "NMPC_INPUT", "NMPC_RATE", "NMPC_PARAMS", "OCP",
+           "build_ocp", "casadi_numpy_mode", "vehicle_points_sym", "NO_ENTRANCE",
+           "X_POS", "X_VEL", "X_ATT", "X_ARMS", "X_CMD", "U_THRUST", "U_ROLL", "U_PITCH", "U_ARMS",
+           "R_ARMS", "R_ROLL", "R_PITCH", "PS_GOAL", "PS_CYL", "PS_CENTRE", "PS_A", "PS_B",
+           "PS_HT", "PS_QC", "PS_ARM"]
 
-NX, NU, NPS = 15, 7, 12
-PS_GOAL, PS_CYL, PS_CENTRE, PS_A, PS_B, PS_HT, PS_QC, PS_ARM = 0, 3, 4, 7, 8, 9, 10, 11
+# The NMPC's own state: the simulator's state (morph_gym.layout.STATE; position relative to the
+# vehicle at the time of the solve) followed by the previously applied command.
+NMPC_STATE = Layout("nmpc_state", (
+    *((f.name, f.size, f.meaning) for f in STATE),
+    ("last_command", 3, "previously applied T (m/s^2), phi_d, theta_d (rad), in NMPC_INPUT's "
+                        "order"),
+))
+X_POS, X_VEL, X_ATT, X_ARMS, X_CMD = (NMPC_STATE.start(n) for n in NMPC_STATE.names)
+# The input: the env's command in physical units, in the action's order.
+NMPC_INPUT = Layout("nmpc_input", (
+    ("thrust", 1, "mass-normalised thrust T (m/s^2)"),
+    ("roll", 1, "roll command phi_d (rad)"),
+    ("pitch", 1, "pitch command theta_d (rad)"),
+    ("arms", 4, "servo targets ths1..ths4 (rad)"),
+))
+U_THRUST, U_ROLL, U_PITCH, U_ARMS = (NMPC_INPUT.start(n) for n in NMPC_INPUT.names)
+assert NMPC_INPUT.fields == ACTION.fields, "the input is the command, in the action's order"
+# Rate rows R(x, u), bounded by OCP.rate_bound: servo moves, then roll and pitch command steps.
+NMPC_RATE = Layout("nmpc_rate", (
+    ("arms", 4, "servo target minus servo angle (rad), <= servo_rate * ts"),
+    ("roll", 1, "phi_d minus the previous phi_d (rad), <= limits.roll_step"),
+    ("pitch", 1, "theta_d minus the previous theta_d (rad), <= limits.pitch_step"),
+))
+R_ARMS, R_ROLL, R_PITCH = (NMPC_RATE.start(n) for n in NMPC_RATE.names)
+# Stage parameters (see the module docstring).
+NMPC_PARAMS = Layout("nmpc_params", (
+    ("goal", 3, "goal offset (m)"),
+    ("cylinder", 1, "1 for a cylinder, 0 for a rectangle"),
+    ("centre", 3, "entrance centre offset (m)"),
+    ("half_width", 1, "half width along y, or the radius (m)"),
+    ("half_height", 1, "half height along z (m)"),
+    ("half_thickness", 1, "half the wall thickness (m)"),
+    ("centre_flag", 1, "1 while the centre term Qc is on"),
+    ("arm_ref", 1, "arm angle of u_r (rad)"),
+))
+PS_GOAL, PS_CYL, PS_CENTRE, PS_A, PS_B, PS_HT, PS_QC, PS_ARM = (
+    NMPC_PARAMS.start(n) for n in NMPC_PARAMS.names)
+NX, NU, NPS = NMPC_STATE.dim, NMPC_INPUT.dim, NMPC_PARAMS.dim
 # Stand-in for "no entrance left": a huge opening far away (every constraint inactive).
 NO_ENTRANCE = np.array([1.0, 1.0e3, 0.0, 0.0, 1.0e3, 1.0e3, 0.05, 0.0])
 
@@ -71,7 +110,7 @@ def vehicle_points_sym(x, cfg: EnvConfig):
     """
     v = cfg.vehicle
     w, l, h, a = v.half_width, v.half_length, 0.5 * v.body_height, v.arm_length
-    px, py, pz, phi, theta = x[0], x[1], x[2], x[6], x[7]
+    px, py, pz, phi, theta = x[X_POS], x[X_POS + 1], x[X_POS + 2], x[X_ATT], x[X_ATT + 1]
     pts, tip = [], []
     for i in range(8):
         bx = w if i & 1 else -w
@@ -80,7 +119,7 @@ def vehicle_points_sym(x, cfg: EnvConfig):
         d = _rotate(bx, by, bz, phi, theta)
         pts.append((px + d[0], py + d[1], pz + d[2]))
         tip.append(False)
-    for t in arm_tips([x[8], x[9], x[10], x[11]], w, l, a):
+    for t in arm_tips([x[X_ARMS + i] for i in range(4)], w, l, a):
         d = _rotate(t[0], t[1], 0.0, phi, theta)
         pts.append((px + d[0], py + d[1], pz + d[2]))
         tip.append(True)
@@ -130,18 +169,22 @@ def build_ocp(env_cfg: EnvConfig, cfg: NMPCConfig) -> OCP:
 
     # --- dynamics: the env's formulas, RK4 with zero-order hold -----------------------------
     def f(s, T, phi_d, theta_d):
-        ax, ay, az = translational_accel(s[3], s[4], s[5], s[6], s[7], T, v.gravity, *v.drag)
-        dphi, dtheta = attitude_rates(s[6], s[7], phi_d, theta_d, v.gain_roll, v.gain_pitch,
+        vx, vy, vz, phi, theta = s[X_VEL], s[X_VEL + 1], s[X_VEL + 2], s[X_ATT], s[X_ATT + 1]
+        ax, ay, az = translational_accel(vx, vy, vz, phi, theta, T, v.gravity, *v.drag)
+        dphi, dtheta = attitude_rates(phi, theta, phi_d, theta_d, v.gain_roll, v.gain_pitch,
                                       v.tau_roll, v.tau_pitch)
-        return ca.vertcat(s[3], s[4], s[5], ax, ay, az, dphi, dtheta)
+        return ca.vertcat(vx, vy, vz, ax, ay, az, dphi, dtheta)
 
-    s = x[:8]
-    k1 = f(s, u[0], u[1], u[2])
-    k2 = f(s + 0.5 * ts * k1, u[0], u[1], u[2])
-    k3 = f(s + 0.5 * ts * k2, u[0], u[1], u[2])
-    k4 = f(s + ts * k3, u[0], u[1], u[2])
+    s = x[:X_ARMS]                   # position, velocity, attitude: the integrated part
+    cmd = u[U_THRUST], u[U_ROLL], u[U_PITCH]
+    k1 = f(s, *cmd)
+    k2 = f(s + 0.5 * ts * k1, *cmd)
+    k3 = f(s + 0.5 * ts * k2, *cmd)
+    k4 = f(s + ts * k3, *cmd)
     s_next = s + ts / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-    F = ca.Function("F", [x, u], [ca.vertcat(s_next, u[3:7], u[0:3])], ["x", "u"], ["x_next"])
+    # the servos reach their targets (the rate rows bound the move); the command becomes `last`
+    F = ca.Function("F", [x, u], [ca.vertcat(s_next, u[NMPC_INPUT["arms"]], u[U_THRUST:U_ARMS])],
+                    ["x", "u"], ["x_next"])
 
     # --- cost ---------------------------------------------------------------------------------
     W = cfg.weights
@@ -152,21 +195,25 @@ def build_ocp(env_cfg: EnvConfig, cfg: NMPCConfig) -> OCP:
     qx = _dm(W["state"])
     qc = _dm(W["centre"])
     u_ref = np.array([v.gravity, 0.0, 0.0] + [math.pi / 4] * 4)
-    u_prev = ca.vertcat(x[12:15], x[8:12])
+    u_prev = ca.vertcat(x[NMPC_STATE["last_command"]], x[NMPC_STATE["arms"]])
     u_ref_k = ca.vertcat(ca.DM(u_ref[:3]), ca.repmat(ps[PS_ARM], 4, 1))
     du = u - u_ref_k
     dd = u - u_prev
     L = ca.Function("L", [x, u, ps], [ca.dot(qu * du, du) + ca.dot(qdu * dd, dd)])
-    x_ref = ca.vertcat(ps[PS_GOAL:PS_GOAL + 3], ca.DM.zeros(5))
-    dx = x[:8] - x_ref
-    centre = ps[PS_CENTRE:PS_CENTRE + 3]
-    dc = x[0:3] - centre
+    x_ref = ca.vertcat(ps[NMPC_PARAMS["goal"]], ca.DM.zeros(X_ARMS - X_VEL))
+    dx = x[:X_ARMS] - x_ref
+    centre = ps[NMPC_PARAMS["centre"]]
+    dc = x[NMPC_STATE["position"]] - centre
     state_cost = ca.dot(qx * dx, dx) + ps[PS_QC] * ca.dot(qc * dc, dc)
 
     # --- rate bounds (stage-local thanks to the augmented state) -------------------------------
-    R = ca.Function("R", [x, u], [ca.vertcat(u[3:7] - x[8:12], u[1] - x[13], u[2] - x[14])])
+    R = ca.Function("R", [x, u], [ca.vertcat(u[NMPC_INPUT["arms"]] - x[NMPC_STATE["arms"]],
+                                             u[U_ROLL] - x[X_CMD + U_ROLL],
+                                             u[U_PITCH] - x[X_CMD + U_PITCH])])
     move = lim.servo_rate * ts
-    rate_bound = np.array([move] * 4 + [lim.roll_step, lim.pitch_step])
+    rate_bound = np.empty(NMPC_RATE.dim)
+    rate_bound[NMPC_RATE["arms"]] = move
+    rate_bound[R_ROLL], rate_bound[R_PITCH] = lim.roll_step, lim.pitch_step
     u_lb = np.array([lim.thrust[0], -lim.roll_max, -lim.pitch_max] + [lim.arm_range[0]] * 4)
     u_ub = np.array([lim.thrust[1], lim.roll_max, lim.pitch_max] + [lim.arm_range[1]] * 4)
 
@@ -179,10 +226,10 @@ def build_ocp(env_cfg: EnvConfig, cfg: NMPCConfig) -> OCP:
         tight, norm = float(o["tighten"]), bool(o["normalise"])
         d_safe = float(o["d_safe"])
         ra, rb = ha - tight, hb - tight
-        yo, zo = x[1] - centre[1], x[2] - centre[2]
+        yo, zo = x[X_POS + 1] - centre[1], x[X_POS + 2] - centre[2]
         # [h]_+ factors of the paper; each scaled to ~1 inside the wall when `normalise`
-        hxmin = _hinge(x[0] - centre[0] + ht)
-        hxmax = _hinge(-(x[0] - centre[0]) + ht)
+        hxmin = _hinge(x[X_POS] - centre[0] + ht)
+        hxmax = _hinge(-(x[X_POS] - centre[0]) + ht)
         if norm:
             hxmin, hxmax = hxmin / ht, hxmax / ht
         h_cyl = _hinge(yo * yo + zo * zo - ra * ra)
@@ -191,7 +238,7 @@ def build_ocp(env_cfg: EnvConfig, cfg: NMPCConfig) -> OCP:
             h_cyl, h_rect = h_cyl / (ra * ra), h_rect / ca.fmin(ra, rb)
         c_hole = (cyl * h_cyl + (1 - cyl) * h_rect) * hxmin * hxmax
         w_obs = 2.0 * ra
-        rf, rr = lateral_widths([x[8], x[9], x[10], x[11]], v.half_width, v.half_length,
+        rf, rr = lateral_widths([x[X_ARMS + i] for i in range(4)], v.half_width, v.half_length,
                                 v.arm_length)
         hd = _hinge(d_safe - ca.norm_2(dc))
         ef, er = _hinge(rf - w_obs), _hinge(rr - w_obs)
@@ -208,7 +255,7 @@ def build_ocp(env_cfg: EnvConfig, cfg: NMPCConfig) -> OCP:
         # widened by the vehicle's longest reach along x and the sampling margin. Activating per
         # point would not do: an arm whose root is in the slab and whose tip is not can cut the rim.
         reach_x = v.front_extent
-        out = _hinge(_sabs(x[0] - centre[0]) - (ht + slab + reach_x))
+        out = _hinge(_sabs(x[X_POS] - centre[0]) - (ht + slab + reach_x))
         relax = gain * out * out                   # 0 inside the band, grows outside
         g = []
         for (qx_, qy_, qz_), tip in zip(pts, is_tip):

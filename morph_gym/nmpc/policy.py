@@ -1,7 +1,8 @@
 """``NMPCPolicy``: the geometry-aware NMPC as an SB3-style expert acting from the observation.
 
 >>> policy = NMPCPolicy(env)                                       # default expert (exact.yaml)
->>> policy = NMPCPolicy(env, formulation="paper", solver="ipopt")  # keyword overrides
+>>> policy = NMPCPolicy(env, formulation="paper")                  # the packaged paper.yaml
+>>> policy = NMPCPolicy(env, formulation="paper", solver="ipopt")  # ... with overrides on top
 >>> policy = NMPCPolicy.from_config("configs/nmpc/paper.yaml", env)
 >>> action, _ = policy.predict(obs, deterministic=True)
 
@@ -20,11 +21,14 @@ from typing import Any
 
 import numpy as np
 
-from morph_gym.core import OBS_DIM, action_to_command, command_to_action
+from morph_gym.core import action_to_command, command_to_action
 from morph_gym.entrances import CYLINDER, RECTANGLE, opening_passable, opening_room
+from morph_gym.layout import O_THICK, OBS, OBS_DIM
 from morph_gym.nmpc.config import NMPCConfig, load_nmpc_config
-from morph_gym.nmpc.model import (NO_ENTRANCE, NPS, NX, PS_A, PS_B, PS_CENTRE, PS_CYL,
-                                  PS_GOAL, PS_HT, PS_QC, PS_ARM, build_ocp)
+from morph_gym.nmpc.model import (NMPC_INPUT, NMPC_PARAMS, NMPC_STATE, NO_ENTRANCE, NPS, NX,
+                                  PS_A, PS_ARM, PS_B, PS_CENTRE, PS_CYL, PS_HT, PS_QC, R_ARMS,
+                                  R_PITCH, R_ROLL, U_ARMS, U_PITCH, U_ROLL, U_THRUST, X_CMD, X_POS,
+                                  build_ocp)
 from morph_gym.nmpc.solvers import Backend, SolveResult, make_backend
 from morph_gym.params import EnvConfig
 
@@ -58,29 +62,33 @@ def fold_angle(half_opening: float, env_cfg: EnvConfig, margin: float) -> float:
 
 def obs_to_problem(obs: np.ndarray, env_cfg: EnvConfig, cfg: NMPCConfig
                    ) -> tuple[np.ndarray, np.ndarray]:
-    """Initial state ``x0`` (15) and stage parameters ``ps`` (11) from one observation."""
+    """Initial state ``x0`` (:data:`~morph_gym.nmpc.model.NMPC_STATE`) and stage parameters
+    ``ps`` (:data:`~morph_gym.nmpc.model.NMPC_PARAMS`) from one observation."""
     o = np.asarray(obs, dtype=float)
     if o.shape != (OBS_DIM,):
         raise ValueError(f"obs: expected shape ({OBS_DIM},), got {o.shape}")
-    prev = action_to_command(o[20:27], env_cfg)
+    prev = action_to_command(o[OBS["last_command"]], env_cfg)
+    ent, kind1h = o[OBS["entrance_offset"]], o[OBS["entrance_type"]]    # one-hot (cyl, rect)
+    size, thick = o[OBS["opening_size"]], o[O_THICK]                    # (y, z) extents
     x0 = np.zeros(NX)
-    x0[3:6] = o[3:6]
-    x0[6:8] = o[6:8]
-    x0[8:12] = o[8:12]
-    x0[12:15] = prev[:3]
+    for name in ("velocity", "attitude", "arms"):
+        x0[NMPC_STATE[name]] = o[OBS[name]]
+    x0[NMPC_STATE["last_command"]] = prev[U_THRUST:U_ARMS]
     ps = np.zeros(NPS)
     ps[PS_ARM] = math.pi / 4
-    ps[PS_GOAL:PS_GOAL + 3] = o[0:3]
-    if o[15] + o[16] > 0.5:
-        ps[PS_CYL] = 1.0 if o[15] > 0.5 else 0.0
-        ps[PS_CENTRE:PS_CENTRE + 3] = o[12:15]
-        ps[PS_A], ps[PS_B], ps[PS_HT] = 0.5 * o[17], 0.5 * o[18], 0.5 * o[19]
-        dist = float(np.linalg.norm(o[12:15]))
+    ps[NMPC_PARAMS["goal"]] = o[OBS["goal_offset"]]
+    if kind1h.sum() > 0.5:
+        cylinder = kind1h[0] > 0.5
+        ps[PS_CYL] = 1.0 if cylinder else 0.0
+        ps[NMPC_PARAMS["centre"]] = ent
+        ps[PS_A], ps[PS_B], ps[PS_HT] = 0.5 * size[0], 0.5 * size[1], 0.5 * thick
+        dist = float(np.linalg.norm(ent))
         ps[PS_QC] = 1.0 if dist <= cfg.weights["centre_radius"] else 0.0
         sec = cfg.exact if cfg.formulation == "exact" else cfg.paper
         v = env_cfg.vehicle
-        kind = CYLINDER if o[15] > 0.5 else RECTANGLE
-        shape = (kind, 0.5 * o[17], 0.5 * o[18], v.half_width, 0.5 * v.body_height, v.prop_radius)
+        kind = CYLINDER if cylinder else RECTANGLE
+        shape = (kind, 0.5 * size[0], 0.5 * size[1], v.half_width, 0.5 * v.body_height,
+                 v.prop_radius)
         passable = opening_passable(*shape)
         if passable and cfg.formulation == "exact":
             # spend part of the spare room on lateral margin (radius / half width; the arms
@@ -92,30 +100,37 @@ def obs_to_problem(obs: np.ndarray, env_cfg: EnvConfig, cfg: NMPCConfig
         # the fold is kept until the centre is past the back face (paper); the exact expert keeps
         # it until the rear arm tips are `unfold_gap` behind it, so that it does not unfold along
         # the rim with millimetres to spare (what a learner imitating it cannot reproduce)
-        behind = 0.5 * o[19]
+        behind = 0.5 * thick
         if cfg.formulation == "exact":
             behind += v.front_extent + float(sec["unfold_gap"])
-        if passable and (dist <= float(sec["fold_distance"]) or o[12] <= 0) and o[12] > -behind:
+        ahead = ent[0]                   # along x, the flight direction
+        if passable and (dist <= float(sec["fold_distance"]) or ahead <= 0) and ahead > -behind:
             ps[PS_ARM] = fold_angle(ps[PS_A], env_cfg, float(sec["fold_margin"]))
         if cfg.formulation == "exact":
             if not passable and cfg.exact["hold_impassable"]:
                 # the vehicle cannot fit: aim at a hold point in front of the wall (in X)
-                stand = 0.5 * o[19] + float(cfg.exact["slab_margin"]) + v.front_extent \
+                stand = 0.5 * thick + float(cfg.exact["slab_margin"]) + v.front_extent \
                     + float(cfg.exact["hold_gap"])
-                ps[PS_GOAL:PS_GOAL + 3] = o[12:15] - np.array([stand, 0.0, 0.0])
+                ps[NMPC_PARAMS["goal"]] = ent - np.array([stand, 0.0, 0.0])
     else:
-        ps[PS_CYL:PS_QC] = NO_ENTRANCE[:7]
+        ps[PS_CYL:PS_QC] = NO_ENTRANCE[:PS_QC - PS_CYL]
         ps[PS_QC] = 0.0
     return x0, ps
 
 
 class NMPCPolicy:
-    """The NMPC expert. ``NMPCPolicy(env, **overrides)`` overrides keys of the default config.
+    """The NMPC expert.
+
+    ``NMPCPolicy(env)`` is the default expert (``configs/nmpc/exact.yaml``);
+    ``NMPCPolicy(env, formulation="paper")`` is the packaged ``configs/nmpc/paper.yaml`` (the same
+    config as ``NMPCPolicy.from_config("paper", env)``), and further keyword overrides merge on
+    top of the chosen formulation's file.
 
     Args:
         env: a ``MorphEntrance`` env (wrapped or not) or its :class:`EnvConfig`: the model's
             constants and actuator limits come from it.
-        config: an :class:`NMPCConfig`, a YAML path or a packaged name (``"exact"``, ``"paper"``).
+        config: an :class:`NMPCConfig`, a YAML path or a packaged name (``"exact"``, ``"paper"``);
+            with it, ``formulation`` is an override like any other key.
         verbose: print build/compile messages.
         **overrides: config keys, e.g. ``formulation="paper", solver="ipopt", horizon=30``.
     """
@@ -139,14 +154,15 @@ class NMPCPolicy:
         self.ocp = self.backend.ocp
         self.startup_seconds = time.perf_counter() - t0
         self.N = self.cfg.horizon
-        self.multistart = bool(self.cfg.exact.get("multistart", True)) \
-            if self.cfg.formulation == "exact" else bool(self.cfg.paper.get("multistart", False))
+        sec = self.cfg.exact if self.cfg.formulation == "exact" else self.cfg.paper
+        self.multistart = bool(sec["multistart"])
         self.reset()
 
     @classmethod
     def from_config(cls, path: str | Path, env: Any, verbose: bool = True,
                     **overrides: Any) -> "NMPCPolicy":
-        """Build from a YAML file (merged over the default) plus keyword overrides."""
+        """Build from a YAML file or packaged name (merged over the default) plus keyword
+        overrides."""
         return cls(env, config=load_nmpc_config(path, **overrides), verbose=verbose)
 
     # ------------------------------------------------------------------------------------------
@@ -185,24 +201,25 @@ class NMPCPolicy:
     def _is_new_episode(self, obs: np.ndarray) -> bool:
         if self._plan is None or self._last_action is None:
             return False
-        if np.max(np.abs(obs[20:27] - self._last_action)) > 0.02:
+        if np.max(np.abs(obs[OBS["last_command"]] - self._last_action)) > 0.02:
             return True
-        v_pred = self._plan.X[min(self._age, self.N), 3:6]
-        return bool(np.max(np.abs(obs[3:6] - v_pred)) > 0.5)
+        v_pred = self._plan.X[min(self._age, self.N), NMPC_STATE["velocity"]]
+        return bool(np.max(np.abs(obs[OBS["velocity"]] - v_pred)) > 0.5)
 
     def _guess(self, x0: np.ndarray):
         """Shifted previous plan in the current frame, or a hover guess."""
         N = self.N
         if self._plan is None or not self.cfg.warm_start:
             U = np.tile(self.ocp.u_ref, (N, 1))
-            U[:, 3:] = x0[8:12]
+            U[:, NMPC_INPUT["arms"]] = x0[NMPC_STATE["arms"]]
             X = np.tile(x0, (N + 1, 1))
             return X, U, None
         P, a = self._plan, self._age
         idx = np.minimum(np.arange(N) + a, N - 1)
         U = P.U[idx].copy()
         X = P.X[np.minimum(np.arange(N + 1) + a, N)].copy()
-        X[:, :3] -= P.X[a, :3]           # move into the frame of the current position
+        pos = NMPC_STATE["position"]
+        X[:, pos] -= P.X[a, pos]         # move into the frame of the current position
         X[0] = x0
         duals = None
         if a == 1 and self.cfg.warm_start_duals:
@@ -217,51 +234,53 @@ class NMPCPolicy:
     def _through_guess(self, x0: np.ndarray, ps: np.ndarray):
         """A guess that lines up on the entrance axis, folds to H, crosses slowly, then flies on.
 
-        Remedy for the parking local minimum (issue 3, Known facts): a solver warm-started from a
-        plan that stops in front of the wall keeps stopping; this second start, in the order the
+        Remedy for the parking local minimum of the paper's problem: a solver warm-started from
+        a plan that stops in front of the wall keeps stopping; this second start, in the order the
         geometry needs (centre, fold, cross), lets it find the way through when there is one.
         The cheaper successful solution of the two starts wins.
         """
         N, ts = self.N, self.cfg.ts
-        c = ps[PS_CENTRE:PS_CENTRE + 3]
-        goal = ps[PS_GOAL:PS_GOAL + 3]
+        c = ps[NMPC_PARAMS["centre"]]
+        goal = ps[NMPC_PARAMS["goal"]]
         ex = self.cfg.exact
-        speed = float(ex.get("guess_speed", 1.0))
+        speed = float(ex["guess_speed"])
         band = self.env_cfg.vehicle.front_extent + ps[PS_HT] + float(ex["slab_margin"])
         ap = c - np.array([band + 0.15, 0.0, 0.0])
         bp = c + np.array([band + 0.05, 0.0, 0.0])
         lo, hi = self.env_cfg.limits.arm_range
-        move = self.ocp.rate_bound[0]
+        move = self.ocp.rate_bound[R_ARMS]
         n_fold = int(np.ceil((hi - np.pi / 4) / move)) + 1
-        aligned = np.linalg.norm(c[1:]) < 0.01 and np.min(x0[8:12]) > hi - 0.05
+        arms = NMPC_STATE["arms"]
+        aligned = np.linalg.norm(c[1:]) < 0.01 and np.min(x0[arms]) > hi - 0.05
         # (position, speed to reach it, dwell steps after it, arms while heading to it)
         legs = [] if aligned and ap[0] < 0 else [(ap, speed, n_fold, np.pi / 4)]
         legs += [(bp, 0.5 * speed, 0, hi), (goal, speed, 0, np.pi / 4)]
-        pos, traj, arms = np.zeros(3), [], []
+        pos, traj, arm_ref = np.zeros(3), [], []
         for target, v, dwell, arm in legs:
             d = np.linalg.norm(target - pos)
             n = max(int(np.ceil(d / (v * ts))), 1)
             for i in range(1, n + 1):
                 traj.append(pos + (target - pos) * i / n)
-                arms.append(arm)
+                arm_ref.append(arm)
             for _ in range(dwell):
                 traj.append(target.copy())
-                arms.append(hi)
+                arm_ref.append(hi)
             pos = target
         while len(traj) < N:
             traj.append(pos.copy())
-            arms.append(np.pi / 4)
+            arm_ref.append(np.pi / 4)
+        p_, v_, att = (NMPC_STATE[n] for n in ("position", "velocity", "attitude"))
         X = np.tile(x0, (N + 1, 1))
-        X[1:, :3] = np.asarray(traj[:N])
-        X[1:, 3:6] = np.diff(X[:, :3], axis=0) / ts
-        X[1:, 6:8] = 0.0
+        X[1:, p_] = np.asarray(traj[:N])
+        X[1:, v_] = np.diff(X[:, p_], axis=0) / ts
+        X[1:, att] = 0.0
         U = np.tile(self.ocp.u_ref, (N, 1))
-        ths = x0[8:12].copy()
+        ths = x0[arms].copy()
         for k in range(N):
-            ths = np.clip(arms[k], ths - move, ths + move)
-            U[k, 3:] = ths
-            X[k + 1, 8:12] = ths
-        X[1:, 12:15] = U[:, :3]
+            ths = np.clip(arm_ref[k], ths - move, ths + move)
+            U[k, NMPC_INPUT["arms"]] = ths
+            X[k + 1, arms] = ths
+        X[1:, NMPC_STATE["last_command"]] = U[:, U_THRUST:U_ARMS]
         return X, U, None
 
     def _parked(self, ps: np.ndarray) -> bool:
@@ -272,7 +291,7 @@ class NMPCPolicy:
         if self._plan is None:
             return True
         X = self._plan.X
-        return bool(X[-1, 0] - X[self._age, 0] < front)
+        return bool(X[-1, X_POS] - X[self._age, X_POS] < front)
 
     def _passable(self, ps: np.ndarray) -> bool:
         v = self.env_cfg.vehicle
@@ -315,7 +334,7 @@ class NMPCPolicy:
                 r_ok = r.success and bool(np.all(np.isfinite(r.U)))
                 # the through-start wins if it gets past the wall (a 2 s horizon cannot see that
                 # crossing pays off, so its cost may be higher than parking), else the cheaper
-                commit = i > 0 and r.X[-1, 0] > ps[PS_CENTRE] + ps[PS_HT]
+                commit = i > 0 and r.X[-1, X_POS] > ps[PS_CENTRE] + ps[PS_HT]
                 if r_ok and (not ok or commit or r.cost < res.cost):
                     res, ok = r, True
                 elif res is None:
@@ -336,13 +355,13 @@ class NMPCPolicy:
                 u = self._plan.U[self._age]                  # shifted previous plan
             else:
                 u = self.ocp.u_ref.copy()
-                u[3:] = x0[8:12]
+                u[NMPC_INPUT["arms"]] = x0[NMPC_STATE["arms"]]
                 self._plan = None
             # respect the actuator rate limits the plan assumed
             u = u.copy()
             rb = self.ocp.rate_bound
-            u[1] = np.clip(u[1], x0[13] - rb[4], x0[13] + rb[4])
-            u[2] = np.clip(u[2], x0[14] - rb[5], x0[14] + rb[5])
+            for ui, ri in ((U_ROLL, R_ROLL), (U_PITCH, R_PITCH)):
+                u[ui] = np.clip(u[ui], x0[X_CMD + ui] - rb[ri], x0[X_CMD + ui] + rb[ri])
         action = np.clip(command_to_action(np.clip(u, self.ocp.u_lb, self.ocp.u_ub),
                                            self.env_cfg), -1.0, 1.0).astype(np.float32)
         self._last_action = action.astype(float)
