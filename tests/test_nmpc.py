@@ -18,7 +18,7 @@ import pytest
 
 import morph_gym  # noqa: F401  (registers the env ids)
 from morph_gym.config import load_file
-from morph_gym.layout import A_ARMS, A_PITCH, A_ROLL, OBS, STATE
+from morph_gym.layout import A_ARMS, A_PITCH, A_ROLL, A_THRUST, OBS, STATE
 from morph_gym.nmpc import NMPCConfig, NMPCPolicy, load_nmpc_config, obs_to_problem
 from morph_gym.nmpc import policy as policy_module
 from morph_gym.nmpc.config import OPTION_TYPES, SOLVERS, UNSUPPORTED
@@ -176,11 +176,27 @@ def test_formulation_keyword_is_the_packaged_file(expert_env, no_build):
         NMPCPolicy(expert_env, formulation="papr", verbose=False)
 
 
-@pytest.mark.parametrize("pair", sorted(UNSUPPORTED))
+@pytest.mark.parametrize("pair", [("exact", "panoc"), ("paper", "rti")])
 def test_unsupported_pair_refuses_at_construction(expert_env, pair):
+    """The pairs that do not fly the paper scenarios (docs/nmpc.md) refuse, saying what to use."""
+    assert pair in UNSUPPORTED
     form, solver = pair
-    with pytest.raises(ValueError, match=rf"{solver} with the {form} formulation.*use"):
+    msg = rf"{solver} with the {form} formulation is not supported: .* use solver"
+    with pytest.raises(ValueError, match=msg):
         NMPCPolicy(expert_env, formulation=form, solver=solver, verbose=False)
+    with pytest.raises(ValueError, match=msg):
+        load_nmpc_config(form, solver=solver)
+    around = dataclasses.replace(load_nmpc_config(form, horizon=5, codegen=False), solver=solver)
+    with pytest.raises(ValueError, match=msg):         # a config made around the loader too
+        NMPCPolicy(expert_env, config=around, verbose=False)
+
+
+def test_every_other_pair_is_accepted():
+    for form in ("exact", "paper"):
+        for solver in SOLVERS:
+            if (form, solver) not in UNSUPPORTED:
+                assert load_nmpc_config(form, solver=solver).solver == solver
+    assert set(UNSUPPORTED) == {("exact", "panoc"), ("paper", "rti")}
 
 
 def test_model_matches_simulator(cfg):
@@ -339,3 +355,74 @@ def test_rti_converges_to_the_nlp_solution(expert, expert_env):
     assert r_rti.extra["qp_rows"] > 6 * 12          # some geometry rows were in the QP
     assert np.allclose(r_rti.U, r_ip.U, atol=2e-4)
     assert np.allclose(r_rti.X, r_ip.X, atol=2e-4)
+
+
+class _Scripted:
+    """Climbs forward into scenario 1's first wall (no solver): what the paper runner reports."""
+
+    cfg = types.SimpleNamespace(formulation="scripted")
+    backend = types.SimpleNamespace(name="none")
+    stats = {"solve_ms_mean": math.nan, "solve_ms_p95": math.nan, "solve_ms_max": math.nan,
+             "fallbacks": 0}
+
+    def reset(self):
+        self.k = 0
+
+    def reset_stats(self):
+        pass
+
+    def predict(self, obs, deterministic=True):
+        a = np.zeros(7, np.float32)
+        a[A_THRUST] = 0.05
+        a[A_PITCH] = 0.6 if self.k < 30 else (-0.6 if self.k < 45 else 0.0)
+        self.k += 1
+        return a, None
+
+
+def test_paper_runner_flies_on_through_wall_contact():
+    """Through the env's sim.terminate_on_collision: false (no private state touched): the run
+    goes on after the first wall contact and ends when the vehicle leaves the flight box; the
+    summary keeps wall contact and failure apart."""
+    from morph_gym.nmpc.paper import run_scenario
+
+    run = run_scenario(_Scripted(), "spherical")
+    s, log = run["summary"], run["log"]
+    assert s["wall_contact"] and s["failed"] and s["out_of_bounds"] and not s["ground_contact"]
+    assert not s["success"]
+    first = int(np.argmax(log["collision"] > 0))
+    assert s["first_wall_contact"] == pytest.approx(log["t"][first])
+    assert not log["collision"][first + 20:first + 25].any()      # flew on, out of the wall
+    assert log["t"].size > first + 40
+    stopped = run_scenario(_Scripted(), "spherical", through_collisions=False)
+    assert stopped["log"]["t"].size == first + 1                 # the env's default: contact ends
+
+
+@pytest.fixture(scope="module")
+def paper_expert(expert_env):
+    """paper.yaml's pair (paper formulation, fatrop; compiled once, then cached on disk)."""
+    return NMPCPolicy(expert_env, formulation="paper")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["spherical", "rectangular", "impassable-1"])
+def test_paper_formulation_does_what_the_paper_claims(paper_expert, name):
+    """Flown on through wall contacts (which the honest checker finds: docs/nmpc.md), the paper's
+    scheme passes both entrances of scenarios 1 and 3 with the width at each crossing within 5 %
+    of the opening (its products are penalties), and stops about d_safe short of the impassable
+    entrance, in X."""
+    from morph_gym.nmpc.paper import run_scenario
+
+    run = run_scenario(paper_expert, name)
+    s = run["summary"]
+    assert (s["formulation"], s["solver"]) == ("paper", "fatrop")
+    assert not (s["ground_contact"] or s["out_of_bounds"])
+    if name == "impassable-1":
+        d_safe = paper_expert.cfg.paper["d_safe"]
+        assert s["passed"] == 0
+        assert abs(s["min_distance_to_entrance"][0] - d_safe) < 0.05
+        arms = run["log"]["state"][-1, STATE["arms"]]
+        assert np.abs(arms - math.pi / 4).max() < 0.05
+    else:
+        assert s["passed"] == 2 and not math.isnan(s["time_to_goal"])
+        for w, opening in zip(s["width_at_entrance"], s["opening"]):
+            assert w <= 1.05 * opening

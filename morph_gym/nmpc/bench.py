@@ -4,9 +4,9 @@ For each (formulation, solver) pair, in one run and one process: build the solve
 the first time, timed), build it again from the on-disk cache (the "cached start", timed), then
 fly paper scenario 1 (``spherical``, or ``--scenario``) closed loop in the env and report the
 per-solve time (mean / p95 / max), iterations, fallbacks, and the honest outcome (entrances passed,
-collision, minimum clearance; the paper formulation is flown through its collisions, as in
+wall contact, minimum clearance; flown on through wall contacts, as in
 :mod:`morph_gym.nmpc.paper`). Single-threaded (``OMP_NUM_THREADS=1`` etc. are set before the
-numerical libraries load). Targets from issue 3: mean <= 3 ms, p95 <= 5 ms, max <= 10 ms.
+numerical libraries load). Speed targets: mean <= 3 ms, p95 <= 5 ms, max <= 10 ms.
 
     python -m morph_gym.nmpc.bench [--pairs exact:ipopt paper:panoc ...] [--scenario spherical]
 """
@@ -31,7 +31,8 @@ import morph_gym  # noqa: E402,F401
 __all__ = ["main", "machine"]
 
 _COMPILED = {True: "yes", False: "no, cached", None: "alpaqa cache"}
-DEFAULT_PAIRS = ("exact:rti", "exact:fatrop", "exact:ipopt", "paper:panoc", "paper:rti", "paper:ipopt")
+DEFAULT_PAIRS = ("exact:rti", "exact:fatrop", "exact:ipopt", "paper:fatrop", "paper:panoc",
+                 "paper:ipopt")
 
 
 def machine() -> str:
@@ -60,8 +61,9 @@ def bench_pair(formulation: str, solver: str, scenario: str, codegen: bool = Tru
     env.close()
     from morph_gym.nmpc.paper import run_scenario
 
-    # the paper formulation is flown through collisions so that it is timed on the whole scenario
-    run = run_scenario(pol, scenario, through_collisions=formulation == "paper")
+    # flown on through wall contacts, so that a formulation that touches a wall is timed on the
+    # whole scenario
+    run = run_scenario(pol, scenario)
     summ = run["summary"]
     st = pol.stats
     return {"formulation": formulation, "solver": solver, "codegen": codegen,
@@ -70,14 +72,15 @@ def bench_pair(formulation: str, solver: str, scenario: str, codegen: bool = Tru
             "mean_ms": st["solve_ms_mean"], "p95_ms": st["solve_ms_p95"],
             "max_ms": st["solve_ms_max"], "iterations_mean": st["iterations_mean"],
             "fallbacks": st["fallbacks"], "passed": summ["passed"],
-            "collision": summ["collision"], "min_clearance_m": summ["min_clearance"],
+            "wall_contact": summ["wall_contact"], "failed": summ["failed"],
+            "min_clearance_m": summ["min_clearance"],
             "success": summ["success"], "failures": st["failures"]}
 
 
 def table(rows: list[dict]) -> str:
     """Markdown table of the results."""
     out = ["| formulation | solver | first build [s] (compiled?) | cached start [s] | solves "
-           "| mean [ms] | p95 [ms] | max [ms] | iters | fallbacks | passed | collision "
+           "| mean [ms] | p95 [ms] | max [ms] | iters | fallbacks | passed | wall contact "
            "| min clearance [cm] |",
            "|" + "---|" * 13]
     for r in rows:
@@ -88,7 +91,7 @@ def table(rows: list[dict]) -> str:
                    f"({_COMPILED[r['first_build_compiled']]}) | "
                    f"{r['cached_build_s']:.1f} | {r['solves']} | {r['mean_ms']:.1f} | "
                    f"{r['p95_ms']:.1f} | {r['max_ms']:.1f} | {r['iterations_mean']:.1f} | "
-                   f"{r['fallbacks']} | {r['passed']} | {r['collision']} | "
+                   f"{r['fallbacks']} | {r['passed']} | {r['wall_contact']} | "
                    f"{100 * r['min_clearance_m']:.1f} |")
     return "\n".join(out)
 
@@ -98,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
                                  description=__doc__.splitlines()[0])
     ap.add_argument("--pairs", nargs="+", default=list(DEFAULT_PAIRS),
                     help="formulation:solver pairs (formulation exact|paper, solver "
-                         "ipopt|fatrop|panoc)")
+                         "ipopt|fatrop|panoc|rti)")
     ap.add_argument("--scenario", default="spherical")
     ap.add_argument("--no-codegen", action="store_true", help="interpret the CasADi functions")
     ap.add_argument("--json", help="also write the rows to this JSON file")
@@ -120,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
         except Exception as exc:  # report and go on with the other backends
             rows.append({"formulation": form, "solver": solver, "error": repr(exc)[:80]})
         print(table(rows[-1:]).splitlines()[-1], file=sys.stderr, flush=True)
-    print(f"scenario: {args.scenario}; targets (issue 3): mean <= 3 ms, p95 <= 5 ms, max <= 10 ms")
+    print(f"scenario: {args.scenario}; speed targets: mean <= 3 ms, p95 <= 5 ms, max <= 10 ms")
     print(table(rows))
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1) + "\n")

@@ -19,7 +19,7 @@ from typing import Any, Literal, Mapping
 
 from morph_gym.config import deep_merge, load_layered
 
-__all__ = ["NMPCConfig", "load_nmpc_config", "nmpc_config_path", "backend_options",
+__all__ = ["NMPCConfig", "load_nmpc_config", "nmpc_config_path", "backend_options", "check_pair",
            "FORMULATIONS", "SOLVERS", "OPTION_TYPES", "UNSUPPORTED"]
 
 FORMULATIONS = ("paper", "exact")
@@ -38,9 +38,17 @@ OPTION_TYPES: dict[str, dict[str, type]] = {
             "regularization": float, "soft": float, "soft2": float},
 }
 
-# (formulation, solver) pairs that do not fly the paper scenarios, and why (docs/nmpc.md,
-# "Formulation x solver").
-UNSUPPORTED: dict[tuple[str, str], str] = {}
+# (formulation, solver) pairs that do not fly the paper scenarios: why, and what to use instead
+# (measured: docs/nmpc.md, "Formulation x solver"). Remove an entry to try the pair anyway.
+UNSUPPORTED: dict[tuple[str, str], str] = {
+    ("exact", "panoc"): "PANOC does not solve the exact formulation within the time limit (most "
+                        "solves stop at timeout and the vehicle does not reach the first "
+                        "entrance); use solver rti (exact.yaml's), fatrop or ipopt",
+    ("paper", "rti"): "one Gauss-Newton QP a step does not hold the paper's penalty products (the "
+                      "vehicle crosses openings while wider than they are and flies through an "
+                      "impassable one); use solver fatrop (paper.yaml's), ipopt or panoc, or formulation "
+                      "exact with rti",
+}
 
 _WHAT = "NMPC config"
 _KEYS = ("formulation", "solver", "horizon", "ts", "weights", "paper", "exact", "solver_options",
@@ -122,6 +130,14 @@ def _solver_options(d: Mapping[str, Any], solver: str) -> dict[str, dict[str, An
     return out
 
 
+def check_pair(formulation: str, solver: str) -> None:
+    """``ValueError`` saying why and what to use instead if the pair is in :data:`UNSUPPORTED`."""
+    why = UNSUPPORTED.get((formulation, solver))
+    if why:
+        raise ValueError(f"solver: {solver} with the {formulation} formulation is not supported: "
+                         f"{why}")
+
+
 def backend_options(cfg: "NMPCConfig", solver: str) -> dict[str, Any]:
     """The options of ``solver`` in ``cfg``, checked again where a backend is built (a config
     made without :meth:`NMPCConfig.from_dict` is checked too): ``ValueError`` naming
@@ -163,10 +179,7 @@ class NMPCConfig:
                              f"got {d['formulation']!r}")
         if d["solver"] not in SOLVERS:
             raise ValueError(f"solver: expected one of {SOLVERS}, got {d['solver']!r}")
-        why = UNSUPPORTED.get((d["formulation"], d["solver"]))
-        if why:
-            raise ValueError(f"solver: {d['solver']} with the {d['formulation']} formulation is "
-                             f"not supported: {why}")
+        check_pair(d["formulation"], d["solver"])
         n = d["horizon"]
         if isinstance(n, bool) or int(n) != n or n < 2:
             raise ValueError(f"horizon: expected an integer >= 2, got {n!r}")

@@ -25,7 +25,7 @@ import numpy as np
 
 from morph_gym.cache import (alpaqa_cache_env, compile_lock, content_key, cpu_model,
                              shared_library)
-from morph_gym.nmpc.config import NMPCConfig, backend_options
+from morph_gym.nmpc.config import NMPCConfig, backend_options, check_pair
 from morph_gym.nmpc.model import NMPC_RATE, NPS, NU, NX, OCP
 
 __all__ = ["SolveResult", "Backend", "MultipleShooting", "PanocBackend", "RTIBackend",
@@ -511,7 +511,9 @@ def _resource_text(name: str) -> str:
 
 
 def make_backend(ocp: OCP, cfg: NMPCConfig, verbose: bool = True) -> Backend:
-    """The backend named by ``cfg.solver`` for ``ocp``."""
+    """The backend named by ``cfg.solver`` for ``ocp``; ``ValueError`` for a pair in
+    :data:`~morph_gym.nmpc.config.UNSUPPORTED` (a config made without the loader included)."""
+    check_pair(cfg.formulation, cfg.solver)
     if cfg.solver in ("ipopt", "fatrop"):
         return MultipleShooting(ocp, cfg, cfg.solver, verbose)
     if cfg.solver == "panoc":
