@@ -275,6 +275,9 @@ def test_solver_failure_falls_back(expert, expert_env, monkeypatch):
 def test_rti_rejects_an_unknown_hpipm_mode(expert_env):
     with pytest.raises(ValueError, match="rti.mode"):
         NMPCPolicy(expert_env, verbose=False, horizon=5, solver_options={"rti": {"mode": "fast"}})
+    with pytest.raises(ValueError, match="rti.qp_warm_start"):
+        NMPCPolicy(expert_env, verbose=False, horizon=5,
+                   solver_options={"rti": {"qp_warm_start": 3}})
 
 
 def test_new_episode_detected(expert, expert_env):

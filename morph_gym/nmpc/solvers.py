@@ -377,6 +377,9 @@ class RTIBackend(Backend):
         if mode not in _HPIPM_MODES:
             raise ValueError(f"solver_options.rti.mode: expected one of {sorted(_HPIPM_MODES)}, "
                              f"got {mode!r}")
+        if o["qp_warm_start"] not in (0, 1, 2):
+            raise ValueError(f"solver_options.rti.qp_warm_start: expected 0 (off), 1 (primal) or "
+                             f"2 (primal-dual), got {o['qp_warm_start']!r}")
         data = self._data_function(ocp, reg)
         key = content_key(ca.__version__, "rti", ocp.formulation, data.serialize())
         glue = _resource_text("hpipm_qp.c")
