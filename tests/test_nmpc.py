@@ -7,17 +7,55 @@ asserted here.
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import types
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
 import morph_gym  # noqa: F401  (registers the env ids)
-from morph_gym.layout import OBS
-from morph_gym.nmpc import NMPCPolicy, load_nmpc_config, obs_to_problem
-from morph_gym.nmpc.model import NU, NX, build_ocp
+from morph_gym.config import load_file
+from morph_gym.layout import A_ARMS, A_PITCH, A_ROLL, A_THRUST, OBS, STATE
+from morph_gym.nmpc import NMPCConfig, NMPCPolicy, load_nmpc_config, obs_to_problem
+from morph_gym.nmpc import policy as policy_module
+from morph_gym.nmpc.config import OPTION_TYPES, SOLVERS, UNSUPPORTED
+from morph_gym.nmpc.model import NMPC_STATE, NU, NX, build_ocp
 from morph_gym.nmpc.solvers import SolveResult
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# load_nmpc_config("paper").to_dict() as it was when paper.yaml repeated exact.yaml in full, plus
+# the solver options whose values the backends held in code (acceptable_iter, mu_init,
+# mu_strategy, linear_solver and the warm-start pushes of IPOPT, PANOC's dual_tolerance, RTI's
+# qp_warm_start), with the same values; initial_penalty was the string "1.0e4".
+PAPER_CONFIG = {
+    "formulation": "paper", "solver": "fatrop", "horizon": 40, "ts": 0.05,
+    "weights": {"state": [5, 5, 9, 9, 9, 9, 1, 1],
+                "input": {"roll": 5, "pitch": 5, "thrust": 10, "arms": 9},
+                "rate": {"roll": 20, "pitch": 20, "thrust": 20, "arms": 10},
+                "centre": [0, 10, 10], "centre_radius": 1.0},
+    "paper": {"d_safe": 0.3, "tighten": 0.0, "normalise": True, "penalty": 2000.0,
+              "fold_distance": 1.5, "fold_margin": 0.02, "multistart": False},
+    "exact": {"margin": 0.003, "margin_room": 0.3, "margin_max": 0.03, "slab_margin": 0.1,
+              "funnel_gain": 100.0, "fold_distance": 1.5, "fold_margin": 0.06, "unfold_gap": 0.1,
+              "hold_impassable": True, "hold_gap": 0.1, "multistart": False, "guess_speed": 1.0},
+    "solver_options": {
+        "ipopt": {"max_iter": 100, "tol": 1e-4, "acceptable_tol": 1e-2, "acceptable_iter": 3,
+                  "mu_init": 1e-2, "mu_strategy": "adaptive", "linear_solver": "mumps",
+                  "warm_start_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6},
+        "fatrop": {"max_iter": 100, "tol": 1e-4, "mu_init": 1e-3},
+        "panoc": {"tolerance": 1e-3, "dual_tolerance": 1e-3, "max_iter": 2000,
+                  "alm_max_iter": 20, "initial_penalty": 1e4, "lbfgs_memory": 20,
+                  "symbolic": "sx"},
+        "rti": {"sqp_iter": 1, "cold_iter": 3, "step_tol": 1e-4, "mode": "speed_abs",
+                "tol": 1e-3, "iter_max": 50, "mu0": 100.0, "qp_warm_start": 0, "screen": 0.5,
+                "regularization": 1e-6, "soft": 100.0, "soft2": 100.0}},
+    "timeout": 1.0, "warm_start": True, "warm_start_duals": True, "codegen": True,
+    "accept_feasible": True, "feasibility_tol": 1e-6,
+}
 
 
 @pytest.fixture(scope="module")
@@ -62,6 +100,105 @@ def test_config_overrides_and_validation():
         load_nmpc_config(solver="snopt")
 
 
+def test_paper_yaml_states_only_its_differences():
+    raw = load_file(ROOT / "configs" / "nmpc" / "paper.yaml")
+    assert raw["extends"] == "exact.yaml"
+    assert set(raw) == {"extends", "formulation", "solver", "weights", "paper", "exact"}
+    cfg = load_nmpc_config("paper")
+    assert cfg.to_dict() == PAPER_CONFIG
+    assert load_nmpc_config(ROOT / "configs" / "nmpc" / "paper.yaml") == cfg
+
+
+def test_solver_options_are_all_in_yaml():
+    """exact.yaml sets exactly the options each backend reads (the backends have no defaults)."""
+    cfg = load_nmpc_config()
+    assert set(cfg.solver_options) == set(SOLVERS)
+    for s in SOLVERS:
+        assert set(cfg.solver_options[s]) == set(OPTION_TYPES[s]), s
+        for k, v in cfg.solver_options[s].items():
+            assert isinstance(v, OPTION_TYPES[s][k]), (s, k, v)
+
+
+def test_unknown_solver_option_raises_with_its_path(tmp_path):
+    with pytest.raises(ValueError, match=r"solver_options\.rti\.sqp_iterr"):
+        load_nmpc_config(solver_options={"rti": {"sqp_iterr": 2}})
+    with pytest.raises(ValueError, match=r"solver_options\.snopt"):
+        load_nmpc_config(solver_options={"snopt": {}})
+    user = tmp_path / "mine.yaml"
+    user.write_text("extends: paper\nsolver_options:\n  fatrop: {max_iterr: 3}\n")
+    with pytest.raises(ValueError, match=r"mine\.yaml.*solver_options\.fatrop\.max_iterr"):
+        load_nmpc_config(user)
+    user.write_text("extends: paper\nhorizon: 30\n")
+    cfg = load_nmpc_config(user)
+    assert (cfg.formulation, cfg.solver, cfg.horizon) == ("paper", "fatrop", 30)
+    with pytest.raises(ValueError, match=r"solver_options\.panoc\.initial_penalty.*1\.0e\+4"):
+        load_nmpc_config(solver_options={"panoc": {"initial_penalty": "1.0e4"}})
+    with pytest.raises(ValueError, match=r"solver_options\.rti\.iter_max.*integer"):
+        load_nmpc_config(solver_options={"rti": {"iter_max": 2.5}})
+
+
+def test_backend_refuses_missing_or_unknown_options(expert_env):
+    """A config built around the loader (no merge) still cannot hand a backend a default or a
+    typo: the backend checks its options when it is built."""
+    d = load_nmpc_config(horizon=5, codegen=False).to_dict()
+    del d["solver_options"]["rti"]["screen"]
+    with pytest.raises(ValueError, match=r"solver_options\.rti: missing \['screen'\]"):
+        NMPCConfig.from_dict(d)
+    cfg = load_nmpc_config(horizon=5, codegen=False)
+    opts = {**cfg.solver_options, "rti": {**cfg.solver_options["rti"], "sqp_iterr": 2}}
+    bad = dataclasses.replace(cfg, solver_options=opts)
+    with pytest.raises(ValueError, match=r"solver_options\.rti\.sqp_iterr"):
+        NMPCPolicy(expert_env, config=bad, verbose=False)
+
+
+@pytest.fixture
+def no_build(monkeypatch):
+    """NMPCPolicy without building a solver: the config logic alone (a private backend cache, so
+    the stand-in never reaches another test)."""
+    monkeypatch.setattr(policy_module, "_BACKENDS", {})
+
+    def fake_backend(ocp, cfg, verbose=True):
+        return types.SimpleNamespace(ocp=ocp, name=cfg.solver, build_seconds=0.0, compiled=False)
+
+    monkeypatch.setattr(policy_module, "make_backend", fake_backend)
+
+
+def test_formulation_keyword_is_the_packaged_file(expert_env, no_build):
+    paper = NMPCPolicy(expert_env, formulation="paper", verbose=False)
+    assert paper.cfg == NMPCPolicy.from_config("paper", expert_env, verbose=False).cfg
+    assert paper.cfg == load_nmpc_config("paper") and paper.cfg.to_dict() == PAPER_CONFIG
+    # other overrides merge on top of the chosen formulation's file
+    tuned = NMPCPolicy(expert_env, formulation="paper", horizon=30, verbose=False).cfg
+    assert tuned == load_nmpc_config("paper", horizon=30)
+    assert (tuned.solver, tuned.horizon, tuned.weights["centre_radius"]) == ("fatrop", 30, 1.0)
+    assert NMPCPolicy(expert_env, formulation="exact", verbose=False).cfg == load_nmpc_config()
+    with pytest.raises(ValueError, match="formulation"):
+        NMPCPolicy(expert_env, formulation="papr", verbose=False)
+
+
+@pytest.mark.parametrize("pair", [("exact", "panoc"), ("paper", "rti")])
+def test_unsupported_pair_refuses_at_construction(expert_env, pair):
+    """The pairs that do not fly the paper scenarios (docs/nmpc.md) refuse, saying what to use."""
+    assert pair in UNSUPPORTED
+    form, solver = pair
+    msg = rf"{solver} with the {form} formulation is not supported: .* use solver"
+    with pytest.raises(ValueError, match=msg):
+        NMPCPolicy(expert_env, formulation=form, solver=solver, verbose=False)
+    with pytest.raises(ValueError, match=msg):
+        load_nmpc_config(form, solver=solver)
+    around = dataclasses.replace(load_nmpc_config(form, horizon=5, codegen=False), solver=solver)
+    with pytest.raises(ValueError, match=msg):         # a config made around the loader too
+        NMPCPolicy(expert_env, config=around, verbose=False)
+
+
+def test_every_other_pair_is_accepted():
+    for form in ("exact", "paper"):
+        for solver in SOLVERS:
+            if (form, solver) not in UNSUPPORTED:
+                assert load_nmpc_config(form, solver=solver).solver == solver
+    assert set(UNSUPPORTED) == {("exact", "panoc"), ("paper", "rti")}
+
+
 def test_model_matches_simulator(cfg):
     """One RK4 step of the CasADi model equals one env step (same formulas, same constants)."""
     env = gym.make("MorphEntrancePaper-v0", scenario="spherical")
@@ -73,13 +210,15 @@ def test_model_matches_simulator(cfg):
     x0, _ = obs_to_problem(obs, env.unwrapped.cfg, ocp_cfg := load_nmpc_config())
     from morph_gym.core import action_to_command
     u = action_to_command(a, env.unwrapped.cfg)
-    u[1] = np.clip(u[1], -0.1, 0.1)          # the env's per-step rate limit from a level start
-    u[2] = np.clip(u[2], -0.1, 0.1)
-    u[3:] = s0[8:12] + np.clip(u[3:] - s0[8:12], -0.25, 0.25)
+    for i in (A_ROLL, A_PITCH):              # the env's per-step rate limit from a level start
+        u[i] = np.clip(u[i], -0.1, 0.1)
+    arms, pos = STATE["arms"], STATE["position"]
+    u[A_ARMS:] = s0[arms] + np.clip(u[A_ARMS:] - s0[arms], -0.25, 0.25)
     x1 = np.asarray(ocp.F(x0, u)).ravel()
     s1 = env.unwrapped.state
-    assert np.allclose(x1[:3], s1[:3] - s0[:3], atol=1e-9)
-    assert np.allclose(x1[3:12], s1[3:12], atol=1e-9)
+    assert np.allclose(x1[NMPC_STATE["position"]], s1[pos] - s0[pos], atol=1e-9)
+    rest = slice(STATE.start("velocity"), STATE.dim)       # the NMPC state starts with STATE
+    assert np.allclose(x1[rest], s1[rest], atol=1e-9)
     assert ocp_cfg.ts == env.unwrapped.cfg.sim.dt
     env.close()
 
@@ -136,6 +275,9 @@ def test_solver_failure_falls_back(expert, expert_env, monkeypatch):
 def test_rti_rejects_an_unknown_hpipm_mode(expert_env):
     with pytest.raises(ValueError, match="rti.mode"):
         NMPCPolicy(expert_env, verbose=False, horizon=5, solver_options={"rti": {"mode": "fast"}})
+    with pytest.raises(ValueError, match="rti.qp_warm_start"):
+        NMPCPolicy(expert_env, verbose=False, horizon=5,
+                   solver_options={"rti": {"qp_warm_start": 3}})
 
 
 def test_new_episode_detected(expert, expert_env):
@@ -216,3 +358,74 @@ def test_rti_converges_to_the_nlp_solution(expert, expert_env):
     assert r_rti.extra["qp_rows"] > 6 * 12          # some geometry rows were in the QP
     assert np.allclose(r_rti.U, r_ip.U, atol=2e-4)
     assert np.allclose(r_rti.X, r_ip.X, atol=2e-4)
+
+
+class _Scripted:
+    """Climbs forward into scenario 1's first wall (no solver): what the paper runner reports."""
+
+    cfg = types.SimpleNamespace(formulation="scripted")
+    backend = types.SimpleNamespace(name="none")
+    stats = {"solve_ms_mean": math.nan, "solve_ms_p95": math.nan, "solve_ms_max": math.nan,
+             "fallbacks": 0}
+
+    def reset(self):
+        self.k = 0
+
+    def reset_stats(self):
+        pass
+
+    def predict(self, obs, deterministic=True):
+        a = np.zeros(7, np.float32)
+        a[A_THRUST] = 0.05
+        a[A_PITCH] = 0.6 if self.k < 30 else (-0.6 if self.k < 45 else 0.0)
+        self.k += 1
+        return a, None
+
+
+def test_paper_runner_flies_on_through_wall_contact():
+    """Through the env's sim.terminate_on_collision: false (no private state touched): the run
+    goes on after the first wall contact and ends when the vehicle leaves the flight box; the
+    summary keeps wall contact and failure apart."""
+    from morph_gym.nmpc.paper import run_scenario
+
+    run = run_scenario(_Scripted(), "spherical")
+    s, log = run["summary"], run["log"]
+    assert s["wall_contact"] and s["failed"] and s["out_of_bounds"] and not s["ground_contact"]
+    assert not s["success"]
+    first = int(np.argmax(log["collision"] > 0))
+    assert s["first_wall_contact"] == pytest.approx(log["t"][first])
+    assert not log["collision"][first + 20:first + 25].any()      # flew on, out of the wall
+    assert log["t"].size > first + 40
+    stopped = run_scenario(_Scripted(), "spherical", through_collisions=False)
+    assert stopped["log"]["t"].size == first + 1                 # the env's default: contact ends
+
+
+@pytest.fixture(scope="module")
+def paper_expert(expert_env):
+    """paper.yaml's pair (paper formulation, fatrop; compiled once, then cached on disk)."""
+    return NMPCPolicy(expert_env, formulation="paper")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["spherical", "rectangular", "impassable-1"])
+def test_paper_formulation_does_what_the_paper_claims(paper_expert, name):
+    """Flown on through wall contacts (which the honest checker finds: docs/nmpc.md), the paper's
+    scheme passes both entrances of scenarios 1 and 3 with the width at each crossing within 5 %
+    of the opening (its products are penalties), and stops about d_safe short of the impassable
+    entrance, in X."""
+    from morph_gym.nmpc.paper import run_scenario
+
+    run = run_scenario(paper_expert, name)
+    s = run["summary"]
+    assert (s["formulation"], s["solver"]) == ("paper", "fatrop")
+    assert not (s["ground_contact"] or s["out_of_bounds"])
+    if name == "impassable-1":
+        d_safe = paper_expert.cfg.paper["d_safe"]
+        assert s["passed"] == 0
+        assert abs(s["min_distance_to_entrance"][0] - d_safe) < 0.05
+        arms = run["log"]["state"][-1, STATE["arms"]]
+        assert np.abs(arms - math.pi / 4).max() < 0.05
+    else:
+        assert s["passed"] == 2 and not math.isnan(s["time_to_goal"])
+        for w, opening in zip(s["width_at_entrance"], s["opening"]):
+            assert w <= 1.05 * opening
