@@ -31,7 +31,7 @@ from morph_gym.system import machine_description, pin_torch_threads
 from morph_gym.system import progress as progress_bar
 
 __all__ = ["Policy", "RandomPolicy", "EpisodeResult", "evaluate", "summarize", "wilson",
-           "write_results", "check_output_path", "make_env", "merge_chunks",
+           "write_results", "check_output_path", "make_env", "merge_chunks", "evaluate_ray",
            "make_policy", "register_policy", "policy_names", "merge_results", "main"]
 
 
@@ -202,6 +202,37 @@ def check_output_path(path: Path) -> Path:
     return path
 
 
+def _evaluate_chunk(policy: str, model: str | None, env_id: str, env_kwargs: dict[str, Any],
+                    seed: int, episodes: int) -> dict[str, Any]:
+    """One task: evaluate ``episodes`` episodes from ``seed`` in this worker; the result as the
+    JSON an evaluation file holds (picklable, no env or policy objects)."""
+    env = make_env(env_id, **env_kwargs)
+    pin_torch_threads(1)
+    pol = make_policy(policy, env, model)
+    _, results = evaluate(pol, episodes, seed, env=env, progress=False)
+    hist = TimingHistogram()
+    for r in results:
+        hist = hist.merge(r.compute_hist)
+    env.close()
+    return {"episode_results": [r.to_json() for r in results], "compute_hist": hist.to_json()}
+
+
+def evaluate_ray(policy: str, model: str | None, episodes: int, seed: int,
+                 env_id: str = "MorphEntrance-v0", env_kwargs: dict[str, Any] | None = None,
+                 tasks: int | None = None, progress: bool = True):
+    """:func:`morph_gym.evaluate.evaluate` of a registered policy, its seed range split over
+    Ray tasks; returns ``(summary, episodes)`` merged exactly as shards of one run."""
+    from morph_gym.distributed import map_ray, ray_session, split_range
+
+    ray = ray_session()
+    if tasks is None:
+        tasks = max(1, int(ray.cluster_resources().get("CPU", 1)))
+    chunks = split_range(seed, episodes, tasks)
+    parts = map_ray(_evaluate_chunk, [(policy, model, env_id, dict(env_kwargs or {}), s, n)
+                                      for s, n in chunks], progress=progress, desc="evaluate")
+    return merge_chunks(parts)
+
+
 PolicyLoader = Callable[[gym.Env, "str | None"], Policy]
 ENTRY_POINT_GROUP = "morph_gym.policies"
 _LOADERS: dict[str, PolicyLoader] = {}
@@ -291,8 +322,6 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as e:
         ap.error(str(e))
     if args.ray:
-        from morph_gym.distributed import evaluate_ray
-
         env_kwargs = {"scenario": args.scenario, "difficulty": args.difficulty,
                       "overrides": args.overrides}
         summary, episodes = evaluate_ray(args.policy, args.model, args.episodes, args.seed,

@@ -26,7 +26,6 @@ from morph_gym.env import MorphEntranceEnv
 from morph_gym.layout import INFO, OBS_DIM
 from morph_gym_baselines import dataset as ds
 from morph_gym_baselines import imitation as il
-from morph_gym_baselines import minari_storage
 from morph_gym_baselines.rl import load_start_states
 
 ROOT = Path(__file__).resolve().parents[1]

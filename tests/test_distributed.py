@@ -9,8 +9,8 @@ import pytest
 
 ray = pytest.importorskip("ray")
 
-from morph_gym.distributed import evaluate_ray, split_range  # noqa: E402
-from morph_gym.evaluate import evaluate, make_env, make_policy  # noqa: E402
+from morph_gym.distributed import split_range  # noqa: E402
+from morph_gym.evaluate import evaluate, evaluate_ray, make_env, make_policy  # noqa: E402
 
 _TIMING = ("compute_ms_mean", "compute_ms_max", "compute_ms_p95")
 
