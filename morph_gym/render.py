@@ -554,16 +554,15 @@ def record_episode(env, policy, path: str | Path, seed: int | None = None, every
         raise ValueError("env: make it with render_mode='rgb_array' to record an episode")
     if every < 1:
         raise ValueError(f"every: must be >= 1, got {every}")
-    obs, _ = env.reset(seed=seed)
-    if hasattr(policy, "reset"):
-        policy.reset()
-    frames = [env.render()]
-    for t in range(max_steps):
-        action, _ = policy.predict(obs, deterministic=True)
-        obs, _, term, trunc, _ = env.step(action)
-        if (t + 1) % every == 0 or term or trunc:
+    from morph_gym.rollout import rollout
+
+    frames: list[np.ndarray] = []
+
+    def frame(step) -> None:
+        if (step.t + 1) % every == 0 or step.terminated or step.truncated:
             frames.append(env.render())
-        if term or trunc:
-            break
+
+    rollout(env, policy, seed, on_reset=lambda obs, info: frames.append(env.render()),
+            on_step=frame, max_steps=max_steps)
     dt = getattr(env.unwrapped, "cfg").sim.dt
     return save_animation(frames, path, fps=max(1, int(round(1.0 / (dt * every)))))

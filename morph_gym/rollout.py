@@ -95,7 +95,7 @@ class EpisodeResult:
     """One episode's outcome, as evaluation files store it (the compute-time histogram stays in
     memory; a file keeps one histogram for the whole run)."""
 
-    seed: int
+    seed: int | None
     passable: bool
     success: bool
     collision: bool                 # failure at any step: wall, ground or out of the flight box
@@ -120,14 +120,19 @@ class EpisodeResult:
         return cls(**{k: v for k, v in d.items() if k != "compute_hist"})
 
 
-def rollout(env: gym.Env, policy: Policy, seed: int, *,
+def rollout(env: gym.Env, policy: Policy, seed: int | None, *,
             on_step: Callable[[Step], None] | None = None,
-            options: dict[str, Any] | None = None) -> EpisodeResult:
+            on_reset: Callable[[np.ndarray, dict[str, Any]], None] | None = None,
+            options: dict[str, Any] | None = None, max_steps: int | None = None
+            ) -> EpisodeResult:
     """Fly ``policy`` for one episode from ``env.reset(seed=seed, options=options)`` to its end
-    (termination or the time limit); ``on_step`` sees every step. ``predict`` is timed."""
+    (termination, the time limit, or ``max_steps``); ``on_reset`` sees the first observation and
+    info, ``on_step`` every step. ``predict`` is timed."""
     obs, info = env.reset(seed=seed, options=options)
     if hasattr(policy, "reset"):
         policy.reset()
+    if on_reset is not None:
+        on_reset(obs, info)
     base = env.unwrapped
     passable = base.scenario.passable(base.cfg.vehicle)
     dt = base.cfg.sim.dt
@@ -155,7 +160,7 @@ def rollout(env: gym.Env, policy: Policy, seed: int, *,
         obs = next_obs
         clear = min(clear, float(info["clearance"]))
         failed = failed or bool(info["failed"])
-        if term or trunc:
+        if term or trunc or (max_steps is not None and steps >= max_steps):
             break
     success = bool(info["is_success"]) and not failed
     return EpisodeResult(

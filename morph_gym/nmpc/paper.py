@@ -30,6 +30,7 @@ import numpy as np
 
 import morph_gym  # noqa: F401  (registers the env ids)
 from morph_gym.core import action_to_command
+from morph_gym.rollout import rollout
 from morph_gym.layout import A_ARMS, A_THRUST, ACTION_DIM, S_ATT, S_POS, STATE
 
 __all__ = ["main", "run_scenario", "SCENARIOS"]
@@ -57,10 +58,7 @@ def run_scenario(policy: Any, name: str, seed: int = 0, through_collisions: bool
     over = {"sim": {"terminate_on_collision": False}} if through_collisions else None
     env = gym.make("MorphEntrancePaper-v0", scenario=name, overrides=over)
     cfg = env.unwrapped.cfg
-    obs, info = env.reset(seed=seed)
-    policy.reset()
     policy.reset_stats()
-    sc = env.unwrapped.scenario
     log: dict[str, list] = {k: [] for k in ("t", "state", "command", "clearance", "width_front",
                                             "width_rear", "collision", "failed", "passed")}
 
@@ -72,20 +70,24 @@ def run_scenario(policy: Any, name: str, seed: int = 0, through_collisions: bool
             log[k].append(float(info[k]))
         log["passed"].append(int(info["entrances_passed"]))
 
-    record(0.0, info, action_to_command(np.zeros(ACTION_DIM), cfg)[:A_ARMS])   # hover
-    t_goal = t_hit = math.nan
-    for k in range(env.unwrapped.max_episode_steps):
-        a, _ = policy.predict(obs, deterministic=True)
-        obs, _, term, trunc, info = env.step(a)
-        t = (k + 1) * cfg.sim.dt
-        record(t, info, action_to_command(a, cfg)[:A_ARMS])
-        if info["collision"] and math.isnan(t_hit):
-            t_hit = t
-        if term and not (info["ground_contact"] or info["out_of_bounds"]) \
-                and info["entrances_passed"] == len(sc.entrances):
-            t_goal = t               # the final goal ends the episode, contact or not
-        if term or trunc:
-            break
+    times = {"goal": math.nan, "hit": math.nan}
+    info: dict[str, Any] = {}        # the last step's
+
+    def on_step(step) -> None:
+        info.update(step.info)
+        t = (step.t + 1) * cfg.sim.dt
+        record(t, info, action_to_command(step.action, cfg)[:A_ARMS])
+        if info["collision"] and math.isnan(times["hit"]):
+            times["hit"] = t
+        if step.terminated and not (info["ground_contact"] or info["out_of_bounds"]) \
+                and info["entrances_passed"] == len(env.unwrapped.scenario.entrances):
+            times["goal"] = t        # the final goal ends the episode, contact or not
+
+    hover = action_to_command(np.zeros(ACTION_DIM), cfg)[:A_ARMS]
+    rollout(env, policy, seed, on_reset=lambda obs, info: record(0.0, info, hover),
+            on_step=on_step)
+    t_goal, t_hit = times["goal"], times["hit"]
+    sc = env.unwrapped.scenario
     env.close()
     S = np.asarray(log["state"])
     st = policy.stats
