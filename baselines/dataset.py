@@ -67,6 +67,7 @@ from tqdm.auto import tqdm
 import morph_gym
 from morph_gym.core import command_to_action
 from morph_gym.layout import INFO, OBS, OBS_DIM
+from morph_gym.rollout import rollout
 from morph_gym_baselines.minari_storage import FORMAT as COMPACT_FORMAT
 
 # New datasets use Minari's own HDF5 storage (opens with plain ``minari.load_dataset``, extra
@@ -213,6 +214,42 @@ class _Snapshots:
         return out
 
 
+class _LabelledPilot:
+    """What flies while a dataset is recorded: the expert (or ``behaviour``), with DART noise on
+    the executed action; the expert labels every visited state (timed on its own) and, with
+    ``snapshots``, the simulator's state is taken before each step."""
+
+    def __init__(self, env: gym.Env, expert: Any, behaviour: Any, noise: float,
+                 rng: np.random.Generator, snapshots: bool):
+        self.env, self.expert, self.behaviour = env, expert, behaviour
+        self.noise, self.rng = noise, rng
+        self.snap = _Snapshots() if snapshots else None
+        self.labels: list[np.ndarray] = []
+        self.ms: list[float] = []
+
+    def reset(self) -> None:
+        for policy in (self.expert, self.behaviour):
+            if hasattr(policy, "reset"):
+                policy.reset()
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        if self.snap is not None:
+            self.snap.take(self.env)
+        t0 = time.perf_counter()
+        label, _ = self.expert.predict(obs, deterministic=True)
+        self.ms.append((time.perf_counter() - t0) * 1e3)
+        label = np.asarray(label, dtype=np.float32).reshape(-1)
+        self.labels.append(label)
+        run = label
+        if self.behaviour is not None:
+            run = np.asarray(self.behaviour.predict(obs, deterministic=True)[0],
+                             dtype=np.float32).reshape(-1)
+        if self.noise > 0:
+            run = np.clip(run + self.rng.normal(0.0, self.noise, run.shape), -1, 1
+                          ).astype(np.float32)
+        return run, None
+
+
 def record_episodes(expert: Any, episodes: int, seed: int, env: gym.Env | None = None,
                     progress: bool = True, noise: float = 0.0, behaviour: Any = None,
                     snapshots: bool = False) -> tuple[list[EpisodeBuffer], dict[str, Any]]:
@@ -242,47 +279,33 @@ def record_episodes(expert: Any, episodes: int, seed: int, env: gym.Env | None =
     bar = tqdm(range(int(episodes)), desc="dataset", unit="ep", disable=not progress)
     for k in bar:
         s = int(seed) + k
-        obs, info = env.reset(seed=s)
-        for policy in (expert, behaviour):
-            if hasattr(policy, "reset"):
-                policy.reset()
-        O, A, R, TE, TR, labels, ms = [obs], [], [], [], [], [], []
-        infos = {key: [info[key]] for key in INFO}
-        snap = _Snapshots() if snapshots else None
-        failed = False
-        while True:
-            if snap is not None:
-                snap.take(env)
-            t0 = time.perf_counter()
-            label, _ = expert.predict(obs, deterministic=True)
-            ms.append((time.perf_counter() - t0) * 1e3)
-            label = np.asarray(label, dtype=np.float32).reshape(-1)
-            run = label
-            if behaviour is not None:
-                run = np.asarray(behaviour.predict(obs, deterministic=True)[0],
-                                 dtype=np.float32).reshape(-1)
-            if noise > 0:
-                run = np.clip(run + rng.normal(0.0, noise, run.shape), -1, 1).astype(np.float32)
-            obs, reward, term, trunc, info = env.step(run)
-            failed |= bool(info["failed"])
+        pilot = _LabelledPilot(env, expert, behaviour, noise, rng, snapshots)
+        O, A, R, TE, TR = [], [], [], [], []
+        infos: dict[str, list] = {key: [] for key in INFO}
+
+        def on_reset(obs, info):
             O.append(obs)
-            A.append(run)
-            R.append(reward)
-            TE.append(term)
-            TR.append(trunc)
-            labels.append(label)
             for key in INFO:
                 infos[key].append(info[key])
-            if term or trunc:
-                break
-        if snap is not None:
-            snap.take(env)
-        extra = {"state": snap.arrays()} if snap is not None else None
-        buffers.append(episode_buffer(k, s, O, A, R, TE, TR, infos, labels, extra))
+
+        def on_step(step):
+            O.append(step.next_obs)
+            A.append(step.action)
+            R.append(step.reward)
+            TE.append(step.terminated)
+            TR.append(step.truncated)
+            for key in INFO:
+                infos[key].append(step.info[key])
+
+        result = rollout(env, pilot, s, on_reset=on_reset, on_step=on_step)
+        if pilot.snap is not None:
+            pilot.snap.take(env)
+        extra = {"state": pilot.snap.arrays()} if pilot.snap is not None else None
+        buffers.append(episode_buffer(k, s, O, A, R, TE, TR, infos, pilot.labels, extra))
         steps += len(A)
-        all_ms += ms
-        successes.append(bool(info["is_success"]) and not failed)
-        failures.append(failed)
+        all_ms += pilot.ms
+        successes.append(result.success)
+        failures.append(result.collision)
         elapsed = time.perf_counter() - t_start
         bar.set_postfix(tps=f"{steps / elapsed:.0f}", succ=f"{np.mean(successes):.2f}",
                         fail=f"{np.mean(failures):.2f}")
