@@ -56,6 +56,7 @@ from tqdm.auto import tqdm
 
 import morph_gym  # noqa: F401  (registers the ids)
 from morph_gym.layout import ACTION_DIM, INFO, OBS, OBS_DIM, mirror_action, mirror_obs
+from morph_gym.rollout import rollout
 from morph_gym_baselines.dataset import (TRAINING_SEED_LIMIT, create_dataset, dataset_exists,
                                          episode_buffer, make_expert, open_dataset, outcomes,
                                          record_episodes, summary, transitions)
@@ -394,6 +395,56 @@ def beta_schedule(iteration: int, beta: dict[str, Any], iterations: int) -> floa
     return b0
 
 
+class _DaggerPilot:
+    """DAgger's executor: the expert labels every state; its action is executed with probability
+    ``beta`` or, with the fallback on, when the learner strays from it (``max_deviation``) or the
+    clearance is low (``min_clearance``); the learner's otherwise."""
+
+    def __init__(self, learner: ImitationPolicy, expert: Any, beta: float,
+                 rng: np.random.Generator, fallback: dict[str, Any]):
+        self.learner, self.expert, self.beta, self.rng = learner, expert, beta, rng
+        self.use_fb = bool(fallback.get("enabled", False))
+        self.dev_max = float(fallback.get("max_deviation", math.inf))
+        self.clear_min = float(fallback.get("min_clearance", -math.inf))
+        self.clearance = math.inf       # the last observed clearance (set by the loop)
+        self.fails0 = getattr(expert, "fallbacks", None)
+        self.labels: list[np.ndarray] = []
+        self.failed_labels: list[bool] = []
+        self.by = 0
+        self.stats = {"queries": 0, "expert_steps": 0, "fallback_steps": 0, "steps": 0,
+                      "expert_ms": 0.0, "failed_labels": 0}
+
+    def reset(self) -> None:
+        if hasattr(self.expert, "reset"):
+            self.expert.reset()
+        self.fails0 = getattr(self.expert, "fallbacks", None)
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        st = self.stats
+        t0 = time.perf_counter()
+        a_exp, _ = self.expert.predict(obs, deterministic=True)
+        st["expert_ms"] += (time.perf_counter() - t0) * 1e3
+        a_exp = np.asarray(a_exp, dtype=np.float32).reshape(-1)
+        st["queries"] += 1
+        fails = getattr(self.expert, "fallbacks", None)   # the NMPC counts its failed solves
+        failed = fails is not None and self.fails0 is not None and fails > self.fails0
+        self.fails0 = fails
+        st["failed_labels"] += int(failed)
+        self.failed_labels.append(failed)
+        self.labels.append(a_exp)
+        a_l, _ = self.learner.predict(obs)
+        if self.rng.random() < self.beta:
+            a, self.by = a_exp, 1
+            st["expert_steps"] += 1
+        elif self.use_fb and (float(np.max(np.abs(a_l - a_exp))) > self.dev_max
+                              or self.clearance < self.clear_min):
+            a, self.by = a_exp, 2
+            st["fallback_steps"] += 1
+        else:
+            a, self.by = a_l, 0
+        return np.asarray(a, np.float32), None
+
+
 def dagger_rollout(env: gym.Env, learner: ImitationPolicy, expert: Any, seed: int, beta: float,
                    rng: np.random.Generator, fallback: dict[str, Any],
                    drop_failed: bool = False, episodes: list[EpisodeBuffer] | None = None
@@ -407,54 +458,32 @@ def dagger_rollout(env: gym.Env, learner: ImitationPolicy, expert: Any, seed: in
     solve failed, and ``infos["executor"]``: 0 learner, 1 expert by the beta draw, 2 expert by the
     fallback; -1 on the final observation), every label kept.
     """
-    obs, info = env.reset(seed=seed)
-    if hasattr(expert, "reset"):
-        expert.reset()
-    use_fb = bool(fallback.get("enabled", False))
-    fails0 = getattr(expert, "fallbacks", None)
-    dev_max = float(fallback.get("max_deviation", math.inf))
-    clear_min = float(fallback.get("min_clearance", -math.inf))
-    clearance = float(info["clearance"])
-    O, A, executed, R, TE, TR, failed_l, who = [obs], [], [], [], [], [], [], []
-    infos = {key: [info[key]] for key in INFO}
-    st = {"queries": 0, "expert_steps": 0, "fallback_steps": 0, "steps": 0, "expert_ms": 0.0,
-          "failed_labels": 0}
-    failed_any = False
-    while True:
-        t0 = time.perf_counter()
-        a_exp, _ = expert.predict(obs, deterministic=True)
-        st["expert_ms"] += (time.perf_counter() - t0) * 1e3
-        a_exp = np.asarray(a_exp, dtype=np.float32).reshape(-1)
-        st["queries"] += 1
-        fails = getattr(expert, "fallbacks", None)   # the NMPC counts its failed solves
-        failed = fails is not None and fails0 is not None and fails > fails0
-        fails0 = fails
-        st["failed_labels"] += int(failed)
-        failed_l.append(failed)
-        A.append(a_exp)
-        a_l, _ = learner.predict(obs)
-        if rng.random() < beta:
-            a, st["expert_steps"], by = a_exp, st["expert_steps"] + 1, 1
-        elif use_fb and (float(np.max(np.abs(a_l - a_exp))) > dev_max or clearance < clear_min):
-            a, st["fallback_steps"], by = a_exp, st["fallback_steps"] + 1, 2
-        else:
-            a, by = a_l, 0
-        obs, reward, term, trunc, info = env.step(a)
+    pilot = _DaggerPilot(learner, expert, beta, rng, fallback)
+    O, executed, R, TE, TR, who = [], [], [], [], [], []
+    infos: dict[str, list] = {key: [] for key in INFO}
+
+    def on_reset(obs, info):
         O.append(obs)
-        executed.append(np.asarray(a, np.float32))
-        R.append(reward)
-        TE.append(term)
-        TR.append(trunc)
-        who.append(by)
+        pilot.clearance = float(info["clearance"])
         for key in INFO:
             infos[key].append(info[key])
-        st["steps"] += 1
-        clearance = float(info["clearance"])
-        failed_any |= bool(info["failed"])
-        if term or trunc:
-            break
-    st["success"] = bool(info["is_success"]) and not failed_any
-    st["collision"] = failed_any
+
+    def on_step(step):
+        O.append(step.next_obs)
+        executed.append(step.action)
+        R.append(step.reward)
+        TE.append(step.terminated)
+        TR.append(step.truncated)
+        who.append(pilot.by)
+        pilot.clearance = float(step.info["clearance"])
+        for key in INFO:
+            infos[key].append(step.info[key])
+
+    result = rollout(env, pilot, seed, on_reset=on_reset, on_step=on_step)
+    st, A, failed_l = pilot.stats, pilot.labels, pilot.failed_labels
+    st["steps"] = result.steps
+    st["success"] = result.success
+    st["collision"] = result.collision
     if episodes is not None:
         extra = {"expert_failed": np.asarray(failed_l + [False]),
                  "executor": np.asarray(who + [-1], np.int64)}
