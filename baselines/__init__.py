@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 __all__ = ["load_policy", "RL_KINDS", "IMITATION_KINDS", "load_ppo", "load_sac", "load_td3",
-           "load_bc", "load_dagger"]
+           "load_bc", "load_dagger", "load_training_config"]
 
 try:
     from morph_gym_baselines import minari_storage as _minari_storage  # noqa: F401  (registers)
@@ -38,6 +38,19 @@ def load_policy(kind: str, path: str | Path, env: Any = None):
         return load(kind, path, env)
     raise ValueError(f"kind: unknown baseline {kind!r} (expected one of "
                      f"{RL_KINDS + IMITATION_KINDS})")
+
+
+# Sections whose keys a base file need not list: the trainers check the top level against their
+# own key sets, SB3 its hyperparameters, gym.make its kwargs, the NMPC its overrides.
+_OPEN_KEYS = frozenset({"", "hyperparams", "policy_kwargs", "env", "expert_options"})
+
+
+def load_training_config(path: str | Path) -> dict[str, Any]:
+    """A training config (``configs/train/*.yaml``) with its ``extends:`` chain applied: the one
+    loading convention of :mod:`morph_gym.config` (safe, strict below the free sections)."""
+    from morph_gym.config import load_layered
+
+    return load_layered(path, what="--config", open_keys=_OPEN_KEYS)
 
 
 def _entry(kind: str):

@@ -1,6 +1,6 @@
 """Imitation learners on torch: behaviour cloning (BC) and DAgger, imitating the NMPC expert.
 
->>> cfg = yaml.safe_load(open("configs/train/bc.yaml"))
+>>> cfg = load_training_config("configs/train/bc.yaml")
 >>> ckpt = train("bc", cfg, Path("checkpoints/bc"), seed=0)
 >>> policy = load("bc", ckpt, env)
 >>> action, _ = policy.predict(obs, deterministic=True)
@@ -55,6 +55,7 @@ from torch import nn
 from tqdm.auto import tqdm
 
 import morph_gym  # noqa: F401  (registers the ids)
+from morph_gym.config import deep_merge
 from morph_gym.layout import ACTION_DIM, INFO, OBS, OBS_DIM, mirror_action, mirror_obs
 from morph_gym.rollout import rollout
 from morph_gym_baselines.dataset import (TRAINING_SEED_LIMIT, create_dataset, dataset_exists,
@@ -89,25 +90,14 @@ DEFAULTS: dict[str, Any] = {
 }
 
 
-def _merge(base: dict[str, Any], over: dict[str, Any] | None, where: str = "") -> dict[str, Any]:
-    out = copy.deepcopy(base)
-    for k, v in (over or {}).items():
-        if k not in base:
-            raise ValueError(f"config: unknown key {where + k!r} (expected one of {sorted(base)})")
-        if isinstance(base[k], dict) and k not in ("env", "expert_options") and isinstance(v, dict):
-            out[k] = _merge(base[k], v, where + k + ".")
-        else:
-            out[k] = copy.deepcopy(v)
-    return out
-
-
 def resolve_config(config: dict[str, Any] | None) -> dict[str, Any]:
     """The config merged over :data:`DEFAULTS`; unknown keys and bad values raise naming the key."""
     if "path" in ((config or {}).get("dataset") or {}):
         raise ValueError("dataset.path: the .npz datasets are Minari datasets now: name them with "
                          "dataset.id (and dataset.root); convert an .npz with `python -m "
                          "morph_gym_baselines.dataset convert FILE.npz --dataset-id morph/NAME-v0`")
-    cfg = _merge(DEFAULTS, config)
+    # env and expert_options are free-form (gym.make kwargs, NMPC overrides)
+    cfg = deep_merge(DEFAULTS, config, open_keys=frozenset({"env", "expert_options"}))
     t, d, e = cfg["training"], cfg["dagger"], cfg["eval"]
     if not 0.0 <= t["val_fraction"] < 1.0:
         raise ValueError(f"training.val_fraction: must be in [0, 1), got {t['val_fraction']}")
@@ -811,7 +801,6 @@ def main(argv: list[str] | None = None) -> int:
     """``python -m morph_gym_baselines.imitation bc|dagger --config FILE --output DIR --seed S``."""
     import argparse
 
-    import yaml
 
     if argv is None:
         import sys
@@ -835,7 +824,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--expert", choices=["nmpc", "scripted"], help="override the config's expert")
     args = ap.parse_args(argv)
-    config = yaml.safe_load((args.config or Path(f"configs/train/{args.kind}.yaml")).read_text())
+    from morph_gym_baselines import load_training_config
+
+    config = load_training_config(args.config or Path(f"configs/train/{args.kind}.yaml"))
     if args.expert:
         config["expert"] = args.expert
     path = train(args.kind, config, args.output or Path(f"checkpoints/{args.kind}"), args.seed)

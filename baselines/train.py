@@ -5,11 +5,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import yaml
 
 __all__ = ["main", "RL", "IMITATION"]
 
-from morph_gym_baselines import IMITATION_KINDS as IMITATION, RL_KINDS as RL
+from morph_gym_baselines import IMITATION_KINDS as IMITATION, RL_KINDS as RL, load_training_config
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -24,9 +23,10 @@ def main(argv: list[str] | None = None) -> int:
     path = args.config or Path("configs/train") / f"{args.algo}.yaml"
     if not path.is_file():
         ap.error(f"--config: no such file {path}")
-    config = yaml.safe_load(path.read_text()) or {}
-    if not isinstance(config, dict):
-        ap.error(f"--config: {path} must hold a mapping")
+    try:
+        config = load_training_config(path)
+    except ValueError as e:
+        ap.error(str(e))
     out = args.out or Path("runs") / args.algo / f"seed_{args.seed}"
     if args.algo in RL:
         from morph_gym_baselines.rl import train

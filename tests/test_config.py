@@ -135,3 +135,16 @@ def test_files_load_safely_and_errors_name_the_file(tmp_path):
 def test_terminate_on_collision_must_be_a_bool():
     with pytest.raises(ValueError, match=r"sim\.terminate_on_collision"):
         load_config(overrides={"sim": {"terminate_on_collision": "no"}})
+
+
+def test_training_configs_state_only_their_differences():
+    from pathlib import Path
+
+    from morph_gym_baselines import load_training_config
+
+    root = Path(__file__).resolve().parents[1] / "configs" / "train"
+    base = load_training_config(root / "ppo.yaml")
+    resets = load_training_config(root / "ppo_expert_resets.yaml")
+    assert {k: v for k, v in resets.items() if k != "start_states"} == base
+    assert load_training_config(root / "dagger_3x256.yaml")["network"]["hidden"] == [256] * 3
+    assert "extends" in (root / "ppo_penalty50.yaml").read_text()

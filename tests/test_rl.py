@@ -4,9 +4,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
-from morph_gym_baselines import load_policy
+from morph_gym_baselines import load_policy, load_training_config
 from morph_gym_baselines.rl import MorphSB3VecEnv, train
 from morph_gym.evaluate import evaluate
 
@@ -41,7 +40,7 @@ def test_sb3_adapter_seeding_is_reproducible():
 
 @pytest.mark.parametrize("algo", ["ppo", "sac", "td3"])
 def test_tiny_training_run_saves_and_loads(algo, tmp_path):
-    cfg = yaml.safe_load(open(f"configs/train/{algo}.yaml"))
+    cfg = load_training_config(ROOT / f"configs/train/{algo}.yaml")
     cfg["total_timesteps"] = 400
     cfg["n_envs"] = min(cfg["n_envs"], 4)
     cfg["eval"] = {"freq": 300, "episodes": 1, "seed": 5000}
@@ -76,7 +75,7 @@ def test_expert_state_resets_from_a_snapshot_dataset(tmp_path):
     env = gym.make("MorphEntrance-v0")
     ds.generate_dataset(ds.ScriptedExpert(env), 2, seed=7, dataset_id="morph/states-v0", env=env,
                         root=tmp_path, progress=False, snapshots=True)
-    cfg = yaml.safe_load(open("configs/train/ppo_expert_resets.yaml"))
+    cfg = load_training_config(ROOT / "configs/train/ppo_expert_resets.yaml")
     cfg.update(total_timesteps=256, n_envs=4, eval={"freq": 0})
     cfg["start_states"].update(dataset="morph/states-v0", root=str(tmp_path))
     cfg["hyperparams"].update(n_steps=64, batch_size=64, n_epochs=1)
@@ -90,7 +89,7 @@ def test_expert_state_resets_from_a_snapshot_dataset(tmp_path):
 def tiny_ppo(tmp_path_factory):
     """A PPO run of a few hundred steps in a temporary folder (no committed checkpoint)."""
     out = tmp_path_factory.mktemp("ppo")
-    cfg = yaml.safe_load(open(ROOT / "configs/train/ppo.yaml"))
+    cfg = load_training_config(ROOT / "configs/train/ppo.yaml")
     cfg.update(total_timesteps=128, n_envs=2, eval={"freq": 10_000, "episodes": 1, "seed": 5000})
     cfg["hyperparams"].update(n_steps=64, batch_size=64, n_epochs=1)
     train("ppo", cfg, out, seed=0, progress=False)
