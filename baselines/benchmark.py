@@ -16,12 +16,10 @@ import time
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 
-import morph_gym  # noqa: F401
-from morph_gym.system import machine_description
-from morph_gym.evaluate import evaluate, make_policy, merge_results
-from morph_gym.system import pin_torch_threads
+import morph_gym
+from morph_gym.evaluate import evaluate, make_env, make_policy, merge_results
+from morph_gym.system import machine_description, pin_torch_threads
 
 __all__ = ["DEFAULT_MODELS", "run_benchmark", "write_report", "main"]
 
@@ -51,14 +49,16 @@ DEFAULT_MODELS: dict[str, tuple[str, str | None]] = {
 
 
 def run_benchmark(controllers: dict[str, tuple[str, str | None]], episodes: int, seed: int,
-                  env_kwargs: dict[str, Any] | None = None) -> tuple[dict[str, Any], list[str]]:
-    """Evaluate each controller; returns ({name: summary}, [skipped with reason])."""
+                  env_kwargs: dict[str, Any] | None = None, env_id: str = "MorphEntrance-v0"
+                  ) -> tuple[dict[str, Any], list[str]]:
+    """Evaluate each controller on ``make_env(env_id, **env_kwargs)``; returns
+    ({name: summary}, [skipped with reason])."""
     results, skipped = {}, []
     for name, (kind, model) in controllers.items():
         if model is not None and not Path(model).exists():
             skipped.append(f"{name}: no checkpoint at {model}")
             continue
-        env = gym.make("MorphEntrance-v0", **(env_kwargs or {}))
+        env = make_env(env_id, **(env_kwargs or {}))
         try:
             policy = make_policy(kind, env, model)
         except (ImportError, ValueError) as e:
@@ -83,7 +83,7 @@ def _rate(s: dict[str, Any], key: str) -> str:
 
 
 def write_report(results: dict[str, Any], skipped: list[str], out_dir: Path, command: str,
-                 episodes: int, seed: int) -> Path:
+                 episodes: int, seed: int, env_id: str = "MorphEntrance-v0") -> Path:
     """Markdown table + JSON + CSV + a bar plot of the benchmark."""
     import matplotlib
 
@@ -100,7 +100,7 @@ def write_report(results: dict[str, Any], skipped: list[str], out_dir: Path, com
               "mean abs action change | compute ms mean / p95 | compute vs NMPC |")
     lines = [
         "# Benchmark: every controller on the same held-out episodes", "",
-        f"{episodes} episodes of `MorphEntrance-v0`, seeds {seed}..{seed + episodes - 1} "
+        f"{episodes} episodes of `{env_id}`, seeds {seed}..{seed + episodes - 1} "
         "(disjoint from every training seed). Machine: " + machine + ".", "",
         f"Command: `{command}`", "", header, "|" + "---|" * 9]
     rows = []
@@ -155,7 +155,7 @@ def write_report(results: dict[str, Any], skipped: list[str], out_dir: Path, com
         axes[3].set_title("compute per action (ms, log)")
         axes[0].set_yticks(y, names)
         axes[0].invert_yaxis()
-        fig.suptitle(f"MorphEntrance-v0, {episodes} held-out episodes (95 % intervals)")
+        fig.suptitle(f"{env_id}, {episodes} held-out episodes (95 % intervals)")
         fig.tight_layout()
         fig.savefig(out_dir / "benchmark.png", dpi=90)
         plt.close(fig)
@@ -173,8 +173,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--results", action="append", default=[], metavar="NAME=FILE.json",
                     help="reuse `morph-gym evaluate --output` runs (several files over disjoint "
                          "seed ranges are merged) with the benchmark's seeds and episodes")
+    ap.add_argument("--env-id", default="MorphEntrance-v0",
+                    help="the task (a tier: " + ", ".join(morph_gym.TIERS.values()) + ")")
+    ap.add_argument("--overrides", type=json.loads, default=None,
+                    help="JSON merged over the env config exactly as gym.make(..., overrides=)")
+    ap.add_argument("--max-episode-steps", type=int, default=None)
     ap.add_argument("--out", type=Path, default=Path("docs/results"))
     args = ap.parse_args(argv)
+    env_kwargs = {"overrides": args.overrides, "max_episode_steps": args.max_episode_steps}
+    try:
+        make_env(args.env_id, **env_kwargs).close()       # bad input fails before any work
+    except ValueError as e:
+        ap.error(str(e))
     pin_torch_threads(1)
     models = dict(DEFAULT_MODELS)
     for item in args.model:
@@ -206,11 +216,12 @@ def main(argv: list[str] | None = None) -> int:
         data["reused_from"] = files
         reused[name] = data
     chosen = {c: models[c] for c in args.controllers if c not in reused}
-    results, skipped = run_benchmark(chosen, args.episodes, args.seed)
+    results, skipped = run_benchmark(chosen, args.episodes, args.seed, env_kwargs, args.env_id)
     results = {c: reused.get(c) or results.get(c) for c in args.controllers
                if c in reused or c in results}
     command = "morph-gym benchmark " + " ".join(argv if argv is not None else [])
-    md = write_report(results, skipped, args.out, command.strip(), args.episodes, args.seed)
+    md = write_report(results, skipped, args.out, command.strip(), args.episodes, args.seed,
+                      args.env_id)
     print(md.read_text())
     return 0
 

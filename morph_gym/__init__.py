@@ -5,7 +5,11 @@ Importing the package registers the environment ids:
 - ``MorphEntrance-v0``: a random scenario at every reset (10 s episodes);
 - ``MorphEntrancePaper-v0``: a fixed paper scenario (``scenario="spherical"`` by default; also
   ``"rectangular"``, ``"impassable"``, ``"impassable-1/2/3"``) with the packaged ``paper``
-  configuration (10.5 s episodes).
+  configuration (10.5 s episodes);
+- the task tiers ``MorphEntranceSequence-v0`` (2-3 entrances), ``MorphEntranceTight-v0``
+  (clearance ratio 1.03-1.35, close spacing, large offsets, moving starts) and
+  ``MorphEntranceNoisy-v0`` (observation noise, attitude-lag spread); ``TIERS`` maps tier names
+  to ids (``standard`` is ``MorphEntrance-v0``).
 
 Both have a native batched ``vector_entry_point``. The time limit is the config's
 ``sim.episode_seconds`` over ``sim.dt``, applied by the envs themselves (so no ``TimeLimit``
@@ -17,12 +21,19 @@ from gymnasium.envs.registration import register, registry
 from morph_gym.params import EnvConfig, load_config
 
 __version__ = "0.1.0"
-__all__ = ["EnvConfig", "load_config", "__version__"]
+__all__ = ["EnvConfig", "load_config", "__version__", "TIERS"]
 
+# id -> gym.make kwargs; each task tier's distribution is a packaged env config
+# (configs/env/<tier>.yaml, stating its differences from default.yaml)
 _IDS = {
     "MorphEntrance-v0": {},
     "MorphEntrancePaper-v0": {"scenario": "spherical", "config": "paper"},
+    "MorphEntranceSequence-v0": {"config": "sequence"},
+    "MorphEntranceTight-v0": {"config": "tight"},
+    "MorphEntranceNoisy-v0": {"config": "noisy"},
 }
+TIERS = {"standard": "MorphEntrance-v0", "sequence": "MorphEntranceSequence-v0",
+         "tight": "MorphEntranceTight-v0", "noisy": "MorphEntranceNoisy-v0"}
 for _id, _kwargs in _IDS.items():
     if _id not in registry:
         register(

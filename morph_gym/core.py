@@ -21,16 +21,17 @@ from numba import njit, prange
 
 from morph_gym.arms import N_POINTS
 from morph_gym.collision import sweep_clearance
-from morph_gym.dynamics import (P_ARM, P_G, P_L, P_PROP, P_TAU_P, P_TAU_R, rk4_step,
+from morph_gym.dynamics import (P_ARM, P_G, P_H, P_L, P_PROP, P_TAU_P, P_TAU_R, P_W, rk4_step,
                                 vehicle_param_vector)
 from morph_gym.entrances import (E_A, E_B, E_PASSABLE, E_T, E_TYPE, E_X, E_Y, E_Z, N_ECOLS,
-                                 Scenario, draws_per_scenario, pack_entrances, pack_goals,
-                                 randomization_vector, sample_into, scenario_from_arrays)
+                                 Scenario, draws_per_scenario, opening_ratio_kernel, pack_entrances,
+                                 pack_goals, randomization_vector, sample_into,
+                                 scenario_from_arrays, start_speed)
 from morph_gym.layout import (A_ARMS, A_PITCH, A_ROLL, A_THRUST, ACTION_DIM, I_CLEARANCE,
                               I_COLLISION, I_DENT, I_DGOAL, I_GOAL, I_GROUND, I_HELD, I_OUT,
                               I_PASSABLE, I_PASSED, I_R_COLLISION, I_R_EFFORT, I_R_GOAL, I_R_HOLD,
-                              I_R_MORPH, I_R_PASS, I_R_PROGRESS, I_R_SMOOTH, I_SUBSTEPS, I_SUCCESS,
-                              I_WF, I_WR, INFO_KERNEL, INFO_TYPES, N_INFO, O_ARMS, O_ATT, O_CMD,
+                              I_R_MORPH, I_R_PASS, I_R_PROGRESS, I_R_SMOOTH, I_RATIO, I_SUBSTEPS,
+                              I_SUCCESS, I_WF, I_WR, INFO_KERNEL, INFO_TYPES, N_INFO, O_ARMS, O_ATT, O_CMD,
                               O_ENT, O_GOAL, O_SIZE, O_THICK, O_TYPE, O_VEL, OBS, OBS_DIM,
                               OBS_HIGH, OBS_LOW, S_ARMS, S_ATT, S_POS, S_VEL, ST_ARMS, ST_POS,
                               ST_VEL, START, STATE_DIM)
@@ -213,8 +214,11 @@ def _evaluate(i, S, P, C, ents, n_ent, goals, n_goal, ent_idx, goal_idx, n_conta
     held = False
     passable = True
     dent = np.inf
+    ratio = np.inf
     if k < n_ent[i]:
         passable = ents[i, k, E_PASSABLE] != 0.0
+        ratio = opening_ratio_kernel(ents[i, k, E_TYPE], ents[i, k, E_A], ents[i, k, E_B],
+                                     P[i, P_W], P[i, P_H], P[i, P_PROP])
         dx = ents[i, k, E_X] - S[i, 0]
         dy = ents[i, k, E_Y] - S[i, 1]
         dz = ents[i, k, E_Z] - S[i, 2]
@@ -237,6 +241,7 @@ def _evaluate(i, S, P, C, ents, n_ent, goals, n_goal, ent_idx, goal_idx, n_conta
     info[i, I_SUBSTEPS] = sweep[2]
     info[i, I_HELD] = 1.0 if held else 0.0
     info[i, I_GOAL] = g
+    info[i, I_RATIO] = ratio
     return passed, reached, failed, ends, held
 
 
@@ -397,6 +402,7 @@ def _reset_sampled(idx, U, TAU, R, base, C, P, S, start, cmd, last_action, ents,
         for c in range(3):
             start[i, ST_POS + c] = pos[c]
             start[i, ST_VEL + c] = 0.0
+        start[i, ST_VEL] = start_speed(U[j], R)
         for m in range(4):
             start[i, ST_ARMS + m] = _QUARTER
         _place(i, base, TAU[j], start[i], P, S, cmd, last_action, ent_idx, goal_idx, n_contact,

@@ -31,7 +31,8 @@ from morph_gym.params import Randomization, VehicleParams, finite_number
 
 __all__ = ["Entrance", "Start", "Scenario", "PAPER_SCENARIOS", "paper_scenario", "resolve_scenario",
            "sample_scenario", "sample_into", "scenario_from_arrays", "randomization_vector",
-           "draws_per_scenario", "opening_passable", "pack_entrances", "pack_goals", "ENTRANCE_TYPES",
+           "draws_per_scenario", "opening_passable", "opening_ratio", "opening_ratio_kernel",
+           "start_speed", "pack_entrances", "pack_goals", "ENTRANCE_TYPES",
            "E_TYPE", "E_X", "E_Y", "E_Z", "E_A", "E_B", "E_T", "E_PASSABLE", "N_ECOLS",
            "CYLINDER", "RECTANGLE"]
 
@@ -87,6 +88,14 @@ class Entrance:
     @property
     def x_back(self) -> float:
         return self.center[0] + 0.5 * self.thickness
+
+    def clearance_ratio(self, vehicle: VehicleParams) -> float:
+        """The opening's size over what the vehicle's narrowest cross-section needs
+        (:func:`opening_ratio`): > 1 exactly when :meth:`passable`."""
+        return opening_ratio(CYLINDER if self.type == "cylinder" else RECTANGLE,
+                             0.5 * self.opening_width, 0.5 * self.opening_height,
+                             0.5 * vehicle.body_width, 0.5 * vehicle.body_height,
+                             vehicle.prop_radius)
 
     def passable(self, vehicle: VehicleParams) -> bool:
         """Whether the vehicle's narrowest cross-section (H configuration, level) fits the opening.
@@ -285,9 +294,10 @@ def resolve_scenario(spec: Any) -> Scenario:
 
 # Layout of the randomisation vector read by the compiled sampler.
 (R_DIFF, R_NLO, R_NHI, R_CYL, R_IMP, R_RAD, R_IRAD, R_RW, R_IRW, R_RH, R_THICK, R_SLAT, R_SH,
- R_EDIST, R_ELAT, R_EH, R_GDIST, R_GLAT, R_GVERT, R_EASY, R_HW, R_HH, R_RP) = (
-    0, 1, 2, 3, 4, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23, 25, 27, 29, 31, 33, 34, 35, 36)
-N_RAND = 37
+ R_EDIST, R_ELAT, R_EH, R_GDIST, R_GLAT, R_GVERT, R_EASY, R_HW, R_HH, R_RP, R_RATIO,
+ R_SPEED) = (0, 1, 2, 3, 4, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23, 25, 27, 29, 31, 33, 34, 35, 36,
+             37, 39)
+N_RAND = 41
 DRAWS_PER_ENTRANCE = 11
 
 
@@ -301,7 +311,8 @@ def randomization_vector(rand: Randomization, vehicle: VehicleParams) -> np.ndar
              (R_THICK, rand.thickness), (R_SLAT, rand.start_lateral), (R_SH, rand.start_height),
              (R_EDIST, rand.entrance_distance), (R_ELAT, rand.entrance_lateral),
              (R_EH, rand.entrance_height), (R_GDIST, rand.goal_distance),
-             (R_GLAT, rand.goal_lateral), (R_GVERT, rand.goal_vertical))
+             (R_GLAT, rand.goal_lateral), (R_GVERT, rand.goal_vertical),
+             (R_RATIO, rand.clearance_ratio), (R_SPEED, rand.start_speed))
     for k, (lo, hi) in pairs:
         r[k], r[k + 1] = lo, hi
     r[R_EASY] = 0.5 * vehicle.x_width + 0.05   # at difficulty 0 the X configuration fits
@@ -311,8 +322,9 @@ def randomization_vector(rand: Randomization, vehicle: VehicleParams) -> np.ndar
 
 
 def draws_per_scenario(rand: Randomization) -> int:
-    """How many uniforms one random scenario consumes (a fixed count, whatever is drawn)."""
-    return 3 + DRAWS_PER_ENTRANCE * rand.n_entrances[1]
+    """How many uniforms one random scenario consumes (a fixed count, whatever is drawn; the
+    start speed's draw comes last and only when it is on, so other scenarios keep their draws)."""
+    return 3 + DRAWS_PER_ENTRANCE * rand.n_entrances[1] + (1 if rand.start_speed[1] > 0 else 0)
 
 
 def opening_passable(kind, half_y, half_z, hw, hh, rp):
@@ -331,7 +343,16 @@ def opening_room(kind, half_y, half_z, hw, hh, rp):
     return min(half_y - (hw + rp), half_z - max(hh, rp))
 
 
+def opening_ratio(kind, half_y, half_z, hw, hh, rp):
+    """The clearance ratio: the opening's size over what the H cross-section needs, on the
+    tighter axis (1: a perfect fit; passable exactly when > 1, :func:`opening_passable`)."""
+    if kind == CYLINDER:
+        return half_y / max(math.sqrt(hw * hw + hh * hh), hw + rp)
+    return min(half_y / (hw + rp), half_z / max(hh, rp))
+
+
 _passable = njit(cache=True)(opening_passable)
+opening_ratio_kernel = njit(cache=True)(opening_ratio)   # for the simulator kernels
 
 
 @njit(cache=True)
@@ -365,10 +386,14 @@ def sample_into(u, r, ents, goals, start):
         yc = start[1] + d * _uniform(r, R_ELAT, v[3])
         zc = _uniform(r, R_EH, v[4])
         t = _uniform(r, R_THICK, v[5])
+        by_ratio = r[R_RATIO + 1] > 0.0 and not impassable
         if cylinder:
             base = R_IRAD if impassable else R_RAD
             lo, hi = r[base], r[base + 1]
-            if not impassable:
+            if by_ratio:        # the radius the drawn ratio gives
+                need = max(math.sqrt(r[R_HW] ** 2 + r[R_HH] ** 2), r[R_HW] + r[R_RP])
+                lo, hi = need * r[R_RATIO], need * r[R_RATIO + 1]
+            elif not impassable:
                 easy = max(lo, min(r[R_EASY], hi))
                 lo = easy + (lo - easy) * d
             ha = lo + (hi - lo) * v[6]
@@ -376,11 +401,16 @@ def sample_into(u, r, ents, goals, start):
         else:
             base = R_IRW if impassable else R_RW
             lo, hi = r[base], r[base + 1]
-            if not impassable:
+            if by_ratio:        # the width the drawn ratio gives; the height no tighter
+                need = 2.0 * (r[R_HW] + r[R_RP])
+                lo, hi = need * r[R_RATIO], need * r[R_RATIO + 1]
+            elif not impassable:
                 easy = max(lo, min(2.0 * r[R_EASY], hi))
                 lo = easy + (lo - easy) * d
             ha = 0.5 * (lo + (hi - lo) * v[6])
             hb = 0.5 * _uniform(r, R_RH, v[7])
+            if by_ratio:
+                hb = max(hb, ha / (r[R_HW] + r[R_RP]) * max(r[R_HH], r[R_RP]))
         ents[k, E_TYPE] = CYLINDER if cylinder else RECTANGLE
         ents[k, E_X], ents[k, E_Y], ents[k, E_Z] = xc, yc, zc
         ents[k, E_A], ents[k, E_B], ents[k, E_T] = ha, hb, t
@@ -394,6 +424,15 @@ def sample_into(u, r, ents, goals, start):
     for k in range(n, goals.shape[0]):
         goals[k, 0] = goals[k, 1] = goals[k, 2] = 0.0
     return n, n
+
+
+@njit(cache=True)
+def start_speed(u, r):
+    """The start speed (m/s, along +x) of a scenario drawn from uniforms ``u``: 0 unless the
+    range's upper bound is positive, then drawn from the scenario's last uniform."""
+    if r[R_SPEED + 1] <= 0.0:
+        return 0.0
+    return _uniform(r, R_SPEED, u[u.shape[0] - 1])
 
 
 def scenario_from_arrays(start: np.ndarray, ents: np.ndarray, n_ent: int, goals: np.ndarray,

@@ -166,6 +166,12 @@ class MorphEntranceEnv(gym.Env):
         self._renderer = None
         self._path: list[np.ndarray] = []
 
+    def set_max_episode_steps(self, steps: int) -> None:
+        """Change the time limit (in steps) from ``sim.episode_seconds / sim.dt`` to ``steps``."""
+        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
+            raise ValueError(f"max_episode_steps: expected a positive integer, got {steps!r}")
+        self.max_episode_steps = int(steps)
+
     @property
     def scenario(self) -> Scenario | None:
         """The scenario of the current episode."""

@@ -303,6 +303,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--difficulty", type=float, help="randomisation difficulty in [0, 1]")
     ap.add_argument("--overrides", type=json.loads, default=None,
                     help="JSON merged over the env config exactly as gym.make(..., overrides=)")
+    ap.add_argument("--max-episode-steps", type=int, default=None,
+                    help="time limit in steps (default: sim.episode_seconds / sim.dt)")
     ap.add_argument("--output", type=Path, help="write summary + episodes as JSON")
     ap.add_argument("--ray", action="store_true",
                     help="run the episodes as Ray tasks ($RAY_ADDRESS, else a local instance)")
@@ -316,14 +318,14 @@ def main(argv: list[str] | None = None) -> int:
         if args.output is not None:
             check_output_path(args.output)
         env = make_env(args.env_id, scenario=args.scenario, difficulty=args.difficulty,
-                       overrides=args.overrides)
+                       overrides=args.overrides, max_episode_steps=args.max_episode_steps)
         pin_torch_threads(1)
         policy = make_policy(args.policy, env, args.model)
     except ValueError as e:
         ap.error(str(e))
     if args.ray:
         env_kwargs = {"scenario": args.scenario, "difficulty": args.difficulty,
-                      "overrides": args.overrides}
+                      "overrides": args.overrides, "max_episode_steps": args.max_episode_steps}
         summary, episodes = evaluate_ray(args.policy, args.model, args.episodes, args.seed,
                                          args.env_id, env_kwargs, args.tasks)
         summary.pop("seed", None)
@@ -344,8 +346,9 @@ def main(argv: list[str] | None = None) -> int:
 
 def make_env(env_id: str = "MorphEntrance-v0", *, scenario: str | None = None,
              difficulty: float | None = None, overrides: dict[str, Any] | None = None,
-             **kwargs: Any) -> gym.Env:
-    """A morph-gym env for evaluation: ``ValueError`` for an id that is not one of ours."""
+             max_episode_steps: int | None = None, **kwargs: Any) -> gym.Env:
+    """A morph-gym env for evaluation (``max_episode_steps`` replaces the config's time limit);
+    ``ValueError`` for an id that is not one of ours or a bad value."""
     ours = [k for k, v in gym.registry.items() if str(v.entry_point).startswith("morph_gym.")]
     if env_id not in ours:
         raise ValueError(f"--env-id: {env_id} is not a morph-gym env (expected one of {ours})")
@@ -359,7 +362,10 @@ def make_env(env_id: str = "MorphEntrance-v0", *, scenario: str | None = None,
         kwargs["scenario"] = scenario
     if overrides:
         kwargs["overrides"] = overrides
-    return gym.make(env_id, **kwargs)
+    env = gym.make(env_id, **kwargs)
+    if max_episode_steps is not None:
+        env.unwrapped.set_max_episode_steps(max_episode_steps)
+    return env
 
 
 if __name__ == "__main__":

@@ -168,6 +168,8 @@ INFO_KERNEL = Layout("info", tuple((n, 1, m) for n, m in (
     ("reward_morph", "morph cost term (<= 0)"),
     ("reward_effort", "effort cost term (<= 0)"),
     ("reward_smooth", "smoothness cost term (<= 0)"),
+    ("clearance_ratio", "the next opening's size over what the H cross-section needs (> 1: "
+                        "passable); inf when none is left"),
 )))
 INFO_TYPES: dict[str, type] = {
     **{f.name: float for f in INFO_KERNEL},
@@ -183,7 +185,7 @@ INFO = tuple(INFO_TYPES)
 REWARD_TERMS = tuple(n for n in INFO_KERNEL.names if n.startswith("reward_"))
 (I_SUCCESS, I_COLLISION, I_GROUND, I_OUT, I_PASSABLE, I_PASSED, I_CLEARANCE, I_WF, I_WR,
  I_DGOAL, I_DENT, I_SUBSTEPS, I_HELD, I_GOAL, I_R_PROGRESS, I_R_PASS, I_R_GOAL, I_R_COLLISION,
- I_R_HOLD, I_R_MORPH, I_R_EFFORT, I_R_SMOOTH) = range(INFO_KERNEL.dim)
+ I_R_HOLD, I_R_MORPH, I_R_EFFORT, I_R_SMOOTH, I_RATIO) = range(INFO_KERNEL.dim)
 N_INFO = INFO_KERNEL.dim
 
 

@@ -259,6 +259,8 @@ class Randomization(_Section):
     goal_distance: tuple[float, float]
     goal_lateral: tuple[float, float]
     goal_vertical: tuple[float, float]
+    clearance_ratio: tuple[float, float]
+    start_speed: tuple[float, float]
 
     def _validated(self, prefix: str) -> "Randomization":
         for n in ("difficulty", "cylinder_share", "impassable_share"):
@@ -280,6 +282,13 @@ class Randomization(_Section):
         for n in ("start_lateral", "start_height", "entrance_lateral", "entrance_height",
                   "goal_lateral", "goal_vertical"):
             object.__setattr__(self, n, _range(prefix + n, getattr(self, n)))
+        ratio = _range(prefix + "clearance_ratio", self.clearance_ratio, low=0.0)
+        if ratio != (0.0, 0.0) and ratio[0] <= 1.0:
+            raise ValueError(f"{prefix}clearance_ratio: passable openings need a ratio > 1, got "
+                             f"{list(ratio)} ([0, 0] draws sizes from radius/rect_width instead)")
+        object.__setattr__(self, "clearance_ratio", ratio)
+        object.__setattr__(self, "start_speed", _range(prefix + "start_speed", self.start_speed,
+                                                       low=0.0))
         return self
 
 

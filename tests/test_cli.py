@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 from morph_gym.cli import main as cli
 from morph_gym.evaluate import summarize, wilson, evaluate, RandomPolicy
 
@@ -42,3 +44,20 @@ def test_wilson_interval():
 def test_unknown_command_fails():
     assert cli(["nonsense"]) == 2
     assert cli(["--help"]) == 0
+
+
+def test_evaluate_takes_overrides_and_a_time_limit(tmp_path):
+    out = tmp_path / "short.json"
+    assert cli(["evaluate", "--policy", "random", "--episodes", "3", "--seed", "10000",
+                 "--env-id", "MorphEntranceTight-v0", "--max-episode-steps", "5",
+                 "--overrides", '{"reward": {"progress": 1.0}}', "--output", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert data["env_id"] == "MorphEntranceTight-v0" and data["overrides"] == {
+        "reward": {"progress": 1.0}}
+    assert all(r["steps"] <= 5 for r in data["episode_results"])
+    with pytest.raises(SystemExit):
+        cli(["evaluate", "--policy", "random", "--overrides", '{"rewrd": {}}'])
+    with pytest.raises(SystemExit):
+        cli(["evaluate", "--policy", "random", "--env-id", "CartPole-v1"])
+    with pytest.raises(SystemExit):
+        cli(["evaluate", "--policy", "random", "--output", "/proc/nope/x.json"])

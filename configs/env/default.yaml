@@ -73,6 +73,10 @@ randomization:
   goal_distance: [0.8, 1.5]     # goal x behind its wall (m)
   goal_lateral: [-0.5, 0.5]     # goal y relative to its entrance centre (m)
   goal_vertical: [-0.3, 0.3]    # goal z relative to its entrance centre (m)
+  clearance_ratio: [0.0, 0.0]   # [lo, hi] > 1: passable openings sized by their clearance ratio
+                                # (room over what the H configuration needs) instead of radius /
+                                # rect_width; [0, 0]: off
+  start_speed: [0.0, 0.0]       # m/s along +x at the start (drawn only when the upper bound > 0)
 
 noise:
   observation_std: 0.0          # Gaussian noise (in observation units) added to every observation entry

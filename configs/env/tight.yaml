@@ -1,0 +1,14 @@
+# Task tier "tight" (MorphEntranceTight-v0): two entrances 1.0-1.5 m apart whose passable openings
+# leave little room (clearance ratio 1.03-1.35: the opening is 3-35 % larger than what the H
+# configuration needs), large lateral offsets, and starts already moving (up to 1 m/s along x).
+extends: default.yaml
+
+sim:
+  episode_seconds: 15.0
+randomization:
+  n_entrances: [2, 2]
+  clearance_ratio: [1.03, 1.35]
+  entrance_distance: [1.0, 1.5]
+  entrance_lateral: [-1.0, 1.0]
+  goal_distance: [0.6, 1.0]
+  start_speed: [0.0, 1.0]
