@@ -1,0 +1,77 @@
+"""The evaluation protocol: seeded episodes, summaries with intervals, files, merging."""
+
+import json
+
+import gymnasium as gym
+import pytest
+
+from morph_gym.cli import main as cli
+from morph_gym.evaluate import RandomPolicy, evaluate, summarize, wilson
+
+def test_evaluate_random_json(tmp_path):
+    out = tmp_path / "ev.json"
+    assert cli(["evaluate", "--policy", "random", "--episodes", "6", "--seed", "3",
+                "--output", str(out)]) == 0
+    data = json.loads(out.read_text())
+    for k in ("episodes", "success_rate_passable", "success_rate_impassable", "collision_rate",
+              "clearance_min", "time_to_goal_mean", "compute_ms_mean", "compute_ms_p95",
+              "collision_rate_ci95"):
+        assert k in data
+    assert data["episodes"] == 6 and len(data["episode_results"]) == 6
+
+
+def test_same_seed_same_episodes():
+    env = gym.make("MorphEntrance-v0")
+    _, a = evaluate(RandomPolicy(env.action_space, 0), 4, 7, env=env, progress=False)
+    _, b = evaluate(RandomPolicy(env.action_space, 1), 4, 7, env=env, progress=False)
+    assert [r.passable for r in a] == [r.passable for r in b]
+    assert summarize(a)["episodes"] == 4
+
+
+def test_wilson_interval():
+    lo, hi = wilson(50, 100)
+    assert 0.40 < lo < 0.41 and 0.59 < hi < 0.60
+    assert wilson(0, 10)[0] == 0.0 and wilson(10, 10)[1] == 1.0
+
+
+def test_evaluate_takes_overrides_and_a_time_limit(tmp_path):
+    out = tmp_path / "short.json"
+    assert cli(["evaluate", "--policy", "random", "--episodes", "3", "--seed", "10000",
+                 "--env-id", "MorphEntranceTight-v0", "--max-episode-steps", "5",
+                 "--overrides", '{"reward": {"progress": 1.0}}', "--output", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert data["env_id"] == "MorphEntranceTight-v0" and data["overrides"] == {
+        "reward": {"progress": 1.0}}
+    assert all(r["steps"] <= 5 for r in data["episode_results"])
+    with pytest.raises(SystemExit):
+        cli(["evaluate", "--policy", "random", "--overrides", '{"rewrd": {}}'])
+    with pytest.raises(SystemExit):
+        cli(["evaluate", "--policy", "random", "--env-id", "CartPole-v1"])
+    with pytest.raises(SystemExit):
+        cli(["evaluate", "--policy", "random", "--output", "/proc/nope/x.json"])
+
+
+def test_merged_shards_equal_one_run(tmp_path):
+    from morph_gym.cli import main as cli
+    from morph_gym.evaluate import merge_results
+    for seed, n, name in ((10_000, 3, "a"), (10_003, 2, "b"), (10_000, 5, "all")):
+        assert cli(["evaluate", "--policy", "random", "--episodes", str(n), "--seed", str(seed),
+                    "--output", str(tmp_path / f"{name}.json")]) == 0
+    merged, eps = merge_results([tmp_path / "b.json", tmp_path / "a.json"])
+    whole = json.loads((tmp_path / "all.json").read_text())
+    assert [e.seed for e in eps] == list(range(10_000, 10_005)) and merged["episodes"] == 5
+    for k in ("success_rate_passable", "collision_rate", "clearance_min", "passable_episodes"):
+        assert merged[k] == whole[k]
+    # timing differs between runs; the merge combines the shards' own timing exactly
+    a, b = (json.loads((tmp_path / f"{n}.json").read_text()) for n in "ab")
+    steps = [sum(r["steps"] for r in d["episode_results"]) for d in (a, b)]
+    assert merged["compute_ms_max"] == pytest.approx(max(a["compute_ms_max"],
+                                                         b["compute_ms_max"]), rel=1e-3)
+    assert merged["compute_ms_mean"] == pytest.approx(
+        (a["compute_ms_mean"] * steps[0] + b["compute_ms_mean"] * steps[1]) / sum(steps),
+        rel=1e-3)
+    assert min(a["compute_ms_p50"], b["compute_ms_p50"]) <= merged["compute_ms_p50"] <= max(
+        a["compute_ms_p50"], b["compute_ms_p50"])
+    assert len(whole["episode_results"]) == 5 and "compute_ms" not in whole["episode_results"][0]
+    with pytest.raises(ValueError, match="distinct"):                # repeated seeds
+        merge_results([tmp_path / "a.json", tmp_path / "all.json"])
