@@ -15,9 +15,9 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
-import yaml
 
 import morph_gym  # noqa: F401
+from morph_gym_baselines import load_training_config
 from morph_gym_baselines import dataset as ds
 from morph_gym_baselines import imitation as il
 
@@ -109,8 +109,8 @@ def test_config_is_checked():
         il.resolve_config({"training": {"lrr": 1.0}})
     with pytest.raises(ValueError, match="held-out"):
         il.resolve_config({"dataset": {"seed": 9990, "episodes": 20}})
-    for name in ("bc", "dagger"):                               # the shipped configs are valid
-        il.resolve_config(yaml.safe_load((ROOT / f"configs/train/{name}.yaml").read_text()))
+    for name in ("bc", "dagger", "dagger_3x256"):              # the shipped configs are valid
+        il.resolve_config(load_training_config(ROOT / f"configs/train/{name}.yaml"))
 
 
 def test_fallback_hands_control_to_the_expert(env, expert):
