@@ -75,7 +75,8 @@ from morph_gym_baselines.minari_storage import FORMAT as COMPACT_FORMAT
 # this package (5x smaller on disk).
 FORMAT = "hdf5"
 
-__all__ = ["ScriptedExpert", "make_expert", "record_episodes", "episode_buffer", "create_dataset",
+__all__ = ["EpisodeRecorder", "ScriptedExpert", "make_expert", "record_episodes", "episode_buffer",
+           "create_dataset",
            "generate_dataset", "dataset_exists", "open_dataset", "summary", "episode_seeds",
            "transitions", "outcomes", "episode_outcome", "convert", "main", "FORMAT", "COMPACT_FORMAT",
            "TRAINING_SEED_LIMIT"]
@@ -196,6 +197,40 @@ def episode_buffer(eid: int | None, seed: int, obs: list[np.ndarray], actions: l
                          truncations=np.asarray(truncs, bool).tolist(), infos=info)
 
 
+class EpisodeRecorder:
+    """Collects one episode flown by :func:`morph_gym.rollout.rollout` (pass ``on_reset`` and
+    ``on_step``) into the fields of an ``EpisodeBuffer``: observations, executed actions, rewards,
+    ends and every info key of the layout."""
+
+    def __init__(self) -> None:
+        self.obs: list[np.ndarray] = []
+        self.actions: list[np.ndarray] = []
+        self.rewards: list[float] = []
+        self.terms: list[bool] = []
+        self.truncs: list[bool] = []
+        self.infos: dict[str, list] = {key: [] for key in INFO}
+
+    def on_reset(self, obs: np.ndarray, info: dict[str, Any]) -> None:
+        self.obs.append(obs)
+        for key in INFO:
+            self.infos[key].append(info[key])
+
+    def on_step(self, step: Any) -> None:
+        self.obs.append(step.next_obs)
+        self.actions.append(step.action)
+        self.rewards.append(step.reward)
+        self.terms.append(step.terminated)
+        self.truncs.append(step.truncated)
+        for key in INFO:
+            self.infos[key].append(step.info[key])
+
+    def buffer(self, eid: int | None, seed: int, labels: list[np.ndarray],
+               extra: dict[str, Any] | None = None) -> EpisodeBuffer:
+        """The episode as an ``EpisodeBuffer`` with the expert's ``labels``."""
+        return episode_buffer(eid, seed, self.obs, self.actions, self.rewards, self.terms,
+                              self.truncs, self.infos, labels, extra)
+
+
 class _Snapshots:
     """The simulator's state at every observation of an episode (``--snapshots``)."""
 
@@ -280,29 +315,13 @@ def record_episodes(expert: Any, episodes: int, seed: int, env: gym.Env | None =
     for k in bar:
         s = int(seed) + k
         pilot = _LabelledPilot(env, expert, behaviour, noise, rng, snapshots)
-        O, A, R, TE, TR = [], [], [], [], []
-        infos: dict[str, list] = {key: [] for key in INFO}
-
-        def on_reset(obs, info):
-            O.append(obs)
-            for key in INFO:
-                infos[key].append(info[key])
-
-        def on_step(step):
-            O.append(step.next_obs)
-            A.append(step.action)
-            R.append(step.reward)
-            TE.append(step.terminated)
-            TR.append(step.truncated)
-            for key in INFO:
-                infos[key].append(step.info[key])
-
-        result = rollout(env, pilot, s, on_reset=on_reset, on_step=on_step)
+        rec = EpisodeRecorder()
+        result = rollout(env, pilot, s, on_reset=rec.on_reset, on_step=rec.on_step)
         if pilot.snap is not None:
             pilot.snap.take(env)
         extra = {"state": pilot.snap.arrays()} if pilot.snap is not None else None
-        buffers.append(episode_buffer(k, s, O, A, R, TE, TR, infos, pilot.labels, extra))
-        steps += len(A)
+        buffers.append(rec.buffer(k, s, pilot.labels, extra))
+        steps += result.steps
         all_ms += pilot.ms
         successes.append(result.success)
         failures.append(result.collision)

@@ -56,10 +56,10 @@ from tqdm.auto import tqdm
 
 import morph_gym  # noqa: F401  (registers the ids)
 from morph_gym.config import deep_merge
-from morph_gym.layout import ACTION_DIM, INFO, OBS, OBS_DIM, mirror_action, mirror_obs
+from morph_gym.layout import ACTION_DIM, OBS, OBS_DIM, mirror_action, mirror_obs
 from morph_gym.rollout import rollout
-from morph_gym_baselines.dataset import (TRAINING_SEED_LIMIT, create_dataset, dataset_exists,
-                                         episode_buffer, make_expert, open_dataset, outcomes,
+from morph_gym_baselines.dataset import (TRAINING_SEED_LIMIT, EpisodeRecorder, create_dataset,
+                                         dataset_exists, make_expert, open_dataset, outcomes,
                                          record_episodes, summary, transitions)
 
 __all__ = ["Normalizer", "MLP", "mirror", "field_mask", "ImitationPolicy", "fit_bc",
@@ -449,25 +449,17 @@ def dagger_rollout(env: gym.Env, learner: ImitationPolicy, expert: Any, seed: in
     fallback; -1 on the final observation), every label kept.
     """
     pilot = _DaggerPilot(learner, expert, beta, rng, fallback)
-    O, executed, R, TE, TR, who = [], [], [], [], [], []
-    infos: dict[str, list] = {key: [] for key in INFO}
+    rec = EpisodeRecorder()
+    who: list[int] = []
 
     def on_reset(obs, info):
-        O.append(obs)
+        rec.on_reset(obs, info)
         pilot.clearance = float(info["clearance"])
-        for key in INFO:
-            infos[key].append(info[key])
 
     def on_step(step):
-        O.append(step.next_obs)
-        executed.append(step.action)
-        R.append(step.reward)
-        TE.append(step.terminated)
-        TR.append(step.truncated)
+        rec.on_step(step)
         who.append(pilot.by)
         pilot.clearance = float(step.info["clearance"])
-        for key in INFO:
-            infos[key].append(step.info[key])
 
     result = rollout(env, pilot, seed, on_reset=on_reset, on_step=on_step)
     st, A, failed_l = pilot.stats, pilot.labels, pilot.failed_labels
@@ -477,9 +469,9 @@ def dagger_rollout(env: gym.Env, learner: ImitationPolicy, expert: Any, seed: in
     if episodes is not None:
         extra = {"expert_failed": np.asarray(failed_l + [False]),
                  "executor": np.asarray(who + [-1], np.int64)}
-        episodes.append(episode_buffer(None, seed, O, executed, R, TE, TR, infos, A, extra))
+        episodes.append(rec.buffer(None, seed, A, extra))
     keep = ~(np.asarray(failed_l, bool) & drop_failed)
-    return np.asarray(O[:-1], np.float32)[keep], np.asarray(A, np.float32)[keep], st
+    return np.asarray(rec.obs[:-1], np.float32)[keep], np.asarray(A, np.float32)[keep], st
 
 
 # ---------------------------------------------------------------------------------------------

@@ -14,7 +14,8 @@ from typing import Any, Callable, Mapping
 
 import yaml
 
-__all__ = ["load_file", "deep_merge", "load_layered", "MAX_YAML_NODES", "MAX_FILE_BYTES"]
+__all__ = ["load_file", "deep_merge", "load_layered", "packaged_config", "resolve_config_file",
+           "MAX_YAML_NODES", "MAX_FILE_BYTES"]
 
 # A configuration or scenario file is small; these bounds stop a YAML alias bomb (a few lines
 # that expand to billions of nodes) or a stray binary from hanging or exhausting memory.
@@ -108,6 +109,30 @@ def deep_merge(base: Mapping[str, Any], over: Mapping[str, Any] | None, where: s
         else:
             out[k] = copy.deepcopy(v)
     return out
+
+
+def packaged_config(kind: str, name: str) -> Path:
+    """Path of a packaged config, ``configs/<kind>/<name>.yaml`` (``name`` with or without the
+    suffix)."""
+    from importlib import resources
+
+    stem = name[:-5] if name.endswith(".yaml") else name
+    return Path(str(resources.files("morph_gym.configs").joinpath(kind, f"{stem}.yaml")))
+
+
+def resolve_config_file(name: str | Path, kind: str, here: Path | None = None) -> Path:
+    """A config file: a path (relative to ``here``, the including file's folder, for
+    ``extends``), else a packaged ``configs/<kind>/`` name; ``ValueError`` when neither exists."""
+    p = Path(name)
+    if here is not None and not p.is_absolute() and (here / p).is_file():
+        return here / p
+    if p.is_file():
+        return p
+    if p.parent == Path(".") and p.suffix in ("", ".yaml"):
+        packaged = packaged_config(kind, str(p))
+        if packaged.is_file():
+            return packaged
+    raise ValueError(f"config: no such file {name} (nor a packaged {kind} config)")
 
 
 def load_layered(path: str | Path, what: str = "config",

@@ -9,13 +9,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
-from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
 
-from morph_gym.config import deep_merge, load_layered
+from morph_gym.config import deep_merge, load_layered, packaged_config, resolve_config_file
 
 __all__ = [
     "VehicleParams",
@@ -369,8 +368,7 @@ class EnvConfig:
 
 def env_config_path(name: str = "default") -> Path:
     """Path of a packaged env configuration (``configs/env/<name>.yaml``)."""
-    stem = name[:-5] if name.endswith(".yaml") else name
-    return Path(str(resources.files("morph_gym.configs").joinpath("env", f"{stem}.yaml")))
+    return packaged_config("env", name)
 
 
 def default_config_path() -> Path:
@@ -379,17 +377,7 @@ def default_config_path() -> Path:
 
 
 def _resolve_env_file(name: str | Path, here: Path | None = None) -> Path:
-    """A config file by path (relative to ``here`` for ``extends``) or packaged name."""
-    p = Path(name)
-    if here is not None and not p.is_absolute() and (here / p).is_file():
-        return here / p
-    if p.is_file():
-        return p
-    if not p.suffix or p.suffix == ".yaml" and p.parent == Path("."):
-        packaged = env_config_path(str(p))
-        if packaged.is_file():
-            return packaged
-    raise ValueError(f"config: no such file {name}")
+    return resolve_config_file(name, "env", here)
 
 
 def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None

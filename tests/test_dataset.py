@@ -32,16 +32,6 @@ ROOT = Path(__file__).resolve().parents[1]
 EASY = {"overrides": {"randomization": {"difficulty": 0.3}}}
 
 
-@pytest.fixture(scope="module")
-def env():
-    return gym.make("MorphEntrance-v0")
-
-
-@pytest.fixture(scope="module")
-def expert(env):
-    return ds.ScriptedExpert(env)
-
-
 @pytest.fixture
 def datasets_path(tmp_path, monkeypatch):
     """MINARI_DATASETS_PATH points at a fresh folder."""

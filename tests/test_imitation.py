@@ -24,16 +24,6 @@ from morph_gym_baselines import imitation as il
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@pytest.fixture(scope="module")
-def env():
-    return gym.make("MorphEntrance-v0")
-
-
-@pytest.fixture(scope="module")
-def expert(env):
-    return ds.ScriptedExpert(env)
-
-
 def tiny_config(**over):
     cfg = {"expert": "scripted",
            "dataset": {"episodes": 2, "seed": 0},

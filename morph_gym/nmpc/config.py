@@ -13,11 +13,10 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any, Literal, Mapping
 
-from morph_gym.config import deep_merge, load_layered
+from morph_gym.config import deep_merge, load_layered, packaged_config, resolve_config_file
 
 __all__ = ["NMPCConfig", "load_nmpc_config", "nmpc_config_path", "backend_options", "check_pair",
            "FORMULATIONS", "SOLVERS", "OPTION_TYPES", "UNSUPPORTED"]
@@ -58,22 +57,11 @@ _KEYS = ("formulation", "solver", "horizon", "ts", "weights", "paper", "exact", 
 
 def nmpc_config_path(name: str = "exact") -> Path:
     """Path of a packaged NMPC config (``configs/nmpc/<name>.yaml``)."""
-    stem = name[:-5] if name.endswith(".yaml") else name
-    return Path(str(resources.files("morph_gym.configs").joinpath("nmpc", f"{stem}.yaml")))
+    return packaged_config("nmpc", name)
 
 
 def _resolve(name: str | Path, here: Path | None = None) -> Path:
-    """An NMPC config by path (relative to ``here`` for ``extends``) or packaged name."""
-    p = Path(name)
-    if here is not None and not p.is_absolute() and (here / p).is_file():
-        return here / p
-    if p.is_file():
-        return p
-    if p.parent == Path(".") and p.suffix in ("", ".yaml"):
-        packaged = nmpc_config_path(str(p))
-        if packaged.is_file():
-            return packaged
-    raise ValueError(f"config: no such NMPC config {name}")
+    return resolve_config_file(name, "nmpc", here)
 
 
 def _weights(d: Mapping[str, Any]) -> dict[str, Any]:
