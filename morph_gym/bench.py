@@ -6,7 +6,8 @@ reset as they end, resets included in the time):
 - ``Pendulum-v1`` through ``gym.make`` (the yardstick),
 - ``MorphEntrance-v0`` through ``gym.make`` (time limit and checker wrappers included),
 - the native vector env through ``gym.make_vec(..., vectorization_mode="vector_entry_point")`` at
-  1, 64 and 1024 envs (autoreset included);
+  1, 64 and 1024 envs (autoreset included), and at 64 and 1024 envs flying forward into the walls
+  (the collision sweep's busy case);
 
 and milliseconds per ``render()`` frame (``rgb_array``, a frame after every random step, episodes
 reset as they end, only ``render()`` timed) of ``MorphEntrance-v0`` and of ``CartPole-v1`` (the
@@ -28,6 +29,7 @@ import gymnasium as gym
 import numpy as np
 
 import morph_gym  # noqa: F401  (registers the ids)
+from morph_gym.layout import A_ARMS, A_PITCH, A_ROLL, A_THRUST
 from morph_gym.system import machine_description
 
 __all__ = ["bench_single", "bench_vector", "bench_render", "main"]
@@ -56,14 +58,26 @@ def bench_single(env_id: str, steps: int, seed: int = 0) -> float:
     return rate
 
 
-def bench_vector(num_envs: int, steps: int, seed: int = 0) -> float:
-    """Env-steps per second of the native vector env (``num_envs`` per call)."""
+def bench_vector(num_envs: int, steps: int, seed: int = 0, workload: str = "random") -> float:
+    """Env-steps per second of the native vector env (``num_envs`` per call).
+
+    ``workload="random"``: uniform random actions (the vehicles jitter near their starts, far
+    from the walls); ``"forward"``: fold to H and pitch forward at a random rate, so the vehicles
+    reach the walls and the collision sweep works hard, as it does under a policy in training.
+    """
     vec = gym.make_vec("MorphEntrance-v0", num_envs=num_envs,
                        vectorization_mode="vector_entry_point")
     vec.reset(seed=seed)
     calls = max(steps // num_envs, 20)
     rng = np.random.default_rng(seed)
     acts = rng.uniform(-1, 1, (min(calls, 64), num_envs, 7)).astype(np.float32)
+    if workload == "forward":
+        acts[..., A_THRUST] = 0.05 * acts[..., A_THRUST]
+        acts[..., A_ROLL] = 0.0
+        acts[..., A_PITCH] = 0.3 + 0.2 * acts[..., A_PITCH]
+        acts[..., A_ARMS:] = 1.0
+    elif workload != "random":
+        raise ValueError(f"workload: expected 'random' or 'forward', got {workload!r}")
     for k in range(5):
         vec.step(acts[k % len(acts)])
     t0 = time.perf_counter()
@@ -163,11 +177,14 @@ def _sim_section(args: argparse.Namespace) -> list[dict]:
     for n in args.sizes:
         steps = args.vector_steps if n >= 64 else max(args.steps, 20 * n)
         rows.append(("MorphEntrance-v0 vector_entry_point", n, bench_vector(n, steps)))
+    for n in [n for n in args.sizes if n >= 64]:
+        rows.append(("  the same, flying into the walls", n,
+                     bench_vector(n, args.vector_steps, workload="forward")))
     print(f"{'env':40s} {'envs':>6s} {'steps/s':>12s} {'x Pendulum':>11s}")
     for name, n, rate in rows:
         print(f"{name:40s} {n:6d} {rate:12,.0f} {rate / pend:11.2f}")
     single = rows[1][2]
-    big = [r for r in rows[2:] if r[1] == 1024]
+    big = [r for r in rows[2:] if r[1] == 1024 and r[0].startswith("MorphEntrance")]
     print(f"target single >= 0.5x Pendulum: {'met' if single >= 0.5 * pend else 'MISSED'} "
           f"({single / pend:.2f}x)")
     if big:
