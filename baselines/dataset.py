@@ -47,6 +47,7 @@ env's full infos on the way.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import contextlib
 import json
 import math
@@ -75,8 +76,8 @@ from morph_gym_baselines.minari_storage import FORMAT as COMPACT_FORMAT
 # this package (5x smaller on disk).
 FORMAT = "hdf5"
 
-__all__ = ["EpisodeRecorder", "ScriptedExpert", "make_expert", "record_episodes", "episode_buffer",
-           "create_dataset",
+__all__ = ["EpisodeRecorder", "record_episodes_ray", "ScriptedExpert", "make_expert",
+           "record_episodes", "episode_buffer", "create_dataset",
            "generate_dataset", "dataset_exists", "open_dataset", "summary", "episode_seeds",
            "transitions", "outcomes", "episode_outcome", "convert", "main", "FORMAT", "COMPACT_FORMAT",
            "TRAINING_SEED_LIMIT"]
@@ -300,6 +301,15 @@ def record_episodes(expert: Any, episodes: int, seed: int, env: gym.Env | None =
     added to the behaviour's action then. ``snapshots``: also record the simulator's complete state
     at every observation.
     """
+    env = env if env is not None else gym.make("MorphEntrance-v0")
+    buffers, raw = _record(expert, episodes, seed, env, progress, noise, behaviour, snapshots)
+    return buffers, _recording_meta(raw, env, expert, behaviour, episodes, seed, noise, snapshots)
+
+
+def _record(expert: Any, episodes: int, seed: int, env: gym.Env | None, progress: bool,
+            noise: float, behaviour: Any, snapshots: bool
+            ) -> tuple[list[EpisodeBuffer], dict[str, Any]]:
+    """The episodes of :func:`record_episodes` and their raw outcomes and expert timings."""
     if isinstance(episodes, bool) or int(episodes) != episodes or episodes < 1:
         raise ValueError(f"episodes: must be an integer >= 1, got {episodes}")
     if isinstance(seed, bool) or int(seed) != seed or seed < 0:
@@ -328,18 +338,82 @@ def record_episodes(expert: Any, episodes: int, seed: int, env: gym.Env | None =
         elapsed = time.perf_counter() - t_start
         bar.set_postfix(tps=f"{steps / elapsed:.0f}", succ=f"{np.mean(successes):.2f}",
                         fail=f"{np.mean(failures):.2f}")
-    elapsed = time.perf_counter() - t_start
+    raw = {"successes": successes, "failures": failures, "ms": all_ms, "steps": steps,
+           "seconds": time.perf_counter() - t_start}
+    return buffers, raw
+
+
+def _recording_meta(raw: dict[str, Any], env: gym.Env, expert: Any, behaviour: Any,
+                    episodes: int, seed: int, noise: float, snapshots: bool) -> dict[str, Any]:
+    """The recording's summary from its raw per-episode outcomes and expert timings."""
+    steps, elapsed = raw["steps"], raw["seconds"]
     meta = {"env_id": env.spec.id if env.spec is not None else None,
             "expert": type(expert).__name__, "episodes": int(episodes), "seed": int(seed),
             "total_steps": steps, "seconds": elapsed,
             "transitions_per_second": steps / elapsed if elapsed > 0 else math.inf,
-            "success_rate": float(np.mean(successes)), "failure_rate": float(np.mean(failures)),
-            **_compute_stats(all_ms), "noise": float(noise),
+            "success_rate": float(np.mean(raw["successes"])),
+            "failure_rate": float(np.mean(raw["failures"])),
+            **_compute_stats(raw["ms"]), "noise": float(noise),
             "behaviour": None if behaviour is None else type(behaviour).__name__,
             "snapshots": bool(snapshots)}
     if hasattr(expert, "stats"):
         meta["expert_stats"] = _jsonable(expert.stats)
+    return meta
+
+
+def _behaviour(spec: str | None, env: gym.Env) -> Any:
+    """The policy ``KIND:PATH`` names (``--behaviour``), or None."""
+    if not spec:
+        return None
+    from morph_gym.evaluate import make_policy
+
+    kind, sep, path = spec.partition(":")
+    if not sep or not path:
+        raise ValueError(f"--behaviour: expected KIND:PATH, got {spec!r}")
+    return make_policy(kind, env, path)
+
+
+def record_episodes_ray(policy: str, episodes: int, seed: int, env_id: str = "MorphEntrance-v0",
+                        behaviour: str | None = None, snapshots: bool = False,
+                        tasks: int | None = None, progress: bool = True
+                        ) -> tuple[list[EpisodeBuffer], dict[str, Any]]:
+    """:func:`record_episodes` with the seed range split over Ray tasks (``RAY_ADDRESS``, else a
+    local instance): the same episodes, in seed order, as one process records."""
+    from morph_gym.distributed import map_ray, ray_session, split_range
+
+    ray = ray_session()
+    tasks = tasks or max(1, int(ray.cluster_resources().get("CPU", 1)))
+    t0 = time.perf_counter()
+    chunks = split_range(seed, episodes, tasks)
+    parts = map_ray(_record_chunk, [(policy, env_id, behaviour, snapshots, s, n)
+                                    for s, n in chunks], progress=progress, desc="dataset")
+    buffers: list[EpisodeBuffer] = []
+    raw: dict[str, Any] = {"successes": [], "failures": [], "ms": [], "steps": 0}
+    for bufs, r in parts:
+        for b in bufs:                       # ids are the episode's index in the whole run
+            buffers.append(dataclasses.replace(b, id=len(buffers)))
+        for k in ("successes", "failures", "ms"):
+            raw[k] += r[k]
+        raw["steps"] += r["steps"]
+    raw["seconds"] = time.perf_counter() - t0
+    env = gym.make(env_id)
+    meta = _recording_meta(raw, env, make_expert(policy, env), _behaviour(behaviour, env),
+                           episodes, seed, 0.0, snapshots)
+    meta["ray_tasks"] = len(chunks)
     return buffers, meta
+
+
+def _record_chunk(policy: str, env_id: str, behaviour: str | None, snapshots: bool, seed: int,
+                  episodes: int) -> tuple[list[EpisodeBuffer], dict[str, Any]]:
+    """One Ray task of ``morph-gym dataset --ray``: build the env, the expert and the behaviour
+    from their names in this worker and record ``episodes`` episodes from ``seed`` (no DART
+    noise: it is one stream over a whole run)."""
+    from morph_gym.system import pin_torch_threads
+
+    pin_torch_threads(1)
+    env = gym.make(env_id)
+    return _record(make_expert(policy, env), episodes, seed, env, False, 0.0,
+                   _behaviour(behaviour, env), snapshots)
 
 
 def _compute_stats(ms: Sequence[float]) -> dict[str, float]:
@@ -689,25 +763,34 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--data-format", default=FORMAT,
                     help=f"Minari storage format (default {FORMAT}, Minari's own; "
                          f"{COMPACT_FORMAT}: this package's compact storage, 5x smaller)")
+    ap.add_argument("--ray", action="store_true",
+                    help="record the episodes as Ray tasks ($RAY_ADDRESS, else a local instance)")
+    ap.add_argument("--tasks", type=int, help="Ray tasks (default: the cluster's CPUs)")
     args = ap.parse_args(argv)
     if args.seed + args.episodes > TRAINING_SEED_LIMIT:
         print(f"warning: seeds {args.seed}..{args.seed + args.episodes - 1} overlap the "
               "benchmark's held-out seeds (10000..10499)")
     if _exists(args.dataset_id):
         ap.error(f"--dataset-id: {args.dataset_id} already exists at {_exists(args.dataset_id)}")
+    if args.episodes < 1 or args.seed < 0:
+        ap.error("--episodes must be >= 1 and --seed >= 0")
+    if args.ray and args.noise > 0:
+        ap.error("--ray: DART noise (--noise) is one random stream over the whole run; record "
+                 "it in one process")
     env = gym.make(args.env_id)
-    behaviour = None
-    if args.behaviour:
-        from morph_gym.evaluate import make_policy
-
-        kind, sep, path = args.behaviour.partition(":")
-        if not sep or not path:
-            ap.error(f"--behaviour: expected KIND:PATH, got {args.behaviour!r}")
-        behaviour = make_policy(kind, env, path)
-    expert = make_expert(args.policy, env)
-    ds = generate_dataset(expert, args.episodes, args.seed, args.dataset_id, env=env,
-                          noise=args.noise, behaviour=behaviour, snapshots=args.snapshots,
-                          data_format=args.data_format)
+    try:
+        behaviour = _behaviour(args.behaviour, env)
+    except ValueError as e:
+        ap.error(str(e))
+    if args.ray:
+        buffers, meta = record_episodes_ray(args.policy, args.episodes, args.seed, args.env_id,
+                                            args.behaviour, args.snapshots, args.tasks)
+        ds = create_dataset(args.dataset_id, buffers, env, meta, data_format=args.data_format)
+    else:
+        expert = make_expert(args.policy, env)
+        ds = generate_dataset(expert, args.episodes, args.seed, args.dataset_id, env=env,
+                              noise=args.noise, behaviour=behaviour, snapshots=args.snapshots,
+                              data_format=args.data_format)
     m = summary(ds)
     print(f"{args.dataset_id} ({ds.storage.data_path.parent}): {m['episodes']} episodes, "
           f"{m['total_steps']} transitions in {m['seconds']:.1f} s = "

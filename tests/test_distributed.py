@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
+
 import pytest
 
 ray = pytest.importorskip("ray")
@@ -55,3 +57,20 @@ def test_ray_evaluation_of_a_deterministic_policy_is_identical(local_ray, tmp_pa
     a, b = (json.loads(p.read_text())["episode_results"] for p in (one, out))
     strip = [{k: v for k, v in r.items() if k not in _TIMING} for r in a]
     assert strip == [{k: v for k, v in r.items() if k not in _TIMING} for r in b]
+
+
+def test_ray_dataset_recording_equals_one_process(local_ray):
+    import gymnasium as gym
+
+    from morph_gym_baselines import dataset as ds
+
+    env = gym.make("MorphEntrance-v0")
+    one, meta_one = ds.record_episodes(ds.ScriptedExpert(env), 5, 300, env=env, progress=False)
+    many, meta = ds.record_episodes_ray("scripted", 5, 300, tasks=2, progress=False)
+    assert [b.seed for b in many] == list(range(300, 305)) and [b.id for b in many] == list(
+        range(5))
+    for a, b in zip(one, many):
+        for field in ("observations", "actions", "rewards", "terminations", "truncations"):
+            assert np.array_equal(np.asarray(getattr(a, field)), np.asarray(getattr(b, field)))
+        assert np.array_equal(a.infos["expert_action"], b.infos["expert_action"], equal_nan=True)
+    assert meta["success_rate"] == meta_one["success_rate"] and meta["ray_tasks"] == 2
