@@ -14,6 +14,9 @@ ray = pytest.importorskip("ray")
 from morph_gym.distributed import split_range  # noqa: E402
 from morph_gym.evaluate import evaluate, evaluate_ray, make_env, make_policy  # noqa: E402
 
+from pathlib import Path  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
 _TIMING = ("compute_ms_mean", "compute_ms_max", "compute_ms_p95")
 
 
@@ -74,3 +77,20 @@ def test_ray_dataset_recording_equals_one_process(local_ray):
             assert np.array_equal(np.asarray(getattr(a, field)), np.asarray(getattr(b, field)))
         assert np.array_equal(a.infos["expert_action"], b.infos["expert_action"], equal_nan=True)
     assert meta["success_rate"] == meta_one["success_rate"] and meta["ray_tasks"] == 2
+
+
+def test_training_seeds_as_ray_jobs(local_ray, tmp_path):
+    import yaml
+
+    from morph_gym_baselines.train import main as train_main
+
+    cfg = yaml.safe_load(open(ROOT / "configs/train/ppo.yaml"))
+    cfg.update(total_timesteps=128, n_envs=2, eval={"freq": 0})
+    cfg["hyperparams"].update(n_steps=64, batch_size=64, n_epochs=1)
+    path = tmp_path / "tiny.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    assert train_main(["ppo", "--config", str(path), "--seeds", "0", "1", "--ray",
+                       "--out", str(tmp_path / "runs")]) == 0
+    for s in (0, 1):
+        run = json.loads((tmp_path / "runs" / f"seed_{s}" / "run.json").read_text())
+        assert run["seed"] == s and (tmp_path / "runs" / f"seed_{s}" / "model.zip").is_file()
