@@ -1,18 +1,25 @@
-"""Honest collision checking: the vehicle's real shape against the solid part of every wall.
+"""Collision checking: the vehicle's real shape against the solid part of every wall, continuously.
 
-The vehicle is 16 segments (the body box's 12 edges and the 4 arms, at the actual roll, pitch and
-servo angles; arms are capsules of the propeller radius). A wall's solid is the slab
-``x in [x0, x1]`` times the complement of its opening in the y-z plane. Its signed distance is
-exact for a point (product of an interval and a 2-D set); a segment touches the solid iff one of the
-two end points of its part inside the slab lies outside the (convex) opening, so evaluating the
-distance at the segments' end points, and the opening margin where segments cross a wall face,
-gives the collision decision exactly (negative iff some part of the vehicle is inside a solid) and
-the clearance at the vertices and face crossings (exact where the nearest feature is one of them).
+Geometry (docs/model.md, section 7). The vehicle is 16 segments: the body box's 12 edges and the
+4 arms, at the actual roll, pitch and servo angles; arms are capsules of the propeller radius
+``r_p``. A wall's solid is the slab ``|x - xc| <= t/2`` times the complement of its opening in
+the y-z plane. :func:`segment_clearance` gives the exact minimum, over a segment, of the signed
+distance to that solid (the distance when apart, minus the depth of the segment's deepest point
+when inside); a capsule's value is its axis' value minus ``r_p``. :func:`pose_clearance` is the
+smallest of these over the vehicle and the walls: ``clearance`` in the env's info, negative
+exactly when some part of the vehicle is inside a wall.
 
-Continuity in time: between two control samples the pose is interpolated (cubic Hermite position
-from both velocities, linear attitude and servo angles) and sampled so finely that no vehicle point
-moves more than ``substep_fraction`` of the thinnest nearby wall per sub-step; no speed can skip a
-wall. Far from every wall a single end-pose check is done. None of this depends on any controller.
+Time (:func:`sweep_clearance`). Between two control samples the vehicle follows the simulator's
+own motion: the centre on the cubic Hermite curve through both states, roll and pitch on the
+first-order lag's exponential, each servo at ``servo_rate`` towards its target until it gets
+there. No vehicle point moves faster than bounds computed from that path (:func:`motion_bound`),
+so after checking a pose at clearance ``d`` the sweep can advance as long as no point can cover
+the clearance, or as long as the slab distance and the rim margin of every segment cannot both
+shrink to contact (conservative advancement), but at least ``tol / speed``. Hence no contact
+deeper than ``tol / 2`` lies between two checks, whatever the speed, direction, capsule radius or
+servo motion, and walls at least ``MIN_WALL_THICKNESS > 2 tol`` thick cannot be crossed between
+checks. Far from every wall a single end-pose check is done. Nothing here depends on a
+controller.
 """
 
 from __future__ import annotations
@@ -24,11 +31,25 @@ from numba import njit
 
 from morph_gym.arms import (ARM_POINT0, N_BOX_EDGES, N_POINTS, N_SEGMENTS, SEGMENTS,
                             max_reach, vehicle_points, vehicle_reach)
-from morph_gym.dynamics import P_PROP
+from morph_gym.dynamics import P_ARM, P_H, P_L, P_PROP, P_TAU_P, P_TAU_R, P_W
 from morph_gym.entrances import CYLINDER, E_A, E_B, E_T, E_TYPE, E_X, E_Y, E_Z
+from morph_gym.layout import S_ARMS, S_ATT, S_POS, S_VEL
 
-__all__ = ["opening_margin", "point_clearance", "pose_clearance", "sweep_clearance",
-           "vehicle_clearance"]
+__all__ = ["opening_margin", "point_clearance", "segment_clearance", "pose_clearance",
+           "pose_check", "sweep_clearance", "motion_bound", "vehicle_clearance", "REFINE_PROBES"]
+
+# Golden-section probes that refine the step's smallest clearance around the closest checked pose
+# (they only lower the reported value towards the true minimum; safety never depends on them).
+REFINE_PROBES = 8
+# Between two checked poses the clearance certainly stays above d - ACCURACY_ABS - ACCURACY_REL d
+# (d >= 0 the first pose's clearance): the reported minimum of a step without contact overstates
+# the true one by at most ACCURACY_ABS + ACCURACY_REL times it.
+ACCURACY_ABS = 2e-4
+ACCURACY_REL = 0.2
+# In contact the sweep advances by max(depth, CONTACT_STEP) / speed: it only measures the depth.
+CONTACT_STEP = 1e-3
+_GOLD = 0.3819660112501051          # 2 - golden ratio
+_NEWTON_ITERS = 40
 
 
 @njit(cache=True)
@@ -48,11 +69,8 @@ def opening_margin(y, z, e):
 
 
 @njit(cache=True)
-def point_clearance(x, y, z, e):
-    """Exact signed distance from a point to the wall's solid (negative inside the solid)."""
-    half = 0.5 * e[E_T]
-    a = abs(x - e[E_X]) - half          # slab: > 0 outside
-    b = opening_margin(y, z, e)         # complement of the opening: > 0 outside (in the hole)
+def _combine(a, b):
+    # the solid is a product (interval in x) x (set in y-z): distances combine like this
     if a <= 0.0 and b <= 0.0:
         return max(a, b)
     a = max(a, 0.0)
@@ -61,48 +79,364 @@ def point_clearance(x, y, z, e):
 
 
 @njit(cache=True)
-def _wall_clearance(pts, prop, e):
-    """Signed clearance of the vehicle's points and segments to one wall's solid."""
-    best = np.inf
-    for i in range(N_POINTS):
-        r = prop if i >= ARM_POINT0 else 0.0
-        best = min(best, point_clearance(pts[i, 0], pts[i, 1], pts[i, 2], e) - r)
-    half = 0.5 * e[E_T]
-    x0 = e[E_X] - half
-    x1 = e[E_X] + half
-    for m in range(N_SEGMENTS):
-        ia = SEGMENTS[m, 0]
-        ib = SEGMENTS[m, 1]
-        xa = pts[ia, 0]
-        xb = pts[ib, 0]
-        if (xa < x0 and xb < x0) or (xa > x1 and xb > x1):
-            continue                      # entirely in front of or behind the slab
-        if x0 <= xa <= x1 and x0 <= xb <= x1:
-            continue                      # inside it: its end points are already counted
-        r = prop if m >= N_BOX_EDGES else 0.0
-        dx = xb - xa
-        for xf in (x0, x1):               # where the segment crosses a face of the wall
-            t = (xf - xa) / dx
-            if 0.0 <= t <= 1.0:
-                # on the face the distance to the solid is the y-z margin alone; where it is
-                # negative the segment enters the solid through the face (a collision)
-                c = opening_margin(pts[ia, 1] + t * (pts[ib, 1] - pts[ia, 1]),
-                                   pts[ia, 2] + t * (pts[ib, 2] - pts[ia, 2]), e) - r
-                best = min(best, c)
+def point_clearance(x, y, z, e):
+    """Exact signed distance from a point to the wall's solid (negative inside the solid)."""
+    return _combine(abs(x - e[E_X]) - 0.5 * e[E_T], opening_margin(y, z, e))
+
+
+@njit(cache=True)
+def _sd_at(s, lo, hi, ax, ay, az, dx, dy, dz, e):
+    """Signed distance at parameter ``s`` of the segment, ``inf`` outside ``[lo, hi]``."""
+    if not lo <= s <= hi:
+        return np.inf
+    return point_clearance(ax + s * dx, ay + s * dy, az + s * dz, e)
+
+
+@njit(cache=True)
+def _quad_candidates(qa, qb, qc, lo, hi, ax, ay, az, dx, dy, dz, e, best):
+    """``best`` lowered by the signed distance at the real roots of ``qa s^2 + 2 qb s + qc`` in
+    ``[lo, hi]`` and at the vertex (which catches a double root lost to rounding)."""
+    scale = abs(qa) + abs(qb) + abs(qc)
+    if abs(qa) <= 1e-14 * scale:
+        if qb != 0.0:
+            best = min(best, _sd_at(-0.5 * qc / qb, lo, hi, ax, ay, az, dx, dy, dz, e))
+        return best
+    v = -qb / qa
+    best = min(best, _sd_at(v, lo, hi, ax, ay, az, dx, dy, dz, e))
+    disc = qb * qb - qa * qc
+    if disc > 0.0:
+        w = math.sqrt(disc) / abs(qa)
+        best = min(best, _sd_at(v - w, lo, hi, ax, ay, az, dx, dy, dz, e))
+        best = min(best, _sd_at(v + w, lo, hi, ax, ay, az, dx, dy, dz, e))
     return best
 
 
 @njit(cache=True)
-def pose_clearance(pts, prop, ents, n_ent, cx, reach):
-    """Smallest signed distance of the vehicle (points ``pts``, centre x ``cx``, every point within
-    ``reach`` of the centre) to any wall's solid; ``inf`` with no walls."""
+def _inside_min(lo, hi, ax, ay, az, dx, dy, dz, e):
+    """Exact minimum of the signed distance over the part ``[lo, hi]`` of a segment inside the slab.
+
+    There it is ``max(alpha, beta)``: ``alpha = |x - xc| - t/2`` is convex along the segment (one
+    kink, at ``x = xc``), the rim margin ``beta`` concave (the opening is convex). If the part's
+    end points lie in the opening, so does the part, and the minimum is at an end. Otherwise the
+    minimum of ``max(convex, concave)`` is at an end, at the kink or where ``alpha = beta``; those
+    crossings solve linear or quadratic equations on each linear piece of ``alpha``.
+    """
+    bl = opening_margin(ay + lo * dy, az + lo * dz, e)
+    bh = opening_margin(ay + hi * dy, az + hi * dz, e)
+    if bl > 0.0 and bh > 0.0:
+        return min(bl, bh)
+    best = min(_sd_at(lo, lo, hi, ax, ay, az, dx, dy, dz, e),
+               _sd_at(hi, lo, hi, ax, ay, az, dx, dy, dz, e))
+    xc, h = e[E_X], 0.5 * e[E_T]
+    if dx != 0.0:
+        best = min(best, _sd_at((xc - ax) / dx, lo, hi, ax, ay, az, dx, dy, dz, e))
+    y0, z0 = ay - e[E_Y], az - e[E_Z]
+    ra, rb = e[E_A], e[E_B]
+    for sx in (-1.0, 1.0):
+        a0 = sx * (ax - xc) - h            # alpha = a0 + a1 s on this piece
+        a1 = sx * dx
+        if e[E_TYPE] == CYLINDER:
+            # |P(s)|^2 = (r - alpha)^2, both sides >= 0 (alpha <= 0 in the slab)
+            c0 = ra - a0
+            best = _quad_candidates(dy * dy + dz * dz - a1 * a1, y0 * dy + z0 * dz + c0 * a1,
+                                    y0 * y0 + z0 * z0 - c0 * c0, lo, hi, ax, ay, az, dx, dy, dz,
+                                    e, best)
+        else:
+            # beta = min of the four half-plane margins, or minus the corner distance
+            for c, d in ((ra - y0, -dy), (ra + y0, dy), (rb - z0, -dz), (rb + z0, dz)):
+                if a1 != d:
+                    best = min(best, _sd_at((c - a0) / (a1 - d), lo, hi, ax, ay, az, dx, dy,
+                                            dz, e))
+            for sy in (-1.0, 1.0):
+                for sz in (-1.0, 1.0):
+                    m0, m1 = sy * y0 - ra, sy * dy
+                    n0, n1 = sz * z0 - rb, sz * dz
+                    best = _quad_candidates(m1 * m1 + n1 * n1 - a1 * a1,
+                                            m0 * m1 + n0 * n1 - a0 * a1,
+                                            m0 * m0 + n0 * n0 - a0 * a0, lo, hi, ax, ay, az,
+                                            dx, dy, dz, e, best)
+    return best
+
+
+@njit(cache=True)
+def _halfplane_min(u0, u1, c, d, lo, hi):
+    """Min over ``[lo, hi]`` of the convex ``(u0 + u1 s)^2 + max(c + d s, 0)^2``: at an end, at
+    the hinge ``c + d s = 0`` or at the quadratic's vertex."""
+    best = np.inf
+    for s in (lo, hi):
+        u = u0 + u1 * s
+        m = max(c + d * s, 0.0)
+        best = min(best, u * u + m * m)
+    if d != 0.0:
+        s = -c / d
+        if lo < s < hi:
+            u = u0 + u1 * s
+            best = min(best, u * u)
+    den = u1 * u1 + d * d
+    if den > 0.0:
+        s = -(u0 * u1 + c * d) / den
+        if lo < s < hi:
+            u = u0 + u1 * s
+            m = max(c + d * s, 0.0)
+            best = min(best, u * u + m * m)
+    return best
+
+
+@njit(cache=True)
+def _rim_slope(t, us, k, rm2, E, r):
+    # D2'(tau) / 2 for _rim_side_min
+    rho = math.sqrt(rm2 + E * E * t * t)
+    q = t / rho if rho > 0.0 else 1.0 / E
+    return k * (us + k * t) - (r - rho) * E * E * q
+
+
+@njit(cache=True)
+def _rim_side_min(us, k, rm, E, r, ta, tb):
+    """Min over ``tau in [ta, tb]`` (``0 <= ta < tb``, inside the disk) of the squared distance to
+    the rim circle ``D2 = (us + k tau)^2 + (r - rho)^2``, ``rho = sqrt(rm^2 + E^2 tau^2)``.
+
+    ``D2'' / 2 = k^2 + E^2 (1 - r rm^2 / rho^3)`` grows with ``tau``: ``D2`` is concave, then
+    convex, so its minimum is at an end, at the inflection or at the one root of ``D2'`` in the
+    convex part, where ``D2'`` increases and is convex: Newton from the right converges to it
+    monotonically.
+    """
+    best = np.inf
+    rm2 = rm * rm
+    E2 = E * E
+    tc = 0.0
+    rc3 = r * rm2 * E2 / (k * k + E2)
+    rc = rc3 ** (1.0 / 3.0)
+    if rc > rm:
+        tc = math.sqrt(rc * rc - rm2) / E
+    tl = max(ta, tc)
+    cands = (ta, tb, min(tl, tb))
+    for t in cands:
+        rho = math.sqrt(rm2 + E2 * t * t)
+        u = us + k * t
+        best = min(best, u * u + (r - rho) ** 2)
+    if tl >= tb:
+        return best
+    if _rim_slope(tl, us, k, rm2, E, r) >= 0.0 or _rim_slope(tb, us, k, rm2, E, r) <= 0.0:
+        return best
+    t = tb
+    for _ in range(_NEWTON_ITERS):
+        rho = math.sqrt(rm2 + E2 * t * t)
+        g2 = k * k + E2 * (1.0 - r * rm2 / (rho * rho * rho))
+        if g2 <= 0.0:
+            break
+        tn = max(t - _rim_slope(t, us, k, rm2, E, r) / g2, tl)
+        if abs(tn - t) <= 1e-12 * (1.0 + t):
+            t = tn
+            break
+        t = tn
+    rho = math.sqrt(rm2 + E2 * t * t)
+    u = us + k * t
+    return min(best, u * u + (r - rho) ** 2)
+
+
+@njit(cache=True)
+def _outside_min(lo, hi, u0, u1, y0, dy, z0, dz, e):
+    """Exact minimum over ``[lo, hi]`` of the squared distance to the solid for a part of a
+    segment in front of (or behind) the slab, ``u = u0 + u1 s >= 0`` its distance to the face.
+
+    The nearest solid point is on the face, outside the opening: ``D^2 = u^2 + max(beta, 0)^2``.
+    A rectangle's outside is the union of four half-planes, each giving a convex piecewise
+    quadratic. A circle's: where the point projects outside the disk ``D = u`` (linear); inside it
+    ``D`` is the distance to the rim circle, handled on each side of the line's point closest to
+    the axis by :func:`_rim_side_min`.
+    """
+    ra = e[E_A]
+    if e[E_TYPE] != CYLINDER:
+        rb = e[E_B]
+        best = _halfplane_min(u0, u1, ra - y0, -dy, lo, hi)
+        best = min(best, _halfplane_min(u0, u1, ra + y0, dy, lo, hi))
+        best = min(best, _halfplane_min(u0, u1, rb - z0, -dz, lo, hi))
+        return min(best, _halfplane_min(u0, u1, rb + z0, dz, lo, hi))
+    best = np.inf
+    for s in (lo, hi):
+        u = u0 + u1 * s
+        m = max(ra - math.sqrt((y0 + s * dy) ** 2 + (z0 + s * dz) ** 2), 0.0)
+        best = min(best, u * u + m * m)
+    E2 = dy * dy + dz * dz
+    if E2 <= 1e-24:
+        return best                     # parallel to the axis: u is linear, rho constant
+    ss = -(y0 * dy + z0 * dz) / E2      # closest to the axis
+    ym, zm = y0 + ss * dy, z0 + ss * dz
+    rm2 = ym * ym + zm * zm
+    if rm2 >= ra * ra:
+        return best                     # never over the disk: D = u, linear
+    E = math.sqrt(E2)
+    tr = math.sqrt(ra * ra - rm2) / E   # rho = r at ss +- tr
+    for s in (ss - tr, ss + tr):        # leaving the disk: the linear part's ends
+        if lo < s < hi:
+            u = u0 + u1 * s
+            best = min(best, u * u)
+    us = u0 + u1 * ss
+    rm = math.sqrt(rm2)
+    ta, tb = max(lo - ss, 0.0), min(hi - ss, tr)
+    if tb > ta:
+        best = min(best, _rim_side_min(us, u1, rm, E, ra, ta, tb))
+    ta, tb = max(ss - hi, 0.0), min(ss - lo, tr)
+    if tb > ta:
+        best = min(best, _rim_side_min(us, -u1, rm, E, ra, ta, tb))
+    return best
+
+
+@njit(cache=True)
+def _segment_lower_bound(ax, bx, aa, ab, ba, bb, e):
+    """A lower bound of a segment's signed distance from its end points' ``alpha`` (``aa``,
+    ``ab``) and ``beta`` (``ba``, ``bb``): the distance is at least ``alpha`` (convex along the
+    segment) and at least ``beta`` (concave: least at an end), and both combine outside the slab."""
+    xc = e[E_X]
+    amin = -0.5 * e[E_T] if (ax - xc) * (bx - xc) <= 0.0 else min(aa, ab)
+    bmin = min(ba, bb)
+    if amin > 0.0:
+        bm = max(bmin, 0.0)
+        return math.sqrt(amin * amin + bm * bm)
+    return max(amin, bmin)
+
+
+@njit(cache=True)
+def _segment_pieces(ax, ay, az, bx, by, bz, e):
+    """Exact minimum of the signed distance over the segment's parts in front of, inside and
+    behind the slab (end points included)."""
+    xc, h = e[E_X], 0.5 * e[E_T]
+    dx, dy, dz = bx - ax, by - ay, bz - az
+    y0, z0 = ay - e[E_Y], az - e[E_Z]
+    x0, x1 = xc - h, xc + h
+    if dx == 0.0:
+        if abs(ax - xc) <= h:
+            return _inside_min(0.0, 1.0, ax, ay, az, dx, dy, dz, e)
+        return math.sqrt(_outside_min(0.0, 1.0, abs(ax - xc) - h, 0.0, y0, dy, z0, dz, e))
+    best = np.inf
+    sf, sb = (x0 - ax) / dx, (x1 - ax) / dx
+    s_in, s_out = min(sf, sb), max(sf, sb)     # where the line enters and leaves the slab
+    lo_in, hi_in = max(s_in, 0.0), min(s_out, 1.0)
+    if lo_in <= hi_in:
+        best = _inside_min(lo_in, hi_in, ax, ay, az, dx, dy, dz, e)
+    if s_in > 0.0:                              # the part before the slab, from A
+        face = x0 if dx > 0.0 else x1
+        u0, u1 = abs(face - ax), -abs(dx)
+        best = min(best, math.sqrt(_outside_min(0.0, min(s_in, 1.0), u0, u1, y0, dy, z0, dz,
+                                                e)))
+    if s_out < 1.0:                             # the part after it, to B
+        face = x1 if dx > 0.0 else x0
+        u0, u1 = (ax - face) * math.copysign(1.0, dx), abs(dx)   # u = 0 at s_out, then grows
+        best = min(best, math.sqrt(_outside_min(max(s_out, 0.0), 1.0, u0, u1, y0, dy, z0, dz,
+                                                e)))
+    return best
+
+
+@njit(cache=True)
+def segment_clearance(ax, ay, az, bx, by, bz, e, cut):
+    """Exact minimum over the segment ``A -> B`` of the signed distance to wall ``e``'s solid.
+
+    Returns early, with a value ``>= cut``, when a lower bound shows the segment cannot come
+    below ``cut`` (pass ``inf`` for the exact value in every case).
+    """
+    xc, h = e[E_X], 0.5 * e[E_T]
+    aa, ab = abs(ax - xc) - h, abs(bx - xc) - h
+    ba, bb = opening_margin(ay, az, e), opening_margin(by, bz, e)
+    best = min(_combine(aa, ba), _combine(ab, bb))
+    lb = _segment_lower_bound(ax, bx, aa, ab, ba, bb, e)
+    if lb >= best or lb >= cut:
+        return best
+    return min(best, _segment_pieces(ax, ay, az, bx, by, bz, e))
+
+
+@njit(cache=True)
+def _wall_clearance(pts, prop, e, cut, geo):
+    """Smallest signed distance of the vehicle's segments and capsules to one wall's solid, or a
+    value of at least ``cut`` when none comes below it. ``geo`` (16 x 3) is scratch."""
+    best = cut
+    xc, h = e[E_X], 0.5 * e[E_T]
+    for i in range(N_POINTS):             # the points first: a tight bound to prune segments
+        a = abs(pts[i, 0] - xc) - h
+        b = opening_margin(pts[i, 1], pts[i, 2], e)
+        geo[i, 0], geo[i, 1] = a, b
+        best = min(best, _combine(a, b) - (prop if i >= ARM_POINT0 else 0.0))
+    for m in range(N_SEGMENTS):
+        r = prop if m >= N_BOX_EDGES else 0.0
+        ia = SEGMENTS[m, 0]
+        ib = SEGMENTS[m, 1]
+        lb = _segment_lower_bound(pts[ia, 0], pts[ib, 0], geo[ia, 0], geo[ib, 0], geo[ia, 1],
+                                  geo[ib, 1], e)
+        if lb - r >= best:
+            continue
+        best = min(best, _segment_pieces(pts[ia, 0], pts[ia, 1], pts[ia, 2], pts[ib, 0],
+                                         pts[ib, 1], pts[ib, 2], e) - r)
+    return best
+
+
+@njit(cache=True)
+def pose_clearance(pts, prop, ents, n_ent, cx, reach, geo):
+    """Exact signed distance of the vehicle (points ``pts``, centre x ``cx``, every point within
+    ``reach`` of the centre) to the nearest wall's solid; ``inf`` with no walls. ``geo`` (16 x 3)
+    is scratch."""
     best = np.inf
     for k in range(n_ent):
         e = ents[k]
         if max(abs(cx - e[E_X]) - 0.5 * e[E_T], 0.0) - reach >= best:
             continue                      # this wall cannot be the nearest
-        best = min(best, _wall_clearance(pts, prop, e))
+        best = min(best, _wall_clearance(pts, prop, e, best, geo))
     return best
+
+
+@njit(cache=True)
+def _hold_time(a, b, va, vb, c):
+    """How long ``sqrt(max(a - va t, 0)^2 + max(b - vb t, 0)^2) >= c`` holds (``c >= 0``)."""
+    ap, bp = max(a, 0.0), max(b, 0.0)
+    if ap * ap + bp * bp < c * c or (a <= 0.0 and b <= 0.0):
+        return 0.0
+    ta = a / va if a > 0.0 and va > 0.0 else (np.inf if a > 0.0 else 0.0)
+    tb = b / vb if b > 0.0 and vb > 0.0 else (np.inf if b > 0.0 else 0.0)
+    if ta > 0.0 and tb > 0.0:             # both terms shrink until the first reaches zero
+        first = min(ta, tb)
+        qa = va * va + vb * vb
+        qb = a * va + b * vb
+        qc = a * a + b * b - c * c        # >= 0 here: f(0) >= c
+        if qa > 0.0:
+            disc = qb * qb - qa * qc
+            if disc >= 0.0:
+                t = (qb - math.sqrt(disc)) / qa
+                if t <= first:
+                    return max(t, 0.0)
+    # one term left
+    if ta >= tb:
+        return np.inf if va <= 0.0 else max((a - c) / va, 0.0)
+    return np.inf if vb <= 0.0 else max((b - c) / vb, 0.0)
+
+
+@njit(cache=True)
+def _hold(pts, prop, ents, n_ent, cx, reach, geo, vx, vyz, c):
+    """How long the clearance certainly stays at least ``c >= 0`` when no vehicle point moves
+    faster than ``vx`` along x and ``vyz`` across.
+
+    Outside the solid the signed distance is ``sqrt(alpha^2 + beta^2)`` of the positive parts, and
+    a segment's least ``alpha`` (convex along it) and least ``beta`` (concave: at an end) change no
+    faster than ``vx`` and ``vyz``; a wall beyond the vehicle's reach is at least its x gap away.
+    """
+    hold = np.inf
+    for k in range(n_ent):
+        e = ents[k]
+        xc, h = e[E_X], 0.5 * e[E_T]
+        gap = max(abs(cx - xc) - h, 0.0) - reach
+        if gap > c:
+            hold = min(hold, (gap - c) / vx if vx > 0.0 else np.inf)
+            continue
+        for i in range(N_POINTS):
+            geo[i, 0] = abs(pts[i, 0] - xc) - h
+            geo[i, 1] = opening_margin(pts[i, 1], pts[i, 2], e)
+        for m in range(N_SEGMENTS):
+            r = prop if m >= N_BOX_EDGES else 0.0
+            ia = SEGMENTS[m, 0]
+            ib = SEGMENTS[m, 1]
+            amin = -h if (pts[ia, 0] - xc) * (pts[ib, 0] - xc) <= 0.0 else \
+                min(geo[ia, 0], geo[ib, 0])
+            hold = min(hold, _hold_time(amin, min(geo[ia, 1], geo[ib, 1]), vx, vyz, c + r))
+            if hold <= 0.0:
+                return 0.0
+    return hold
 
 
 @njit(cache=True)
@@ -127,69 +461,195 @@ def _widths(pts, prop, out):
 
 
 @njit(cache=True)
-def sweep_clearance(s0, s1, dt, p, ents, n_ent, fraction, max_sub, pts0, pts1, out):
-    """Check the motion from state ``s0`` to ``s1`` (12-vectors: p, v, phi, theta, 4 arms).
+def pose_check(s, p, ents, n_ent, pts, geo, out):
+    """One pose (state ``s``, 12-vector) on its own: ``out`` as :func:`sweep_clearance`'s;
+    ``pts`` and ``geo`` (16 x 3) are scratch."""
+    prop = p[P_PROP]
+    vehicle_points(s[S_POS], s[S_POS + 1], s[S_POS + 2], s[S_ATT], s[S_ATT + 1],
+                   s[S_ARMS:S_ARMS + 4], p, pts)
+    out[0] = pose_clearance(pts, prop, ents, n_ent, s[S_POS], max_reach(p), geo)
+    out[1] = _lowest_z(pts, prop)
+    out[2] = 1.0
+    _widths(pts, prop, out)
 
-    ``pts0``/``pts1`` are scratch (16 x 3); ``pts1`` holds the end pose's points on return.
-    Writes ``out = [min clearance, lowest point z, sub-steps used, r_front, r_rear]`` (the widths
-    at the end pose, propellers included).
+
+@njit(cache=True)
+def _lag_weight(t, tau, den):
+    # share of the step's attitude change done at time t on the first-order lag's exponential
+    return math.expm1(-t / tau) / den
+
+
+@njit(cache=True)
+def motion_bound(s0, s1, tgt, dt, p, servo_rate):
+    """Upper bounds (m/s) on the speed of every point of the vehicle's segments along the
+    sweep's path from ``s0`` to ``s1`` (servo targets ``tgt``): ``(speed, along x, across x)``.
+
+    Centre: the Hermite curve's velocity is a quadratic Bezier curve with control points
+    ``v0``, ``3 (p1 - p0) / dt - v0 - v1``, ``v1``, so it stays in their convex hull (per
+    component too). Attitude: the lag's rate is largest at the start;
+    ``|omega| = sqrt(phi'^2 + theta'^2)`` for ``R = Ry(theta) Rx(phi)``, times the largest
+    distance of a segment point from the centre. Servos: an arm point turns about its root at
+    most ``servo_rate`` times the arm length.
+    """
+    v0 = 0.0
+    v1 = 0.0
+    vm = 0.0
+    x0 = abs(s0[S_VEL])
+    x1 = abs(s1[S_VEL])
+    xm = 0.0
+    for c in range(3):
+        a = s0[S_VEL + c]
+        b = s1[S_VEL + c]
+        m = 3.0 * (s1[S_POS + c] - s0[S_POS + c]) / dt - a - b
+        if c == 0:
+            xm = abs(m)
+        else:
+            v0 += a * a
+            v1 += b * b
+            vm += m * m
+    vx = max(x0, x1, xm)
+    vyz = math.sqrt(max(v0, v1, vm))
+    vc = math.sqrt(max(x0 * x0 + v0, x1 * x1 + v1, xm * xm + vm))
+    w2 = 0.0
+    for c, tau in ((0, p[P_TAU_R]), (1, p[P_TAU_P])):
+        rate = abs(s1[S_ATT + c] - s0[S_ATT + c]) / (tau * -math.expm1(-dt / tau))
+        w2 += rate * rate
+    w, l, h, a = p[P_W], p[P_L], p[P_H], p[P_ARM]
+    reach = max(math.sqrt(w * w + l * l + h * h), math.sqrt(w * w + l * l) + a)
+    turn = math.sqrt(w2) * reach
+    for m in range(4):
+        if tgt[m] != s0[S_ARMS + m]:
+            turn += servo_rate * a
+            break
+    return vc + turn, vx + turn, vyz + turn
+
+
+@njit(cache=True)
+def _pose_at(t, s0, s1, tgt, dt, p, servo_rate, den_r, den_p, arms, pts):
+    """The vehicle's points at time ``t`` of the step; returns the centre's x."""
+    s = t / dt
+    s2, s3 = s * s, s * s * s
+    h00 = 2 * s3 - 3 * s2 + 1
+    h10 = s3 - 2 * s2 + s
+    h01 = -2 * s3 + 3 * s2
+    h11 = s3 - s2
+    cx = h00 * s0[S_POS] + h10 * dt * s0[S_VEL] + h01 * s1[S_POS] + h11 * dt * s1[S_VEL]
+    cy = (h00 * s0[S_POS + 1] + h10 * dt * s0[S_VEL + 1] + h01 * s1[S_POS + 1]
+          + h11 * dt * s1[S_VEL + 1])
+    cz = (h00 * s0[S_POS + 2] + h10 * dt * s0[S_VEL + 2] + h01 * s1[S_POS + 2]
+          + h11 * dt * s1[S_VEL + 2])
+    phi = s0[S_ATT] + (s1[S_ATT] - s0[S_ATT]) * _lag_weight(t, p[P_TAU_R], den_r)
+    theta = s0[S_ATT + 1] + (s1[S_ATT + 1] - s0[S_ATT + 1]) * _lag_weight(t, p[P_TAU_P], den_p)
+    move = servo_rate * t
+    for m in range(4):
+        a0 = s0[S_ARMS + m]
+        gap = tgt[m] - a0
+        arms[m] = a0 + (min(move, gap) if gap >= 0.0 else max(-move, gap))
+    vehicle_points(cx, cy, cz, phi, theta, arms, p, pts)
+    return cx
+
+
+@njit(cache=True)
+def sweep_clearance(s0, s1, tgt, dt, p, ents, n_ent, servo_rate, tol, pts0, pts1, geo, out):
+    """Check the motion from state ``s0`` to ``s1`` (12-vectors, :data:`morph_gym.layout.STATE`)
+    over one control period ``dt``, the servos slewing at ``servo_rate`` towards ``tgt``.
+
+    ``pts0``/``pts1``/``geo`` are scratch (16 x 3); ``pts1`` holds the end pose's points on return.
+    Writes ``out = [clearance, lowest point z, poses checked, r_front, r_rear]``: the smallest
+    exact clearance over the poses checked (the end pose; near a wall also the start pose, the
+    conservative-advancement poses and :data:`REFINE_PROBES` probes around the closest one), the
+    lowest point over them, and the widths at the end pose (propellers included).
     """
     prop = p[P_PROP]
-    vehicle_points(s1[0], s1[1], s1[2], s1[6], s1[7], s1[8:12], p, pts1)
     reach = max_reach(p)
-    # the Hermite path overshoots its end points by at most |v| dt / 4 along x
-    slack = 0.25 * dt * max(abs(s0[3]), abs(s1[3])) + 1e-3
-    xlo = min(s0[0], s1[0]) - reach - slack
-    xhi = max(s0[0], s1[0]) + reach + slack
-    thin = np.inf
+    vehicle_points(s1[S_POS], s1[S_POS + 1], s1[S_POS + 2], s1[S_ATT], s1[S_ATT + 1],
+                   s1[S_ARMS:S_ARMS + 4], p, pts1)
+    _widths(pts1, prop, out)
+    # the centre's x stays in the hull of the Hermite curve's Bezier control points
+    xa, xb = s0[S_POS], s1[S_POS]
+    xm, xn = xa + dt * s0[S_VEL] / 3.0, xb - dt * s1[S_VEL] / 3.0
+    xlo = min(min(xa, xb), min(xm, xn)) - reach
+    xhi = max(max(xa, xb), max(xm, xn)) + reach
+    near = False
     for k in range(n_ent):
         half = 0.5 * ents[k, E_T]
         if ents[k, E_X] + half >= xlo and ents[k, E_X] - half <= xhi:
-            thin = min(thin, ents[k, E_T])
-    if thin == np.inf:                    # no wall within reach: the end pose says it all
-        out[0] = pose_clearance(pts1, prop, ents, n_ent, s1[0], reach)
+            near = True
+    if not near:                          # no wall within reach: the end pose says it all
+        out[0] = pose_clearance(pts1, prop, ents, n_ent, s1[S_POS], reach, geo)
         out[1] = _lowest_z(pts1, prop)
         out[2] = 1.0
-        _widths(pts1, prop, out)
         return
-    vehicle_points(s0[0], s0[1], s0[2], s0[6], s0[7], s0[8:12], p, pts0)
-    disp = 0.0
-    for i in range(N_POINTS):
-        dx = pts1[i, 0] - pts0[i, 0]
-        dy = pts1[i, 1] - pts0[i, 1]
-        dz = pts1[i, 2] - pts0[i, 2]
-        disp = max(disp, math.sqrt(dx * dx + dy * dy + dz * dz))
-    n = int(math.ceil((disp + slack) / (fraction * thin)))
-    n = max(1, min(n, max_sub))
-    best = np.inf
-    low = np.inf
+    speed, vx, vyz = motion_bound(s0, s1, tgt, dt, p, servo_rate)
+    den_r = math.expm1(-dt / p[P_TAU_R])
+    den_p = math.expm1(-dt / p[P_TAU_P])
     arms = np.empty(4)
-    for j in range(1, n + 1):
-        s = j / n
-        if j == n:
-            pts = pts1
-            cx = s1[0]
+    cx = _pose_at(0.0, s0, s1, tgt, dt, p, servo_rate, den_r, den_p, arms, pts0)
+    d = pose_clearance(pts0, prop, ents, n_ent, cx, reach, geo)
+    best = d
+    low = _lowest_z(pts0, prop)
+    n = 1
+    t = 0.0
+    t_lo, t_best, t_hi = 0.0, 0.0, -1.0  # the closest checked pose and its neighbours
+    while t < dt:
+        if speed > 0.0:
+            # until the next check the clearance certainly stays at least c: >= 0 (safety), and
+            # within ACCURACY_ABS + ACCURACY_REL * d of this pose's (accuracy); at least
+            # tol / speed, so that a contact missed in between is shallower than tol / 2
+            if d >= 0.0:
+                c = max(0.0, d - ACCURACY_ABS - ACCURACY_REL * d)
+                step = max(d - c, tol) / speed
+                if t + step < dt:
+                    step = max(step, _hold(pts0, prop, ents, n_ent, cx, reach, geo, vx, vyz,
+                                           c))
+            else:                         # in contact: the step already counts as a collision
+                step = max(-d, CONTACT_STEP) / speed
+            t_new = t + step
         else:
-            s2, s3 = s * s, s * s * s
-            h00 = 2 * s3 - 3 * s2 + 1
-            h10 = s3 - 2 * s2 + s
-            h01 = -2 * s3 + 3 * s2
-            h11 = s3 - s2
-            cx = h00 * s0[0] + h10 * dt * s0[3] + h01 * s1[0] + h11 * dt * s1[3]
-            cy = h00 * s0[1] + h10 * dt * s0[4] + h01 * s1[1] + h11 * dt * s1[4]
-            cz = h00 * s0[2] + h10 * dt * s0[5] + h01 * s1[2] + h11 * dt * s1[5]
-            phi = s0[6] + s * (s1[6] - s0[6])
-            theta = s0[7] + s * (s1[7] - s0[7])
-            for i in range(4):
-                arms[i] = s0[8 + i] + s * (s1[8 + i] - s0[8 + i])
-            vehicle_points(cx, cy, cz, phi, theta, arms, p, pts0)
-            pts = pts0
-        best = min(best, pose_clearance(pts, prop, ents, n_ent, cx, reach))
-        low = min(low, _lowest_z(pts, prop))
+            t_new = dt
+        if t_new >= dt:
+            t_new = dt
+            d = pose_clearance(pts1, prop, ents, n_ent, s1[S_POS], reach, geo)
+            low = min(low, _lowest_z(pts1, prop))
+        else:
+            cx = _pose_at(t_new, s0, s1, tgt, dt, p, servo_rate, den_r, den_p, arms, pts0)
+            d = pose_clearance(pts0, prop, ents, n_ent, cx, reach, geo)
+            low = min(low, _lowest_z(pts0, prop))
+        n += 1
+        if d < best:
+            best = d
+            t_lo, t_best, t_hi = t, t_new, -1.0
+        elif t_hi < 0.0:
+            t_hi = t_new
+        t = t_new
+    if t_hi < 0.0:
+        t_hi = t_best
+    # golden-section refinement of the minimum on [t_lo, t_hi] around t_best
+    a, m, b = t_lo, t_best, t_hi
+    for _ in range(REFINE_PROBES):
+        if b - a <= 1e-9 * dt:
+            break
+        if m - a > b - m:
+            x = m - _GOLD * (m - a)
+        else:
+            x = m + _GOLD * (b - m)
+        cx = _pose_at(x, s0, s1, tgt, dt, p, servo_rate, den_r, den_p, arms, pts0)
+        f = pose_clearance(pts0, prop, ents, n_ent, cx, reach, geo)
+        low = min(low, _lowest_z(pts0, prop))
+        n += 1
+        if f < best:
+            if x < m:
+                b = m
+            else:
+                a = m
+            m, best = x, f
+        elif x < m:
+            a = x
+        else:
+            b = x
     out[0] = best
     out[1] = low
     out[2] = float(n)
-    _widths(pts1, prop, out)
 
 
 def vehicle_clearance(position, phi, theta, arms, vehicle_vec: np.ndarray, ents: np.ndarray
@@ -201,4 +661,4 @@ def vehicle_clearance(position, phi, theta, arms, vehicle_vec: np.ndarray, ents:
                    float(theta), arms, vehicle_vec, pts)
     ents = np.ascontiguousarray(np.atleast_2d(ents), dtype=float)
     return float(pose_clearance(pts, vehicle_vec[P_PROP], ents, len(ents), float(position[0]),
-                                vehicle_reach(arms, vehicle_vec)))
+                                vehicle_reach(arms, vehicle_vec), np.empty((N_POINTS, 3))))

@@ -20,7 +20,7 @@ import numba
 from numba import njit, prange
 
 from morph_gym.arms import N_POINTS
-from morph_gym.collision import sweep_clearance
+from morph_gym.collision import pose_check, sweep_clearance
 from morph_gym.dynamics import (P_ARM, P_G, P_L, P_PROP, P_TAU_P, P_TAU_R, rk4_step,
                                 vehicle_param_vector)
 from morph_gym.entrances import (E_A, E_B, E_PASSABLE, E_T, E_TYPE, E_X, E_Y, E_Z, N_ECOLS,
@@ -46,9 +46,9 @@ _INFO_CAST = tuple((c, f.name, _NP_TYPES[INFO_TYPES[f.name]]) for c, f in enumer
 
 # Layout of the config vector read by the kernels.
 (C_DT, C_TMIN, C_TMAX, C_RMAX, C_PMAX, C_RSTEP, C_PSTEP, C_ALO, C_AHI, C_SERVO, C_GTOL,
- C_BXL, C_BYL, C_BZL, C_BXH, C_BYH, C_BZH, C_STOP, C_HOLD, C_HOLD_RANGE, C_FRAC, C_MAXSUB,
+ C_BXL, C_BYL, C_BZL, C_BXH, C_BYH, C_BZH, C_STOP, C_HOLD, C_HOLD_RANGE, C_CTOL,
  C_TERM_COLL, W_PROGRESS, W_PASS, W_GOAL, W_COLLISION, W_MORPH, W_EFFORT, W_SMOOTH, W_HOLD,
- N_CONFIG) = range(32)
+ N_CONFIG) = range(31)
 
 _QUARTER = math.pi / 4
 # Batches at least this large are stepped on all of numba's threads (numba.set_num_threads, or the
@@ -73,7 +73,7 @@ def config_vector(cfg: EnvConfig) -> np.ndarray:
     c[C_BXL:C_BZL + 1] = sim.flight_box_low
     c[C_BXH:C_BZH + 1] = sim.flight_box_high
     c[C_STOP], c[C_HOLD], c[C_HOLD_RANGE] = sim.stop_speed, sim.hold_distance, sim.hold_range
-    c[C_FRAC], c[C_MAXSUB] = sim.substep_fraction, sim.max_substeps
+    c[C_CTOL] = sim.collision_tolerance
     c[C_TERM_COLL] = 1.0 if sim.terminate_on_collision else 0.0
     c[W_PROGRESS], c[W_PASS], c[W_GOAL], c[W_COLLISION] = (rw.progress, rw.pass_bonus,
                                                             rw.goal_bonus, rw.collision)
@@ -248,8 +248,10 @@ def _step_range(lo, hi, P, C, S, cmd, last_action, ents, n_ent, goals, n_goal, e
     s1 = np.empty(STATE_DIM)
     pts0 = np.empty((N_POINTS, 3))
     pts1 = np.empty((N_POINTS, 3))
+    geo = np.empty((N_POINTS, 3))
     sweep = np.empty(5)
     tgt = np.empty(3)
+    servo = np.empty(4)
     a = np.empty(ACTION_DIM)
     work = np.empty((5, 8))
     dt = C[C_DT]
@@ -270,17 +272,20 @@ def _step_range(lo, hi, P, C, S, cmd, last_action, ents, n_ent, goals, n_goal, e
         for c in range(STATE_DIM):
             s0[c] = S[i, c]
         rk4_step(s0[:S_ARMS], thrust, phi_d, theta_d, p, dt, s1[:S_ARMS], work)
+        # each servo slews at servo_rate towards its target and stops there (mid-step if it is
+        # closer than servo_rate * dt); the sweep follows the same path
         max_move = C[C_SERVO] * dt
         for m in range(4):
             target = min(max(_QUARTER * (1.0 + a[A_ARMS + m]), C[C_ALO]), C[C_AHI])
+            servo[m] = target
             s1[S_ARMS + m] = s0[S_ARMS + m] + min(max(target - s0[S_ARMS + m], -max_move),
                                                   max_move)
             cmd[i, A_ARMS + m] = target / _QUARTER - 1.0
         cmd[i, A_THRUST] = a[A_THRUST]
         cmd[i, A_ROLL] = phi_d / C[C_RMAX]
         cmd[i, A_PITCH] = theta_d / C[C_PMAX]
-        sweep_clearance(s0, s1, dt, p, ents[i], n_ent[i], C[C_FRAC], int(C[C_MAXSUB]),
-                        pts0, pts1, sweep)
+        sweep_clearance(s0, s1, servo, dt, p, ents[i], n_ent[i], C[C_SERVO], C[C_CTOL],
+                        pts0, pts1, geo, sweep)
         _target(i, S, P, ents, n_ent, goals, ent_idx, goal_idx, C[C_HOLD], tgt)
         d0 = _dist(S, i, tgt)
         for c in range(STATE_DIM):
@@ -345,11 +350,10 @@ def _step_parallel(P, C, S, cmd, last_action, ents, n_ent, goals, n_goal, ent_id
 def _reset_eval(i, P, C, S, cmd, ents, n_ent, goals, n_goal, ent_idx, goal_idx, n_contact, obs,
                 info):
     """Observation and info of env ``i`` right after it was (re)placed at its start."""
-    s = S[i].copy()
-    pts0 = np.empty((N_POINTS, 3))
-    pts1 = np.empty((N_POINTS, 3))
+    pts = np.empty((N_POINTS, 3))
+    geo = np.empty((N_POINTS, 3))
     sweep = np.empty(5)
-    sweep_clearance(s, s, C[C_DT], P[i], ents[i], n_ent[i], C[C_FRAC], 1, pts0, pts1, sweep)
+    pose_check(S[i], P[i], ents[i], n_ent[i], pts, geo, sweep)
     _evaluate(i, S, P, C, ents, n_ent, goals, n_goal, ent_idx, goal_idx, n_contact, sweep, info)
     for c in range(I_R_PROGRESS, I_R_SMOOTH + 1):
         info[i, c] = 0.0

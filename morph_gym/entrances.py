@@ -27,7 +27,7 @@ import numpy as np
 import yaml
 from numba import njit
 
-from morph_gym.params import Randomization, VehicleParams, finite_number
+from morph_gym.params import MIN_WALL_THICKNESS, Randomization, VehicleParams, finite_number
 
 __all__ = ["Entrance", "Start", "Scenario", "PAPER_SCENARIOS", "paper_scenario", "resolve_scenario",
            "sample_scenario", "sample_into", "scenario_from_arrays", "randomization_vector",
@@ -114,8 +114,9 @@ class Entrance:
             _keys(where, d, {"type", "center", "width", "height"}, {"thickness"})
         center = _vec(f"{where}.center", d["center"])
         thickness = finite_number(f"{where}.thickness", d.get("thickness", 0.1))
-        if thickness <= 0:
-            raise ValueError(f"{where}.thickness: must be positive, got {thickness}")
+        if thickness < MIN_WALL_THICKNESS:
+            raise ValueError(f"{where}.thickness: must be at least {MIN_WALL_THICKNESS} m (the "
+                             f"collision check's thinnest wall), got {thickness}")
         sizes = {}
         for k in ("radius", "width", "height"):
             if k in d:

@@ -29,7 +29,12 @@ __all__ = [
     "default_config_path",
     "env_config_path",
     "finite_number",
+    "MIN_WALL_THICKNESS",
 ]
+
+# Thinnest wall the collision check accepts (m): more than twice sim.collision_tolerance, so no wall
+# fits between two checked poses (docs/model.md, section 7).
+MIN_WALL_THICKNESS = 5e-4
 
 
 def finite_number(name: str, value: Any) -> float:
@@ -178,7 +183,7 @@ class Limits(_Section):
 
 @dataclass(frozen=True)
 class SimParams(_Section):
-    """Simulation settings: control period, termination and collision sub-stepping."""
+    """Simulation settings: control period, termination and the collision check's tolerance."""
 
     dt: float
     episode_seconds: float
@@ -188,8 +193,7 @@ class SimParams(_Section):
     stop_speed: float
     hold_distance: float
     hold_range: float
-    substep_fraction: float
-    max_substeps: int
+    collision_tolerance: float
     terminate_on_collision: bool
 
     def _validated(self, prefix: str) -> "SimParams":
@@ -198,18 +202,17 @@ class SimParams(_Section):
                              f"{self.terminate_on_collision!r}")
         object.__setattr__(self, "terminate_on_collision", bool(self.terminate_on_collision))
         _positive(prefix, self, "dt", "episode_seconds", "goal_tolerance", "stop_speed",
-                  "hold_distance", "hold_range", "substep_fraction")
+                  "hold_distance", "hold_range", "collision_tolerance")
+        if self.collision_tolerance > 0.5 * MIN_WALL_THICKNESS:
+            raise ValueError(f"{prefix}collision_tolerance: must be at most "
+                             f"{0.5 * MIN_WALL_THICKNESS} m (half the thinnest wall allowed), got "
+                             f"{self.collision_tolerance}")
         lo = _vector(prefix + "flight_box_low", self.flight_box_low, 3)
         hi = _vector(prefix + "flight_box_high", self.flight_box_high, 3)
         if any(a >= b for a, b in zip(lo, hi)):
             raise ValueError(f"{prefix}flight_box_low: must be below flight_box_high on every axis")
         object.__setattr__(self, "flight_box_low", lo)
         object.__setattr__(self, "flight_box_high", hi)
-        if (isinstance(self.max_substeps, bool) or finite_number(prefix + "max_substeps",
-                                                                 self.max_substeps)
-                != int(self.max_substeps) or self.max_substeps < 1):
-            raise ValueError(f"{prefix}max_substeps: must be a positive integer")
-        object.__setattr__(self, "max_substeps", int(self.max_substeps))
         return self
 
     @property
@@ -277,6 +280,9 @@ class Randomization(_Section):
             if r[0] <= 0:
                 raise ValueError(f"{prefix}{n}: must be positive, got {r}")
             object.__setattr__(self, n, r)
+        if self.thickness[0] < MIN_WALL_THICKNESS:
+            raise ValueError(f"{prefix}thickness: walls must be at least {MIN_WALL_THICKNESS} m "
+                             f"thick, got {self.thickness}")
         for n in ("start_lateral", "start_height", "entrance_lateral", "entrance_height",
                   "goal_lateral", "goal_vertical"):
             object.__setattr__(self, n, _range(prefix + n, getattr(self, n)))

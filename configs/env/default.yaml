@@ -36,8 +36,8 @@ sim:
   stop_speed: 0.3               # m/s, a "held" vehicle in front of an impassable wall is slower than this
   hold_distance: 0.7            # m, target point this far in front of an impassable wall's face
   hold_range: 1.5               # m, a "held" vehicle's centre is at most this far in front of that face
-  substep_fraction: 0.5         # a vehicle point moves at most this share of the thinnest wall per sub-step
-  max_substeps: 1024            # cap on collision sub-steps per control step
+  collision_tolerance: 0.0001   # m; the continuous collision check misses no contact deeper than half
+                                # of this (at most 0.00025: half the thinnest wall allowed, 0.5 mm)
   terminate_on_collision: true  # false: fly on through wall contacts (info["cost"] = 1 on each),
                                 # entrances and the goal still count, success needs no contact;
                                 # ground contact and leaving the flight box always end the episode
