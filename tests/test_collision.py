@@ -1,15 +1,20 @@
 """Honest collision checking against hand-built cases: the real geometry, continuously in time
-(docs/model.md, section 7)."""
+(docs/model.md, section 7). tests/test_collision_property.py compares the simulator with an
+independent brute-force checker on random states and motions."""
 
 import math
 
 import numpy as np
 import pytest
 
+from morph_gym import load_config
 from morph_gym.arms import N_POINTS, X_ANGLE, H_ANGLE, vehicle_points
-from morph_gym.collision import opening_margin, point_clearance, sweep_clearance, vehicle_clearance
+from morph_gym.collision import (opening_margin, point_clearance, segment_clearance,
+                                 sweep_clearance, vehicle_clearance)
 from morph_gym.dynamics import vehicle_param_vector
-from morph_gym.entrances import Scenario, pack_entrances
+from morph_gym.entrances import Entrance, Scenario, pack_entrances
+from morph_gym.env import MorphEntranceEnv
+from morph_gym.params import MIN_WALL_THICKNESS
 
 
 def walls(cfg, *entrances):
@@ -33,16 +38,23 @@ def state(x, y=0.0, z=1.0, vx=0.0, arms=X_ANGLE, phi=0.0, theta=0.0):
     return s
 
 
+def sweep(cfg, s0, s1, ents, dt=0.05, p=None):
+    """``[clearance, lowest z, poses checked, r_front, r_rear]`` of the motion s0 -> s1 (servos
+    already at their targets)."""
+    p = vehicle_param_vector(cfg.vehicle) if p is None else p
+    out = np.empty(5)
+    scratch = [np.empty((N_POINTS, 3)) for _ in range(3)]
+    sweep_clearance(s0, s1, s1[8:].copy(), dt, p, ents, len(ents), cfg.limits.servo_rate,
+                    cfg.sim.collision_tolerance, *scratch, out)
+    return out
+
+
 def fly_through(cfg, ents, y=0.0, z=1.0, arms=X_ANGLE, speed=1.0, dt=0.05, x0=-1.0, x1=1.0):
     """Min clearance along a straight constant-speed pass, checked step by step with sweeps."""
-    p = vehicle_param_vector(cfg.vehicle)
-    out = np.empty(5)
-    a, b = np.empty((N_POINTS, 3)), np.empty((N_POINTS, 3))
     best = np.inf
     xs = np.arange(x0, x1 + 1e-9, speed * dt)
     for xa, xb in zip(xs[:-1], xs[1:]):
-        sweep_clearance(state(xa, y, z, speed, arms), state(xb, y, z, speed, arms), dt, p, ents,
-                        len(ents), cfg.sim.substep_fraction, cfg.sim.max_substeps, a, b, out)
+        out = sweep(cfg, state(xa, y, z, speed, arms), state(xb, y, z, speed, arms), ents, dt)
         best = min(best, out[0])
     return best
 
@@ -99,10 +111,8 @@ def test_fast_thin_wall_crossing_cannot_be_skipped(cfg):
     s0, s1 = state(-0.4, vx=16.0), state(0.4, vx=16.0)
     for s in (s0, s1):
         assert vehicle_clearance(s[:3], 0, 0, s[8:], p, ents) > 0.0
-    out = np.empty(5)
-    sweep_clearance(s0, s1, 0.05, p, ents, 1, 0.5, 1024, np.empty((16, 3)), np.empty((16, 3)),
-                    out)
-    assert out[0] < 0 and out[2] >= 80
+    out = sweep(cfg, s0, s1, ents)
+    assert out[0] < -0.005 and out[2] > 2
 
 
 def test_tilted_vehicle_clips_the_rim(cfg):
@@ -127,3 +137,111 @@ def test_vehicle_points_frame(cfg):
     # positive roll tilts thrust towards -y (ay = -sin(phi) T): the +y side goes up
     side_up = pts[np.argmax(pts[:, 1]), 2]
     assert side_up > 0
+
+
+@pytest.mark.parametrize("thickness", [MIN_WALL_THICKNESS, 0.001])
+@pytest.mark.parametrize("speed", [5.0, 20.0, 40.0])
+@pytest.mark.parametrize("x0", [0.0, 2.5e-4, 5e-4, 7.5e-4, 1e-3])
+def test_thinnest_walls_are_hit_at_any_speed(thickness, speed, x0):
+    """Arms straight out lie in the wall's plane: the body fits the 0.4 m opening, the 0.85 m
+    arm span does not. However thin the wall (down to the minimum), fast the crossing and
+    placed the start (``x0`` shifts where the control samples fall), the env reports the
+    contact."""
+    sc = {"start": {"position": [x0, 0.0, 1.0], "velocity": [speed, 0.0, 0.0],
+                    "arms": [0.0] * 4},
+          "goals": [[8.0, 0.0, 1.0]],
+          "entrances": [{"type": "rectangle", "center": [1.5, 0.0, 1.0], "width": 0.4,
+                         "height": 0.4, "thickness": thickness}]}
+    env = MorphEntranceEnv(scenario=sc)
+    env.reset(seed=0)
+    hit = False
+    for _ in range(40):
+        obs, _, term, _, info = env.step(np.array([0, 0, 0, -1, -1, -1, -1], dtype=np.float32))
+        hit |= bool(info["collision"])
+        if term:
+            break
+    assert hit and info["clearance"] < 0
+
+
+@pytest.mark.parametrize("thickness", [MIN_WALL_THICKNESS * 0.8, 1e-12, 0.0, -0.1])
+def test_walls_thinner_than_the_minimum_are_rejected(thickness):
+    with pytest.raises(ValueError, match="thickness"):
+        Entrance.from_dict({"type": "cylinder", "center": [1, 0, 1], "radius": 0.2,
+                            "thickness": thickness})
+
+
+def test_randomised_walls_respect_the_minimum():
+    with pytest.raises(ValueError, match="randomization.thickness"):
+        load_config(overrides={"randomization": {"thickness": [1e-4, 0.2]}})
+
+
+@pytest.mark.parametrize("value", [0.0, -1e-4, True, "x", float("nan"), 1e-3,
+                                   0.5 * MIN_WALL_THICKNESS * 1.01])
+def test_bad_collision_tolerance_is_rejected(value):
+    with pytest.raises(ValueError, match="sim.collision_tolerance"):
+        load_config(overrides={"sim": {"collision_tolerance": value}})
+
+
+@pytest.mark.parametrize("key, value", [("substep_fraction", 100), ("max_substeps", True)])
+def test_the_old_substep_settings_are_gone(key, value):
+    with pytest.raises(ValueError, match=f"sim.{key}"):
+        load_config(overrides={"sim": {key: value}})
+
+
+def _front_right_tip(cfg, arms):
+    """The front arm tip on the -y side (arm 4) of the level vehicle at (0, 0, 1)."""
+    p = vehicle_param_vector(cfg.vehicle)
+    pts = np.empty((N_POINTS, 3))
+    vehicle_points(0.0, 0.0, 1.0, 0.0, 0.0, np.asarray(arms, dtype=float), p, pts)
+    return p, pts[15]
+
+
+def test_clearance_is_the_penetration_depth(cfg):
+    """An arm tip 1 mm into the wall's face, 16 mm beside the opening: the depth is 1 mm (the
+    sideways margin at the face, 15 mm, is not a depth)."""
+    p, tip = _front_right_tip(cfg, [X_ANGLE] * 4)
+    face = tip[0] - 0.001
+    rim = tip[1] + 0.016            # the opening ends 16 mm short of the tip, towards +y
+    ents = walls(cfg, {"type": "rectangle", "center": [face + 0.05, rim + 1.0, 1.0],
+                       "width": 2.0, "height": 1.0, "thickness": 0.1})
+    c = vehicle_clearance([0, 0, 1], 0, 0, [X_ANGLE] * 4, p, ents)
+    assert c == pytest.approx(-0.001, abs=1e-9)
+
+
+def test_positive_clearance_is_the_distance_to_a_mid_arm_point(cfg):
+    """An arm pointing at the wall near the rim: the nearest point is in the middle of the arm,
+    at the perpendicular distance from the rim line (the tip is farther). The other front arm is
+    folded sideways, away from the wall."""
+    arms = [0.0, X_ANGLE, X_ANGLE, X_ANGLE]
+    p, tip = _front_right_tip(cfg, arms)
+    face = tip[0] + 0.001           # the tip 1 mm in front of the face ...
+    rim = tip[1] + 0.05             # ... and 5 cm inside the opening, which ends towards +y
+    ents = walls(cfg, {"type": "rectangle", "center": [face + 0.05, rim - 1.0, 1.0],
+                       "width": 2.0, "height": 1.0, "thickness": 0.1})
+    c = vehicle_clearance([0, 0, 1], 0, 0, arms, p, ents)
+    # the arm runs at 45 degrees in x-y: distance from the rim line (face, rim) to the arm's line
+    d = np.array([1.0, -1.0]) / math.sqrt(2.0)
+    rel = np.array([face, rim]) - tip[:2]
+    expected = abs(rel[0] * d[1] - rel[1] * d[0])
+    assert c == pytest.approx(expected, abs=1e-9)
+    assert c < math.hypot(0.001, 0.05) - 0.01        # well below the tip's own distance
+
+
+def test_segment_clearance_exact_against_dense_sampling():
+    """The exact segment minimum never exceeds the densest samples' and lies within their
+    spacing, for random segments around both opening types and thin and thick walls."""
+    rng = np.random.default_rng(3)
+    s = np.linspace(0.0, 1.0, 4001)
+    for k in range(400):
+        cyl = k % 2 == 0
+        e = np.array([0.0 if cyl else 1.0, 0.0, 0.0, 0.0, rng.uniform(0.1, 0.4),
+                      rng.uniform(0.1, 0.4), rng.choice([5e-4, 0.01, 0.2]), 1.0])
+        if cyl:
+            e[5] = e[4]
+        a = rng.normal(0, 0.3, 3)
+        b = a + rng.normal(0, 0.3, 3)
+        exact = segment_clearance(*a, *b, e, np.inf)
+        q = a + s[:, None] * (b - a)
+        dense = min(point_clearance(x, y, z, e) for x, y, z in q)
+        step = np.linalg.norm(b - a) / (len(s) - 1)
+        assert exact <= dense + 1e-12 and exact >= dense - step
