@@ -39,13 +39,16 @@ __all__ = ["opening_margin", "point_clearance", "segment_clearance", "pose_clear
            "pose_check", "sweep_clearance", "motion_bound", "vehicle_clearance", "REFINE_PROBES"]
 
 # Golden-section probes that refine the step's smallest clearance around the closest checked pose
-# (they only lower the reported value towards the true minimum; safety never depends on them).
+# when it is below ACCURACY_RANGE (they only lower the reported value towards the true minimum;
+# safety never depends on them).
 REFINE_PROBES = 8
-# Between two checked poses the clearance certainly stays above d - ACCURACY_ABS - ACCURACY_REL d
-# (d >= 0 the first pose's clearance): the reported minimum of a step without contact overstates
-# the true one by at most ACCURACY_ABS + ACCURACY_REL times it.
+# Between two checked poses the clearance certainly stays above
+# min(d - ACCURACY_ABS - ACCURACY_REL d, ACCURACY_RANGE) (d >= 0 the first pose's clearance), so
+# in a step without contact the true minimum is at least
+# min((1 - ACCURACY_REL) R - ACCURACY_ABS, ACCURACY_RANGE), R the reported one.
 ACCURACY_ABS = 2e-4
-ACCURACY_REL = 0.2
+ACCURACY_REL = 0.5
+ACCURACY_RANGE = 0.05
 # In contact the sweep advances by max(depth, CONTACT_STEP) / speed: it only measures the depth.
 CONTACT_STEP = 1e-3
 _GOLD = 0.3819660112501051          # 2 - golden ratio
@@ -594,10 +597,11 @@ def sweep_clearance(s0, s1, tgt, dt, p, ents, n_ent, servo_rate, tol, pts0, pts1
     while t < dt:
         if speed > 0.0:
             # until the next check the clearance certainly stays at least c: >= 0 (safety), and
-            # within ACCURACY_ABS + ACCURACY_REL * d of this pose's (accuracy); at least
-            # tol / speed, so that a contact missed in between is shallower than tol / 2
+            # within ACCURACY_ABS + ACCURACY_REL * d of this pose's up to ACCURACY_RANGE
+            # (accuracy); at least tol / speed, so that a contact missed in between is shallower
+            # than tol / 2
             if d >= 0.0:
-                c = max(0.0, d - ACCURACY_ABS - ACCURACY_REL * d)
+                c = max(0.0, min(d - ACCURACY_ABS - ACCURACY_REL * d, ACCURACY_RANGE))
                 step = max(d - c, tol) / speed
                 if t + step < dt:
                     step = max(step, _hold(pts0, prop, ents, n_ent, cx, reach, geo, vx, vyz,
@@ -626,7 +630,7 @@ def sweep_clearance(s0, s1, tgt, dt, p, ents, n_ent, servo_rate, tol, pts0, pts1
         t_hi = t_best
     # golden-section refinement of the minimum on [t_lo, t_hi] around t_best
     a, m, b = t_lo, t_best, t_hi
-    for _ in range(REFINE_PROBES):
+    for _ in range(REFINE_PROBES if best < ACCURACY_RANGE else 0):
         if b - a <= 1e-9 * dt:
             break
         if m - a > b - m:
