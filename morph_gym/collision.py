@@ -353,18 +353,40 @@ def _wall_clearance(pts, prop, e, cut, geo):
     value of at least ``cut`` when none comes below it. ``geo`` (16 x 3) is scratch."""
     best = cut
     xc, h = e[E_X], 0.5 * e[E_T]
+    near_sq = np.inf                      # least squared distance of the points without radius
     for i in range(N_POINTS):             # the points first: a tight bound to prune segments
         a = abs(pts[i, 0] - xc) - h
         b = opening_margin(pts[i, 1], pts[i, 2], e)
         geo[i, 0], geo[i, 1] = a, b
-        best = min(best, _combine(a, b) - (prop if i >= ARM_POINT0 else 0.0))
+        r = prop if i >= ARM_POINT0 else 0.0
+        if a <= 0.0 and b <= 0.0:
+            best = min(best, max(a, b) - r)
+        else:
+            q = max(a, 0.0) ** 2 + max(b, 0.0) ** 2
+            if r == 0.0:
+                near_sq = min(near_sq, q)
+            else:
+                best = min(best, math.sqrt(q) - r)
+    best = min(best, math.sqrt(near_sq))
     for m in range(N_SEGMENTS):
         r = prop if m >= N_BOX_EDGES else 0.0
         ia = SEGMENTS[m, 0]
         ib = SEGMENTS[m, 1]
-        lb = _segment_lower_bound(pts[ia, 0], pts[ib, 0], geo[ia, 0], geo[ib, 0], geo[ia, 1],
-                                  geo[ib, 1], e)
-        if lb - r >= best:
+        # skip the segment when a lower bound of its distance cannot beat best
+        aa, ab, ba, bb = geo[ia, 0], geo[ib, 0], geo[ia, 1], geo[ib, 1]
+        cap = best + r
+        if (pts[ia, 0] - xc) * (pts[ib, 0] - xc) > 0.0 and aa > 0.0 and ab > 0.0:
+            if cap <= 0.0:
+                continue
+            am, bm = min(aa, ab), max(min(ba, bb), 0.0)
+            if am * am + bm * bm >= cap * cap:
+                continue
+            # on one side of the slab alpha is linear along the segment and beta at least its
+            # chord (concave): the distance is at least that of (alpha, chord) to the solid
+            if _halfplane_min(aa, ab - aa, ba, bb - ba, 0.0, 1.0) >= cap * cap:
+                continue
+        elif max(-h if (pts[ia, 0] - xc) * (pts[ib, 0] - xc) <= 0.0 else min(aa, ab),
+                 min(ba, bb)) >= cap:
             continue
         best = min(best, _segment_pieces(pts[ia, 0], pts[ia, 1], pts[ia, 2], pts[ib, 0],
                                          pts[ib, 1], pts[ib, 2], e) - r)
