@@ -50,7 +50,7 @@ ACCURACY_ABS = 2e-4
 ACCURACY_REL = 0.5
 ACCURACY_RANGE = 0.05
 # In contact the sweep advances by max(depth, CONTACT_STEP) / speed: it only measures the depth.
-CONTACT_STEP = 1e-3
+CONTACT_STEP = 5e-3
 _GOLD = 0.3819660112501051          # 2 - golden ratio
 _NEWTON_ITERS = 40
 

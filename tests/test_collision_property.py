@@ -475,7 +475,7 @@ def test_crossings_miss_no_contact_and_report_the_true_clearance():
     print({k: v if not isinstance(v, list) else len(v) for k, v in res.items()})
     assert res["near"] > 200 and res["contacts"] > 200 and res["grazes"] > 80
     assert not res["misses"] and not res["alarms"]
-    assert res["over"] < 1e-3 and res["under"] < 1e-6
+    assert res["over"] < 2e-4 and res["under"] < 1e-6
 
 
 # --- reproducers: each failed before the collision check was made exact -----------------------
