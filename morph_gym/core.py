@@ -419,6 +419,40 @@ _KERNELS = ("_step_serial", "_step_parallel", "_reset_sampled", "_reset_eval")
 _compiled = False
 
 
+# The modules whose code or module-level constants the kernels compile in. numba's disk cache
+# checks only the file of the function it caches, so an edit to one of these would otherwise
+# keep serving the old compiled code.
+_KERNEL_SOURCES = ("arms", "collision", "core", "dynamics", "entrances", "layout")
+
+
+def _drop_stale_kernel_cache() -> None:
+    """Delete numba's cached kernels when any kernel source changed since they were built."""
+    import hashlib
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    digest = hashlib.sha256()
+    for name in _KERNEL_SOURCES:
+        with open(os.path.join(here, f"{name}.py"), "rb") as fh:
+            digest.update(fh.read())
+    stamp_dir = os.path.dirname(_step_serial._cache._cache_file._index_path)
+    stamp = os.path.join(stamp_dir, "morph_gym_kernels.sha256")
+    try:
+        with open(stamp) as fh:
+            if fh.read().strip() == digest.hexdigest():
+                return
+    except OSError:
+        pass
+    try:
+        os.makedirs(stamp_dir, exist_ok=True)
+        for f in os.listdir(stamp_dir):
+            if f.endswith((".nbi", ".nbc")) and f.split(".")[0] in _KERNEL_SOURCES:
+                os.remove(os.path.join(stamp_dir, f))
+        with open(stamp, "w") as fh:
+            fh.write(digest.hexdigest())
+    except OSError:                       # a read-only install: numba then caches elsewhere
+        pass
+
+
 def ensure_compiled(cfg: EnvConfig) -> None:
     """Compile the kernels once per process, with a spinner when numba's disk cache is cold
     (the first run after installing takes tens of seconds; later runs load the cache)."""
@@ -426,6 +460,7 @@ def ensure_compiled(cfg: EnvConfig) -> None:
     if _compiled:
         return
     _compiled = True
+    _drop_stale_kernel_cache()
     cold = []
     for name in _KERNELS:
         cache = getattr(globals()[name], "_cache", None)
