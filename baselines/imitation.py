@@ -756,10 +756,22 @@ def load(kind: Kind, path: str | Path, env: gym.Env | None = None) -> ImitationP
         raise FileNotFoundError(f"model: no checkpoint at {path}")
     if kind not in ("bc", "dagger"):
         raise ValueError(f"kind: expected 'bc' or 'dagger', got {kind!r}")
-    ck = torch.load(path, map_location="cpu", weights_only=True)
+    try:
+        ck = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:          # torch raises many kinds for a truncated or foreign file
+        raise ValueError(f"--model: {path} is not a readable checkpoint "
+                         f"({type(e).__name__}: {str(e)[:200]})") from None
+    missing = [k for k in ("hidden", "activation", "state_dict", "obs_mean", "obs_std",
+                           "act_mean", "act_std") if not isinstance(ck, dict) or k not in ck]
+    if missing:
+        raise ValueError(f"--model: {path} is not a BC/DAgger checkpoint (missing {missing})")
     # BC and DAgger checkpoints hold the same network, so either loads as either kind.
-    nets = [_mlp(sd, ck["hidden"], ck["activation"])
-            for sd in [ck["state_dict"]] + list(ck.get("members", []))]
+    try:
+        nets = [_mlp(sd, ck["hidden"], ck["activation"])
+                for sd in [ck["state_dict"]] + list(ck.get("members", []))]
+    except (RuntimeError, KeyError, TypeError, ValueError) as e:
+        raise ValueError(f"--model: {path}: weights do not fit a {OBS_DIM}->{ACTION_DIM} MLP of "
+                         f"hidden sizes {ck['hidden']} ({str(e)[:200]})") from None
     policy = ImitationPolicy(nets[0], Normalizer(ck["obs_mean"].numpy(), ck["obs_std"].numpy(),
                                                  clip=OBS_CLIP),
                              Normalizer(ck["act_mean"].numpy(), ck["act_std"].numpy()),

@@ -265,3 +265,15 @@ def test_evaluate_cli_loads_imitation_checkpoints(tmp_path, env, expert):
     obs = env.reset(seed=0)[0]
     assert pol.predict(obs)[0].shape == (7,)
     np.testing.assert_array_equal(pol.predict(obs)[0], il.load("bc", ckpt, env).predict(obs)[0])
+
+
+def test_broken_checkpoints_are_refused(tmp_path, env, expert):
+    ckpt = il.train("bc", tiny_config(), tmp_path / "run", seed=0, expert=expert, progress=False)
+    cut = tmp_path / "cut.pt"
+    cut.write_bytes(Path(ckpt).read_bytes()[:500])
+    with pytest.raises(ValueError, match="not a readable checkpoint"):
+        il.load("bc", cut)
+    other = tmp_path / "other.pt"
+    torch.save({"weights": torch.zeros(3)}, other)
+    with pytest.raises(ValueError, match="not a BC/DAgger checkpoint"):
+        il.load("bc", other)
