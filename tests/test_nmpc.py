@@ -272,6 +272,66 @@ def test_solver_failure_falls_back(expert, expert_env, monkeypatch):
     assert st["failures"].get("Injected_Failure") == 1
 
 
+@pytest.mark.parametrize("field,offset,value", [
+    ("last_command", 1, np.nan), ("last_command", 2, np.nan), ("arms", 0, np.nan),
+    ("arms", 3, np.inf), ("goal_offset", 0, np.nan), ("wall_thickness", 0, -np.inf)])
+def test_non_finite_observation_raises_before_the_solver(expert, expert_env, monkeypatch,
+                                                         field, offset, value):
+    obs, _ = expert_env.reset(seed=0)
+    expert.reset()
+    expert.predict(obs)
+    plan, fallbacks, solves = expert._plan, expert.stats["fallbacks"], expert.stats["solves"]
+
+    def untouchable(*args, **kwargs):
+        raise AssertionError("the solver was called with a bad observation")
+
+    monkeypatch.setattr(expert.backend, "solve", untouchable)
+    bad = obs.copy()
+    bad[OBS.start(field) + offset] = value
+    with pytest.raises(ValueError, match=rf"obs: non-finite entries: {field}\[{offset}\]"):
+        expert.predict(bad)
+    with pytest.raises(ValueError, match=rf"{field}\[{offset}\]"):
+        expert.predict(bad[None, :])
+    assert expert._plan is plan
+    assert expert.stats["fallbacks"] == fallbacks and expert.stats["solves"] == solves
+
+
+@pytest.mark.parametrize("shape", [(OBS.dim - 1,), (OBS.dim + 1,), (2, OBS.dim), ()])
+def test_wrong_shape_observation_raises(expert, shape):
+    with pytest.raises(ValueError, match="obs: expected shape"):
+        expert.predict(np.zeros(shape))
+
+
+@pytest.mark.slow
+def test_failed_solve_leaves_no_poisoned_solver(expert, expert_env, monkeypatch):
+    """A QP that goes NaN (a non-finite previous command reaching the solver, which the policy no
+    longer lets through) is a counted fallback, and it leaves the shared RTI workspace clean: the same policy after reset and a new
+    policy of the same configuration both fly scenario 1."""
+    obs, _ = expert_env.reset(seed=0)
+    expert.reset()
+    before = expert.stats["fallbacks"]
+    real = expert.backend.solve
+
+    def nan_command(x0, ps, guess=None):
+        x0 = x0.copy()
+        x0[NMPC_STATE["last_command"]] = np.nan
+        return real(x0, ps, guess)
+
+    monkeypatch.setattr(expert.backend, "solve", nan_command)
+    for _ in range(2):
+        a, _ = expert.predict(obs)
+        assert expert_env.action_space.contains(a) and np.all(np.isfinite(a))
+    monkeypatch.undo()
+    st = expert.stats
+    assert st["fallbacks"] == before + 2 and st["failures"].get("HPIPM: NaN", 0) >= 2
+    for policy in (expert, NMPCPolicy(expert_env, verbose=False)):
+        assert policy.backend is expert.backend          # the one shared workspace
+        policy.reset_stats()
+        rows, info, _ = run(policy, "spherical")
+        assert info["is_success"] and not any(r["collision"] for r in rows)
+        assert policy.stats["fallbacks"] == 0
+
+
 def test_rti_rejects_an_unknown_hpipm_mode(expert_env):
     with pytest.raises(ValueError, match="rti.mode"):
         NMPCPolicy(expert_env, verbose=False, horizon=5, solver_options={"rti": {"mode": "fast"}})

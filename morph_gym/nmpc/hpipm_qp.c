@@ -20,6 +20,7 @@
  * `soft2` (quadratic), so the QP is feasible from any state (a plan that must clip the rim says so
  * through its slack instead of failing); the rate rows and input bounds stay hard.
  */
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -162,7 +163,8 @@ static void build(morph_rti *h) {
 /* One QP at (X, U): X (N+1)*nx and U N*nu, stage-contiguous; ps the stage parameters.
  * Outputs: dX, dU (same layout), lam (N+1)*ng multipliers (0 for rows left out), *iter, and
  * *viol = max geometry residual at stages 1..N of the linearisation point (> 0: violated).
- * Returns HPIPM's status (0 solved, 1 max iterations, 2 min step, 3 NaN). */
+ * Returns HPIPM's status (0 solved, 1 max iterations, 2 min step, 3 NaN; 3 also for a step that
+ * is not finite). A status >= 2 discards HPIPM's structures (rebuilt by the next call). */
 int morph_rti_qp(void *p, const double *X, const double *U, const double *ps, double screen,
                  double *dX, double *dU, double *lam, int *iter, double *viol, int *rows_used) {
     morph_rti *h = p;
@@ -257,15 +259,26 @@ int morph_rti_qp(void *p, const double *X, const double *U, const double *ps, do
     d_ocp_qp_ipm_get_status(&h->ws, &status);
     d_ocp_qp_ipm_get_iter(&h->ws, iter);
     memset(lam, 0, (N + 1) * ng * sizeof(double));
+    int finite = 1;
     for (k = 0; k <= N; k++) {
         int m = h->ng_v[k], *rk = h->row + k * ng;
         d_ocp_qp_sol_get_x(k, &h->sol, dX + k * nx);
-        if (k < N) d_ocp_qp_sol_get_u(k, &h->sol, dU + k * nu);
+        for (i = 0; i < nx; i++) finite &= isfinite(dX[k * nx + i]) != 0;
+        if (k < N) {
+            d_ocp_qp_sol_get_u(k, &h->sol, dU + k * nu);
+            for (i = 0; i < nu; i++) finite &= isfinite(dU[k * nu + i]) != 0;
+        }
         if (m) {
             d_ocp_qp_sol_get_lam_lg(k, &h->sol, h->buf);
             d_ocp_qp_sol_get_lam_ug(k, &h->sol, h->buf + m);
             for (i = 0; i < m; i++) lam[k * ng + rk[i]] = h->buf[m + i] - h->buf[i];
         }
     }
+    if (!finite && status < 2) status = 3;
+    /* HPIPM's IPM workspace carries state from one solve to the next, and after a QP that went
+     * NaN that state makes every later QP of the same dimensions fail too (re-creating the
+     * workspace clears it): a failed QP therefore leaves nothing behind, the next call rebuilds
+     * the dimensions, QP, solution, arguments and workspace from scratch */
+    if (status >= 2) h->built = 0;
     return status;
 }

@@ -32,7 +32,7 @@ from morph_gym.nmpc.model import (NMPC_INPUT, NMPC_PARAMS, NMPC_STATE, NO_ENTRAN
 from morph_gym.nmpc.solvers import Backend, SolveResult, make_backend
 from morph_gym.params import EnvConfig
 
-__all__ = ["NMPCPolicy", "obs_to_problem", "clear_backend_cache"]
+__all__ = ["NMPCPolicy", "obs_to_problem", "check_obs", "clear_backend_cache"]
 
 _BACKENDS: dict[str, Backend] = {}
 
@@ -60,13 +60,26 @@ def fold_angle(half_opening: float, env_cfg: EnvConfig, margin: float) -> float:
     return float(np.clip(np.arccos(np.clip(c, 0.0, 1.0)), max(lo, math.pi / 4), hi))
 
 
-def obs_to_problem(obs: np.ndarray, env_cfg: EnvConfig, cfg: NMPCConfig
-                   ) -> tuple[np.ndarray, np.ndarray]:
-    """Initial state ``x0`` (:data:`~morph_gym.nmpc.model.NMPC_STATE`) and stage parameters
-    ``ps`` (:data:`~morph_gym.nmpc.model.NMPC_PARAMS`) from one observation."""
+def check_obs(obs: Any) -> np.ndarray:
+    """``obs`` as a float array of shape ``(OBS_DIM,)``; ``ValueError`` for another shape or a
+    non-finite entry (naming its field), so that nothing non-finite ever reaches a solver."""
     o = np.asarray(obs, dtype=float)
     if o.shape != (OBS_DIM,):
         raise ValueError(f"obs: expected shape ({OBS_DIM},), got {o.shape}")
+    bad = np.flatnonzero(~np.isfinite(o))
+    if bad.size:
+        where = [f"{f.name}[{i - f.start}] = {o[i]} (obs[{i}])"
+                 for i in bad for f in OBS if f.start <= i < f.stop]
+        raise ValueError(f"obs: non-finite entries: {', '.join(where)}")
+    return o
+
+
+def obs_to_problem(obs: np.ndarray, env_cfg: EnvConfig, cfg: NMPCConfig
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Initial state ``x0`` (:data:`~morph_gym.nmpc.model.NMPC_STATE`) and stage parameters
+    ``ps`` (:data:`~morph_gym.nmpc.model.NMPC_PARAMS`) from one observation (checked by
+    :func:`check_obs`)."""
+    o = check_obs(obs)
     prev = action_to_command(o[OBS["last_command"]], env_cfg)
     ent, kind1h = o[OBS["entrance_offset"]], o[OBS["entrance_type"]]    # one-hot (cyl, rect)
     size, thick = o[OBS["opening_size"]], o[O_THICK]                    # (y, z) extents
@@ -309,13 +322,16 @@ class NMPCPolicy:
         """The action (float32, (7,), in [-1, 1]) for one observation; SB3 signature.
 
         A batch of one observation (shape ``(1, 27)``, as from a one-env VecEnv) gives ``(1, 7)``;
-        the controller keeps one warm start, so it serves one env at a time.
+        the controller keeps one warm start, so it serves one env at a time. An observation of
+        another shape or with a non-finite entry raises ``ValueError`` (:func:`check_obs`) before
+        the controller's state or the solver is touched.
         """
         obs = np.asarray(obs, dtype=float)
         if obs.ndim == 2 and obs.shape[0] == 1:
             start = None if episode_start is None else np.asarray(episode_start).reshape(-1)[:1]
             a, _ = self.predict(obs[0], state, start, deterministic)
             return a[None, :], None
+        obs = check_obs(obs)
         if episode_start is not None and bool(np.any(episode_start)):
             self.reset()
         elif self._is_new_episode(obs):
@@ -331,7 +347,7 @@ class NMPCPolicy:
                 r = self.backend.solve(x0, ps, g)
                 seconds += r.seconds
                 iters += r.iterations
-                r_ok = r.success and bool(np.all(np.isfinite(r.U)))
+                r_ok = r.success and bool(np.all(np.isfinite(r.U)) and np.all(np.isfinite(r.X)))
                 # the through-start wins if it gets past the wall (a 2 s horizon cannot see that
                 # crossing pays off, so its cost may be higher than parking), else the cheaper
                 commit = i > 0 and r.X[-1, X_POS] > ps[PS_CENTRE] + ps[PS_HT]
