@@ -8,7 +8,15 @@ wall contact, minimum clearance; flown on through wall contacts, as in
 :mod:`morph_gym.nmpc.paper`). Single-threaded (``OMP_NUM_THREADS=1`` etc. are set before the
 numerical libraries load). The expert's speed targets: mean <= 3 ms, p95 <= 5 ms, max <= 10 ms.
 
+``--latency`` instead times every ``predict()`` of the expert (what a control loop waits for:
+wall clock, as ``morph-gym evaluate`` measures it, and the thread's CPU time) on the five paper
+scenarios and on ``--random N`` seeded ``MorphEntrance-v0`` episodes, each set ``--repeat`` times,
+and reports mean / p95 / p99 / max, the steps over 10 ms, the outcomes, and the load average
+before and after each set. A step whose wall-clock time is over 10 ms while its CPU time is not
+waited for the CPU (another process ran): that count is reported apart.
+
     python -m morph_gym.nmpc.bench [--pairs exact:ipopt paper:panoc ...] [--scenario spherical]
+    python -m morph_gym.nmpc.bench --latency [--random 100] [--seed 10000] [--repeat 2]
 """
 
 from __future__ import annotations
@@ -27,8 +35,9 @@ from pathlib import Path  # noqa: E402
 import gymnasium as gym  # noqa: E402
 
 import morph_gym  # noqa: E402,F401
+from morph_gym.nmpc.paper import non_negative_int, positive_int  # noqa: E402
 
-__all__ = ["main", "machine"]
+__all__ = ["main", "machine", "latency", "latency_table"]
 
 _COMPILED = {True: "yes", False: "no, cached", None: "alpaqa cache"}
 DEFAULT_PAIRS = ("exact:rti", "exact:fatrop", "exact:ipopt", "paper:fatrop", "paper:panoc",
@@ -96,18 +105,112 @@ def table(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
+class _Timed:
+    """A policy whose every ``predict()`` is timed: wall clock and the thread's CPU time (s)."""
+
+    def __init__(self, policy):
+        self.policy = policy
+        self.wall: list[float] = []
+        self.cpu: list[float] = []
+
+    def reset(self) -> None:
+        self.policy.reset()
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        c0, t0 = time.thread_time(), time.perf_counter()
+        out = self.policy.predict(obs, state, episode_start, deterministic)
+        self.wall.append(time.perf_counter() - t0)
+        self.cpu.append(time.thread_time() - c0)
+        return out
+
+
+def latency(formulation: str, solver: str, which: str, episodes: int = 100,
+            seed: int = 10000) -> dict:
+    """Per-step ``predict()`` times of one expert on ``which``: ``"paper"`` (the five paper
+    scenarios, the env's defaults) or ``"random"`` (``episodes`` seeded ``MorphEntrance-v0``
+    episodes from ``seed``); with the outcomes and the load average around the run."""
+    import numpy as np
+
+    from morph_gym.nmpc import NMPCPolicy
+    from morph_gym.nmpc.paper import SCENARIOS
+    from morph_gym.rollout import rollout
+
+    if which == "paper":
+        runs = [(gym.make("MorphEntrancePaper-v0", scenario=name), 0) for name in SCENARIOS]
+    elif which == "random":
+        env = gym.make("MorphEntrance-v0")
+        runs = [(env, seed + k) for k in range(episodes)]
+    else:
+        raise ValueError(f"which: expected 'paper' or 'random', got {which!r}")
+    timed = _Timed(NMPCPolicy.from_config(formulation, runs[0][0], verbose=False, solver=solver))
+    load0 = os.getloadavg()
+    results = [rollout(env, timed, s) for env, s in runs]
+    load1 = os.getloadavg()
+    for env in {id(e): e for e, _ in runs}.values():
+        env.close()
+    wall, cpu = np.asarray(timed.wall) * 1e3, np.asarray(timed.cpu) * 1e3
+    over = wall > 10.0
+    passable = [r for r in results if r.passable]
+    held = [r for r in results if not r.passable]
+    return {"formulation": formulation, "solver": solver, "set": which,
+            "episodes": len(results), "steps": int(wall.size),
+            "mean_ms": float(wall.mean()), "p95_ms": float(np.percentile(wall, 95)),
+            "p99_ms": float(np.percentile(wall, 99)), "max_ms": float(wall.max()),
+            "over_10ms": int(over.sum()), "over_10ms_cpu_below": int((over & (cpu <= 10.0)).sum()),
+            "cpu_max_ms": float(cpu.max()), "cpu_p99_ms": float(np.percentile(cpu, 99)),
+            "passable": len(passable), "passable_success": sum(r.success for r in passable),
+            "impassable": len(held), "impassable_held": sum(r.success for r in held),
+            "failures": sum(r.collision for r in results),
+            "fallbacks": timed.policy.stats["fallbacks"],
+            "hpipm_iterations_max": timed.policy.stats["iterations_max"],
+            "load_before": [round(x, 2) for x in load0], "load_after": [round(x, 2) for x in load1]}
+
+
+def latency_table(rows: list[dict]) -> str:
+    """Markdown table of :func:`latency` rows."""
+    out = ["| set | formulation / solver | load 1/5/15 min before -> 1 min after | steps "
+           "| mean [ms] | p95 [ms] | p99 [ms] | max [ms] | steps > 10 ms (CPU time <= 10 ms) "
+           "| CPU p99 / max [ms] | HPIPM iterations max | passable success | impassable held "
+           "| failures | fallbacks |",
+           "|" + "---|" * 15]
+    for r in rows:
+        name = "paper scenarios" if r["set"] == "paper" else f"{r['episodes']} random"
+        lb = "/".join(f"{x:.2f}" for x in r["load_before"])
+        out.append(f"| {name} | {r['formulation']} / {r['solver']} | {lb} -> "
+                   f"{r['load_after'][0]:.2f} | {r['steps']} | {r['mean_ms']:.2f} | "
+                   f"{r['p95_ms']:.2f} | {r['p99_ms']:.2f} | {r['max_ms']:.2f} | "
+                   f"{r['over_10ms']} ({r['over_10ms_cpu_below']}) | {r['cpu_p99_ms']:.2f} / "
+                   f"{r['cpu_max_ms']:.2f} | {r['hpipm_iterations_max']} | "
+                   f"{r['passable_success']}/{r['passable']} | "
+                   f"{r['impassable_held']}/{r['impassable']} | {r['failures']} | "
+                   f"{r['fallbacks']} |")
+    return "\n".join(out)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m morph_gym.nmpc.bench",
                                  description=__doc__.splitlines()[0])
-    ap.add_argument("--pairs", nargs="+", default=list(DEFAULT_PAIRS),
+    ap.add_argument("--pairs", nargs="+", default=None,
                     help="formulation:solver pairs (formulation exact|paper, solver "
-                         "ipopt|fatrop|panoc|rti)")
+                         "ipopt|fatrop|panoc|rti; default: " + " ".join(DEFAULT_PAIRS) + ")")
     ap.add_argument("--scenario", default="spherical")
     ap.add_argument("--no-codegen", action="store_true", help="interpret the CasADi functions")
     ap.add_argument("--json", help="also write the rows to this JSON file")
     ap.add_argument("--fresh-cache", action="store_true",
                     help="compile into an empty temporary cache (measures first-compile times)")
+    ap.add_argument("--latency", action="store_true",
+                    help="instead: time every predict() on the paper scenarios and on --random "
+                         "episodes (pairs default to exact:rti, the default expert)")
+    ap.add_argument("--random", type=positive_int, default=100, metavar="N",
+                    help="--latency: random episodes (seeds --seed ... --seed + N - 1)")
+    ap.add_argument("--seed", type=non_negative_int, default=10000,
+                    help="--latency: first seed")
+    ap.add_argument("--repeat", type=positive_int, default=1,
+                    help="--latency: measure each set this many times")
     args = ap.parse_args(argv)
+    if args.latency:
+        return _main_latency(args.pairs or ["exact:rti"], args)
+    args.pairs = args.pairs or list(DEFAULT_PAIRS)
     if args.fresh_cache:
         import tempfile
 
@@ -125,6 +228,25 @@ def main(argv: list[str] | None = None) -> int:
         print(table(rows[-1:]).splitlines()[-1], file=sys.stderr, flush=True)
     print(f"scenario: {args.scenario}; speed targets: mean <= 3 ms, p95 <= 5 ms, max <= 10 ms")
     print(table(rows))
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=1) + "\n")
+    return 0
+
+
+def _main_latency(pairs: list[str], args: argparse.Namespace) -> int:
+    rows = []
+    print(f"machine: {machine()}", flush=True)
+    for pair in pairs:
+        form, solver = pair.split(":")
+        for k in range(args.repeat):
+            for which in ("paper", "random"):
+                print(f"[bench] latency {form} / {solver}, {which} (run {k + 1}) ...",
+                      file=sys.stderr, flush=True)
+                rows.append(latency(form, solver, which, args.random, args.seed))
+                print(latency_table(rows[-1:]).splitlines()[-1], file=sys.stderr, flush=True)
+    print(f"predict() per step, wall clock (CPU time: the thread's); random episodes: seeds "
+          f"{args.seed}..{args.seed + args.random - 1}")
+    print(latency_table(rows))
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1) + "\n")
     return 0

@@ -33,7 +33,7 @@ from morph_gym.core import action_to_command
 from morph_gym.rollout import rollout
 from morph_gym.layout import A_ARMS, A_THRUST, ACTION_DIM, S_ATT, S_POS, STATE
 
-__all__ = ["main", "run_scenario", "SCENARIOS"]
+__all__ = ["main", "run_scenario", "SCENARIOS", "positive_int", "non_negative_int"]
 
 SCENARIOS = ("spherical", "impassable-1", "impassable-2", "impassable-3", "rectangular")
 
@@ -291,6 +291,26 @@ def _write_table(out: Path, stem: str, text: str, rows: list) -> None:
     (out / f"{stem}.json").write_text(json.dumps(rows, indent=1, default=float) + "\n")
 
 
+def _integer(text: str, low: int, what: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+    if n < low:
+        raise argparse.ArgumentTypeError(f"expected {what}, got {n}")
+    return n
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1 (a count of episodes, runs ...)."""
+    return _integer(text, 1, "a positive integer")
+
+
+def non_negative_int(text: str) -> int:
+    """argparse type: an integer >= 0 (a seed)."""
+    return _integer(text, 0, "a non-negative integer")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the paper scenarios, save the figures, print the summary table; 0 on success."""
     ap = argparse.ArgumentParser(prog="morph-gym paper", description=__doc__.splitlines()[0])
@@ -300,14 +320,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=list(SCENARIOS))
     ap.add_argument("--out", default="docs/paper", help="figure directory")
     ap.add_argument("--no-figures", action="store_true")
-    ap.add_argument("--random", type=int, default=0, metavar="N",
-                    help="instead: compare the formulations on N seeded random episodes")
-    ap.add_argument("--seed", type=int, default=0, help="first seed of --random")
+    ap.add_argument("--random", type=positive_int, default=None, metavar="N",
+                    help="instead: compare the formulations on N (>= 1) seeded random episodes")
+    ap.add_argument("--seed", type=non_negative_int, default=0,
+                    help="first seed of --random (>= 0)")
     args = ap.parse_args(argv)
     from morph_gym.nmpc import NMPCPolicy
 
     out = Path(args.out)
-    if args.random:
+    if args.random is not None:
         rows = compare_random(args.formulation, args.random, args.seed, args.solver)
         _write_table(out, "random", compare_table(rows), rows)
         return 0
