@@ -30,7 +30,8 @@ ROOT = Path(__file__).resolve().parents[1]
 # load_nmpc_config("paper").to_dict() as it was when paper.yaml repeated exact.yaml in full, plus
 # the solver options whose values the backends held in code (acceptable_iter, mu_init,
 # mu_strategy, linear_solver and the warm-start pushes of IPOPT, PANOC's dual_tolerance, RTI's
-# qp_warm_start), with the same values; initial_penalty was the string "1.0e4".
+# qp_warm_start), with the same values; initial_penalty was the string "1.0e4". RTI's u0_tol and
+# iter_budget (when a cold start stops iterating) are the keys added since.
 PAPER_CONFIG = {
     "formulation": "paper", "solver": "fatrop", "horizon": 40, "ts": 0.05,
     "weights": {"state": [5, 5, 9, 9, 9, 9, 1, 1],
@@ -50,7 +51,8 @@ PAPER_CONFIG = {
         "panoc": {"tolerance": 1e-3, "dual_tolerance": 1e-3, "max_iter": 2000,
                   "alm_max_iter": 20, "initial_penalty": 1e4, "lbfgs_memory": 20,
                   "symbolic": "sx"},
-        "rti": {"sqp_iter": 1, "cold_iter": 3, "step_tol": 1e-4, "mode": "speed_abs",
+        "rti": {"sqp_iter": 1, "cold_iter": 3, "step_tol": 1e-4, "u0_tol": 0.02,
+                "iter_budget": 16, "mode": "speed_abs",
                 "tol": 1e-3, "iter_max": 50, "mu0": 100.0, "qp_warm_start": 0, "screen": 0.5,
                 "regularization": 1e-6, "soft": 100.0, "soft2": 100.0}},
     "timeout": 1.0, "warm_start": True, "warm_start_duals": True, "codegen": True,
@@ -404,7 +406,8 @@ def test_rti_converges_to_the_nlp_solution(expert, expert_env):
         obs, *_ = expert_env.step(a)
     common = dict(horizon=12, codegen=False)
     rti = NMPCPolicy(expert_env, verbose=False, solver="rti", **common,
-                     solver_options={"rti": {"cold_iter": 60, "step_tol": 1e-9, "tol": 1e-8,
+                     solver_options={"rti": {"cold_iter": 60, "step_tol": 1e-9, "u0_tol": 0.0,
+                                             "iter_budget": 10**6, "tol": 1e-8,
                                              "mode": "robust", "soft": 0.0}})
     ipopt = NMPCPolicy(expert_env, verbose=False, solver="ipopt", **common,
                        solver_options={"ipopt": {"tol": 1e-9, "acceptable_tol": 1e-9,
@@ -440,6 +443,50 @@ class _Scripted:
         a[A_PITCH] = 0.6 if self.k < 30 else (-0.6 if self.k < 45 else 0.0)
         self.k += 1
         return a, None
+
+
+@pytest.mark.parametrize("args,option", [
+    (["--random", "-3"], "--random"), (["--random", "0"], "--random"),
+    (["--random", "two"], "--random"), (["--random", "2", "--seed", "-1"], "--seed")])
+def test_paper_runner_refuses_bad_counts(args, option, monkeypatch, capsys, tmp_path):
+    from morph_gym.nmpc import paper
+
+    def untouchable(*a, **k):
+        raise AssertionError("the runner ran with a bad option")
+
+    monkeypatch.setattr(paper, "compare_random", untouchable)
+    monkeypatch.setattr(paper, "run_scenario", untouchable)
+    with pytest.raises(SystemExit) as exc:
+        paper.main(args + ["--out", str(tmp_path)])
+    assert exc.value.code == 2
+    assert f"argument {option}: expected a" in capsys.readouterr().err
+
+
+def test_paper_runner_random_count_reaches_the_comparison(monkeypatch, tmp_path):
+    from morph_gym.nmpc import paper
+
+    seen = {}
+
+    def compare(formulations, episodes, seed, solver=None):
+        seen.update(episodes=episodes, seed=seed)
+        return []
+
+    monkeypatch.setattr(paper, "compare_random", compare)
+    monkeypatch.setattr(paper, "compare_table", lambda rows: "")
+    assert paper.main(["--random", "3", "--seed", "7", "--out", str(tmp_path)]) == 0
+    assert seen == {"episodes": 3, "seed": 7}
+
+
+@pytest.mark.parametrize("args,option", [
+    (["--latency", "--random", "0"], "--random"), (["--latency", "--repeat", "-1"], "--repeat"),
+    (["--latency", "--seed", "-2"], "--seed")])
+def test_bench_refuses_bad_counts(args, option, capsys):
+    from morph_gym.nmpc import bench
+
+    with pytest.raises(SystemExit) as exc:
+        bench.main(args)
+    assert exc.value.code == 2
+    assert f"argument {option}: expected a" in capsys.readouterr().err
 
 
 def test_paper_runner_flies_on_through_wall_contact():

@@ -33,7 +33,9 @@ OPTION_TYPES: dict[str, dict[str, type]] = {
     "fatrop": {"max_iter": int, "tol": float, "mu_init": float},
     "panoc": {"tolerance": float, "dual_tolerance": float, "max_iter": int, "alm_max_iter": int,
               "initial_penalty": float, "lbfgs_memory": int, "symbolic": str},
-    "rti": {"sqp_iter": int, "cold_iter": int, "step_tol": float, "mode": str, "tol": float,
+    "rti": {"sqp_iter": int, "cold_iter": int, "step_tol": float, "u0_tol": float,
+            "iter_budget": int, "mode": str,
+            "tol": float,
             "iter_max": int, "mu0": float, "qp_warm_start": int, "screen": float,
             "regularization": float, "soft": float, "soft2": float},
 }

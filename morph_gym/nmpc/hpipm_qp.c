@@ -55,6 +55,7 @@ typedef struct {
     struct d_ocp_qp_ipm_arg arg;
     struct d_ocp_qp_ipm_ws ws;
     void *mem_dim, *mem, *mem_ws;
+    size_t mem_cap, ws_cap;       /* bytes allocated for mem, mem_ws */
     int built;
 } morph_rti;
 
@@ -63,6 +64,8 @@ static void *take(char **p, size_t n) {
     *p += (n + 63) / 64 * 64;
     return out;
 }
+
+static void build(morph_rti *h);
 
 void *morph_rti_create(int N, int nx, int nu, int nr, int nG, int mode, int iter_max,
                        double tol, double mu0, int warm_start, double soft, double soft2,
@@ -111,7 +114,15 @@ void *morph_rti_create(int N, int nx, int nu, int nr, int nG, int mode, int iter
     for (i = 0; i <= N; i++) {
         h->nx_v[i] = nx; h->nu_v[i] = i < N ? nu : 0; h->nbx_v[i] = i == 0 ? nx : 0;
         h->nbu_v[i] = i < N ? nu : 0;
+        /* every row in use: the largest QP, whose buffers every later build fits into */
+        h->ng_v[i] = (i < N ? nr : 0) + (i > 0 ? nG : 0);
+        h->ns_v[i] = soft > 0 && i > 0 ? nG : 0;
     }
+    build(h);
+    /* map the pages now rather than inside a control step */
+    memset(h->mem, 0, h->mem_cap);
+    memset(h->mem_ws, 0, h->ws_cap);
+    h->built = 0;
     return h;
 }
 
@@ -131,16 +142,24 @@ void morph_rti_free(void *p) {
 
 static double clip(double v) { return v > MORPH_BIG ? MORPH_BIG : (v < -MORPH_BIG ? -MORPH_BIG : v); }
 
-/* (Re)create HPIPM's dimensions, QP, solution, arguments and workspace for h->ng_v. */
+/* A buffer of at least n bytes: p itself while its capacity suffices (no allocation, and its
+ * pages are already mapped), else a fresh one (the contents are not kept). */
+static void *reserve(void *p, size_t *cap, size_t n) {
+    if (n <= *cap) return p;
+    free(p);
+    *cap = n;
+    return malloc(n);
+}
+
+/* (Re)create HPIPM's dimensions, QP, solution, arguments and workspace for h->ng_v, in the
+ * buffers sized at creation for every row (see morph_rti_create). */
 static void build(morph_rti *h) {
     int N = h->N;
     d_ocp_qp_dim_create(N, &h->dim, h->mem_dim);
     d_ocp_qp_dim_set_all(h->nx_v, h->nu_v, h->nbx_v, h->nbu_v, h->ng_v, h->ns_v, &h->dim);
     size_t s_qp = d_ocp_qp_memsize(&h->dim), s_sol = d_ocp_qp_sol_memsize(&h->dim);
     size_t s_arg = d_ocp_qp_ipm_arg_memsize(&h->dim);
-    free(h->mem);
-    free(h->mem_ws);
-    h->mem = malloc(s_qp + s_sol + s_arg + 3 * 64);
+    h->mem = reserve(h->mem, &h->mem_cap, s_qp + s_sol + s_arg + 3 * 64);
     char *cur = h->mem;
     d_ocp_qp_create(&h->dim, &h->qp, take(&cur, s_qp));
     d_ocp_qp_sol_create(&h->dim, &h->sol, take(&cur, s_sol));
@@ -154,7 +173,7 @@ static void build(morph_rti *h) {
     d_ocp_qp_ipm_arg_set_mu0(&h->mu0, &h->arg);
     d_ocp_qp_ipm_arg_set_warm_start(&h->warm_start, &h->arg);
     /* the workspace's size depends on the arguments */
-    h->mem_ws = malloc(d_ocp_qp_ipm_ws_memsize(&h->dim, &h->arg));
+    h->mem_ws = reserve(h->mem_ws, &h->ws_cap, d_ocp_qp_ipm_ws_memsize(&h->dim, &h->arg));
     d_ocp_qp_ipm_ws_create(&h->dim, &h->arg, &h->ws, h->mem_ws);
     memcpy(h->ng_prev, h->ng_v, (N + 1) * sizeof(int));
     h->built = 1;

@@ -14,6 +14,7 @@ the shifted previous plan (counted in :attr:`stats`).
 
 from __future__ import annotations
 
+import gc
 import math
 import time
 from pathlib import Path
@@ -160,16 +161,19 @@ class NMPCPolicy:
                              f"{self.env_cfg.sim.dt}; the warm-start shift assumes they match")
         key = repr((self.env_cfg.to_dict(), self.cfg.to_dict()))
         t0 = time.perf_counter()
-        if key not in _BACKENDS:
+        new = key not in _BACKENDS
+        if new:
             ocp = build_ocp(self.env_cfg, self.cfg)
             _BACKENDS[key] = make_backend(ocp, self.cfg, verbose=verbose)
         self.backend = _BACKENDS[key]
         self.ocp = self.backend.ocp
-        self.startup_seconds = time.perf_counter() - t0
         self.N = self.cfg.horizon
         sec = self.cfg.exact if self.cfg.formulation == "exact" else self.cfg.paper
         self.multistart = bool(sec["multistart"])
         self.reset()
+        if new:
+            self._warm_up()
+        self.startup_seconds = time.perf_counter() - t0
 
     @classmethod
     def from_config(cls, path: str | Path, env: Any, verbose: bool = True,
@@ -177,6 +181,34 @@ class NMPCPolicy:
         """Build from a YAML file or packaged name (merged over the default) plus keyword
         overrides."""
         return cls(env, config=load_nmpc_config(path, **overrides), verbose=verbose)
+
+    def _warm_up(self) -> None:
+        """One throw-away step on a made-up observation (an opening 1 m ahead), then a full
+        garbage collection and ``gc.freeze()``, so that no control step pays a first-call cost.
+
+        The first step of a process otherwise loads numba's cached command conversions and maps
+        the solver's memory (7-9 ms on top of the solve), and the cyclic garbage collector's full
+        collections, which scan every object of the process (95 ms on average in a
+        ``morph-gym evaluate`` process, one every ~25 episodes), land in whatever runs at the
+        time, a control step included. Frozen objects are left out of later collections: they
+        are still freed when their last reference goes, only reference cycles among them stay.
+        A solve leaves nothing behind that changes the next one (its result is bit-identical).
+        """
+        o = np.zeros(OBS_DIM)
+        o[OBS["goal_offset"]] = (3.0, 0.0, 0.0)
+        o[OBS["arms"]] = math.pi / 4
+        o[OBS["entrance_offset"]] = (1.0, 0.0, 0.0)
+        o[OBS["entrance_type"]] = (1.0, 0.0)                 # a cylinder
+        o[OBS["opening_size"]] = (0.6, 0.6)
+        o[O_THICK] = 0.1
+        hover = self.ocp.u_ref.copy()
+        hover[NMPC_INPUT["arms"]] = math.pi / 4
+        o[OBS["last_command"]] = command_to_action(hover, self.env_cfg)
+        self.predict(o)
+        self.reset()
+        self.reset_stats()
+        gc.collect()
+        gc.freeze()
 
     # ------------------------------------------------------------------------------------------
     def reset(self) -> None:

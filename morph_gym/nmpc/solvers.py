@@ -351,7 +351,9 @@ class RTIBackend(Backend):
     penalty products enter by Gauss-Newton (``2 penalty J_r^T J_r``), so every QP is convex. The
     dynamics, rate bounds and geometry constraints are linearised at the shifted previous plan. A
     cold start (no previous plan) iterates up to ``cold_iter`` times; warm steps take ``sqp_iter``
-    (1 = pure RTI). Geometry rows with more than ``screen`` of room at the linearisation point
+    (1 = pure RTI); iterating stops early once a step is below ``step_tol`` or moves the first
+    input by less than ``u0_tol`` of each input's half range, or when another QP taking as many
+    HPIPM iterations as the last would exceed ``iter_budget`` (the step's bounded time). Geometry rows with more than ``screen`` of room at the linearisation point
     are left out of that QP. The stage data (Jacobians, Hessian blocks, residuals) is one CasADi
     function mapped over the horizon, generated as C and compiled with ``hpipm_qp.c`` into one
     cached library, so one SQP iteration is one C call.
@@ -368,6 +370,9 @@ class RTIBackend(Backend):
         o = backend_options(cfg, "rti")
         self.sqp_iter, self.cold_iter = o["sqp_iter"], o["cold_iter"]
         self.step_tol, self.screen = o["step_tol"], o["screen"]
+        self.u0_tol, self.iter_budget = o["u0_tol"], o["iter_budget"]
+        # the first input's step is measured in shares of each input's half range (action units)
+        self._u_half = 0.5 * (np.asarray(ocp.u_ub, float) - np.asarray(ocp.u_lb, float))
         self.timeout = cfg.timeout
         reg = o["regularization"]
         nr = len(ocp.rate_bound)
@@ -499,7 +504,14 @@ class RTIBackend(Backend):
             X, U = X + dX, U + dU
             step = float(max(np.max(np.abs(dX)), np.max(np.abs(dU))))
             ok, status = True, "solved" if st == 0 else "QP max iterations"
-            if step < self.step_tol or time.perf_counter() - t0 > self.timeout:
+            # another iteration refines the far end of the plan, but once the input applied now
+            # no longer moves it is not worth a QP (a cold start from hover: 2 QPs, not 3); and it
+            # runs only if it should fit the step's budget (the count of HPIPM iterations, ~0.4 ms
+            # each, stands in for time, so that a rerun takes the same path)
+            u0_step = float(np.max(np.abs(dU[0]) / self._u_half))
+            if step < self.step_tol or u0_step < self.u0_tol \
+                    or qp_iters + it > self.iter_budget \
+                    or time.perf_counter() - t0 > self.timeout:
                 break
         dt = time.perf_counter() - t0
         return SolveResult(X, U, ok, status, qp_iters, dt, lam if ok else None, float("nan"),
