@@ -52,7 +52,7 @@ PAPER_CONFIG = {
                   "alm_max_iter": 20, "initial_penalty": 1e4, "lbfgs_memory": 20,
                   "symbolic": "sx"},
         "rti": {"sqp_iter": 1, "cold_iter": 3, "step_tol": 1e-4, "u0_tol": 0.02,
-                "iter_budget": 16, "mode": "speed_abs",
+                "iter_budget": 14, "mode": "speed_abs",
                 "tol": 1e-3, "iter_max": 50, "mu0": 100.0, "qp_warm_start": 0, "screen": 0.5,
                 "regularization": 1e-6, "soft": 100.0, "soft2": 100.0}},
     "timeout": 1.0, "warm_start": True, "warm_start_duals": True, "codegen": True,
@@ -332,6 +332,86 @@ def test_failed_solve_leaves_no_poisoned_solver(expert, expert_env, monkeypatch)
         rows, info, _ = run(policy, "spherical")
         assert info["is_success"] and not any(r["collision"] for r in rows)
         assert policy.stats["fallbacks"] == 0
+
+
+def test_cold_start_stops_on_the_first_input_and_the_budget(expert, expert_env, monkeypatch):
+    """A cold start from hover iterates until the applied input stops moving (u0_tol), never
+    past cold_iter, and starts no QP that would exceed iter_budget HPIPM iterations."""
+    obs, _ = expert_env.reset(seed=0)
+    expert.reset()
+    x0, ps = obs_to_problem(obs, expert.env_cfg, expert.cfg)
+    b = expert.backend
+
+    def cold(**attrs):
+        for k, v in attrs.items():
+            monkeypatch.setattr(b, k, v)
+        r = b.solve(x0, ps, expert._guess(x0))
+        monkeypatch.undo()
+        assert r.success
+        return r
+
+    full = cold(u0_tol=0.0, iter_budget=10**6)
+    assert full.extra["sqp_iterations"] == b.cold_iter == 3
+    default = cold()
+    assert default.extra["sqp_iterations"] == 2 and default.iterations <= b.iter_budget
+    assert default.iterations < full.iterations
+    # the input it applies is the converged one to well within the tolerance
+    assert np.max(np.abs(default.U[0] - full.U[0]) / b._u_half) < b.u0_tol
+    one = cold(u0_tol=0.0, iter_budget=0)
+    assert one.extra["sqp_iterations"] == 1
+
+
+def test_build_warms_up_and_leaves_a_clean_policy(expert_env):
+    """A new backend takes a throw-away first step and freezes the heap; the policy starts with
+    no plan and no statistics."""
+    import gc
+
+    policy = NMPCPolicy(expert_env, verbose=False, horizon=8)
+    assert policy._plan is None and policy._last_action is None
+    st = policy.stats
+    assert st["solves"] == 0 and st["fallbacks"] == 0 and st["failures"] == {}
+    assert gc.get_freeze_count() > 0
+
+
+def test_no_garbage_collection_inside_predict(expert, expert_env, monkeypatch):
+    """With the collector due at every allocation, none runs while the expert solves; the
+    collector's state is the caller's again afterwards."""
+    import gc
+
+    obs, _ = expert_env.reset(seed=0)
+    expert.reset()
+    inside, during = {"now": False}, []
+    real = expert.backend.solve
+
+    def solve(*args, **kwargs):
+        inside["now"] = True
+        try:
+            return real(*args, **kwargs)
+        finally:
+            inside["now"] = False
+
+    def seen(phase, info):
+        if phase == "start":
+            during.append(inside["now"])
+
+    monkeypatch.setattr(expert.backend, "solve", solve)
+    threshold = gc.get_threshold()
+    gc.callbacks.append(seen)
+    try:
+        gc.set_threshold(1)
+        for _ in range(3):
+            a, _ = expert.predict(obs)
+            assert gc.isenabled()
+            obs, *_ = expert_env.step(a)
+        gc.disable()
+        expert.predict(obs)
+        assert not gc.isenabled()
+        gc.enable()
+    finally:
+        gc.set_threshold(*threshold)
+        gc.callbacks.remove(seen)
+        gc.enable()
+    assert during and not any(during)        # collections ran, but none inside a solve
 
 
 def test_rti_rejects_an_unknown_hpipm_mode(expert_env):

@@ -187,12 +187,13 @@ class NMPCPolicy:
         garbage collection and ``gc.freeze()``, so that no control step pays a first-call cost.
 
         The first step of a process otherwise loads numba's cached command conversions and maps
-        the solver's memory (7-9 ms on top of the solve), and the cyclic garbage collector's full
-        collections, which scan every object of the process (95 ms on average in a
-        ``morph-gym evaluate`` process, one every ~25 episodes), land in whatever runs at the
-        time, a control step included. Frozen objects are left out of later collections: they
-        are still freed when their last reference goes, only reference cycles among them stay.
-        A solve leaves nothing behind that changes the next one (its result is bit-identical).
+        the solver's memory (7-9 ms on top of the solve). The cyclic garbage collector's full
+        collections scan every object of the process (95 ms on average in a ``morph-gym
+        evaluate`` process, one every ~25 episodes); frozen objects are left out of them (they
+        are still freed when their last reference goes, only reference cycles among them stay),
+        and :meth:`predict` pauses the collector, so that no collection runs inside a control
+        step. A solve leaves nothing behind that changes the next one (the next result is
+        bit-identical).
         """
         o = np.zeros(OBS_DIM)
         o[OBS["goal_offset"]] = (3.0, 0.0, 0.0)
@@ -356,7 +357,8 @@ class NMPCPolicy:
         A batch of one observation (shape ``(1, 27)``, as from a one-env VecEnv) gives ``(1, 7)``;
         the controller keeps one warm start, so it serves one env at a time. An observation of
         another shape or with a non-finite entry raises ``ValueError`` (:func:`check_obs`) before
-        the controller's state or the solver is touched.
+        the controller's state or the solver is touched. Python's cyclic garbage collector is
+        paused while it runs (see :meth:`_warm_up`).
         """
         obs = np.asarray(obs, dtype=float)
         if obs.ndim == 2 and obs.shape[0] == 1:
@@ -364,6 +366,18 @@ class NMPCPolicy:
             a, _ = self.predict(obs[0], state, start, deterministic)
             return a[None, :], None
         obs = check_obs(obs)
+        # the cyclic garbage collector waits until the action is out: a collection that falls
+        # due now runs at the caller's next allocation, not inside the control step
+        collecting = gc.isenabled()
+        gc.disable()
+        try:
+            return self._act(obs, episode_start)
+        finally:
+            if collecting:
+                gc.enable()
+
+    def _act(self, obs: np.ndarray, episode_start: Any) -> tuple[np.ndarray, None]:
+        """:meth:`predict` for one checked observation."""
         if episode_start is not None and bool(np.any(episode_start)):
             self.reset()
         elif self._is_new_episode(obs):
