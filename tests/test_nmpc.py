@@ -52,7 +52,7 @@ PAPER_CONFIG = {
                   "alm_max_iter": 20, "initial_penalty": 1e4, "lbfgs_memory": 20,
                   "symbolic": "sx"},
         "rti": {"sqp_iter": 1, "cold_iter": 3, "step_tol": 1e-4, "u0_tol": 0.02,
-                "iter_budget": 14, "mode": "speed_abs",
+                "iter_budget": 20, "mode": "speed_abs",
                 "tol": 1e-3, "iter_max": 50, "mu0": 100.0, "qp_warm_start": 0, "screen": 0.5,
                 "regularization": 1e-6, "soft": 100.0, "soft2": 100.0}},
     "timeout": 1.0, "warm_start": True, "warm_start_duals": True, "codegen": True,

@@ -65,7 +65,7 @@ solver_options:              # one section per backend; each key is read by that
   # geometry rows with more than `screen` m of room at the linearisation point are left out;
   # regularization is added to the QP Hessian's diagonal;
   # soft/soft2: linear/quadratic weights of the geometry rows' slacks (0 = hard constraints)
-  rti: {sqp_iter: 1, cold_iter: 3, step_tol: 1.0e-4, u0_tol: 0.02, iter_budget: 14,
+  rti: {sqp_iter: 1, cold_iter: 3, step_tol: 1.0e-4, u0_tol: 0.02, iter_budget: 20,
         mode: speed_abs, tol: 1.0e-3, iter_max: 50, mu0: 100.0, qp_warm_start: 0, screen: 0.5, regularization: 1.0e-6,
         soft: 100.0, soft2: 100.0}
 

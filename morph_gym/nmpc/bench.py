@@ -11,9 +11,12 @@ numerical libraries load). The expert's speed targets: mean <= 3 ms, p95 <= 5 ms
 ``--latency`` instead times every ``predict()`` of the expert (what a control loop waits for:
 wall clock, as ``morph-gym evaluate`` measures it, and the thread's CPU time) on the five paper
 scenarios and on ``--random N`` seeded ``MorphEntrance-v0`` episodes, each set ``--repeat`` times,
-and reports mean / p95 / p99 / max, the steps over 10 ms, the outcomes, and the load average
-before and after each set. A step whose wall-clock time is over 10 ms while its CPU time is not
-waited for the CPU (another process ran): that count is reported apart.
+and reports mean / p95 / p99 / max, the steps over 10 ms, the outcomes, the load average before
+and after each set and the CPU time the hypervisor gave to other guests meanwhile (steal). A
+step whose wall-clock time is over 10 ms while its CPU time is not waited for the CPU (another
+process ran): that count is reported apart. The HPIPM iterations of the worst step are the
+load-free measure of its work (~0.24 ms + 0.22 us a QP row, each, on the machine of
+docs/nmpc.md).
 
     python -m morph_gym.nmpc.bench [--pairs exact:ipopt paper:panoc ...] [--scenario spherical]
     python -m morph_gym.nmpc.bench --latency [--random 100] [--seed 10000] [--repeat 2]
@@ -124,6 +127,17 @@ class _Timed:
         return out
 
 
+def _steal_seconds() -> float:
+    """CPU time the hypervisor gave to other guests so far, all CPUs (``/proc/stat``; nan
+    where unreadable)."""
+    try:
+        with open("/proc/stat") as fh:
+            fields = fh.readline().split()
+        return int(fields[8]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return float("nan")
+
+
 def latency(formulation: str, solver: str, which: str, episodes: int = 100,
             seed: int = 10000) -> dict:
     """Per-step ``predict()`` times of one expert on ``which``: ``"paper"`` (the five paper
@@ -143,9 +157,9 @@ def latency(formulation: str, solver: str, which: str, episodes: int = 100,
     else:
         raise ValueError(f"which: expected 'paper' or 'random', got {which!r}")
     timed = _Timed(NMPCPolicy.from_config(formulation, runs[0][0], verbose=False, solver=solver))
-    load0 = os.getloadavg()
+    load0, steal0 = os.getloadavg(), _steal_seconds()
     results = [rollout(env, timed, s) for env, s in runs]
-    load1 = os.getloadavg()
+    load1, steal1 = os.getloadavg(), _steal_seconds()
     for env in {id(e): e for e, _ in runs}.values():
         env.close()
     wall, cpu = np.asarray(timed.wall) * 1e3, np.asarray(timed.cpu) * 1e3
@@ -163,12 +177,14 @@ def latency(formulation: str, solver: str, which: str, episodes: int = 100,
             "failures": sum(r.collision for r in results),
             "fallbacks": timed.policy.stats["fallbacks"],
             "hpipm_iterations_max": timed.policy.stats["iterations_max"],
-            "load_before": [round(x, 2) for x in load0], "load_after": [round(x, 2) for x in load1]}
+            "load_before": [round(x, 2) for x in load0], "load_after": [round(x, 2) for x in load1],
+            "steal_s": round(steal1 - steal0, 2)}
 
 
 def latency_table(rows: list[dict]) -> str:
     """Markdown table of :func:`latency` rows."""
-    out = ["| set | formulation / solver | load 1/5/15 min before -> 1 min after | steps "
+    out = ["| set | formulation / solver | load 1/5/15 min before -> 1 min after; steal [s] "
+           "| steps "
            "| mean [ms] | p95 [ms] | p99 [ms] | max [ms] | steps > 10 ms (CPU time <= 10 ms) "
            "| CPU p99 / max [ms] | HPIPM iterations max | passable success | impassable held "
            "| failures | fallbacks |",
@@ -177,7 +193,8 @@ def latency_table(rows: list[dict]) -> str:
         name = "paper scenarios" if r["set"] == "paper" else f"{r['episodes']} random"
         lb = "/".join(f"{x:.2f}" for x in r["load_before"])
         out.append(f"| {name} | {r['formulation']} / {r['solver']} | {lb} -> "
-                   f"{r['load_after'][0]:.2f} | {r['steps']} | {r['mean_ms']:.2f} | "
+                   f"{r['load_after'][0]:.2f}; {r['steal_s']:.2f} | {r['steps']} | "
+                   f"{r['mean_ms']:.2f} | "
                    f"{r['p95_ms']:.2f} | {r['p99_ms']:.2f} | {r['max_ms']:.2f} | "
                    f"{r['over_10ms']} ({r['over_10ms_cpu_below']}) | {r['cpu_p99_ms']:.2f} / "
                    f"{r['cpu_max_ms']:.2f} | {r['hpipm_iterations_max']} | "
