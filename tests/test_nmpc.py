@@ -306,9 +306,9 @@ def test_wrong_shape_observation_raises(expert, shape):
 
 @pytest.mark.slow
 def test_failed_solve_leaves_no_poisoned_solver(expert, expert_env, monkeypatch):
-    """A QP that goes NaN (a non-finite previous command reaching the solver, which the policy no
-    longer lets through) is a counted fallback, and it leaves the shared RTI workspace clean: the same policy after reset and a new
-    policy of the same configuration both fly scenario 1."""
+    """A QP that goes NaN (a non-finite previous command reaching the solver, which the policy
+    does not let through) is a counted fallback, and it leaves the shared RTI workspace clean:
+    the same policy after reset and a new policy of the same configuration both fly scenario 1."""
     obs, _ = expert_env.reset(seed=0)
     expert.reset()
     before = expert.stats["fallbacks"]

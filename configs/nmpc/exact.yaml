@@ -59,15 +59,15 @@ solver_options:              # one section per backend; each key is read by that
   # rti: one QP per step (sqp_iter), up to cold_iter on a cold start, stopping once a step is
   # below step_tol or moves the first input (the one applied) by less than u0_tol of each input's
   # half range, and running another QP only while the HPIPM iterations so far plus as many as the
-  # last QP took stay within iter_budget (the step's time bound: ~0.4 ms an iteration, counted,
-  # so a rerun is identical); HPIPM mode/tol/iter_max/mu0, qp_warm_start (0 off, 1 primal, 2
-  # primal-dual);
+  # last QP took stay within iter_budget (the step's time bound, counted rather than timed so that
+  # a rerun is identical: 0.3-0.5 ms an iteration, docs/nmpc.md); HPIPM mode/tol/iter_max/mu0,
+  # qp_warm_start (0 off, 1 primal, 2 primal-dual);
   # geometry rows with more than `screen` m of room at the linearisation point are left out;
   # regularization is added to the QP Hessian's diagonal;
   # soft/soft2: linear/quadratic weights of the geometry rows' slacks (0 = hard constraints)
   rti: {sqp_iter: 1, cold_iter: 3, step_tol: 1.0e-4, u0_tol: 0.02, iter_budget: 20,
-        mode: speed_abs, tol: 1.0e-3, iter_max: 50, mu0: 100.0, qp_warm_start: 0, screen: 0.5, regularization: 1.0e-6,
-        soft: 100.0, soft2: 100.0}
+        mode: speed_abs, tol: 1.0e-3, iter_max: 50, mu0: 100.0, qp_warm_start: 0, screen: 0.5,
+        regularization: 1.0e-6, soft: 100.0, soft2: 100.0}
 
 timeout: 1.0                 # s per solve; a slower or failed solve falls back to the shifted plan
 warm_start: true             # from the previous plan, shifted one step

@@ -353,10 +353,11 @@ class RTIBackend(Backend):
     cold start (no previous plan) iterates up to ``cold_iter`` times; warm steps take ``sqp_iter``
     (1 = pure RTI); iterating stops early once a step is below ``step_tol`` or moves the first
     input by less than ``u0_tol`` of each input's half range, or when another QP taking as many
-    HPIPM iterations as the last would exceed ``iter_budget`` (the step's bounded time). Geometry rows with more than ``screen`` of room at the linearisation point
-    are left out of that QP. The stage data (Jacobians, Hessian blocks, residuals) is one CasADi
-    function mapped over the horizon, generated as C and compiled with ``hpipm_qp.c`` into one
-    cached library, so one SQP iteration is one C call.
+    HPIPM iterations as the last would exceed ``iter_budget`` (the step's bounded time). Geometry
+    rows with more than ``screen`` of room at the linearisation point are left out of that QP.
+    The stage data (Jacobians, Hessian blocks, residuals) is one CasADi function mapped over the
+    horizon, generated as C and compiled with ``hpipm_qp.c`` into one cached library, so one SQP
+    iteration is one C call.
     """
 
     name = "rti"
@@ -506,7 +507,7 @@ class RTIBackend(Backend):
             ok, status = True, "solved" if st == 0 else "QP max iterations"
             # another iteration refines the far end of the plan, but once the input applied now
             # no longer moves it is not worth a QP (a cold start from hover: 2 QPs, not 3); and it
-            # runs only if it should fit the step's budget (the count of HPIPM iterations, ~0.4 ms
+            # runs only if it should fit the step's budget (the count of HPIPM iterations, 0.3-0.5 ms
             # each, stands in for time, so that a rerun takes the same path)
             u0_step = float(np.max(np.abs(dU[0]) / self._u_half))
             if step < self.step_tol or u0_step < self.u0_tol \
