@@ -30,7 +30,8 @@ ROOT = Path(__file__).resolve().parents[1]
 # load_nmpc_config("paper").to_dict() as it was when paper.yaml repeated exact.yaml in full, plus
 # the solver options whose values the backends held in code (acceptable_iter, mu_init,
 # mu_strategy, linear_solver and the warm-start pushes of IPOPT, PANOC's dual_tolerance, RTI's
-# qp_warm_start), with the same values; initial_penalty was the string "1.0e4".
+# qp_warm_start), with the same values; initial_penalty was the string "1.0e4". RTI's u0_tol and
+# iter_budget (when a cold start stops iterating) are the keys added since.
 PAPER_CONFIG = {
     "formulation": "paper", "solver": "fatrop", "horizon": 40, "ts": 0.05,
     "weights": {"state": [5, 5, 9, 9, 9, 9, 1, 1],
@@ -50,7 +51,8 @@ PAPER_CONFIG = {
         "panoc": {"tolerance": 1e-3, "dual_tolerance": 1e-3, "max_iter": 2000,
                   "alm_max_iter": 20, "initial_penalty": 1e4, "lbfgs_memory": 20,
                   "symbolic": "sx"},
-        "rti": {"sqp_iter": 1, "cold_iter": 3, "step_tol": 1e-4, "mode": "speed_abs",
+        "rti": {"sqp_iter": 1, "cold_iter": 3, "step_tol": 1e-4, "u0_tol": 0.02,
+                "iter_budget": 20, "mode": "speed_abs",
                 "tol": 1e-3, "iter_max": 50, "mu0": 100.0, "qp_warm_start": 0, "screen": 0.5,
                 "regularization": 1e-6, "soft": 100.0, "soft2": 100.0}},
     "timeout": 1.0, "warm_start": True, "warm_start_duals": True, "codegen": True,
@@ -272,6 +274,146 @@ def test_solver_failure_falls_back(expert, expert_env, monkeypatch):
     assert st["failures"].get("Injected_Failure") == 1
 
 
+@pytest.mark.parametrize("field,offset,value", [
+    ("last_command", 1, np.nan), ("last_command", 2, np.nan), ("arms", 0, np.nan),
+    ("arms", 3, np.inf), ("goal_offset", 0, np.nan), ("wall_thickness", 0, -np.inf)])
+def test_non_finite_observation_raises_before_the_solver(expert, expert_env, monkeypatch,
+                                                         field, offset, value):
+    obs, _ = expert_env.reset(seed=0)
+    expert.reset()
+    expert.predict(obs)
+    plan, fallbacks, solves = expert._plan, expert.stats["fallbacks"], expert.stats["solves"]
+
+    def untouchable(*args, **kwargs):
+        raise AssertionError("the solver was called with a bad observation")
+
+    monkeypatch.setattr(expert.backend, "solve", untouchable)
+    bad = obs.copy()
+    bad[OBS.start(field) + offset] = value
+    with pytest.raises(ValueError, match=rf"obs: non-finite entries: {field}\[{offset}\]"):
+        expert.predict(bad)
+    with pytest.raises(ValueError, match=rf"{field}\[{offset}\]"):
+        expert.predict(bad[None, :])
+    assert expert._plan is plan
+    assert expert.stats["fallbacks"] == fallbacks and expert.stats["solves"] == solves
+
+
+@pytest.mark.parametrize("shape", [(OBS.dim - 1,), (OBS.dim + 1,), (2, OBS.dim), ()])
+def test_wrong_shape_observation_raises(expert, shape):
+    with pytest.raises(ValueError, match="obs: expected shape"):
+        expert.predict(np.zeros(shape))
+
+
+@pytest.mark.slow
+def test_failed_solve_leaves_no_poisoned_solver(expert, expert_env, monkeypatch):
+    """A QP that goes NaN (a non-finite previous command reaching the solver, which the policy
+    does not let through) is a counted fallback, and it leaves the shared RTI workspace clean:
+    the same policy after reset and a new policy of the same configuration both fly scenario 1."""
+    obs, _ = expert_env.reset(seed=0)
+    expert.reset()
+    before = expert.stats["fallbacks"]
+    real = expert.backend.solve
+
+    def nan_command(x0, ps, guess=None):
+        x0 = x0.copy()
+        x0[NMPC_STATE["last_command"]] = np.nan
+        return real(x0, ps, guess)
+
+    monkeypatch.setattr(expert.backend, "solve", nan_command)
+    for _ in range(2):
+        a, _ = expert.predict(obs)
+        assert expert_env.action_space.contains(a) and np.all(np.isfinite(a))
+    monkeypatch.undo()
+    st = expert.stats
+    assert st["fallbacks"] == before + 2 and st["failures"].get("HPIPM: NaN", 0) >= 2
+    for policy in (expert, NMPCPolicy(expert_env, verbose=False)):
+        assert policy.backend is expert.backend          # the one shared workspace
+        policy.reset_stats()
+        rows, info, _ = run(policy, "spherical")
+        assert info["is_success"] and not any(r["collision"] for r in rows)
+        assert policy.stats["fallbacks"] == 0
+
+
+def test_cold_start_stops_on_the_first_input_and_the_budget(expert, expert_env, monkeypatch):
+    """A cold start from hover iterates until the applied input stops moving (u0_tol), never
+    past cold_iter, and starts no QP that would exceed iter_budget HPIPM iterations."""
+    obs, _ = expert_env.reset(seed=0)
+    expert.reset()
+    x0, ps = obs_to_problem(obs, expert.env_cfg, expert.cfg)
+    b = expert.backend
+
+    def cold(**attrs):
+        for k, v in attrs.items():
+            monkeypatch.setattr(b, k, v)
+        r = b.solve(x0, ps, expert._guess(x0))
+        monkeypatch.undo()
+        assert r.success
+        return r
+
+    full = cold(u0_tol=0.0, iter_budget=10**6)
+    assert full.extra["sqp_iterations"] == b.cold_iter == 3
+    default = cold()
+    assert default.extra["sqp_iterations"] == 2 and default.iterations <= b.iter_budget
+    assert default.iterations < full.iterations
+    # the input it applies is the converged one to well within the tolerance
+    assert np.max(np.abs(default.U[0] - full.U[0]) / b._u_half) < b.u0_tol
+    one = cold(u0_tol=0.0, iter_budget=0)
+    assert one.extra["sqp_iterations"] == 1
+
+
+def test_build_warms_up_and_leaves_a_clean_policy(expert_env):
+    """A new backend takes a throw-away first step and freezes the heap; the policy starts with
+    no plan and no statistics."""
+    import gc
+
+    policy = NMPCPolicy(expert_env, verbose=False, horizon=8)
+    assert policy._plan is None and policy._last_action is None
+    st = policy.stats
+    assert st["solves"] == 0 and st["fallbacks"] == 0 and st["failures"] == {}
+    assert gc.get_freeze_count() > 0
+
+
+def test_no_garbage_collection_inside_predict(expert, expert_env, monkeypatch):
+    """With the collector due at every allocation, none runs while the expert solves; the
+    collector's state is the caller's again afterwards."""
+    import gc
+
+    obs, _ = expert_env.reset(seed=0)
+    expert.reset()
+    inside, during = {"now": False}, []
+    real = expert.backend.solve
+
+    def solve(*args, **kwargs):
+        inside["now"] = True
+        try:
+            return real(*args, **kwargs)
+        finally:
+            inside["now"] = False
+
+    def seen(phase, info):
+        if phase == "start":
+            during.append(inside["now"])
+
+    monkeypatch.setattr(expert.backend, "solve", solve)
+    threshold = gc.get_threshold()
+    gc.callbacks.append(seen)
+    try:
+        gc.set_threshold(1)
+        for _ in range(3):
+            a, _ = expert.predict(obs)
+            assert gc.isenabled()
+            obs, *_ = expert_env.step(a)
+        gc.disable()
+        expert.predict(obs)
+        assert not gc.isenabled()
+        gc.enable()
+    finally:
+        gc.set_threshold(*threshold)
+        gc.callbacks.remove(seen)
+        gc.enable()
+    assert during and not any(during)        # collections ran, but none inside a solve
+
+
 def test_rti_rejects_an_unknown_hpipm_mode(expert_env):
     with pytest.raises(ValueError, match="rti.mode"):
         NMPCPolicy(expert_env, verbose=False, horizon=5, solver_options={"rti": {"mode": "fast"}})
@@ -344,7 +486,8 @@ def test_rti_converges_to_the_nlp_solution(expert, expert_env):
         obs, *_ = expert_env.step(a)
     common = dict(horizon=12, codegen=False)
     rti = NMPCPolicy(expert_env, verbose=False, solver="rti", **common,
-                     solver_options={"rti": {"cold_iter": 60, "step_tol": 1e-9, "tol": 1e-8,
+                     solver_options={"rti": {"cold_iter": 60, "step_tol": 1e-9, "u0_tol": 0.0,
+                                             "iter_budget": 10**6, "tol": 1e-8,
                                              "mode": "robust", "soft": 0.0}})
     ipopt = NMPCPolicy(expert_env, verbose=False, solver="ipopt", **common,
                        solver_options={"ipopt": {"tol": 1e-9, "acceptable_tol": 1e-9,
@@ -380,6 +523,50 @@ class _Scripted:
         a[A_PITCH] = 0.6 if self.k < 30 else (-0.6 if self.k < 45 else 0.0)
         self.k += 1
         return a, None
+
+
+@pytest.mark.parametrize("args,option", [
+    (["--random", "-3"], "--random"), (["--random", "0"], "--random"),
+    (["--random", "two"], "--random"), (["--random", "2", "--seed", "-1"], "--seed")])
+def test_paper_runner_refuses_bad_counts(args, option, monkeypatch, capsys, tmp_path):
+    from morph_gym.nmpc import paper
+
+    def untouchable(*a, **k):
+        raise AssertionError("the runner ran with a bad option")
+
+    monkeypatch.setattr(paper, "compare_random", untouchable)
+    monkeypatch.setattr(paper, "run_scenario", untouchable)
+    with pytest.raises(SystemExit) as exc:
+        paper.main(args + ["--out", str(tmp_path)])
+    assert exc.value.code == 2
+    assert f"argument {option}: expected a" in capsys.readouterr().err
+
+
+def test_paper_runner_random_count_reaches_the_comparison(monkeypatch, tmp_path):
+    from morph_gym.nmpc import paper
+
+    seen = {}
+
+    def compare(formulations, episodes, seed, solver=None):
+        seen.update(episodes=episodes, seed=seed)
+        return []
+
+    monkeypatch.setattr(paper, "compare_random", compare)
+    monkeypatch.setattr(paper, "compare_table", lambda rows: "")
+    assert paper.main(["--random", "3", "--seed", "7", "--out", str(tmp_path)]) == 0
+    assert seen == {"episodes": 3, "seed": 7}
+
+
+@pytest.mark.parametrize("args,option", [
+    (["--latency", "--random", "0"], "--random"), (["--latency", "--repeat", "-1"], "--repeat"),
+    (["--latency", "--seed", "-2"], "--seed")])
+def test_bench_refuses_bad_counts(args, option, capsys):
+    from morph_gym.nmpc import bench
+
+    with pytest.raises(SystemExit) as exc:
+        bench.main(args)
+    assert exc.value.code == 2
+    assert f"argument {option}: expected a" in capsys.readouterr().err
 
 
 def test_paper_runner_flies_on_through_wall_contact():

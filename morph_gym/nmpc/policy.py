@@ -14,6 +14,7 @@ the shifted previous plan (counted in :attr:`stats`).
 
 from __future__ import annotations
 
+import gc
 import math
 import time
 from pathlib import Path
@@ -32,7 +33,7 @@ from morph_gym.nmpc.model import (NMPC_INPUT, NMPC_PARAMS, NMPC_STATE, NO_ENTRAN
 from morph_gym.nmpc.solvers import Backend, SolveResult, make_backend
 from morph_gym.params import EnvConfig
 
-__all__ = ["NMPCPolicy", "obs_to_problem", "clear_backend_cache"]
+__all__ = ["NMPCPolicy", "obs_to_problem", "check_obs", "clear_backend_cache"]
 
 _BACKENDS: dict[str, Backend] = {}
 
@@ -60,13 +61,26 @@ def fold_angle(half_opening: float, env_cfg: EnvConfig, margin: float) -> float:
     return float(np.clip(np.arccos(np.clip(c, 0.0, 1.0)), max(lo, math.pi / 4), hi))
 
 
-def obs_to_problem(obs: np.ndarray, env_cfg: EnvConfig, cfg: NMPCConfig
-                   ) -> tuple[np.ndarray, np.ndarray]:
-    """Initial state ``x0`` (:data:`~morph_gym.nmpc.model.NMPC_STATE`) and stage parameters
-    ``ps`` (:data:`~morph_gym.nmpc.model.NMPC_PARAMS`) from one observation."""
+def check_obs(obs: Any) -> np.ndarray:
+    """``obs`` as a float array of shape ``(OBS_DIM,)``; ``ValueError`` for another shape or a
+    non-finite entry (naming its field), so that nothing non-finite ever reaches a solver."""
     o = np.asarray(obs, dtype=float)
     if o.shape != (OBS_DIM,):
         raise ValueError(f"obs: expected shape ({OBS_DIM},), got {o.shape}")
+    bad = np.flatnonzero(~np.isfinite(o))
+    if bad.size:
+        where = [f"{f.name}[{i - f.start}] = {o[i]} (obs[{i}])"
+                 for i in bad for f in OBS if f.start <= i < f.stop]
+        raise ValueError(f"obs: non-finite entries: {', '.join(where)}")
+    return o
+
+
+def obs_to_problem(obs: np.ndarray, env_cfg: EnvConfig, cfg: NMPCConfig
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Initial state ``x0`` (:data:`~morph_gym.nmpc.model.NMPC_STATE`) and stage parameters
+    ``ps`` (:data:`~morph_gym.nmpc.model.NMPC_PARAMS`) from one observation (checked by
+    :func:`check_obs`)."""
+    o = check_obs(obs)
     prev = action_to_command(o[OBS["last_command"]], env_cfg)
     ent, kind1h = o[OBS["entrance_offset"]], o[OBS["entrance_type"]]    # one-hot (cyl, rect)
     size, thick = o[OBS["opening_size"]], o[O_THICK]                    # (y, z) extents
@@ -147,16 +161,19 @@ class NMPCPolicy:
                              f"{self.env_cfg.sim.dt}; the warm-start shift assumes they match")
         key = repr((self.env_cfg.to_dict(), self.cfg.to_dict()))
         t0 = time.perf_counter()
-        if key not in _BACKENDS:
+        new = key not in _BACKENDS
+        if new:
             ocp = build_ocp(self.env_cfg, self.cfg)
             _BACKENDS[key] = make_backend(ocp, self.cfg, verbose=verbose)
         self.backend = _BACKENDS[key]
         self.ocp = self.backend.ocp
-        self.startup_seconds = time.perf_counter() - t0
         self.N = self.cfg.horizon
         sec = self.cfg.exact if self.cfg.formulation == "exact" else self.cfg.paper
         self.multistart = bool(sec["multistart"])
         self.reset()
+        if new:
+            self._warm_up()
+        self.startup_seconds = time.perf_counter() - t0
 
     @classmethod
     def from_config(cls, path: str | Path, env: Any, verbose: bool = True,
@@ -164,6 +181,35 @@ class NMPCPolicy:
         """Build from a YAML file or packaged name (merged over the default) plus keyword
         overrides."""
         return cls(env, config=load_nmpc_config(path, **overrides), verbose=verbose)
+
+    def _warm_up(self) -> None:
+        """One throw-away step on a made-up observation (an opening 1 m ahead), then a full
+        garbage collection and ``gc.freeze()``, so that no control step pays a first-call cost.
+
+        The first step of a process otherwise loads numba's cached command conversions and maps
+        the solver's memory (7-9 ms on top of the solve). The cyclic garbage collector's full
+        collections scan every object of the process (95 ms on average in a ``morph-gym
+        evaluate`` process, one every ~25 episodes); frozen objects are left out of them (they
+        are still freed when their last reference goes, only reference cycles among them stay),
+        and :meth:`predict` pauses the collector, so that no collection runs inside a control
+        step. A solve leaves nothing behind that changes the next one (the next result is
+        bit-identical).
+        """
+        o = np.zeros(OBS_DIM)
+        o[OBS["goal_offset"]] = (3.0, 0.0, 0.0)
+        o[OBS["arms"]] = math.pi / 4
+        o[OBS["entrance_offset"]] = (1.0, 0.0, 0.0)
+        o[OBS["entrance_type"]] = (1.0, 0.0)                 # a cylinder
+        o[OBS["opening_size"]] = (0.6, 0.6)
+        o[O_THICK] = 0.1
+        hover = self.ocp.u_ref.copy()
+        hover[NMPC_INPUT["arms"]] = math.pi / 4
+        o[OBS["last_command"]] = command_to_action(hover, self.env_cfg)
+        self.predict(o)
+        self.reset()
+        self.reset_stats()
+        gc.collect()
+        gc.freeze()
 
     # ------------------------------------------------------------------------------------------
     def reset(self) -> None:
@@ -309,13 +355,29 @@ class NMPCPolicy:
         """The action (float32, (7,), in [-1, 1]) for one observation; SB3 signature.
 
         A batch of one observation (shape ``(1, 27)``, as from a one-env VecEnv) gives ``(1, 7)``;
-        the controller keeps one warm start, so it serves one env at a time.
+        the controller keeps one warm start, so it serves one env at a time. An observation of
+        another shape or with a non-finite entry raises ``ValueError`` (:func:`check_obs`) before
+        the controller's state or the solver is touched. Python's cyclic garbage collector is
+        paused while it runs (see :meth:`_warm_up`).
         """
         obs = np.asarray(obs, dtype=float)
         if obs.ndim == 2 and obs.shape[0] == 1:
             start = None if episode_start is None else np.asarray(episode_start).reshape(-1)[:1]
             a, _ = self.predict(obs[0], state, start, deterministic)
             return a[None, :], None
+        obs = check_obs(obs)
+        # the cyclic garbage collector waits until the action is out: a collection that falls
+        # due now runs at the caller's next allocation, not inside the control step
+        collecting = gc.isenabled()
+        gc.disable()
+        try:
+            return self._act(obs, episode_start)
+        finally:
+            if collecting:
+                gc.enable()
+
+    def _act(self, obs: np.ndarray, episode_start: Any) -> tuple[np.ndarray, None]:
+        """:meth:`predict` for one checked observation."""
         if episode_start is not None and bool(np.any(episode_start)):
             self.reset()
         elif self._is_new_episode(obs):
@@ -331,7 +393,7 @@ class NMPCPolicy:
                 r = self.backend.solve(x0, ps, g)
                 seconds += r.seconds
                 iters += r.iterations
-                r_ok = r.success and bool(np.all(np.isfinite(r.U)))
+                r_ok = r.success and bool(np.all(np.isfinite(r.U)) and np.all(np.isfinite(r.X)))
                 # the through-start wins if it gets past the wall (a 2 s horizon cannot see that
                 # crossing pays off, so its cost may be higher than parking), else the cheaper
                 commit = i > 0 and r.X[-1, X_POS] > ps[PS_CENTRE] + ps[PS_HT]
