@@ -76,7 +76,7 @@ from morph_gym_baselines.minari_storage import FORMAT as COMPACT_FORMAT
 # this package (5x smaller on disk).
 FORMAT = "hdf5"
 
-__all__ = ["EpisodeRecorder", "record_episodes_ray", "ScriptedExpert", "make_expert",
+__all__ = ["LABELLER_OPTIONS", "EpisodeRecorder", "record_episodes_ray", "ScriptedExpert", "make_expert",
            "record_episodes", "episode_buffer", "create_dataset",
            "generate_dataset", "dataset_exists", "open_dataset", "summary", "episode_seeds",
            "transitions", "outcomes", "episode_outcome", "convert", "main", "FORMAT", "COMPACT_FORMAT",
@@ -164,13 +164,24 @@ class ScriptedExpert:
         return self._one(o), None
 
 
+# The expert as a labeller: a cold start (from hover, or from a state another pilot flew) iterates
+# to convergence instead of stopping at the closed-loop expert's time bound (u0_tol, iter_budget),
+# so labels are the converged plan's first action (and the committed datasets are reproduced).
+LABELLER_OPTIONS: dict[str, Any] = {"solver_options": {"rti": {"u0_tol": 0.0,
+                                                               "iter_budget": 1000}}}
+
+
 def make_expert(name: str, env: gym.Env, **options: Any) -> Any:
-    """The expert by name: ``"nmpc"`` (``morph_gym.nmpc.NMPCPolicy(env, **options)``, e.g.
-    ``solver="ipopt"``) or ``"scripted"`` (:class:`ScriptedExpert`)."""
+    """The expert by name: ``"nmpc"`` (``morph_gym.nmpc.NMPCPolicy(env, **options)`` over
+    :data:`LABELLER_OPTIONS`, e.g. ``solver="ipopt"``) or ``"scripted"``
+    (:class:`ScriptedExpert`)."""
     if name == "nmpc":
+        from morph_gym.config import deep_merge
         from morph_gym.nmpc import NMPCPolicy
 
-        return NMPCPolicy(env, verbose=False, **options)
+        opts = deep_merge(LABELLER_OPTIONS, options,
+                          open_keys=frozenset({"", "solver_options", "solver_options.rti"}))
+        return NMPCPolicy(env, verbose=False, **opts)
     if name == "scripted":
         return ScriptedExpert(env, **options)
     raise ValueError(f"expert: unknown expert {name!r} (expected 'nmpc' or 'scripted')")
