@@ -105,10 +105,13 @@ def write_report(results: dict[str, Any], skipped: list[str], out_dir: Path, com
         f"Command: `{command}`", "", header, "|" + "---|" * 9]
     rows = []
     ref = results.get("nmpc", {}).get("compute_ms_mean")
+    ref_machine = results.get("nmpc", {}).get("machine") or here
     for name, s in results.items():
-        # how many times cheaper per action than the expert (the DAgger target is >= 100x)
-        ratio = (f"{ref / s['compute_ms_mean']:.0f}x cheaper" if ref and name != "nmpc"
-                 and s["compute_ms_mean"] > 0 else "")
+        # how many times cheaper per action than the expert (the DAgger target is >= 100x),
+        # only between runs on the same machine
+        same = (s.get("machine") or here) == ref_machine
+        ratio = (f"{ref / s['compute_ms_mean']:.0f}x cheaper" if ref and name != "nmpc" and same
+                 and s["compute_ms_mean"] > 0 else "" if same else "other machine")
         ttg = "n/a" if math.isnan(s["time_to_goal_mean"]) else f"{s['time_to_goal_mean']:.2f}"
         lines.append(
             f"| {name} | {_rate(s, 'success_rate_passable')} | "
@@ -118,6 +121,11 @@ def write_report(results: dict[str, Any], skipped: list[str], out_dir: Path, com
             f"{s['compute_ms_p95']:.3f} | {ratio} |")
         rows.append({"controller": name, **{k: v for k, v in s.items()
                                               if not isinstance(v, (dict, list))}})
+    if len(machines) > 1:
+        lines += ["", "Measured on:", ""]
+        for m in machines:
+            names = [n for n, r in results.items() if (r.get("machine") or here) == m]
+            lines.append(f"- {m}: {', '.join(names)}")
     if skipped:
         lines += ["", "Not evaluated:", ""] + [f"- {s}" for s in skipped]
     lines += ["", "Success on passable scenarios: every entrance passed and the final goal "
