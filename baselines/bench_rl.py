@@ -47,7 +47,8 @@ def bench_shipped(steps: int, config: Path) -> dict[str, Any]:
         if proc.returncode:
             raise RuntimeError(f"{' '.join(cmd)} failed:\n{proc.stderr[-2000:]}")
         run = json.loads((Path(out) / "run.json").read_text())
-    return {"command": " ".join(["morph-gym"] + cmd[3:-4] + ["--steps", str(steps)]),
+    shown = config.relative_to(ROOT) if config.is_relative_to(ROOT) else config
+    return {"command": f"morph-gym train ppo --config {shown} --steps {steps}",
             "steps": int(run["total_timesteps"]), "wall_seconds": wall,
             "learn_seconds": float(run["seconds"]), "steps_per_s": run["total_timesteps"] / wall}
 
