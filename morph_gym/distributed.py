@@ -1,4 +1,4 @@
-"""Scale-out on Ray: the session, splitting seed ranges, and mapping a function over tasks.
+"""Scale-out on Ray: joining or starting a cluster, splitting seed ranges, mapping over tasks.
 
 Owns: joining ``RAY_ADDRESS`` when it is set or starting a local instance otherwise, splitting a
 seed range into contiguous chunks, and running a picklable function over them as Ray tasks with

@@ -1,4 +1,4 @@
-"""Shared fixtures: one default config per test session; the env and the scripted expert the
+"""Shared fixtures: one default config for the whole test run; the env and the scripted expert the
 dataset and imitation tests share."""
 
 import gymnasium as gym
