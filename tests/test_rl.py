@@ -4,6 +4,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from morph_gym_baselines import load_policy, load_training_config
 from morph_gym_baselines.rl import MorphSB3VecEnv, train
@@ -119,3 +120,19 @@ def test_rl_policies_refuse_bad_observations(tiny_ppo):
         policy.predict(np.full(27, np.nan, np.float32))
     with pytest.raises(ValueError, match="shape"):
         policy.predict(np.zeros(26, np.float32))
+
+
+@pytest.mark.slow
+def test_bench_rl_measures_end_to_end(tmp_path):
+    from morph_gym_baselines import bench_rl
+
+    cfg = load_training_config(ROOT / "configs/train/ppo.yaml")
+    cfg.update(n_envs=2, eval={"freq": 0})
+    cfg["hyperparams"].update(n_steps=64, batch_size=64, n_epochs=1)
+    path = tmp_path / "tiny.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    shipped = bench_rl.bench_shipped(128, path)
+    assert shipped["steps"] == 128 and shipped["wall_seconds"] > shipped["learn_seconds"] > 0
+    assert shipped["command"].startswith("morph-gym train ppo --config")
+    row = bench_rl.bench_sb3_ppo(8, 256, batch_transitions=64)
+    assert row["n_steps"] == 8 and row["steps_per_s"] > 0
