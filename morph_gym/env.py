@@ -56,8 +56,8 @@ from morph_gym.entrances import Scenario, resolve_scenario
 from morph_gym.layout import ACTION_DIM, OBS_HIGH, OBS_LOW, STATE
 from morph_gym.params import EnvConfig, load_config
 
-__all__ = ["MorphEntranceEnv", "resolve_config", "check_action", "check_seed", "start_episode",
-           "episode_draws"]
+__all__ = ["MorphEntranceEnv", "resolve_config", "check_action", "check_seed", "positive_int",
+           "start_episode", "episode_draws"]
 
 
 def resolve_config(config: EnvConfig | str | Path | Mapping[str, Any] | None,
@@ -90,6 +90,15 @@ def check_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
     if not np.isfinite(a).all():
         raise ValueError(f"action: contains NaN or inf: {a}")
     return a
+
+
+def positive_int(name: str, value: Any) -> int:
+    """``value`` as an int >= 1; ``ValueError`` naming ``name`` for anything else (bools,
+    floats such as 2.7, strings)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) \
+            or value < 1:
+        raise ValueError(f"{name}: expected a positive integer, got {value!r}")
+    return int(value)
 
 
 def check_seed(seed: Any) -> int | None:
@@ -146,12 +155,10 @@ class MorphEntranceEnv(gym.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode: expected one of {self.metadata['render_modes']}, "
                              f"got {render_mode!r}")
-        for name, v in (("max_entrances", max_entrances), ("max_goals", max_goals)):
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-                raise ValueError(f"{name}: expected a positive integer, got {v!r}")
         self.cfg = resolve_config(config, overrides)
         self.fixed_scenario = None if scenario is None else resolve_scenario(scenario)
-        self.sim = Simulator(self.cfg, 1, int(max_entrances), int(max_goals))
+        self.sim = Simulator(self.cfg, 1, positive_int("max_entrances", max_entrances),
+                             positive_int("max_goals", max_goals))
         if self.fixed_scenario is not None:
             self.sim.check_scenario(self.fixed_scenario)
         self.render_mode = render_mode
@@ -168,9 +175,7 @@ class MorphEntranceEnv(gym.Env):
 
     def set_max_episode_steps(self, steps: int) -> None:
         """Change the time limit (in steps) from ``sim.episode_seconds / sim.dt`` to ``steps``."""
-        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
-            raise ValueError(f"max_episode_steps: expected a positive integer, got {steps!r}")
-        self.max_episode_steps = int(steps)
+        self.max_episode_steps = positive_int("max_episode_steps", steps)
 
     @property
     def scenario(self) -> Scenario | None:

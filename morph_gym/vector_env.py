@@ -20,7 +20,7 @@ from gymnasium.vector.utils import batch_space
 
 from morph_gym.core import Simulator
 from morph_gym.entrances import resolve_scenario
-from morph_gym.env import check_action, check_seed, episode_draws, resolve_config
+from morph_gym.env import check_action, check_seed, episode_draws, positive_int, resolve_config
 from morph_gym.layout import ACTION_DIM, OBS_HIGH, OBS_LOW
 
 __all__ = ["MorphEntranceVectorEnv"]
@@ -44,20 +44,13 @@ class MorphEntranceVectorEnv(VectorEnv):
             raise ValueError(f"autoreset_mode: {mode} is not supported (NEXT_STEP or SAME_STEP)")
         self.metadata = {**self.metadata, "autoreset_mode": mode}
         self.autoreset_mode = mode
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) \
-                or num_envs < 1:
-            raise ValueError(f"num_envs: expected a positive integer, got {num_envs!r}")
+        self.num_envs = positive_int("num_envs", num_envs)
         self.cfg = resolve_config(config, overrides)
-        self.num_envs = int(num_envs)
         self.fixed_scenario = None if scenario is None else resolve_scenario(scenario)
-        if max_episode_steps is not None and (
-                isinstance(max_episode_steps, bool)
-                or not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1):
-            raise ValueError(f"max_episode_steps: expected a positive integer, got "
-                             f"{max_episode_steps!r}")
         self.max_episode_steps = (self.cfg.sim.max_episode_steps if max_episode_steps is None
-                                  else int(max_episode_steps))
-        self.sim = Simulator(self.cfg, self.num_envs, max_entrances, max_goals)
+                                  else positive_int("max_episode_steps", max_episode_steps))
+        self.sim = Simulator(self.cfg, self.num_envs, positive_int("max_entrances", max_entrances),
+                             positive_int("max_goals", max_goals))
         if self.fixed_scenario is not None:
             self.sim.check_scenario(self.fixed_scenario)
         self.render_mode = render_mode
