@@ -307,8 +307,7 @@ def _step_range(lo, hi, P, C, S, cmd, last_action, ents, n_ent, goals, n_goal, e
             effort += a[c] * a[c]
             smooth += (a[c] - last_action[i, c]) ** 2
             last_action[i, c] = a[c]
-        # the reward and its terms (info); summed in this order so the total is the same float
-        # whatever terms are zero
+        # the reward's terms (info), then their sum
         info[i, I_R_PROGRESS] = C[W_PROGRESS] * (d0 - d1)
         info[i, I_R_PASS] = C[W_PASS] * passed
         info[i, I_R_GOAL] = C[W_GOAL] if reached else 0.0
@@ -317,16 +316,11 @@ def _step_range(lo, hi, P, C, S, cmd, last_action, ents, n_ent, goals, n_goal, e
         info[i, I_R_MORPH] = -C[W_MORPH] * morph / 4.0
         info[i, I_R_EFFORT] = -C[W_EFFORT] * effort / ACTION_DIM
         info[i, I_R_SMOOTH] = -C[W_SMOOTH] * smooth / ACTION_DIM
-        r = info[i, I_R_PROGRESS] + info[i, I_R_PASS]
-        if reached:
-            r += C[W_GOAL]
-        if failed:
-            r -= C[W_COLLISION]
-        if held:
-            r += C[W_HOLD]
-        r -= C[W_MORPH] * morph / 4.0 + C[W_EFFORT] * effort / ACTION_DIM \
-            + C[W_SMOOTH] * smooth / ACTION_DIM
-        reward[i] = r
+        # the terms in the historical order; adding a zero or a negated term is exact, so the
+        # total is the same float as term-by-term accumulation
+        reward[i] = (info[i, I_R_PROGRESS] + info[i, I_R_PASS] + info[i, I_R_GOAL]
+                     + info[i, I_R_COLLISION] + info[i, I_R_HOLD]
+                     + (info[i, I_R_MORPH] + info[i, I_R_EFFORT] + info[i, I_R_SMOOTH]))
         terminated[i] = ends or reached
         if terminated[i]:
             active[i] = False
