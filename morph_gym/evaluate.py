@@ -80,9 +80,7 @@ def summarize(results: list[EpisodeResult], hist: TimingHistogram | None = None
     ttg_mean, ttg_ci = _mean_ci(ttg)
     steps = sum(r.steps for r in results)
     if hist is None:
-        hist = TimingHistogram()
-        for r in results:
-            hist = hist.merge(r.compute_hist)
+        hist = TimingHistogram.combine(r.compute_hist for r in results)
     return {
         "episodes": n,
         "passable_episodes": len(pas),
@@ -178,13 +176,15 @@ def write_results(path: Path, summary: dict[str, Any], episodes: list[EpisodeRes
                   hist: TimingHistogram | None = None) -> None:
     """An evaluation file: the summary, the run's compute-time histogram and one row per
     episode (its timing as mean, p95 and max)."""
+    path.write_text(json.dumps({**summary, **_episodes_json(episodes, hist)}, default=float))
+
+
+def _episodes_json(episodes: list[EpisodeResult], hist: TimingHistogram | None = None
+                   ) -> dict[str, Any]:
+    """The episode rows and the run's compute-time histogram, as an evaluation file holds them."""
     if hist is None:
-        hist = TimingHistogram()
-        for r in episodes:
-            hist = hist.merge(r.compute_hist)
-    path.write_text(json.dumps({**summary, "compute_hist": hist.to_json(),
-                                "episode_results": [r.to_json() for r in episodes]},
-                               default=float))
+        hist = TimingHistogram.combine(r.compute_hist for r in episodes)
+    return {"compute_hist": hist.to_json(), "episode_results": [r.to_json() for r in episodes]}
 
 
 def check_output_path(path: Path) -> Path:
@@ -210,11 +210,8 @@ def _evaluate_chunk(policy: str, model: str | None, env_id: str, env_kwargs: dic
     pin_torch_threads(1)
     pol = make_policy(policy, env, model)
     _, results = evaluate(pol, episodes, seed, env=env, progress=False)
-    hist = TimingHistogram()
-    for r in results:
-        hist = hist.merge(r.compute_hist)
     env.close()
-    return {"episode_results": [r.to_json() for r in results], "compute_hist": hist.to_json()}
+    return _episodes_json(results)
 
 
 def evaluate_ray(policy: str, model: str | None, episodes: int, seed: int,

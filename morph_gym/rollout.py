@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Protocol
+from typing import Any, Callable, Iterable, Protocol
 
 import gymnasium as gym
 import numpy as np
@@ -61,9 +61,15 @@ class TimingHistogram:
         self.counts[b] = self.counts.get(b, 0) + 1
 
     def merge(self, other: "TimingHistogram") -> "TimingHistogram":
-        out = TimingHistogram(self.counts)
-        for b, n in other.counts.items():
-            out.counts[b] = out.counts.get(b, 0) + n
+        return TimingHistogram.combine((self, other))
+
+    @classmethod
+    def combine(cls, hists: "Iterable[TimingHistogram]") -> "TimingHistogram":
+        """One histogram holding every count of ``hists``."""
+        out = cls()
+        for h in hists:
+            for b, n in h.counts.items():
+                out.counts[b] = out.counts.get(b, 0) + n
         return out
 
     @property
