@@ -314,7 +314,8 @@ def record_episodes(expert: Any, episodes: int, seed: int, env: gym.Env | None =
     """
     env = env if env is not None else gym.make("MorphEntrance-v0")
     buffers, raw = _record(expert, episodes, seed, env, progress, noise, behaviour, snapshots)
-    return buffers, _recording_meta(raw, env, expert, behaviour, episodes, seed, noise, snapshots)
+    env_id = env.spec.id if env.spec is not None else None
+    return buffers, _recording_meta(raw, env_id, episodes, seed, noise, snapshots)
 
 
 def _record(expert: Any, episodes: int, seed: int, env: gym.Env | None, progress: bool,
@@ -350,25 +351,25 @@ def _record(expert: Any, episodes: int, seed: int, env: gym.Env | None, progress
         bar.set_postfix(tps=f"{steps / elapsed:.0f}", succ=f"{np.mean(successes):.2f}",
                         fail=f"{np.mean(failures):.2f}")
     raw = {"successes": successes, "failures": failures, "ms": all_ms, "steps": steps,
-           "seconds": time.perf_counter() - t_start}
+           "seconds": time.perf_counter() - t_start, "expert": type(expert).__name__,
+           "behaviour": None if behaviour is None else type(behaviour).__name__,
+           "expert_stats": _jsonable(expert.stats) if hasattr(expert, "stats") else None}
     return buffers, raw
 
 
-def _recording_meta(raw: dict[str, Any], env: gym.Env, expert: Any, behaviour: Any,
-                    episodes: int, seed: int, noise: float, snapshots: bool) -> dict[str, Any]:
-    """The recording's summary from its raw per-episode outcomes and expert timings."""
+def _recording_meta(raw: dict[str, Any], env_id: str | None, episodes: int, seed: int,
+                    noise: float, snapshots: bool) -> dict[str, Any]:
+    """The recording's summary from its raw per-episode outcomes, expert timings and names."""
     steps, elapsed = raw["steps"], raw["seconds"]
-    meta = {"env_id": env.spec.id if env.spec is not None else None,
-            "expert": type(expert).__name__, "episodes": int(episodes), "seed": int(seed),
-            "total_steps": steps, "seconds": elapsed,
+    meta = {"env_id": env_id, "expert": raw["expert"], "episodes": int(episodes),
+            "seed": int(seed), "total_steps": steps, "seconds": elapsed,
             "transitions_per_second": steps / elapsed if elapsed > 0 else math.inf,
             "success_rate": float(np.mean(raw["successes"])),
             "failure_rate": float(np.mean(raw["failures"])),
-            **_compute_stats(raw["ms"]), "noise": float(noise),
-            "behaviour": None if behaviour is None else type(behaviour).__name__,
+            **_compute_stats(raw["ms"]), "noise": float(noise), "behaviour": raw["behaviour"],
             "snapshots": bool(snapshots)}
-    if hasattr(expert, "stats"):
-        meta["expert_stats"] = _jsonable(expert.stats)
+    if raw.get("expert_stats") is not None:
+        meta["expert_stats"] = raw["expert_stats"]
     return meta
 
 
@@ -399,7 +400,10 @@ def record_episodes_ray(policy: str, episodes: int, seed: int, env_id: str = "Mo
     parts = map_ray(_record_chunk, [(policy, env_id, behaviour, snapshots, s, n)
                                     for s, n in chunks], progress=progress, desc="dataset")
     buffers: list[EpisodeBuffer] = []
-    raw: dict[str, Any] = {"successes": [], "failures": [], "ms": [], "steps": 0}
+    raw: dict[str, Any] = {"successes": [], "failures": [], "ms": [], "steps": 0,
+                           "expert": parts[0][1]["expert"], "behaviour": parts[0][1]["behaviour"],
+                           "expert_stats": [r["expert_stats"] for _, r in parts
+                                            if r["expert_stats"] is not None] or None}
     for bufs, r in parts:
         for b in bufs:                       # ids are the episode's index in the whole run
             buffers.append(dataclasses.replace(b, id=len(buffers)))
@@ -407,9 +411,7 @@ def record_episodes_ray(policy: str, episodes: int, seed: int, env_id: str = "Mo
             raw[k] += r[k]
         raw["steps"] += r["steps"]
     raw["seconds"] = time.perf_counter() - t0
-    env = gym.make(env_id)
-    meta = _recording_meta(raw, env, make_expert(policy, env), _behaviour(behaviour, env),
-                           episodes, seed, 0.0, snapshots)
+    meta = _recording_meta(raw, env_id, episodes, seed, 0.0, snapshots)
     meta["ray_tasks"] = len(chunks)
     return buffers, meta
 
