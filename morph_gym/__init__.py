@@ -8,8 +8,8 @@ Importing the package registers the environment ids:
   configuration (10.5 s episodes);
 - the task tiers ``MorphEntranceSequence-v0`` (2-3 entrances), ``MorphEntranceTight-v0``
   (clearance ratio 1.03-1.35, close spacing, large offsets, moving starts) and
-  ``MorphEntranceNoisy-v0`` (observation noise, attitude-lag spread); ``TIERS`` maps tier names
-  to ids (``standard`` is ``MorphEntrance-v0``).
+  ``MorphEntranceNoisy-v0`` (observation noise, attitude-lag and servo-rate spread); ``TIERS``
+  maps tier names to ids (``standard`` is ``MorphEntrance-v0``).
 
 Both have a native batched ``vector_entry_point``. The time limit is the config's
 ``sim.episode_seconds`` over ``sim.dt``, applied by the envs themselves (so no ``TimeLimit``

@@ -21,8 +21,8 @@ from numba import njit, prange
 
 from morph_gym.arms import N_POINTS
 from morph_gym.collision import pose_check, sweep_clearance
-from morph_gym.dynamics import (P_ARM, P_G, P_H, P_L, P_PROP, P_TAU_P, P_TAU_R, P_W, rk4_step,
-                                vehicle_param_vector)
+from morph_gym.dynamics import (P_ARM, P_G, P_H, P_L, P_PROP, P_TAU_P, P_TAU_R, P_W, P_SERVO,
+                                rk4_step, vehicle_param_vector)
 from morph_gym.entrances import (E_A, E_B, E_PASSABLE, E_T, E_TYPE, E_X, E_Y, E_Z, N_ECOLS,
                                  Scenario, draws_per_scenario, opening_ratio_kernel, pack_entrances,
                                  pack_goals, randomization_vector, sample_into,
@@ -46,10 +46,10 @@ _NP_TYPES = {bool: np.bool_, int: np.int64, float: np.float64}
 _INFO_CAST = tuple((c, f.name, _NP_TYPES[INFO_TYPES[f.name]]) for c, f in enumerate(INFO_KERNEL))
 
 # Layout of the config vector read by the kernels.
-(C_DT, C_TMIN, C_TMAX, C_RMAX, C_PMAX, C_RSTEP, C_PSTEP, C_ALO, C_AHI, C_SERVO, C_GTOL,
+(C_DT, C_TMIN, C_TMAX, C_RMAX, C_PMAX, C_RSTEP, C_PSTEP, C_ALO, C_AHI, C_GTOL,
  C_BXL, C_BYL, C_BZL, C_BXH, C_BYH, C_BZH, C_STOP, C_HOLD, C_HOLD_RANGE, C_CTOL,
  C_TERM_COLL, W_PROGRESS, W_PASS, W_GOAL, W_COLLISION, W_MORPH, W_EFFORT, W_SMOOTH, W_HOLD,
- N_CONFIG) = range(31)
+ N_CONFIG) = range(30)
 
 _QUARTER = math.pi / 4
 # Batches at least this large are stepped on all of numba's threads (numba.set_num_threads, or the
@@ -69,7 +69,6 @@ def config_vector(cfg: EnvConfig) -> np.ndarray:
     c[C_RMAX], c[C_PMAX], c[C_RSTEP], c[C_PSTEP] = (lim.roll_max, lim.pitch_max, lim.roll_step,
                                                      lim.pitch_step)
     c[C_ALO], c[C_AHI] = lim.arm_range
-    c[C_SERVO] = lim.servo_rate
     c[C_GTOL] = sim.goal_tolerance
     c[C_BXL:C_BZL + 1] = sim.flight_box_low
     c[C_BXH:C_BZH + 1] = sim.flight_box_high
@@ -279,7 +278,7 @@ def _step_range(lo, hi, P, C, S, cmd, last_action, ents, n_ent, goals, n_goal, e
         rk4_step(s0[:S_ARMS], thrust, phi_d, theta_d, p, dt, s1[:S_ARMS], work)
         # each servo slews at servo_rate towards its target and stops there (mid-step if it is
         # closer than servo_rate * dt); the sweep follows the same path
-        max_move = C[C_SERVO] * dt
+        max_move = p[P_SERVO] * dt
         for m in range(4):
             target = min(max(_QUARTER * (1.0 + a[A_ARMS + m]), C[C_ALO]), C[C_AHI])
             servo[m] = target
@@ -289,7 +288,7 @@ def _step_range(lo, hi, P, C, S, cmd, last_action, ents, n_ent, goals, n_goal, e
         cmd[i, A_THRUST] = a[A_THRUST]
         cmd[i, A_ROLL] = phi_d / C[C_RMAX]
         cmd[i, A_PITCH] = theta_d / C[C_PMAX]
-        sweep_clearance(s0, s1, servo, dt, p, ents[i], n_ent[i], C[C_SERVO], C[C_CTOL],
+        sweep_clearance(s0, s1, servo, dt, p, ents[i], n_ent[i], p[P_SERVO], C[C_CTOL],
                         pts0, pts1, geo, sweep)
         _target(i, S, P, ents, n_ent, goals, ent_idx, goal_idx, C[C_HOLD], tgt)
         d0 = _dist(S, i, tgt)
@@ -360,12 +359,13 @@ def _reset_eval(i, P, C, S, cmd, ents, n_ent, goals, n_goal, ent_idx, goal_idx, 
 
 
 @njit(cache=True)
-def _place(i, base, tau, start, P, S, cmd, last_action, ent_idx, goal_idx, n_contact, active,
+def _place(i, base, scale, start, P, S, cmd, last_action, ent_idx, goal_idx, n_contact, active,
            terminated, reward):
     for c in range(base.shape[0]):
         P[i, c] = base[c]
-    P[i, P_TAU_R] *= tau[0]
-    P[i, P_TAU_P] *= tau[1]
+    P[i, P_TAU_R] *= scale[0]
+    P[i, P_TAU_P] *= scale[1]
+    P[i, P_SERVO] *= scale[2]
     for c in range(3):
         S[i, S_POS + c] = start[ST_POS + c]
         S[i, S_VEL + c] = start[ST_VEL + c]
@@ -388,7 +388,7 @@ def _place(i, base, tau, start, P, S, cmd, last_action, ent_idx, goal_idx, n_con
 
 
 @njit(cache=True)
-def _reset_sampled(idx, U, TAU, R, base, C, P, S, start, cmd, last_action, ents, n_ent, goals,
+def _reset_sampled(idx, U, SCALE, R, base, C, P, S, start, cmd, last_action, ents, n_ent, goals,
                    n_goal, ent_idx, goal_idx, n_contact, active, terminated, reward, obs, info):
     """Draw a random scenario for each env in ``idx`` from its row of uniforms and place it."""
     pos = np.empty(3)
@@ -403,7 +403,7 @@ def _reset_sampled(idx, U, TAU, R, base, C, P, S, start, cmd, last_action, ents,
         start[i, ST_VEL] = start_speed(U[j], R)
         for m in range(4):
             start[i, ST_ARMS + m] = _QUARTER
-        _place(i, base, TAU[j], start[i], P, S, cmd, last_action, ent_idx, goal_idx, n_contact,
+        _place(i, base, SCALE[j], start[i], P, S, cmd, last_action, ent_idx, goal_idx, n_contact,
                active, terminated, reward)
         _reset_eval(i, P, C, S, cmd, ents, n_ent, goals, n_goal, ent_idx, goal_idx, n_contact,
                     obs, info)
@@ -467,9 +467,11 @@ def ensure_compiled(cfg: EnvConfig) -> None:
           "about a minute) ...", file=sys.stderr, flush=True)
     t0 = time.perf_counter()
     sim = Simulator(cfg, 1, _warm=False)
-    sim.reset_random(np.array([0]), np.full((1, sim.draws), 0.5), np.ones((1, 2)))
+    sim.reset_random(np.array([0]), np.full((1, sim.draws), 0.5),
+                     np.ones((1, len(EPISODE_SCALES))))
     sim.step(np.zeros((1, ACTION_DIM)))
-    sim.reset_random(np.array([0]), np.full((1, sim.draws), 0.5), np.ones((1, 2)))
+    sim.reset_random(np.array([0]), np.full((1, sim.draws), 0.5),
+                     np.ones((1, len(EPISODE_SCALES))))
     with TorchThreadGuard():
         _step_parallel(sim.P, sim.C, sim.S, sim.cmd, sim.last_action, sim.ents, sim.n_ent,
                        sim.goals, sim.n_goal, sim.ent_idx, sim.goal_idx, sim.n_contact,
@@ -477,6 +479,19 @@ def ensure_compiled(cfg: EnvConfig) -> None:
                        sim.terminated, sim.info, 1)
     print(f"morph-gym: kernels compiled in {time.perf_counter() - t0:.0f} s", file=sys.stderr,
           flush=True)
+
+
+# The per-episode parameter scales a reset takes, in this order (1 each: the nominal vehicle).
+EPISODE_SCALES = ("tau_roll", "tau_pitch", "servo_rate")
+
+
+def _scales(scales: Any, n: int) -> np.ndarray:
+    s = np.asarray(scales, dtype=float)
+    s = s.reshape(n, -1) if s.size == n * len(EPISODE_SCALES) else s.reshape(0, 0)
+    if s.shape != (n, len(EPISODE_SCALES)) or not np.all(s > 0.0):
+        raise ValueError(f"scales: expected {n} rows of {len(EPISODE_SCALES)} positive scales "
+                         f"{EPISODE_SCALES}, got {np.asarray(scales).tolist()}")
+    return s
 
 
 class Simulator:
@@ -494,7 +509,7 @@ class Simulator:
                              f"max_entrances={max_entrances} / max_goals={max_goals}")
         self.cfg = cfg
         self.num_envs = num_envs
-        self.base_params = vehicle_param_vector(cfg.vehicle)
+        self.base_params = vehicle_param_vector(cfg.vehicle, cfg.limits.servo_rate)
         self.C = config_vector(cfg)
         self.R = randomization_vector(cfg.randomization, cfg.vehicle)
         self.draws = draws_per_scenario(cfg.randomization)
@@ -566,8 +581,9 @@ class Simulator:
                              f"do not fit max_entrances={self.ents.shape[1]} / "
                              f"max_goals={self.goals.shape[1]}")
 
-    def set_scenario(self, i: int, sc: Scenario, tau_scale=(1.0, 1.0)) -> None:
-        """Place env ``i`` at the start of ``sc``; ``tau_scale`` scales its attitude lags.
+    def set_scenario(self, i: int, sc: Scenario, scales=(1.0, 1.0, 1.0)) -> None:
+        """Place env ``i`` at the start of ``sc``; ``scales`` multiply its roll and pitch lags
+        and its servo rate (:data:`EPISODE_SCALES`).
 
         A start in collision or outside the flight box raises ``ValueError`` and leaves env ``i``
         as it was.
@@ -581,7 +597,7 @@ class Simulator:
         self.start[i, START["position"]] = st.position
         self.start[i, START["velocity"]] = st.velocity
         self.start[i, START["arms"]] = st.arms
-        _place(i, self.base_params, np.asarray(tau_scale, dtype=float), self.start[i], self.P,
+        _place(i, self.base_params, _scales(scales, 1)[0], self.start[i], self.P,
                self.S, self.cmd, self.last_action, self.ent_idx, self.goal_idx, self.n_contact,
                self.active, self.terminated, self.reward)
         _reset_eval(i, self.P, self.C, self.S, self.cmd, self.ents, self.n_ent, self.goals,
@@ -594,11 +610,11 @@ class Simulator:
                              f"(clearance {clearance:.3f} m) or outside the flight box")
         self._scenarios[i] = sc
 
-    def reset_random(self, idx: np.ndarray, uniforms: np.ndarray, tau_scale: np.ndarray) -> None:
+    def reset_random(self, idx: np.ndarray, uniforms: np.ndarray, scales: np.ndarray) -> None:
         """Place envs ``idx`` in random scenarios drawn from rows of ``uniforms`` (len(idx) x
-        ``self.draws``), with attitude-lag scales ``tau_scale`` (len(idx) x 2)."""
+        ``self.draws``), with parameter scales ``scales`` (len(idx) x 3, see set_scenario)."""
         idx = np.ascontiguousarray(idx, dtype=np.int64)
-        _reset_sampled(idx, uniforms, tau_scale, self.R, self.base_params, self.C, self.P, self.S,
+        _reset_sampled(idx, uniforms, _scales(scales, len(idx)), self.R, self.base_params, self.C, self.P, self.S,
                        self.start, self.cmd, self.last_action, self.ents, self.n_ent, self.goals,
                        self.n_goal, self.ent_idx, self.goal_idx, self.n_contact, self.active,
                        self.terminated, self.reward, self.obs, self.info)

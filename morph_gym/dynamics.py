@@ -15,16 +15,20 @@ from morph_gym.params import VehicleParams
 
 __all__ = ["translational_accel", "attitude_rates", "state_derivative", "rk4_step", "rk4",
            "vehicle_param_vector", "P_G", "P_AX", "P_AY", "P_AZ", "P_TAU_R", "P_TAU_P", "P_K_R",
-           "P_K_P", "P_W", "P_L", "P_H", "P_ARM", "P_PROP", "N_PARAMS"]
+           "P_K_P", "P_W", "P_L", "P_H", "P_ARM", "P_PROP", "P_SERVO", "N_PARAMS"]
 
-# Layout of the flat parameter vector used by the compiled simulator (one row per env).
-P_G, P_AX, P_AY, P_AZ, P_TAU_R, P_TAU_P, P_K_R, P_K_P, P_W, P_L, P_H, P_ARM, P_PROP = range(13)
-N_PARAMS = 13
+# Layout of the flat parameter vector used by the compiled simulator (one row per env). The
+# servo slew rate sits here, not with the shared limits, because the noisy tier draws it per episode.
+(P_G, P_AX, P_AY, P_AZ, P_TAU_R, P_TAU_P, P_K_R, P_K_P, P_W, P_L, P_H, P_ARM, P_PROP,
+ P_SERVO) = range(14)
+N_PARAMS = 14
 
 
-def vehicle_param_vector(v: VehicleParams) -> np.ndarray:
-    """Pack :class:`VehicleParams` into the flat vector the compiled kernels read."""
+def vehicle_param_vector(v: VehicleParams, servo_rate: float = 0.0) -> np.ndarray:
+    """Pack :class:`VehicleParams` and the servo slew rate (rad/s, ``limits.servo_rate``; only the
+    simulator's step reads it) into the flat vector the compiled kernels read."""
     out = np.empty(N_PARAMS)
+    out[P_SERVO] = servo_rate
     out[P_G] = v.gravity
     out[P_AX], out[P_AY], out[P_AZ] = v.drag
     out[P_TAU_R], out[P_TAU_P] = v.tau_roll, v.tau_pitch

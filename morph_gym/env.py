@@ -51,10 +51,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from morph_gym.core import Simulator
+from morph_gym.core import EPISODE_SCALES, Simulator
 from morph_gym.entrances import Scenario, resolve_scenario
 from morph_gym.layout import ACTION_DIM, OBS_HIGH, OBS_LOW, STATE
-from morph_gym.params import EnvConfig, load_config
+from morph_gym.params import EnvConfig, Noise, load_config
 
 __all__ = ["MorphEntranceEnv", "resolve_config", "check_action", "check_seed", "positive_int",
            "start_episode", "episode_draws"]
@@ -112,25 +112,30 @@ def check_seed(seed: Any) -> int | None:
     return int(seed)
 
 
-def episode_draws(rng: np.random.Generator, n_uniforms: int, tau_spread: float, fixed: bool
+def episode_draws(rng: np.random.Generator, n_uniforms: int, noise: Noise, fixed: bool
                   ) -> tuple[np.ndarray | None, np.ndarray]:
     """The random numbers of a new episode, drawn from ``rng`` in one fixed order shared by the
-    single and the vector env: the scenario's uniforms (none for a fixed scenario), then the
-    attitude-lag scales."""
+    single and the vector env: the scenario's uniforms (none for a fixed scenario), the
+    attitude-lag scales (only with ``noise.tau_spread``), then the servo-rate scale (only with
+    ``noise.servo_rate_spread``). A spread of 0 draws nothing, so configs without it keep their
+    episodes."""
     u = None if fixed else rng.random(n_uniforms)
-    tau = np.ones(2) if tau_spread == 0.0 else rng.uniform(1.0 - tau_spread, 1.0 + tau_spread,
-                                                           size=2)
-    return u, tau
+    scales = np.ones(len(EPISODE_SCALES))
+    if noise.tau_spread > 0.0:
+        scales[:2] = rng.uniform(1.0 - noise.tau_spread, 1.0 + noise.tau_spread, size=2)
+    if noise.servo_rate_spread > 0.0:
+        scales[2] = rng.uniform(1.0 - noise.servo_rate_spread, 1.0 + noise.servo_rate_spread)
+    return u, scales
 
 
 def start_episode(sim: Simulator, i: int, rng: np.random.Generator, cfg: EnvConfig,
                   fixed: Scenario | None) -> None:
     """Start a new episode of env ``i``: ``fixed`` or a random scenario (see episode_draws)."""
-    u, tau = episode_draws(rng, sim.draws, cfg.noise.tau_spread, fixed is not None)
+    u, scales = episode_draws(rng, sim.draws, cfg.noise, fixed is not None)
     if u is None:
-        sim.set_scenario(i, fixed, tau)
+        sim.set_scenario(i, fixed, scales)
     else:
-        sim.reset_random(np.array([i]), u[None, :], tau[None, :])
+        sim.reset_random(np.array([i]), u[None, :], scales[None, :])
 
 
 class MorphEntranceEnv(gym.Env):

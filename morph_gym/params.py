@@ -299,15 +299,18 @@ class Randomization(_Section):
 
 @dataclass(frozen=True)
 class Noise(_Section):
-    """Optional observation noise and actuator-lag randomisation (off by default)."""
+    """Optional observation noise and per-episode actuator randomisation (off by default)."""
 
     observation_std: float
     tau_spread: float
+    servo_rate_spread: float
 
     def _validated(self, prefix: str) -> "Noise":
-        _positive(prefix, self, "observation_std", "tau_spread", allow_zero=True)
-        if self.tau_spread >= 1.0:
-            raise ValueError(f"{prefix}tau_spread: must be < 1, got {self.tau_spread}")
+        _positive(prefix, self, "observation_std", "tau_spread", "servo_rate_spread",
+                  allow_zero=True)
+        for n in ("tau_spread", "servo_rate_spread"):
+            if getattr(self, n) >= 1.0:
+                raise ValueError(f"{prefix}{n}: must be < 1, got {getattr(self, n)}")
         return self
 
 

@@ -109,15 +109,14 @@ class MorphEntranceVectorEnv(VectorEnv):
         compiled placement for the random ones."""
         if len(idx) == 0:
             return
-        spread = self.cfg.noise.tau_spread
-        draws = [episode_draws(self._rngs[i], self.sim.draws, spread, scenario is not None)
+        draws = [episode_draws(self._rngs[i], self.sim.draws, self.cfg.noise, scenario is not None)
                  for i in idx]
         if scenario is not None:
-            for i, (_, tau) in zip(idx, draws):
-                self.sim.set_scenario(int(i), scenario, tau)
+            for i, (_, scales) in zip(idx, draws):
+                self.sim.set_scenario(int(i), scenario, scales)
         else:
             self.sim.reset_random(idx, np.stack([u for u, _ in draws]),
-                                  np.stack([tau for _, tau in draws]))
+                                  np.stack([scales for _, scales in draws]))
         self._steps[idx] = 0
         self._done[idx] = False
         pool = self._start_states

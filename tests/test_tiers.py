@@ -1,7 +1,9 @@
 """Task tiers: registered, seeded, deterministic, the vector env equal to single envs on each; the
-clearance ratio on constructed openings and in the sampler."""
+clearance ratio on constructed openings and in the sampler; the noisy tier's servo-rate spread."""
 
 from __future__ import annotations
+
+import hashlib
 
 import gymnasium as gym
 import numpy as np
@@ -10,7 +12,16 @@ from gymnasium.utils.env_checker import check_env
 
 import morph_gym
 from morph_gym.entrances import Entrance
-from morph_gym.layout import INFO
+from morph_gym.dynamics import P_SERVO, P_TAU_P, P_TAU_R
+from morph_gym.layout import A_ARMS, INFO, STATE
+
+# sha256 of seeded episodes under random actions (see _episode_digest), recorded before the servo
+# rate became a per-episode parameter: configs without a spread keep their episodes bit for bit.
+EPISODE_DIGESTS = {
+    "MorphEntrance-v0": "70e0b3fc774bb5c622f9d350e60b6630b291e44e70db1188caa4cd4be700168b",
+    "MorphEntranceSequence-v0": "fdf819775cb90e83b4e040d0544a3053057163b3176bb3acbad2603e6e50fa66",
+    "MorphEntranceTight-v0": "d4703cab84731497a14a9e8038b26c78ea4c50c84a8cb334f51bb33b2591e6c5",
+}
 
 TIER_IDS = sorted(morph_gym.TIERS.values())
 
@@ -101,3 +112,61 @@ def test_clearance_ratio_on_constructed_openings(cfg):
 def test_clearance_ratio_ranges_are_checked():
     with pytest.raises(ValueError, match="clearance_ratio"):
         gym.make("MorphEntrance-v0", overrides={"randomization": {"clearance_ratio": [0.9, 1.2]}})
+
+
+def _episode_digest(env_id: str, seeds=range(6), steps: int = 80) -> str:
+    h = hashlib.sha256()
+    for seed in seeds:
+        env = gym.make(env_id)
+        obs, info = env.reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        h.update(obs.tobytes())
+        h.update(np.float64(info["clearance"]).tobytes())
+        for _ in range(steps):
+            obs, r, term, trunc, info = env.step(rng.uniform(-1, 1, 7).astype(np.float32))
+            h.update(obs.tobytes())
+            h.update(np.float64(r).tobytes())
+            h.update(env.unwrapped.state.tobytes())
+            if term or trunc:
+                obs, info = env.reset()
+                h.update(obs.tobytes())
+    return h.hexdigest()
+
+
+@pytest.mark.parametrize("env_id", sorted(EPISODE_DIGESTS))
+def test_tiers_without_spread_keep_their_episodes(env_id):
+    assert _episode_digest(env_id) == EPISODE_DIGESTS[env_id]
+
+
+def test_noisy_tier_draws_servo_rate_and_lags_per_episode():
+    env = gym.make("MorphEntranceNoisy-v0")
+    cfg = env.unwrapped.cfg
+    nominal = cfg.limits.servo_rate
+    rates, taus = [], []
+    for seed in range(30):
+        env.reset(seed=seed)
+        p = env.unwrapped.sim.P[0]
+        rates.append(p[P_SERVO])
+        taus.append(p[P_TAU_R])
+        assert p[P_TAU_P] != p[P_TAU_R]
+    rates = np.array(rates)
+    assert np.all(np.abs(rates / nominal - 1.0) <= cfg.noise.servo_rate_spread + 1e-12)
+    assert rates.std() > 0.03 * nominal and np.all(np.abs(np.array(taus) / 0.5 - 1.0) <= 0.3 + 1e-12)
+    # the drawn rate is the one the arms slew at: one step towards the H configuration
+    env.reset(seed=5)
+    rate, dt = env.unwrapped.sim.P[0, P_SERVO], cfg.sim.dt
+    arms0 = env.unwrapped.state[STATE["arms"]]
+    a = np.zeros(7, dtype=np.float32)
+    a[A_ARMS:A_ARMS + 4] = 1.0
+    env.step(a)
+    moved = env.unwrapped.state[STATE["arms"]] - arms0
+    np.testing.assert_allclose(moved, rate * dt, rtol=1e-12)
+    standard = gym.make("MorphEntrance-v0")
+    standard.reset(seed=5)
+    assert standard.unwrapped.sim.P[0, P_SERVO] == nominal
+
+
+@pytest.mark.parametrize("value", [-0.1, 1.0, "wide"])
+def test_servo_rate_spread_is_validated(value):
+    with pytest.raises(ValueError, match="noise.servo_rate_spread"):
+        gym.make("MorphEntrance-v0", overrides={"noise": {"servo_rate_spread": value}})

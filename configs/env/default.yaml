@@ -81,3 +81,4 @@ randomization:
 noise:
   observation_std: 0.0          # Gaussian noise (in observation units) added to every observation entry
   tau_spread: 0.0               # attitude time constants drawn in tau * [1 - s, 1 + s] at each reset
+  servo_rate_spread: 0.0        # servo slew rate drawn in servo_rate * [1 - s, 1 + s] at each reset
