@@ -4,6 +4,12 @@ Each controller is evaluated with :func:`morph_gym.evaluate.evaluate` on episode
 ``seed .. seed + episodes - 1`` (default 10000..10499; every training run uses seeds below 10000).
 Writes ``docs/results/benchmark.md``, ``benchmark.json``, ``benchmark.csv`` and ``benchmark.png``.
 Controllers whose checkpoint is missing are listed as skipped, never silently dropped.
+
+``--suite`` runs every controller on every task tier (:data:`morph_gym.TIERS`) on the same
+held-out seeds and writes ``suite.md`` (a table per tier with 95 % intervals), ``suite.json`` and
+``suite.png`` (success and collision rate against the clearance ratio of each episode's
+tightest opening, binned, with 95 % intervals). Shards merge as in the single-tier benchmark:
+``--results NAME@TIER=FILE[,FILE...]`` reuses ``morph-gym evaluate --output`` runs.
 """
 
 from __future__ import annotations
@@ -18,10 +24,12 @@ from typing import Any
 
 
 import morph_gym
-from morph_gym.evaluate import evaluate, make_env, make_policy, merge_results
+from morph_gym.evaluate import evaluate, make_env, make_policy, merge_results, wilson
+from morph_gym.rollout import EpisodeResult
 from morph_gym.system import machine_description, pin_torch_threads
 
-__all__ = ["DEFAULT_MODELS", "run_benchmark", "write_report", "main"]
+__all__ = ["DEFAULT_MODELS", "SUITE_CONTROLLERS", "RATIO_BINS", "run_benchmark", "write_report",
+           "ratio_bins", "write_suite_report", "main"]
 
 # controller -> (policy kind, checkpoint); None: needs none
 DEFAULT_MODELS: dict[str, tuple[str, str | None]] = {
@@ -44,8 +52,17 @@ DEFAULT_MODELS: dict[str, tuple[str, str | None]] = {
     "td3": ("td3", "checkpoints/td3"),
     "td3_seed1": ("td3", "checkpoints/td3_seed1"),
     "td3_seed2": ("td3", "checkpoints/td3_seed2"),
+    "dagger_tiers": ("dagger", "checkpoints/dagger_tiers"),
+    "bc_tiers": ("bc", "checkpoints/bc_tiers"),
     "random": ("random", None),
 }
+
+# the suite's default controllers: the tracked checkpoints (missing ones are listed as skipped)
+SUITE_CONTROLLERS = ("nmpc", "dagger", "dagger_tiers", "bc", "bc_tiers", "ppo", "sac", "td3",
+                     "random")
+
+# clearance-ratio bin edges of the suite's figure: below 1 is impassable (success = safe stop)
+RATIO_BINS = (0.0, 1.0, 1.1, 1.2, 1.35, 1.6, 2.0, 2.5, math.inf)
 
 
 def run_benchmark(controllers: dict[str, tuple[str, str | None]], episodes: int, seed: int,
@@ -170,17 +187,209 @@ def write_report(results: dict[str, Any], skipped: list[str], out_dir: Path, com
     return md
 
 
+def ratio_bins(episodes: list[EpisodeResult], edges: tuple[float, ...] = RATIO_BINS
+               ) -> list[dict[str, Any]]:
+    """Episodes binned by the clearance ratio of their tightest opening: per bin the count,
+    the success rate (safe stop below ratio 1) and the collision rate with Wilson 95 % intervals.
+    Episodes without a recorded ratio are left out."""
+    out = []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        sel = [r for r in episodes if lo <= r.clearance_ratio < hi]
+        n, ks, kc = len(sel), sum(r.success for r in sel), sum(r.collision for r in sel)
+        out.append({"lo": lo, "hi": hi, "episodes": n,
+                    "success_rate": ks / n if n else math.nan,
+                    "success_rate_ci95": list(wilson(ks, n)),
+                    "collision_rate": kc / n if n else math.nan,
+                    "collision_rate_ci95": list(wilson(kc, n))})
+    return out
+
+
+def run_suite(controllers: dict[str, tuple[str, str | None]], tiers: dict[str, str],
+              episodes: int, seed: int, env_kwargs: dict[str, Any] | None = None,
+              reused: dict[tuple[str, str], tuple[dict[str, Any], list[EpisodeResult]]] | None
+              = None) -> tuple[dict[str, dict[str, Any]], dict[str, dict[str, list]], list[str]]:
+    """Every controller on every tier (``{tier name: env id}``), reusing ``reused[(name, tier)]``
+    = (summary, episodes) where given; returns ({tier: {name: summary}}, {tier: {name:
+    episodes}}, [skipped with reason])."""
+    reused = reused or {}
+    results: dict[str, dict[str, Any]] = {}
+    episodes_of: dict[str, dict[str, list]] = {}
+    skipped: list[str] = []
+    for tier, env_id in tiers.items():
+        results[tier], episodes_of[tier] = {}, {}
+        for name, (kind, model) in controllers.items():
+            if (name, tier) in reused:
+                summary, eps = reused[(name, tier)]
+            else:
+                if model is not None and not Path(model).exists():
+                    skipped.append(f"{name} on {tier}: no checkpoint at {model}")
+                    continue
+                env = make_env(env_id, **(env_kwargs or {}))
+                try:
+                    policy = make_policy(kind, env, model)
+                except (ImportError, ValueError) as e:
+                    skipped.append(f"{name} on {tier}: {e}")
+                    continue
+                t0 = time.time()
+                summary, eps = evaluate(policy, episodes, seed, env=env, progress=False)
+                summary.update(wall_seconds=time.time() - t0, model=model,
+                               machine=machine_description())
+                env.close()
+            results[tier][name] = summary
+            episodes_of[tier][name] = eps
+    return results, episodes_of, skipped
+
+
+def write_suite_report(results: dict[str, dict[str, Any]],
+                       episodes_of: dict[str, dict[str, list[EpisodeResult]]],
+                       skipped: list[str], out_dir: Path, command: str, episodes: int, seed: int,
+                       tiers: dict[str, str]) -> Path:
+    """``suite.md`` (a table per tier), ``suite.json`` (summaries and clearance-ratio bins) and
+    ``suite.png`` (success and collision rate against the clearance ratio, one line per
+    controller, one column per tier)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    here = machine_description()
+    machines = sorted({s.get("machine") or here for t in results.values() for s in t.values()})
+    lines = ["# Benchmark suite: every controller on every task tier", "",
+             f"{episodes} episodes of each tier, seeds {seed}..{seed + episodes - 1} (disjoint "
+             "from every training and validation seed). Machine: "
+             + "; ".join(machines or [here]) + ".", "", f"Command: `{command}`", ""]
+    bins = {t: {n: ratio_bins(eps) for n, eps in per.items()} for t, per in episodes_of.items()}
+    for tier, per in results.items():
+        if not per:
+            continue
+        any_s = next(iter(per.values()))
+        lines += [f"## {tier} (`{tiers[tier]}`)", "",
+                  f"{any_s['passable_episodes']} passable / {any_s['impassable_episodes']} "
+                  "impassable episodes.", "",
+                  "| controller | success passable % [95% CI] | safe stop impassable % [95% CI] "
+                  "| collision % [95% CI] | clearance min (m) | compute ms / action |",
+                  "|---|---|---|---|---:|---:|"]
+        for name, s in per.items():
+            lines.append(f"| {name} | {_rate(s, 'success_rate_passable')} | "
+                         f"{_rate(s, 'success_rate_impassable')} | {_rate(s, 'collision_rate')} "
+                         f"| {s['clearance_min']:.3f} | {s['compute_ms_mean']:.3f} |")
+        lines.append("")
+    if skipped:
+        lines += ["Not evaluated:", ""] + [f"- {s}" for s in skipped] + [""]
+    lines += ["Success on passable episodes: every entrance passed and the final goal reached "
+              "without collision; safe stop: no collision and held in front of the impassable "
+              "wall at the end (an episode is impassable when any of its entrances is); "
+              "collision: wall or ground contact or leaving the flight box, over all episodes. "
+              "suite.png bins the episodes by the clearance ratio of their tightest opening "
+              "(room over what the H configuration needs; below 1 impassable, where success "
+              "means a safe stop).", ""]
+    md = out_dir / "suite.md"
+    md.write_text("\n".join(lines))
+    (out_dir / "suite.json").write_text(json.dumps(
+        {"episodes": episodes, "seed": seed, "command": command, "machine": "; ".join(machines),
+         "tiers": tiers, "results": results, "clearance_ratio_bins": bins, "skipped": skipped},
+        indent=1, default=float))
+    shown = [t for t in results if results[t]]
+    if shown:
+        names = list(dict.fromkeys(n for t in shown for n in results[t]))
+        colours = {n: plt.cm.tab10(k % 10) for k, n in enumerate(names)}
+        fig, axes = plt.subplots(2, len(shown), figsize=(3.6 * len(shown), 6.0), sharey=True,
+                                 squeeze=False)
+        labels = [f"<{RATIO_BINS[1]:g}" if lo == 0 else
+                  (f">{lo:g}" if math.isinf(hi) else f"{lo:g}-{hi:g}")
+                  for lo, hi in zip(RATIO_BINS[:-1], RATIO_BINS[1:])]
+        for col, tier in enumerate(shown):
+            for row, key in enumerate(("success_rate", "collision_rate")):
+                ax = axes[row][col]
+                for k, name in enumerate(results[tier]):
+                    b = [x for x in bins[tier][name] if x["episodes"]]
+                    xs = [RATIO_BINS.index(x["lo"]) + 0.08 * (k - len(names) / 2) for x in b]
+                    ys = [100 * x[key] for x in b]
+                    err = [[max(0.0, y - 100 * x[key + "_ci95"][0]) for x, y in zip(b, ys)],
+                           [max(0.0, 100 * x[key + "_ci95"][1] - y) for x, y in zip(b, ys)]]
+                    ax.errorbar(xs, ys, yerr=err, marker="o", ms=3, capsize=2, lw=1,
+                                color=colours[name], label=name)
+                ax.set_xticks(range(len(labels)), labels, rotation=45, fontsize=7)
+                ax.set_ylim(-3, 103)
+                ax.grid(alpha=0.3)
+                if row == 0:
+                    ax.set_title(tier)
+                else:
+                    ax.set_xlabel("clearance ratio of the tightest opening")
+                if col == 0:
+                    ax.set_ylabel(("success (safe stop below 1)" if row == 0 else "collision")
+                                  + " %")
+        handles, leg = axes[0][0].get_legend_handles_labels()
+        fig.legend(handles, leg, loc="upper center", ncol=min(len(names), 8), fontsize=8)
+        fig.suptitle(f"{episodes} held-out episodes per tier (95 % intervals)", y=0.93,
+                     fontsize=9)
+        fig.tight_layout(rect=(0, 0, 1, 0.9))
+        fig.savefig(out_dir / "suite.png", dpi=90)
+        plt.close(fig)
+    return md
+
+
+def _reused_results(items: list[str], seed: int, episodes: int, ap: argparse.ArgumentParser,
+                    suite: bool) -> dict[Any, tuple[dict[str, Any], list[EpisodeResult]]]:
+    """``--results`` values: NAME=FILES (or NAME@TIER=FILES with ``--suite``), each FILES one
+    or several evaluation files over disjoint seed ranges, merged."""
+    reused: dict[Any, tuple[dict[str, Any], list[EpisodeResult]]] = {}
+    for item in items:
+        key, _, paths = item.partition("=")
+        files = [p for p in paths.split(",") if p]
+        if not files:
+            ap.error(f"--results: expected NAME=FILE[,FILE...], got {item!r}")
+        if suite:
+            name, _, tier = key.partition("@")
+            if tier not in morph_gym.TIERS:
+                ap.error(f"--results: with --suite expected NAME@TIER=FILE[,FILE...] with TIER "
+                         f"in {sorted(morph_gym.TIERS)}, got {item!r}")
+            key = (name, tier)
+        eps: list[EpisodeResult] = []
+        if suite or len(files) > 1:       # the suite bins episodes: it needs them
+            try:
+                data, eps = merge_results(files)
+            except ValueError as e:
+                ap.error(str(e))
+        if len(files) == 1:      # one run: its own summary (and machine) as it was written
+            data = json.loads(Path(files[0]).read_text())
+            data.pop("episode_results", None)
+            data.pop("compute_hist", None)
+        if data.get("seed") != seed or data.get("episodes") != episodes:
+            ap.error(f"--results: {paths} has seed {data.get('seed')} / {data.get('episodes')} "
+                     f"episodes, the benchmark {seed} / {episodes}")
+        if suite:
+            meta = json.loads(Path(files[0]).read_text())
+            env_id = meta.get("env_id", "MorphEntrance-v0")
+            if env_id != morph_gym.TIERS[key[1]]:
+                ap.error(f"--results: {files[0]} evaluated {env_id}, not tier {key[1]} "
+                         f"({morph_gym.TIERS[key[1]]})")
+            for k in ("machine", "policy", "model", "env_id"):
+                if k in meta and k not in data:
+                    data[k] = meta[k]
+        data["reused_from"] = files
+        reused[key] = (data, eps)
+    return reused
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="morph-gym benchmark", description=__doc__.split("\n")[0])
     ap.add_argument("--episodes", type=int, default=500)
     ap.add_argument("--seed", type=int, default=10_000)
-    ap.add_argument("--controllers", nargs="+", default=list(DEFAULT_MODELS),
-                    help="subset of " + ", ".join(DEFAULT_MODELS))
+    ap.add_argument("--controllers", nargs="+", default=None,
+                    help="subset of " + ", ".join(DEFAULT_MODELS) + " (default: all; with "
+                         "--suite: " + ", ".join(SUITE_CONTROLLERS) + ")")
+    ap.add_argument("--suite", action="store_true",
+                    help="every controller on every task tier: suite.md, suite.json, suite.png")
+    ap.add_argument("--tiers", nargs="+", choices=list(morph_gym.TIERS), default=None,
+                    help="with --suite: the tiers (default: all)")
     ap.add_argument("--model", action="append", default=[], metavar="NAME=PATH",
                     help="override a checkpoint path, e.g. ppo=runs/ppo/seed_0")
     ap.add_argument("--results", action="append", default=[], metavar="NAME=FILE.json",
                     help="reuse `morph-gym evaluate --output` runs (several files over disjoint "
-                         "seed ranges are merged) with the benchmark's seeds and episodes")
+                         "seed ranges are merged) with the benchmark's seeds and episodes; with "
+                         "--suite NAME@TIER=FILE[,FILE...]")
     ap.add_argument("--env-id", default="MorphEntrance-v0",
                     help="the task (a tier: " + ", ".join(morph_gym.TIERS.values()) + ")")
     ap.add_argument("--overrides", type=json.loads, default=None,
@@ -188,9 +397,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--max-episode-steps", type=int, default=None)
     ap.add_argument("--out", type=Path, default=Path("docs/results"))
     args = ap.parse_args(argv)
+    if args.controllers is None:
+        args.controllers = list(SUITE_CONTROLLERS if args.suite else DEFAULT_MODELS)
+    if args.tiers and not args.suite:
+        ap.error("--tiers: only with --suite")
+    if args.suite and args.env_id != "MorphEntrance-v0":
+        ap.error("--env-id: --suite runs every tier (choose them with --tiers)")
     env_kwargs = {"overrides": args.overrides, "max_episode_steps": args.max_episode_steps}
-    try:
-        make_env(args.env_id, **env_kwargs).close()       # bad input fails before any work
+    try:                                                  # bad input fails before any work
+        for env_id in ([morph_gym.TIERS[t] for t in args.tiers or morph_gym.TIERS]
+                       if args.suite else [args.env_id]):
+            make_env(env_id, **env_kwargs).close()
     except ValueError as e:
         ap.error(str(e))
     pin_torch_threads(1)
@@ -203,31 +420,22 @@ def main(argv: list[str] | None = None) -> int:
     unknown = [c for c in args.controllers if c not in models]
     if unknown:
         ap.error(f"--controllers: unknown {unknown}")
-    reused: dict[str, Any] = {}
-    for item in args.results:
-        name, _, paths = item.partition("=")
-        files = [p for p in paths.split(",") if p]
-        if not files:
-            ap.error(f"--results: expected NAME=FILE[,FILE...], got {item!r}")
-        if len(files) > 1:
-            try:
-                data, _ = merge_results(files)
-            except ValueError as e:
-                ap.error(str(e))
-        else:
-            data = json.loads(Path(files[0]).read_text())
-            data.pop("episode_results", None)
-            data.pop("compute_hist", None)
-        if data.get("seed") != args.seed or data.get("episodes") != args.episodes:
-            ap.error(f"--results: {paths} has seed {data.get('seed')} / {data.get('episodes')} "
-                     f"episodes, the benchmark {args.seed} / {args.episodes}")
-        data["reused_from"] = files
-        reused[name] = data
+    reused = _reused_results(args.results, args.seed, args.episodes, ap, args.suite)
+    command = "morph-gym benchmark " + " ".join(argv if argv is not None else [])
+    if args.suite:
+        tiers = {t: morph_gym.TIERS[t] for t in (args.tiers or morph_gym.TIERS)}
+        chosen = {c: models[c] for c in args.controllers}
+        results, eps, skipped = run_suite(chosen, tiers, args.episodes, args.seed, env_kwargs,
+                                          reused)
+        md = write_suite_report(results, eps, skipped, args.out, command.strip(), args.episodes,
+                                args.seed, tiers)
+        print(md.read_text())
+        return 0
+    reused = {k: v[0] for k, v in reused.items()}
     chosen = {c: models[c] for c in args.controllers if c not in reused}
     results, skipped = run_benchmark(chosen, args.episodes, args.seed, env_kwargs, args.env_id)
     results = {c: reused.get(c) or results.get(c) for c in args.controllers
                if c in reused or c in results}
-    command = "morph-gym benchmark " + " ".join(argv if argv is not None else [])
     md = write_report(results, skipped, args.out, command.strip(), args.episodes, args.seed,
                       args.env_id)
     print(md.read_text())

@@ -113,6 +113,8 @@ class EpisodeResult:
     compute_ms_mean: float
     compute_ms_max: float
     compute_ms_p95: float
+    # the tightest opening's clearance ratio (< 1: impassable; nan in files that predate it)
+    clearance_ratio: float = math.nan
     compute_hist: TimingHistogram = field(default_factory=TimingHistogram, repr=False)
 
     def to_json(self) -> dict[str, Any]:
@@ -141,6 +143,8 @@ def rollout(env: gym.Env, policy: Policy, seed: int | None, *,
         on_reset(obs, info)
     base = env.unwrapped
     passable = base.scenario.passable(base.cfg.vehicle)
+    ratio = min((e.clearance_ratio(base.cfg.vehicle) for e in base.scenario.entrances),
+                default=math.inf)
     dt = base.cfg.sim.dt
     clear = float(info["clearance"])
     failed = bool(info["failed"])
@@ -176,4 +180,4 @@ def rollout(env: gym.Env, policy: Policy, seed: int | None, *,
         action_change=change_sum / (steps - 1) if steps > 1 else 0.0,
         entrances_passed=int(info["entrances_passed"]),
         compute_ms_mean=total_ms / steps, compute_ms_max=max_ms,
-        compute_ms_p95=hist.percentile(95), compute_hist=hist)
+        compute_ms_p95=hist.percentile(95), clearance_ratio=float(ratio), compute_hist=hist)

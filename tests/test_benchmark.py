@@ -5,8 +5,9 @@ import json
 import gymnasium as gym
 import pytest
 
-from morph_gym_baselines.benchmark import main as benchmark_main, run_benchmark, write_report
-from morph_gym.evaluate import RandomPolicy, evaluate
+from morph_gym_baselines.benchmark import (RATIO_BINS, main as benchmark_main, ratio_bins,
+                                           run_benchmark, write_report)
+from morph_gym.evaluate import RandomPolicy, evaluate, main as evaluate_main
 
 
 def test_report_from_tiny_runs(tmp_path):
@@ -30,3 +31,60 @@ def test_reused_results_must_match_seed(tmp_path):
         benchmark_main(["--episodes", "3", "--controllers", "random", "--results",
                         f"random={bad}", "--out", str(tmp_path)])
     assert exit_info.value.code == 2
+
+
+def test_suite_merges_shards_like_one_run(tmp_path):
+    """--suite on two tiers: a tier's result from two evaluation shards equals the suite's own
+    run of the same seeds, table, JSON and figure included."""
+    for seed, n, name in ((10_000, 2, "a"), (10_002, 2, "b")):
+        assert evaluate_main(["--policy", "random", "--episodes", str(n), "--seed", str(seed),
+                              "--env-id", "MorphEntranceTight-v0",
+                              "--output", str(tmp_path / f"{name}.json")]) == 0
+    args = ["--suite", "--tiers", "standard", "tight", "--controllers", "random",
+            "--episodes", "4"]
+    assert benchmark_main(args + ["--out", str(tmp_path / "run")]) == 0
+    assert benchmark_main(args + ["--out", str(tmp_path / "merged"), "--results",
+                                  f"random@tight={tmp_path / 'a.json'},{tmp_path / 'b.json'}"]) == 0
+    run, merged = (json.loads((tmp_path / d / "suite.json").read_text()) for d in ("run", "merged"))
+    keys = ("success_rate_passable", "success_rate_impassable", "collision_rate",
+            "passable_episodes", "clearance_min")
+    for tier in ("standard", "tight"):
+        for k in keys:
+            assert run["results"][tier]["random"][k] == merged["results"][tier]["random"][k]
+        assert run["clearance_ratio_bins"][tier] == merged["clearance_ratio_bins"][tier]
+    bins = run["clearance_ratio_bins"]["tight"]["random"]
+    assert sum(b["episodes"] for b in bins) == 4
+    text = (tmp_path / "merged" / "suite.md").read_text()
+    assert "## tight (`MorphEntranceTight-v0`)" in text and "| random |" in text
+    assert (tmp_path / "merged" / "suite.png").stat().st_size > 0
+
+
+def test_suite_refuses_a_shard_of_another_tier(tmp_path):
+    assert evaluate_main(["--policy", "random", "--episodes", "2", "--seed", "10000",
+                          "--output", str(tmp_path / "std.json")]) == 0
+    with pytest.raises(SystemExit) as exit_info:
+        benchmark_main(["--suite", "--tiers", "tight", "--controllers", "random", "--episodes",
+                        "2", "--out", str(tmp_path), "--results", f"random@tight={tmp_path / 'std.json'}"])
+    assert exit_info.value.code == 2
+    with pytest.raises(SystemExit):
+        benchmark_main(["--suite", "--controllers", "random", "--episodes", "2", "--out",
+                        str(tmp_path), "--results", f"random={tmp_path / 'std.json'}"])
+
+
+def test_ratio_bins_count_outcomes_per_bin():
+    from morph_gym.rollout import EpisodeResult
+
+    def ep(ratio, success, collision):
+        return EpisodeResult(seed=0, passable=ratio > 1, success=success, collision=collision,
+                             clearance_min=0.01, steps=1, time_to_goal=None, action_change=0.0,
+                             entrances_passed=0, compute_ms_mean=0.0, compute_ms_max=0.0,
+                             compute_ms_p95=0.0, clearance_ratio=ratio)
+    eps = [ep(0.5, True, False), ep(1.05, False, True), ep(1.07, True, False), ep(3.0, True, False),
+           ep(float("nan"), True, False)]
+    bins = ratio_bins(eps)
+    assert len(bins) == len(RATIO_BINS) - 1 and sum(b["episodes"] for b in bins) == 4
+    assert bins[0]["episodes"] == 1 and bins[0]["success_rate"] == 1.0
+    assert bins[1]["episodes"] == 2 and bins[1]["collision_rate"] == 0.5
+    lo, hi = bins[1]["collision_rate_ci95"]
+    assert 0.0 < lo < 0.5 < hi < 1.0
+    assert bins[-1]["episodes"] == 1

@@ -4,6 +4,11 @@
 # Usage: bash docs/results/reproduce.sh [NAME ...]   (default: every controller; NAMEs evaluate
 # only those and re-render the table from the saved files). About 20 min on a 2-core machine.
 #
+# bash docs/results/reproduce.sh suite [NAME ...] instead reproduces docs/results/suite.md (+
+# suite.json, suite.png): the tracked controllers on 200 held-out episodes of every task tier
+# (seeds 10000..10199), one evaluation file per controller and tier in docs/results/suite/, then
+# `morph-gym benchmark --suite` over them. About 25 min on a 2-core machine.
+#
 # Only the published checkpoints are tracked (checkpoints/dagger, bc, ppo, sac, td3). A controller
 # whose checkpoint is missing is not evaluated: the table then uses its saved evaluation in
 # docs/results/evaluations/NAME.json, or leaves it out when there is none; the script says which.
@@ -13,6 +18,44 @@ cd "$(dirname "$0")/../.."
 MG=${MG:-.venv/bin/morph-gym}
 OUT=docs/results/evaluations
 mkdir -p "$OUT"
+if [[ "${1:-}" == suite ]]; then
+  shift
+  SOUT=docs/results/suite
+  mkdir -p "$SOUT"
+  # name kind model
+  SUITE=("nmpc nmpc -" "dagger dagger checkpoints/dagger" "dagger_tiers dagger checkpoints/dagger_tiers"
+         "bc bc checkpoints/bc" "bc_tiers bc checkpoints/bc_tiers" "ppo ppo checkpoints/ppo"
+         "sac sac checkpoints/sac" "td3 td3 checkpoints/td3" "random random -")
+  TIER_IDS=("standard MorphEntrance-v0" "sequence MorphEntranceSequence-v0"
+            "tight MorphEntranceTight-v0" "noisy MorphEntranceNoisy-v0")
+  want=" ${*:-} "
+  results=() names=()
+  for spec in "${SUITE[@]}"; do
+    set -- $spec
+    name=$1 kind=$2 model=$3
+    if [[ "$model" != "-" && ! -e "$model" ]]; then
+      echo "== $name: no checkpoint at $model, left out" >&2
+      continue
+    fi
+    names+=("$name")
+    for tier_spec in "${TIER_IDS[@]}"; do
+      set -- $tier_spec
+      tier=$1 env_id=$2
+      file="$SOUT/${name}_$tier.json"
+      if [[ "$want" == "  " || "$want" == *" $name "* ]]; then
+        args=(--policy "$kind" --episodes 200 --seed 10000 --env-id "$env_id" --output "$file")
+        [[ "$model" != "-" ]] && args+=(--model "$model")
+        echo "== $name on $tier" >&2
+        OMP_NUM_THREADS=1 "$MG" evaluate "${args[@]}" > /dev/null
+      fi
+      [[ -f "$file" ]] && results+=(--results "$name@$tier=$file")
+    done
+  done
+  "$MG" benchmark --suite --episodes 200 --seed 10000 --controllers "${names[@]}" \
+    "${results[@]}" > /dev/null
+  echo "wrote docs/results/suite.md" >&2
+  exit 0
+fi
 # name kind model
 SPECS=(
   "nmpc nmpc -"
