@@ -31,6 +31,12 @@ too. The policy that is evaluated and saved never uses the expert.
 The DAgger aggregate stays in memory; ``dagger.save_data: morph/NAME-v0`` also writes every
 iteration's relabelled episodes as a Minari dataset (under ``dataset.root``).
 
+**Tiers**: ``tiers: [standard, sequence, tight, noisy]`` (names of :data:`morph_gym.TIERS`) trains
+on several task tiers at once: DAgger's rollouts cycle through them (episode ``k`` of an iteration
+flies tier ``k mod len(tiers)``, each tier with its own expert), and the validation rollouts run
+``eval.episodes`` on each tier (the rates pooled over them, and per tier). The initial data is
+whatever ``dataset.id`` lists (datasets of any tier). Without ``tiers``: ``MorphEntrance-v0``.
+
 Seeds: every training episode uses a seed below 10 000 (dataset ``dataset.seed + k``, DAgger
 iteration ``i`` ``dagger.seed + (i - 1) * episodes_per_iteration + k``, validation rollouts
 ``eval.seed + k``); the benchmark holds out 10 000..10 499.
@@ -54,7 +60,7 @@ from minari.dataset.minari_dataset import MinariDataset
 from torch import nn
 from tqdm.auto import tqdm
 
-import morph_gym  # noqa: F401  (registers the ids)
+import morph_gym  # (also registers the ids)
 from morph_gym.config import deep_merge
 from morph_gym.layout import ACTION_DIM, OBS, OBS_DIM, mirror_action, mirror_obs
 from morph_gym.rollout import rollout
@@ -73,6 +79,7 @@ DEFAULTS: dict[str, Any] = {
     "expert": "nmpc",
     "expert_options": {},                        # keyword overrides for the expert (NMPC config)
     "env": {},                                   # gym.make kwargs, e.g. {"overrides": {...}}
+    "tiers": None,                               # task tiers (morph_gym.TIERS names) or None
     # id: Minari dataset id(s) or local dataset folder(s); root: where the ids live (as
     # MINARI_DATASETS_PATH; None: that variable, else Minari's ~/.minari/datasets); no id: record
     # `episodes` expert episodes from `seed` (kept in memory, or written as the dataset `save`)
@@ -115,6 +122,13 @@ def resolve_config(config: dict[str, Any] | None) -> dict[str, Any]:
         if end > TRAINING_SEED_LIMIT:
             raise ValueError(f"{key}: training seeds reach {end - 1}, into the benchmark's "
                              f"held-out seeds (>= {TRAINING_SEED_LIMIT})")
+    tiers = cfg["tiers"]
+    if tiers is not None:
+        if (not isinstance(tiers, (list, tuple)) or not tiers or len(set(tiers)) != len(tiers)
+                or any(t not in morph_gym.TIERS for t in tiers)):
+            raise ValueError(f"tiers: expected distinct names of {sorted(morph_gym.TIERS)}, got "
+                             f"{tiers!r}")
+        cfg["tiers"] = list(tiers)
     field_mask(cfg["network"]["drop_fields"])
     if cfg["network"]["activation"] not in _ACTIVATIONS:
         raise ValueError(f"network.activation: expected one of {sorted(_ACTIVATIONS)}, got "
@@ -553,11 +567,21 @@ def _save_dagger_data(dataset_id: str, saved: MinariDataset | None,
     return saved
 
 
-def _evaluate(policy: ImitationPolicy, env: gym.Env, ev: dict[str, Any]) -> dict[str, Any]:
-    from morph_gym.evaluate import evaluate
+def _evaluate(policy: ImitationPolicy, envs: dict[str | None, gym.Env], ev: dict[str, Any]
+              ) -> dict[str, Any]:
+    """Validation rollouts of the learner alone, ``eval.episodes`` on each env; the summary
+    pooled over them, with ``per_tier`` rates when there are several."""
+    from morph_gym.evaluate import evaluate, summarize
 
-    summary, _ = evaluate(policy, int(ev["episodes"]), int(ev["seed"]), env=env, progress=False)
-    return summary
+    episodes, per = [], {}
+    for tier, env in envs.items():
+        summary, eps = evaluate(policy, int(ev["episodes"]), int(ev["seed"]), env=env,
+                                progress=False)
+        episodes += eps
+        per[tier] = summary
+    if len(envs) == 1:
+        return next(iter(per.values()))
+    return {**summarize(episodes), "per_tier": {t: _rates(s) for t, s in per.items()}}
 
 
 def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
@@ -630,13 +654,17 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(int(cfg["training"]["threads"]))
-    env = gym.make("MorphEntrance-v0", **cfg["env"])
-    made: list[Any] = [expert]
+    tiers: list[str | None] = list(cfg["tiers"] or [None])
+    envs = {t: gym.make(morph_gym.TIERS[t] if t else "MorphEntrance-v0", **cfg["env"])
+            for t in tiers}
+    env = envs[tiers[0]]
+    made: dict[str | None, Any] = {t: expert for t in tiers} if expert is not None else {}
 
-    def get_expert() -> Any:          # built only when needed (not for BC on a saved dataset)
-        if made[0] is None:
-            made[0] = make_expert(cfg["expert"], env, **cfg["expert_options"])
-        return made[0]
+    def get_expert(tier: str | None = tiers[0]) -> Any:
+        """The expert of a tier's env, built only when needed (not for BC on a saved dataset)."""
+        if tier not in made:
+            made[tier] = make_expert(cfg["expert"], envs[tier], **cfg["expert_options"])
+        return made[tier]
 
     t_start = time.perf_counter()
     save_data = cfg["dagger"]["save_data"] if kind == "dagger" else None
@@ -661,7 +689,7 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
     if kind == "dagger":
         d = cfg["dagger"]
         rng = np.random.default_rng(seed + 1)
-        ev = _evaluate(policy, env, cfg["eval"])
+        ev = _evaluate(policy, envs, cfg["eval"])
         rows = [{"iteration": 0, "beta": 1.0, "expert_queries": queries,
                  "dataset_transitions": len(act), "fallback_steps": 0, "expert_steps": 0,
                  "rollout_success": math.nan, "rollout_collision": math.nan,
@@ -684,7 +712,8 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
             recorded: list[EpisodeBuffer] = []
             for k in eps_bar:
                 s = int(d["seed"]) + (it - 1) * int(d["episodes_per_iteration"]) + k
-                o, a, st = dagger_rollout(env, policy, get_expert(), s, beta, rng,
+                tier = tiers[k % len(tiers)]
+                o, a, st = dagger_rollout(envs[tier], policy, get_expert(tier), s, beta, rng,
                                           d["fallback"], bool(d["drop_failed_labels"]),
                                           episodes=recorded if save_data else None)
                 O.append(o)
@@ -697,7 +726,7 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
             fit = fit_bc(policy, all_o, all_a, all_e, cfg["training"], seed + it,
                          epochs=int(d["epochs_per_iteration"]), progress=progress,
                          desc=f"dagger it{it}", curve=curve, extra={"iteration": it})
-            ev = _evaluate(policy, env, cfg["eval"])
+            ev = _evaluate(policy, envs, cfg["eval"])
             snapshots = (snapshots + [copy.deepcopy(policy.model.state_dict())])[-keep:]
             rows.append({"iteration": it, "beta": beta, "expert_queries": queries,
                          "dataset_transitions": len(all_a),
@@ -725,26 +754,31 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
             policy.members = [_mlp(sd, cfg["network"]["hidden"], cfg["network"]["activation"])
                               for sd in snapshots[:-1]]
             policy.refresh()
-            result["ensemble_validation"] = _rates(_evaluate(policy, env, cfg["eval"]))
+            result["ensemble_validation"] = _rates(_evaluate(policy, envs, cfg["eval"]))
         result.update({"expert_queries": queries, "iterations": rows, "fit": fit,
                        "completed_iterations": int(d["iterations"])})
     else:
-        ev = _evaluate(policy, env, cfg["eval"])
+        ev = _evaluate(policy, envs, cfg["eval"])
         result["validation_rollouts"] = _rates(ev)
     result["seconds"] = time.perf_counter() - t_start
-    expert = made[0]
-    if hasattr(expert, "stats"):
+    stats = {str(t): e.stats for t, e in made.items() if hasattr(e, "stats")}
+    if stats:
         try:
-            result["expert_stats"] = json.loads(json.dumps(expert.stats, default=str))
-        except (TypeError, ValueError):
+            result["expert_stats"] = json.loads(json.dumps(
+                stats[str(tiers[0])] if len(tiers) == 1 else stats, default=str))
+        except (TypeError, ValueError, KeyError):
             pass
     _write_csv(out_dir / "learning_curve.csv", curve)
     return _save(kind, policy, cfg, seed, out_dir, result)
 
 
 def _rates(summary: dict[str, Any]) -> dict[str, Any]:
-    return {k: summary[k] for k in ("success_rate_passable", "success_rate_impassable",
-                                    "collision_rate", "compute_ms_mean")}
+    """The headline rates of an evaluation summary (with ``per_tier`` ones when it has them)."""
+    out = {k: summary[k] for k in ("success_rate_passable", "success_rate_impassable",
+                                   "collision_rate", "compute_ms_mean")}
+    for tier, rates in summary.get("per_tier", {}).items():
+        out.update({f"{tier}_{k}": v for k, v in rates.items() if k != "compute_ms_mean"})
+    return out
 
 
 def load(kind: Kind, path: str | Path, env: gym.Env | None = None) -> ImitationPolicy:

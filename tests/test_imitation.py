@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 import torch
 
-import morph_gym  # noqa: F401
+import morph_gym
 from morph_gym_baselines import load_training_config
 from morph_gym_baselines import dataset as ds
 from morph_gym_baselines import imitation as il
@@ -277,3 +277,23 @@ def test_broken_checkpoints_are_refused(tmp_path, env, expert):
     torch.save({"weights": torch.zeros(3)}, other)
     with pytest.raises(ValueError, match="not a BC/DAgger checkpoint"):
         il.load("bc", other)
+
+
+def test_all_tier_dagger_pipeline_smoke(tmp_path):
+    """DAgger with the NMPC expert on every tier: the rollouts cycle through the tiers, each
+    labelled by its own tier's expert, and the validation reports every tier."""
+    tiers = sorted(morph_gym.TIERS)
+    cfg = tiny_config(expert="nmpc", tiers=tiers, dataset={"episodes": 1, "seed": 0},
+                      eval={"episodes": 1, "seed": 9000},
+                      dagger={"iterations": 1, "episodes_per_iteration": len(tiers)})
+    ckpt = il.train("dagger", cfg, tmp_path, seed=0, progress=False)
+    result = json.loads((tmp_path / "dagger.json").read_text())["result"]
+    assert set(result["expert_stats"]) == set(tiers)          # one expert per tier, each used
+    assert all(s["solves"] > 0 for s in result["expert_stats"].values())
+    rows = list(csv.DictReader((tmp_path / "dagger_curve.csv").open()))
+    for tier in tiers:
+        assert f"{tier}_collision_rate" in rows[-1]
+    env = gym.make(morph_gym.TIERS["tight"])
+    assert il.load("dagger", ckpt, env).predict(env.reset(seed=1)[0])[0].shape == (7,)
+    with pytest.raises(ValueError, match="tiers"):
+        il.resolve_config(tiny_config(tiers=["standard", "wide"]))

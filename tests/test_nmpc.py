@@ -31,7 +31,8 @@ ROOT = Path(__file__).resolve().parents[1]
 # the solver options whose values the backends held in code (acceptable_iter, mu_init,
 # mu_strategy, linear_solver and the warm-start pushes of IPOPT, PANOC's dual_tolerance, RTI's
 # qp_warm_start), with the same values; initial_penalty was the string "1.0e4". RTI's u0_tol and
-# iter_budget (when a cold start stops iterating) are the keys added since.
+# iter_budget (when a cold start stops iterating) are the keys added since, and the exact
+# section's axis_approach, noise_margin, noise_room and filter.
 PAPER_CONFIG = {
     "formulation": "paper", "solver": "fatrop", "horizon": 40, "ts": 0.05,
     "weights": {"state": [5, 5, 9, 9, 9, 9, 1, 1],
@@ -42,7 +43,10 @@ PAPER_CONFIG = {
               "fold_distance": 1.5, "fold_margin": 0.02, "multistart": False},
     "exact": {"margin": 0.003, "margin_room": 0.3, "margin_max": 0.03, "slab_margin": 0.1,
               "funnel_gain": 100.0, "fold_distance": 1.5, "fold_margin": 0.06, "unfold_gap": 0.1,
-              "hold_impassable": True, "hold_gap": 0.1, "multistart": False, "guess_speed": 1.0},
+              "hold_impassable": True, "hold_gap": 0.1, "multistart": False, "guess_speed": 1.0,
+              "axis_approach": True, "noise_margin": 1.0, "noise_room": 0.3,
+              "filter": {"gain_position": 0.2, "gain_velocity": 0.5, "gain_attitude": 0.5,
+                         "gain_arms": 0.5, "jump": 0.3}},
     "solver_options": {
         "ipopt": {"max_iter": 100, "tol": 1e-4, "acceptable_tol": 1e-2, "acceptable_iter": 3,
                   "mu_init": 1e-2, "mu_strategy": "adaptive", "linear_solver": "mumps",

@@ -20,7 +20,7 @@ from morph_gym.layout import A_ARMS, INFO, STATE
 EPISODE_DIGESTS = {
     "MorphEntrance-v0": "70e0b3fc774bb5c622f9d350e60b6630b291e44e70db1188caa4cd4be700168b",
     "MorphEntranceSequence-v0": "fdf819775cb90e83b4e040d0544a3053057163b3176bb3acbad2603e6e50fa66",
-    "MorphEntranceTight-v0": "d4703cab84731497a14a9e8038b26c78ea4c50c84a8cb334f51bb33b2591e6c5",
+    "MorphEntranceTight-v0": "b92e5b409c28581908fb58e6a558337353a7b8cfdeca90d66bb751165a0e8a3b",
 }
 
 TIER_IDS = sorted(morph_gym.TIERS.values())
@@ -77,7 +77,7 @@ def test_tiers_draw_what_they_promise():
         ratios += [e.clearance_ratio(v) for e in sc.entrances if e.passable(v)]
         speeds.append(sc.start.velocity[0])
     assert ratios and min(ratios) >= 1.03 - 1e-9 and max(ratios) <= 1.35 + 1e-9
-    assert min(speeds) >= 0.0 and max(speeds) <= 1.0 and np.std(speeds) > 0.1
+    assert min(speeds) >= 0.0 and max(speeds) <= 0.5 and np.std(speeds) > 0.05
     noisy = gym.make("MorphEntranceNoisy-v0")
     a, _ = noisy.reset(seed=0)
     b, _ = gym.make("MorphEntrance-v0").reset(seed=0)

@@ -47,6 +47,18 @@ exact:
   multistart: false          # also try a folded, centred guess through a passable opening when
                              #    the plan stops in front of it (the parking local minimum)
   guess_speed: 1.0           # m/s along that guess
+  axis_approach: true        # within centre_radius of a passable opening still ahead, the
+                             #   reference's y and z are the opening's (not the goal's: their pull
+                             #   against the centre term makes a hover in front a local minimum)
+  # Under the env's declared observation noise (noise.observation_std = s; nothing changes at
+  # s = 0): the margins grow by noise_margin * s on every axis of the opening (at most noise_room
+  # of the room on that axis), and the expert acts on a filtered observation
+  # (morph_gym.nmpc.estimator: its own last command, the entrance's constants averaged, offsets
+  # and the vehicle state predicted by the model and corrected by these shares of the
+  # innovation; a jump over `jump` m is a new goal or entrance).
+  noise_margin: 1.0
+  noise_room: 0.3
+  filter: {gain_position: 0.2, gain_velocity: 0.5, gain_attitude: 0.5, gain_arms: 0.5, jump: 0.3}
 
 solver_options:              # one section per backend; each key is read by that backend
   ipopt: {max_iter: 100, tol: 1.0e-4, acceptable_tol: 1.0e-2, acceptable_iter: 3, mu_init: 1.0e-2,

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any, Literal, Mapping
 
 from morph_gym.config import deep_merge, load_layered, packaged_config, resolve_config_file
+from morph_gym.nmpc.estimator import ObservationFilter
 
 __all__ = ["NMPCConfig", "load_nmpc_config", "nmpc_config_path", "backend_options", "check_pair",
            "FORMULATIONS", "SOLVERS", "OPTION_TYPES", "UNSUPPORTED"]
@@ -179,6 +180,14 @@ class NMPCConfig:
         room = float(d["exact"]["margin_room"])
         if not 0.0 <= room < 1.0:
             raise ValueError(f"exact.margin_room: must be in [0, 1), got {room}")
+        noise_room = float(d["exact"]["noise_room"])
+        if not 0.0 <= noise_room < 1.0 - room:
+            raise ValueError(f"exact.noise_room: must be in [0, 1 - exact.margin_room), got "
+                             f"{noise_room}")
+        if not float(d["exact"]["noise_margin"]) >= 0.0:
+            raise ValueError(f"exact.noise_margin: must be >= 0, got "
+                             f"{d['exact']['noise_margin']}")
+        ObservationFilter(d["exact"]["filter"])         # raises naming exact.filter.<key>
         if not float(d["timeout"]) > 0:
             raise ValueError(f"timeout: must be positive, got {d['timeout']}")
         return cls(formulation=d["formulation"], solver=d["solver"], horizon=int(n), ts=ts,

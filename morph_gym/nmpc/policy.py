@@ -26,6 +26,7 @@ from morph_gym.core import action_to_command, command_to_action
 from morph_gym.entrances import CYLINDER, RECTANGLE, opening_passable, opening_room
 from morph_gym.layout import O_THICK, OBS, OBS_DIM
 from morph_gym.nmpc.config import NMPCConfig, load_nmpc_config
+from morph_gym.nmpc.estimator import ObservationFilter
 from morph_gym.nmpc.model import (NMPC_INPUT, NMPC_PARAMS, NMPC_STATE, NO_ENTRANCE, NPS, NX,
                                   PS_A, PS_ARM, PS_B, PS_CENTRE, PS_CYL, PS_HT, PS_QC, R_ARMS,
                                   R_PITCH, R_ROLL, U_ARMS, U_PITCH, U_ROLL, U_THRUST, X_CMD, X_POS,
@@ -109,8 +110,15 @@ def obs_to_problem(obs: np.ndarray, env_cfg: EnvConfig, cfg: NMPCConfig
             # are what clips a rim): a wide hole is crossed with centimetres to spare, the
             # narrowest with the geometric minimum. Not in z: a rectangle's height must leave
             # the body room to pitch while it is in the wall.
-            extra = min(float(sec["margin_max"]), float(sec["margin_room"]) * opening_room(*shape))
-            ps[PS_A] -= extra
+            room = opening_room(*shape)
+            extra = min(float(sec["margin_max"]), float(sec["margin_room"]) * room)
+            # under declared observation noise the plan must not ride the rim: a margin that
+            # grows with the noise, on every axis, capped by a share of the room on that axis
+            noise = float(sec["noise_margin"]) * env_cfg.noise.observation_std
+            share = float(sec["noise_room"])
+            ps[PS_A] -= extra + min(noise, share * room)
+            if not cylinder:
+                ps[PS_B] -= min(noise, share * (ps[PS_B] - max(shape[4], shape[5])))
         # the fold is kept until the centre is past the back face (paper); the exact expert keeps
         # it until the rear arm tips are `unfold_gap` behind it, so that it does not unfold along
         # the rim with millimetres to spare (what a learner imitating it cannot reproduce)
@@ -120,6 +128,13 @@ def obs_to_problem(obs: np.ndarray, env_cfg: EnvConfig, cfg: NMPCConfig
         ahead = ent[0]                   # along x, the flight direction
         if passable and (dist <= float(sec["fold_distance"]) or ahead <= 0) and ahead > -behind:
             ps[PS_ARM] = fold_angle(ps[PS_A], env_cfg, float(sec["fold_margin"]))
+        if passable and cfg.formulation == "exact" and sec["axis_approach"] and ahead > 0 \
+                and ps[PS_QC] > 0:
+            # near a passable opening still ahead, the goal's lateral and vertical pull would
+            # balance the centre term off the opening's axis: a hover in front of the wall is
+            # then a local minimum (the vehicle parks). The reference's y and z are the opening's
+            # until its centre is reached; the goal's x stays and draws the vehicle through.
+            ps[NMPC_PARAMS["goal"]][1:] = ent[1:]
         if cfg.formulation == "exact":
             if not passable and cfg.exact["hold_impassable"]:
                 # the vehicle cannot fit: aim at a hold point in front of the wall (in X)
@@ -170,6 +185,10 @@ class NMPCPolicy:
         self.N = self.cfg.horizon
         sec = self.cfg.exact if self.cfg.formulation == "exact" else self.cfg.paper
         self.multistart = bool(sec["multistart"])
+        # under declared observation noise the exact expert acts on a filtered observation
+        self.obs_std = self.env_cfg.noise.observation_std
+        self.filter = (ObservationFilter(sec["filter"])
+                       if self.obs_std > 0.0 and self.cfg.formulation == "exact" else None)
         self.reset()
         if new:
             self._warm_up()
@@ -217,6 +236,8 @@ class NMPCPolicy:
         self._plan: SolveResult | None = None
         self._age = 0                 # steps since the plan was computed
         self._last_action: np.ndarray | None = None
+        if getattr(self, "filter", None) is not None:
+            self.filter.reset()
         if not hasattr(self, "_times"):
             self.reset_stats()
 
@@ -247,10 +268,12 @@ class NMPCPolicy:
     def _is_new_episode(self, obs: np.ndarray) -> bool:
         if self._plan is None or self._last_action is None:
             return False
-        if np.max(np.abs(obs[OBS["last_command"]] - self._last_action)) > 0.02:
+        # the thresholds widen by six declared noise stds (a false alarm drops the warm start)
+        wide = 6.0 * self.obs_std
+        if np.max(np.abs(obs[OBS["last_command"]] - self._last_action)) > 0.02 + wide:
             return True
         v_pred = self._plan.X[min(self._age, self.N), NMPC_STATE["velocity"]]
-        return bool(np.max(np.abs(obs[OBS["velocity"]] - v_pred)) > 0.5)
+        return bool(np.max(np.abs(obs[OBS["velocity"]] - v_pred)) > 0.5 + wide)
 
     def _guess(self, x0: np.ndarray):
         """Shifted previous plan in the current frame, or a hover guess."""
@@ -383,6 +406,8 @@ class NMPCPolicy:
         elif self._is_new_episode(obs):
             self.reset()
         self._age += 1
+        if self.filter is not None:
+            obs = self.filter.update(obs)
         x0, ps = obs_to_problem(obs, self.env_cfg, self.cfg)
         try:
             guesses = [self._guess(x0)]
@@ -427,4 +452,9 @@ class NMPCPolicy:
         action = np.clip(command_to_action(np.clip(u, self.ocp.u_lb, self.ocp.u_ub),
                                            self.env_cfg), -1.0, 1.0).astype(np.float32)
         self._last_action = action.astype(float)
+        if self.filter is not None:
+            x1 = np.asarray(self.ocp.F(x0, action_to_command(action, self.env_cfg))).ravel()
+            self.filter.predict(self._last_action, x1[NMPC_STATE["position"]],
+                                x1[NMPC_STATE["velocity"]], x1[NMPC_STATE["attitude"]],
+                                x1[NMPC_STATE["arms"]])
         return action, None
