@@ -764,6 +764,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--policy", "--expert", dest="policy", choices=["nmpc", "scripted"],
                     default="nmpc", help="the expert that labels every state")
     ap.add_argument("--env-id", default="MorphEntrance-v0")
+    ap.add_argument("--expert-options", type=json.loads, default=None, metavar="JSON",
+                    help="NMPC config overrides for the labelling expert, e.g. "
+                         "'{\"new_episode_on_command\": false}'")
     ap.add_argument("--noise", type=float, default=0.0,
                     help="std of Gaussian noise added to the executed action (DART); "
                          "infos['expert_action'] stays the expert's label")
@@ -787,6 +790,8 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--dataset-id: {args.dataset_id} already exists at {_exists(args.dataset_id)}")
     if args.episodes < 1 or args.seed < 0:
         ap.error("--episodes must be >= 1 and --seed >= 0")
+    if args.ray and args.expert_options:
+        ap.error("--expert-options: not with --ray")
     if args.ray and args.noise > 0:
         ap.error("--ray: DART noise (--noise) is one random stream over the whole run; record "
                  "it in one process")
@@ -800,7 +805,10 @@ def main(argv: list[str] | None = None) -> int:
                                             args.behaviour, args.snapshots, args.tasks)
         ds = create_dataset(args.dataset_id, buffers, env, meta, data_format=args.data_format)
     else:
-        expert = make_expert(args.policy, env)
+        try:
+            expert = make_expert(args.policy, env, **(args.expert_options or {}))
+        except (TypeError, ValueError) as e:
+            ap.error(f"--expert-options: {e}")
         ds = generate_dataset(expert, args.episodes, args.seed, args.dataset_id, env=env,
                               noise=args.noise, behaviour=behaviour, snapshots=args.snapshots,
                               data_format=args.data_format)

@@ -32,7 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 # mu_strategy, linear_solver and the warm-start pushes of IPOPT, PANOC's dual_tolerance, RTI's
 # qp_warm_start), with the same values; initial_penalty was the string "1.0e4". RTI's u0_tol and
 # iter_budget (when a cold start stops iterating) are the keys added since, and the exact
-# section's axis_approach, noise_margin, noise_room and filter.
+# section's axis_approach, noise_margin, noise_room and filter, and new_episode_on_command.
 PAPER_CONFIG = {
     "formulation": "paper", "solver": "fatrop", "horizon": 40, "ts": 0.05,
     "weights": {"state": [5, 5, 9, 9, 9, 9, 1, 1],
@@ -44,7 +44,7 @@ PAPER_CONFIG = {
     "exact": {"margin": 0.003, "margin_room": 0.3, "margin_max": 0.03, "slab_margin": 0.1,
               "funnel_gain": 100.0, "fold_distance": 1.5, "fold_margin": 0.06, "unfold_gap": 0.1,
               "hold_impassable": True, "hold_gap": 0.1, "multistart": False, "guess_speed": 1.0,
-              "axis_approach": True, "noise_margin": 1.0, "noise_room": 0.3,
+              "axis_approach": True, "noise_margin": 2.0, "noise_room": 0.3,
               "filter": {"gain_position": 0.2, "gain_velocity": 0.5, "gain_attitude": 0.5,
                          "gain_arms": 0.5, "jump": 0.3}},
     "solver_options": {
@@ -60,7 +60,7 @@ PAPER_CONFIG = {
                 "tol": 1e-3, "iter_max": 50, "mu0": 100.0, "qp_warm_start": 0, "screen": 0.5,
                 "regularization": 1e-6, "soft": 100.0, "soft2": 100.0}},
     "timeout": 1.0, "warm_start": True, "warm_start_duals": True, "codegen": True,
-    "accept_feasible": True, "feasibility_tol": 1e-6,
+    "accept_feasible": True, "feasibility_tol": 1e-6, "new_episode_on_command": True,
 }
 
 

@@ -126,3 +126,15 @@ def test_noisy_episodes_that_used_to_collide_pass(seed):
                                                             "tau_spread": 0.3}})
     r = rollout(env, NMPCPolicy(env, verbose=False), seed)
     assert r.success and not r.collision
+
+
+def test_a_labeller_keeps_its_warm_start_when_another_policy_acts():
+    env = gym.make("MorphEntrance-v0")
+    for keep in (False, True):
+        pol = NMPCPolicy(env, verbose=False, new_episode_on_command=not keep)
+        obs, _ = env.reset(seed=3)
+        pol.reset()
+        for _ in range(3):
+            a, _ = pol.predict(obs)
+            obs, *_ = env.step(np.clip(a + 0.2, -1, 1))      # not the expert's action
+        assert pol._is_new_episode(obs) is (not keep)

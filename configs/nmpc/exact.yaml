@@ -56,7 +56,7 @@ exact:
   # (morph_gym.nmpc.estimator: its own last command, the entrance's constants averaged, offsets
   # and the vehicle state predicted by the model and corrected by these shares of the
   # innovation; a jump over `jump` m is a new goal or entrance).
-  noise_margin: 1.0
+  noise_margin: 2.0
   noise_room: 0.3
   filter: {gain_position: 0.2, gain_velocity: 0.5, gain_attitude: 0.5, gain_arms: 0.5, jump: 0.3}
 
@@ -86,4 +86,8 @@ warm_start: true             # from the previous plan, shifted one step
 warm_start_duals: true       # also its multipliers (IPOPT: shifted per stage; PANOC: as they are)
 accept_feasible: true        # a non-converged multiple-shooting iterate that satisfies every
 feasibility_tol: 1.0e-6      #   constraint to this tolerance is used (safe, if not optimal)
+new_episode_on_command: true # an observed last command other than the one sent starts a new
+                             #   episode (plan and warm start dropped); false for a labeller whose
+                             #   states another policy flies (DART, DAgger): it keeps its warm
+                             #   start (a velocity jump still starts a new episode)
 codegen: true                # compile the problem's functions to C (cached on disk by content)

@@ -55,7 +55,7 @@ UNSUPPORTED: dict[tuple[str, str], str] = {
 _WHAT = "NMPC config"
 _KEYS = ("formulation", "solver", "horizon", "ts", "weights", "paper", "exact", "solver_options",
          "timeout", "warm_start", "warm_start_duals", "codegen", "accept_feasible",
-         "feasibility_tol")
+         "feasibility_tol", "new_episode_on_command")
 
 
 def nmpc_config_path(name: str = "exact") -> Path:
@@ -154,6 +154,7 @@ class NMPCConfig:
     codegen: bool
     accept_feasible: bool
     feasibility_tol: float
+    new_episode_on_command: bool
     source: str = field(default="", compare=False)
 
     @classmethod
@@ -197,6 +198,7 @@ class NMPCConfig:
                    warm_start_duals=bool(d["warm_start_duals"]),
                    accept_feasible=bool(d["accept_feasible"]),
                    feasibility_tol=float(d["feasibility_tol"]),
+                   new_episode_on_command=bool(d["new_episode_on_command"]),
                    codegen=bool(d["codegen"]), source=source)
 
     def to_dict(self) -> dict[str, Any]:
@@ -206,7 +208,8 @@ class NMPCConfig:
                 "solver_options": copy.deepcopy(self.solver_options), "timeout": self.timeout,
                 "warm_start": self.warm_start, "warm_start_duals": self.warm_start_duals,
                 "codegen": self.codegen, "accept_feasible": self.accept_feasible,
-                "feasibility_tol": self.feasibility_tol}
+                "feasibility_tol": self.feasibility_tol,
+                "new_episode_on_command": self.new_episode_on_command}
 
     def replace(self, **overrides: Any) -> "NMPCConfig":
         """A copy with (nested, strictly merged) overrides, e.g. ``cfg.replace(solver="ipopt")``;

@@ -7,7 +7,8 @@ to step, its own previous command (which it knows exactly) arrives perturbed, an
 previous command looks like a new episode (the warm start is dropped and the next solve starts
 cold). :class:`ObservationFilter` removes what the controller can know better than the sensor:
 
-* ``last_command`` is the action the controller itself sent;
+* ``last_command`` is the action the controller itself sent (unless the observed one differs by
+  more than ``command_tol``: another policy acted, as when the expert labels a learner's states);
 * the entrance's type, size and thickness are constant while the same entrance is ahead: their
   running mean since it came into view;
 * the goal and entrance offsets move by the vehicle's own displacement, which the prediction
@@ -79,8 +80,10 @@ class ObservationFilter:
         p[OBS["last_command"]] = action
         self._pred = p
 
-    def update(self, obs: np.ndarray) -> np.ndarray:
-        """The estimate after observing ``obs`` (a new array of shape ``(OBS_DIM,)``)."""
+    def update(self, obs: np.ndarray, command_tol: float = np.inf) -> np.ndarray:
+        """The estimate after observing ``obs`` (a new array of shape ``(OBS_DIM,)``); an
+        observed last command further than ``command_tol`` from the one predicted is taken as
+        observed."""
         o = np.asarray(obs, dtype=float)
         if o.shape != (OBS_DIM,):
             raise ValueError(f"obs: expected shape ({OBS_DIM},), got {o.shape}")
@@ -106,7 +109,9 @@ class ObservationFilter:
         for name, key in (("velocity", "gain_velocity"), ("attitude", "gain_attitude"),
                           ("arms", "gain_arms")):
             e[OBS[name]] = p[OBS[name]] + g[key] * (o[OBS[name]] - p[OBS[name]])
-        e[OBS["last_command"]] = p[OBS["last_command"]]
+        cmd = OBS["last_command"]
+        if np.max(np.abs(o[cmd] - p[cmd])) <= command_tol:
+            e[cmd] = p[cmd]
         self._est, self._pred = e, None
         return e.copy()
 

@@ -270,7 +270,8 @@ class NMPCPolicy:
             return False
         # the thresholds widen by six declared noise stds (a false alarm drops the warm start)
         wide = 6.0 * self.obs_std
-        if np.max(np.abs(obs[OBS["last_command"]] - self._last_action)) > 0.02 + wide:
+        if self.cfg.new_episode_on_command and \
+                np.max(np.abs(obs[OBS["last_command"]] - self._last_action)) > 0.02 + wide:
             return True
         v_pred = self._plan.X[min(self._age, self.N), NMPC_STATE["velocity"]]
         return bool(np.max(np.abs(obs[OBS["velocity"]] - v_pred)) > 0.5 + wide)
@@ -407,7 +408,7 @@ class NMPCPolicy:
             self.reset()
         self._age += 1
         if self.filter is not None:
-            obs = self.filter.update(obs)
+            obs = self.filter.update(obs, command_tol=0.02 + 6.0 * self.obs_std)
         x0, ps = obs_to_problem(obs, self.env_cfg, self.cfg)
         try:
             guesses = [self._guess(x0)]
