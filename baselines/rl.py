@@ -2,7 +2,7 @@
 
 - :class:`MorphSB3VecEnv` adapts :class:`morph_gym.vector_env.MorphEntranceVectorEnv` (same-step
   autoreset) to SB3's ``VecEnv``: ``terminal_observation``, ``TimeLimit.truncated`` and
-  ``is_success`` in each env's info, so ``VecMonitor``, ``VecNormalize`` and ``EvalCallback``
+  ``is_success`` in each env's info, so ``VecMonitor``, ``VecNormalize`` and SB3's callbacks
   work unchanged.
 - :func:`train` reads a training config (``configs/train/{ppo,sac,td3}.yaml``), trains with a
   progress bar, a difficulty curriculum and periodic evaluation (success rate logged), writes
@@ -25,18 +25,21 @@ import torch
 import yaml
 from gymnasium.vector import AutoresetMode
 from stable_baselines3 import PPO, SAC, TD3
-from stable_baselines3.common.callbacks import (BaseCallback, CallbackList, CheckpointCallback,
-                                                EvalCallback)
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.noise import NormalActionNoise
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 import morph_gym  # noqa: F401
+from morph_gym.evaluate import summarize
 from morph_gym.layout import ACTION_DIM, OBS_DIM
+from morph_gym.rollout import rollout_batch
 from morph_gym.system import machine_description
 from morph_gym.vector_env import MorphEntranceVectorEnv
 
-__all__ = ["MorphSB3VecEnv", "CurriculumCallback", "train", "load", "ALGOS", "make_train_env",
+__all__ = ["MorphSB3VecEnv", "CurriculumCallback", "ValidationCallback", "StudentFeatures", "StudentRegularizer", "student_policy_kwargs",
+           "load_student_weights", "train", "load", "ALGOS", "make_train_env",
            "load_start_states"]
 
 ALGOS = {"ppo": PPO, "sac": SAC, "td3": TD3}
@@ -67,15 +70,14 @@ class MorphSB3VecEnv(VecEnv):
         obs, rew, term, trunc, info = self.venv.step(self._actions)
         done = term | trunc
         src = info.get("final_info", info)
-        success = src["is_success"]
-        infos: list[dict[str, Any]] = []
-        for i in range(self.num_envs):
-            d: dict[str, Any] = {"is_success": bool(success[i])}
-            if done[i]:
-                d["terminal_observation"] = info["final_obs"][i]
-                d["TimeLimit.truncated"] = bool(trunc[i])
-                d["collision"] = bool(src["collision"][i])
-            infos.append(d)
+        # one small dict per env (SB3 needs a list); the done ones get the episode's end
+        infos: list[dict[str, Any]] = [{"is_success": s} for s in src["is_success"].tolist()]
+        if done.any():
+            final_obs, coll = info["final_obs"], src["collision"]
+            for i in np.flatnonzero(done).tolist():
+                infos[i].update({"terminal_observation": final_obs[i],
+                                 "TimeLimit.truncated": bool(trunc[i]),
+                                 "collision": bool(coll[i])})
         return obs, rew.astype(np.float32), done, infos
 
     def close(self) -> None:
@@ -122,6 +124,188 @@ class CurriculumCallback(BaseCallback):
             self.training_env.env_method("set_difficulty", d)
             self._last = d
             self.logger.record("curriculum/difficulty", d)
+        return True
+
+
+class ValidationCallback(BaseCallback):
+    """Every ``freq`` env-steps (and at the start and the end of training): the deterministic
+    policy on the validation episodes ``seed .. seed + episodes - 1``, flown together in the
+    native vector env (:func:`morph_gym.rollout.rollout_batch`, the evaluation's outcome
+    definitions). Logs ``eval/success_passable``, ``eval/safe_stop``, ``eval/collision``,
+    ``eval/success`` (all episodes) and ``eval/wall_s`` into ``progress.csv``, and saves the model
+    with its ``VecNormalize`` statistics to ``best_dir`` whenever ``eval/success`` beats every
+    earlier evaluation: the published checkpoint is chosen on these seeds only."""
+
+    def __init__(self, freq: int, episodes: int, seed: int, env_kwargs: dict[str, Any],
+                 best_dir: Path):
+        super().__init__()
+        from gymnasium.vector import AutoresetMode
+
+        self.freq, self.seeds = int(freq), list(range(int(seed), int(seed) + int(episodes)))
+        self.venv = MorphEntranceVectorEnv(len(self.seeds), autoreset_mode=AutoresetMode.SAME_STEP,
+                                           **env_kwargs)
+        self.best_dir = Path(best_dir)
+        self.best = -1.0
+        self._next = 0
+        self._t0 = time.time()
+
+    def _on_training_start(self) -> None:
+        self._t0 = time.time()
+        self._next = self.num_timesteps
+
+    def _evaluate(self) -> None:
+        policy = SB3Policy(self.model, self.model.get_vec_normalize_env())
+        s = summarize(rollout_batch(self.venv, policy, self.seeds))
+        success = (s["success_rate_passable"] * s["passable_episodes"]
+                   + s["success_rate_impassable"] * s["impassable_episodes"]) / s["episodes"]
+        for key, value in (("success_passable", s["success_rate_passable"]),
+                           ("safe_stop", s["success_rate_impassable"]),
+                           ("collision", s["collision_rate"]), ("success", success),
+                           ("wall_s", time.time() - self._t0)):
+            self.logger.record(f"eval/{key}", float(value))
+        self.logger.record("eval/timesteps", self.num_timesteps)
+        if success > self.best:
+            self.best = success
+            self.best_dir.mkdir(parents=True, exist_ok=True)
+            self.model.save(self.best_dir / "model.zip")
+            venv = self.model.get_vec_normalize_env()
+            if venv is not None:
+                venv.save(str(self.best_dir / "vecnormalize.pkl"))
+            (self.best_dir / "validation.json").write_text(json.dumps(
+                {"timesteps": self.num_timesteps, "seeds": [self.seeds[0], self.seeds[-1]],
+                 **{k: v for k, v in s.items() if not k.startswith("compute")}}, indent=2))
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self._next:
+            self._evaluate()
+            self._next = self.num_timesteps + self.freq
+        return True
+
+    def _on_training_end(self) -> None:
+        self._evaluate()
+        self.logger.dump(self.num_timesteps)
+        self.venv.close()
+
+
+class StudentFeatures(BaseFeaturesExtractor):
+    """A BC/DAgger student's input standardisation as a fixed (untrained) layer: ``clip(obs *
+    scale - shift, -clip, clip)``, so a PPO actor can start as the student's network exactly."""
+
+    def __init__(self, observation_space: gym.spaces.Box, scale: list[float],
+                 shift: list[float], clip: float | None = None):
+        super().__init__(observation_space, features_dim=int(np.prod(observation_space.shape)))
+        self.register_buffer("scale", torch.tensor(scale, dtype=torch.float32))
+        self.register_buffer("shift", torch.tensor(shift, dtype=torch.float32))
+        self.clip = None if clip is None else float(clip)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        h = obs * self.scale - self.shift
+        return h if self.clip is None else torch.clamp(h, -self.clip, self.clip)
+
+
+def student_policy_kwargs(student: str | Path, log_std_init: float,
+                          critic: list[int] | None = None) -> tuple[dict[str, Any], Any]:
+    """PPO ``policy_kwargs`` whose actor has the shape of the student checkpoint ``student``
+    (a ``morph-gym train dagger`` output), and that student's loaded policy; the weights are
+    copied in by :func:`load_student_weights` once the model exists."""
+    from morph_gym_baselines.imitation import load as load_student
+
+    pol = load_student("dagger", student)
+    if pol.members:
+        raise ValueError(f"init.student: {student} is an ensemble; PPO starts from one network")
+    hidden = [int(w.shape[-1]) for w in pol._w[:-1]]
+    act = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "elu": torch.nn.ELU}[pol.model.activation]
+    kwargs = {"net_arch": {"pi": hidden, "vf": list(critic or hidden)}, "activation_fn": act,
+              "log_std_init": float(log_std_init), "ortho_init": False,
+              "features_extractor_class": StudentFeatures,
+              "features_extractor_kwargs": {"scale": pol._scale.tolist(),
+                                            "shift": pol._shift.tolist(),
+                                            "clip": pol._clip}}
+    return kwargs, pol
+
+
+def load_student_weights(model: PPO, student: Any) -> None:
+    """Copy the student's layers (input standardisation in the features extractor, action
+    de-standardisation folded into the last layer) into ``model``'s actor; then the PPO mean
+    action equals the student's action before clipping (checked on random observations)."""
+    pi = [m for m in model.policy.mlp_extractor.policy_net if isinstance(m, torch.nn.Linear)]
+    layers = pi + [model.policy.action_net]
+    if len(layers) != len(student._w):
+        raise ValueError("init.student: layer count differs from the PPO actor")
+    with torch.no_grad():
+        for lin, w, b in zip(layers, student._w, student._b):
+            lin.weight.copy_(torch.from_numpy(np.ascontiguousarray(w[0].T)))
+            lin.bias.copy_(torch.from_numpy(np.ascontiguousarray(b[0, 0])))
+    obs = np.random.default_rng(0).uniform(-1, 1, (64, OBS_DIM)).astype(np.float32)
+    with torch.no_grad():
+        mean = model.policy.get_distribution(torch.from_numpy(obs)).distribution.mean.numpy()
+    ref, _ = student.predict(obs)
+    if not np.allclose(np.clip(mean, -1, 1), ref, atol=1e-4):
+        raise RuntimeError("init.student: the PPO actor does not reproduce the student")
+
+
+class StudentRegularizer(BaseCallback):
+    """RL from a student: for the first ``critic_warmup`` env-steps only the critic (and not
+    the actor or its log-std) learns, so the first policy updates see a fitted value function;
+    until ``bc_until`` (a share of the run) each update is followed by ``bc_steps`` gradient steps
+    on ``bc_coef * |mean action - student action|^2`` over the update's observations, the weight
+    falling linearly to zero (a behaviour-cloning term toward the student at first)."""
+
+    def __init__(self, critic_warmup: int, bc_coef: float, bc_until: float, bc_steps: int = 4,
+                 batch_size: int = 8192, lr: float = 1e-4):
+        super().__init__()
+        self.critic_warmup, self.bc_coef, self.bc_until = int(critic_warmup), float(bc_coef), \
+            float(bc_until)
+        self.bc_steps, self.batch_size, self.lr = int(bc_steps), int(batch_size), float(lr)
+        self._teacher: Any = None
+        self._frozen = False
+
+    def _actor_params(self) -> list[torch.nn.Parameter]:
+        p = self.model.policy
+        return [*p.mlp_extractor.policy_net.parameters(), *p.action_net.parameters(), p.log_std]
+
+    def _mean(self, policy: Any, obs: torch.Tensor) -> torch.Tensor:
+        latent = policy.mlp_extractor.forward_actor(policy.extract_features(obs))
+        return policy.action_net(latent)
+
+    def _on_training_start(self) -> None:
+        import copy
+
+        self._teacher = copy.deepcopy(self.model.policy).eval()
+        for q in self._teacher.parameters():
+            q.requires_grad_(False)
+        self._opt = torch.optim.Adam([*self.model.policy.mlp_extractor.policy_net.parameters(),
+                                      *self.model.policy.action_net.parameters()], lr=self.lr)
+        self._set_frozen(self.critic_warmup > 0)
+
+    def _set_frozen(self, frozen: bool) -> None:
+        for q in self._actor_params():
+            q.requires_grad_(not frozen)
+        self._frozen = frozen
+
+    def _on_rollout_end(self) -> None:
+        if self._frozen and self.num_timesteps >= self.critic_warmup:
+            self._set_frozen(False)
+        self.logger.record("student/actor_frozen", float(self._frozen))
+        total = self.model._total_timesteps
+        weight = self.bc_coef * max(0.0, 1.0 - self.num_timesteps / max(1.0, self.bc_until * total))
+        self.logger.record("student/bc_coef", weight)
+        if weight <= 0.0 or self._frozen:
+            return
+        obs = self.model.rollout_buffer.observations.reshape(-1, OBS_DIM)
+        rng = np.random.default_rng(self.num_timesteps)
+        for _ in range(self.bc_steps):
+            idx = rng.integers(len(obs), size=min(self.batch_size, len(obs)))
+            x = torch.as_tensor(obs[idx], dtype=torch.float32)
+            with torch.no_grad():
+                target = self._teacher.get_distribution(x).distribution.mean
+            loss = weight * ((self._mean(self.model.policy, x) - target) ** 2).mean()
+            self._opt.zero_grad()
+            loss.backward()
+            self._opt.step()
+        self.logger.record("student/bc_loss", float(loss.detach()))
+
+    def _on_step(self) -> bool:
         return True
 
 
@@ -182,7 +366,7 @@ def train(algo: str, config: dict[str, Any], out_dir: Path, seed: int,
     cfg = dict(config)
     known = {"algo", "n_envs", "total_timesteps", "policy", "policy_kwargs", "hyperparams",
              "normalize", "curriculum", "eval", "env", "action_noise", "torch_threads",
-             "start_states"}
+             "start_states", "init"}
     unknown = sorted(set(cfg) - known)
     if unknown:
         raise ValueError(f"{unknown[0]}: unknown key in the {algo} config (expected {sorted(known)})")
@@ -199,41 +383,62 @@ def train(algo: str, config: dict[str, Any], out_dir: Path, seed: int,
     normalize = cfg.get("normalize")
     venv = make_train_env(n_envs, seed, env_kwargs, normalize, cfg.get("start_states"))
     eval_cfg = dict(cfg.get("eval") or {})
+    unknown = sorted(set(eval_cfg) - {"freq", "episodes", "seed", "difficulty"})
+    if unknown:
+        raise ValueError(f"eval.{unknown[0]}: unknown key (expected freq, episodes, seed, "
+                         "difficulty)")
     # evaluation always runs at the configured evaluation difficulty (full by default)
     eval_kwargs = dict(env_kwargs)
     eval_kwargs["overrides"] = {**(env_kwargs.get("overrides") or {})}
     eval_kwargs["overrides"]["randomization"] = {
         **(eval_kwargs["overrides"].get("randomization") or {}),
         "difficulty": float(eval_cfg.get("difficulty", 1.0))}
-    eval_env: VecEnv = VecMonitor(MorphSB3VecEnv(1, seed=int(eval_cfg.get("seed", 5_000)),
-                                                 **eval_kwargs))
-    if normalize:
-        # same wrapper chain as training so that EvalCallback can sync the statistics
-        eval_env = VecNormalize(eval_env, training=False, norm_reward=False,
-                                norm_obs=normalize.get("norm_obs", True))
 
     hyper = dict(cfg.get("hyperparams") or {})
     noise = cfg.get("action_noise")
     if noise:
         hyper["action_noise"] = NormalActionNoise(np.zeros(7), float(noise) * np.ones(7))
+    init = dict(cfg.get("init") or {})
+    policy_kwargs, student = cfg.get("policy_kwargs"), None
+    if init:
+        known_init = {"student", "log_std_init", "critic", "critic_warmup", "bc_coef", "bc_until",
+                      "bc_steps"}
+        bad = sorted(set(init) - known_init) or (["student"] if "student" not in init else [])
+        if bad:
+            raise ValueError(f"init.{bad[0]}: unknown or missing key (expected "
+                             f"{sorted(known_init)}, student required)")
+        if algo != "ppo":
+            raise ValueError("init: starting from a student is implemented for ppo only")
+        if normalize and normalize.get("norm_obs", True):
+            raise ValueError("normalize.norm_obs: must be false with init.student (the actor "
+                             "keeps the student's fixed input standardisation)")
+        if policy_kwargs:
+            raise ValueError("policy_kwargs: the network comes from init.student; remove it")
+        policy_kwargs, student = student_policy_kwargs(
+            init["student"], float(init.get("log_std_init", -1.5)), init.get("critic"))
     model = ALGOS[algo](cfg.get("policy", "MlpPolicy"), venv, seed=seed, verbose=0,
-                        policy_kwargs=cfg.get("policy_kwargs"), device="cpu", **hyper)
+                        policy_kwargs=policy_kwargs, device="cpu", **hyper)
+    if student is not None:
+        load_student_weights(model, student)
     model.set_logger(configure(str(out_dir), ["csv"]))
 
     # periodic snapshots (with normalisation statistics) so an interrupted run keeps a model
     callbacks: list[BaseCallback] = [CheckpointCallback(
         save_freq=max(1, total // 10 // n_envs), save_path=str(out_dir / "snapshots"),
         name_prefix="model", save_vecnormalize=True)]
+    if init:
+        callbacks.append(StudentRegularizer(
+            int(float(init.get("critic_warmup", 0))), float(init.get("bc_coef", 0.0)),
+            float(init.get("bc_until", 0.0)), int(init.get("bc_steps", 4)),
+            int(hyper.get("batch_size", 8192))))
     cur = cfg.get("curriculum")
     if cur:
         callbacks.append(CurriculumCallback(float(cur["start"]), float(cur["end"]),
                                             float(cur["fraction"]), total))
     if eval_cfg.get("freq", 0):
-        callbacks.append(EvalCallback(
-            eval_env, callback_on_new_best=_SaveNormalization(out_dir / "best"),
-            n_eval_episodes=int(eval_cfg.get("episodes", 20)),
-            eval_freq=max(1, int(eval_cfg["freq"]) // n_envs), log_path=str(out_dir),
-            best_model_save_path=str(out_dir / "best"), deterministic=True, verbose=0))
+        callbacks.append(ValidationCallback(
+            int(eval_cfg["freq"]), int(eval_cfg.get("episodes", 200)),
+            int(eval_cfg.get("seed", 5_000)), eval_kwargs, out_dir / "best"))
     (out_dir / "config.yaml").write_text(yaml.safe_dump({"algo": algo, "seed": seed, **cfg},
                                                         sort_keys=False))
     t0 = time.time()
@@ -248,21 +453,6 @@ def train(algo: str, config: dict[str, Any], out_dir: Path, seed: int,
         "seconds": elapsed, "machine": machine_description()}, indent=2))
     venv.close()
     return path
-
-
-class _SaveNormalization(BaseCallback):
-    """Save the VecNormalize statistics next to each new best model (EvalCallback's best/)."""
-
-    def __init__(self, path: Path):
-        super().__init__()
-        self.path = Path(path)
-
-    def _on_step(self) -> bool:
-        venv = self.model.get_vec_normalize_env()
-        if venv is not None:
-            self.path.mkdir(parents=True, exist_ok=True)
-            venv.save(str(self.path / "vecnormalize.pkl"))
-        return True
 
 
 class SB3Policy:

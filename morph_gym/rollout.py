@@ -5,6 +5,8 @@ over an episode. Failure is ``info["failed"]`` at any step (wall contact, ground
 leaving the flight box; :mod:`morph_gym.core` derives it); success is ``info["is_success"]`` at
 the last step of an episode without failure. Evaluation, datasets, DAgger, the paper runner and
 the demo all fly through here and differ only in what they record (``on_step``).
+``rollout_batch`` flies the same seeded episodes side by side in the native vector env (one
+batched ``predict`` per step), for evaluations inside a training loop.
 
 Imports nothing heavier than numpy and the env.
 """
@@ -19,7 +21,7 @@ from typing import Any, Callable, Iterable, Protocol
 import gymnasium as gym
 import numpy as np
 
-__all__ = ["Policy", "Step", "EpisodeResult", "TimingHistogram", "rollout"]
+__all__ = ["Policy", "Step", "EpisodeResult", "TimingHistogram", "rollout", "rollout_batch"]
 
 
 class Policy(Protocol):
@@ -177,3 +179,63 @@ def rollout(env: gym.Env, policy: Policy, seed: int | None, *,
         entrances_passed=int(info["entrances_passed"]),
         compute_ms_mean=total_ms / steps, compute_ms_max=max_ms,
         compute_ms_p95=hist.percentile(95), compute_hist=hist)
+
+
+def rollout_batch(venv: Any, policy: Policy, seeds: list[int]) -> list[EpisodeResult]:
+    """One episode per seed, all flown together in ``venv`` (a
+    :class:`morph_gym.vector_env.MorphEntranceVectorEnv` with ``len(seeds)`` envs, same-step
+    autoreset): episode ``i`` is the one ``rollout(env, policy, seeds[i])`` flies, with the same
+    outcome definitions; ``predict`` sees the whole batch, and its time is shared evenly."""
+    n = venv.num_envs
+    if len(seeds) != n:
+        raise ValueError(f"seeds: expected {n} seeds (one per env), got {len(seeds)}")
+    if venv.autoreset_mode != gym.vector.AutoresetMode.SAME_STEP:
+        raise ValueError("venv: rollout_batch needs autoreset_mode SAME_STEP")
+    obs, info = venv.reset(seed=list(seeds))
+    if hasattr(policy, "reset"):
+        policy.reset()
+    passable = [venv.sim.scenario(i).passable(venv.cfg.vehicle) for i in range(n)]
+    dt = venv.cfg.sim.dt
+    clear = np.asarray(info["clearance"], dtype=np.float64).copy()
+    failed = np.asarray(info["failed"], dtype=np.bool_).copy()
+    running = np.ones(n, dtype=np.bool_)
+    steps = np.zeros(n, dtype=np.int64)
+    change = np.zeros(n)
+    success = np.zeros(n, dtype=np.bool_)
+    passed = np.zeros(n, dtype=np.int64)
+    hist, total_ms, max_ms = TimingHistogram(), 0.0, 0.0
+    prev = None
+    while running.any():
+        t0 = time.perf_counter()
+        action, _ = policy.predict(obs, deterministic=True)
+        ms = (time.perf_counter() - t0) * 1e3 / n
+        hist.add(ms)
+        total_ms += ms
+        max_ms = max(max_ms, ms)
+        action = np.asarray(action, dtype=np.float32).reshape(n, -1)
+        if prev is not None:
+            change += np.where(running, np.mean(np.abs(action - prev), axis=1), 0.0)
+        prev = action
+        obs, _, term, trunc, info = venv.step(action)
+        done = (term | trunc) & running
+        last = info.get("final_info", info)
+        live = np.where(done, True, running)
+        src = {k: np.where(done, last[k], info[k]) for k in ("clearance", "failed")}
+        clear = np.where(live, np.minimum(clear, src["clearance"]), clear)
+        failed = failed | (live & src["failed"])
+        steps += running
+        success = np.where(done, last["is_success"], success)
+        passed = np.where(done, last["entrances_passed"], passed)
+        running &= ~done
+    steps_total = int(steps.max())
+    out = []
+    for i in range(n):
+        ok = bool(success[i]) and not bool(failed[i])
+        out.append(EpisodeResult(
+            seed=int(seeds[i]), passable=bool(passable[i]), success=ok,
+            collision=bool(failed[i]), clearance_min=float(clear[i]), steps=int(steps[i]),
+            time_to_goal=int(steps[i]) * dt if (ok and passable[i]) else None,
+            action_change=float(change[i] / (steps[i] - 1)) if steps[i] > 1 else 0.0,
+            entrances_passed=int(passed[i]), compute_ms_mean=total_ms / max(1, steps_total),
+            compute_ms_max=max_ms, compute_ms_p95=hist.percentile(95)))
+    return out

@@ -75,3 +75,33 @@ def test_merged_shards_equal_one_run(tmp_path):
     assert len(whole["episode_results"]) == 5 and "compute_ms" not in whole["episode_results"][0]
     with pytest.raises(ValueError, match="distinct"):                # repeated seeds
         merge_results([tmp_path / "a.json", tmp_path / "all.json"])
+
+
+def test_rollout_batch_flies_the_same_episodes_as_rollout():
+    """The batched evaluation inside training meets the same seeded episodes, with the same
+    outcomes, as one env per seed (the student policy passes, stops and collides on them)."""
+    import numpy as np
+    from gymnasium.vector import AutoresetMode
+
+    from morph_gym.rollout import rollout, rollout_batch
+    from morph_gym.vector_env import MorphEntranceVectorEnv
+    from morph_gym_baselines import load_policy
+
+    env = gym.make("MorphEntrance-v0")
+    policy = load_policy("dagger", "checkpoints/dagger", env)
+    seeds = list(range(9000, 9024))
+    single = [rollout(env, policy, s) for s in seeds]
+    venv = MorphEntranceVectorEnv(len(seeds), autoreset_mode=AutoresetMode.SAME_STEP)
+    batch = rollout_batch(venv, policy, seeds)
+    exact = ("seed", "passable", "success", "collision", "steps", "time_to_goal",
+             "entrances_passed")
+    assert [[getattr(r, k) for k in exact] for r in single] == \
+        [[getattr(r, k) for k in exact] for r in batch]
+    # a batched forward pass differs from a single one in the last float32 bits
+    assert np.allclose([r.clearance_min for r in single], [r.clearance_min for r in batch],
+                       atol=1e-5)
+    assert len({r.success for r in batch}) == 2 or all(r.success for r in batch)
+    with pytest.raises(ValueError, match="seeds"):
+        rollout_batch(venv, policy, seeds[:3])
+    with pytest.raises(ValueError, match="SAME_STEP"):
+        rollout_batch(MorphEntranceVectorEnv(2), policy, [0, 1])

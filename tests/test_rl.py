@@ -136,3 +136,60 @@ def test_bench_rl_measures_end_to_end(tmp_path):
     assert shipped["command"].startswith("morph-gym train ppo --config")
     row = bench_rl.bench_sb3_ppo(8, 256, batch_transitions=64)
     assert row["n_steps"] == 8 and row["steps_per_s"] > 0
+
+
+def test_validation_curve_and_best_checkpoint(tmp_path):
+    """The training run logs validation success, safe stops and collisions into progress.csv
+    and keeps the best model (with its statistics) chosen on the validation seeds."""
+    import csv
+    import json
+
+    cfg = load_training_config(ROOT / "configs/train/ppo.yaml")
+    cfg.update(total_timesteps=1024, n_envs=8, eval={"freq": 512, "episodes": 6, "seed": 5000})
+    cfg["hyperparams"].update(n_steps=64, batch_size=128, n_epochs=1)
+    train("ppo", cfg, tmp_path, seed=0, progress=False)
+    rows = [r for r in csv.DictReader(open(tmp_path / "progress.csv")) if r.get("eval/success")]
+    assert len(rows) >= 3                 # start, every 512 steps, end
+    for r in rows:
+        for k in ("eval/success_passable", "eval/safe_stop", "eval/collision", "eval/wall_s"):
+            assert k in r
+    best = json.loads((tmp_path / "best/validation.json").read_text())
+    assert best["episodes"] == 6 and best["seeds"] == [5000, 5005]
+    assert max(float(r["eval/success"]) for r in rows) == pytest.approx(
+        (best["success_rate_passable"] * best["passable_episodes"]
+         + (best["success_rate_impassable"] or 0) * best["impassable_episodes"]) / 6)
+    assert (tmp_path / "best/model.zip").is_file() and (tmp_path / "best/vecnormalize.pkl").is_file()
+    with pytest.raises(ValueError, match="eval.every"):
+        train("ppo", {**cfg, "eval": {"every": 3}}, tmp_path / "bad", seed=0, progress=False)
+
+
+def test_ppo_starts_as_the_dagger_student(tmp_path):
+    """init.student copies the student into the PPO actor: before any update the PPO policy
+    flies the student's validation episodes with the student's outcomes."""
+    import csv
+
+    from gymnasium.vector import AutoresetMode
+
+    from morph_gym.evaluate import summarize
+    from morph_gym.rollout import rollout_batch
+    from morph_gym.vector_env import MorphEntranceVectorEnv
+
+    cfg = load_training_config(ROOT / "configs/train/ppo_from_dagger.yaml")
+    cfg.update(total_timesteps=1536, n_envs=8, eval={"freq": 10_000, "episodes": 16, "seed": 9000})
+    cfg["hyperparams"].update(n_steps=64, batch_size=128, n_epochs=1)
+    cfg["init"].update(critic_warmup=256, bc_until=1.0)
+    train("ppo", cfg, tmp_path, seed=0, progress=False)
+    first = next(r for r in csv.DictReader(open(tmp_path / "progress.csv"))
+                 if r.get("eval/success"))
+    student = load_policy("dagger", ROOT / "checkpoints/dagger")
+    venv = MorphEntranceVectorEnv(16, autoreset_mode=AutoresetMode.SAME_STEP)
+    s = summarize(rollout_batch(venv, student, list(range(9000, 9016))))
+    assert float(first["eval/success_passable"]) == pytest.approx(s["success_rate_passable"])
+    assert float(first["eval/collision"]) == pytest.approx(s["collision_rate"])
+    rows = list(csv.DictReader(open(tmp_path / "progress.csv")))
+    assert any(r.get("student/bc_loss") for r in rows)
+    with pytest.raises(ValueError, match="norm_obs"):
+        train("ppo", {**cfg, "normalize": {"norm_obs": True}}, tmp_path / "b1", 0, progress=False)
+    with pytest.raises(ValueError, match="init.teacher"):
+        train("ppo", {**cfg, "init": {**cfg["init"], "teacher": 1}}, tmp_path / "b2", 0,
+              progress=False)
