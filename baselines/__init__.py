@@ -42,7 +42,8 @@ def load_policy(kind: str, path: str | Path, env: Any = None):
 
 # Sections whose keys a base file need not list: the trainers check the top level against their
 # own key sets, SB3 its hyperparameters, gym.make its kwargs, the NMPC its overrides.
-_OPEN_KEYS = frozenset({"", "hyperparams", "policy_kwargs", "env", "expert_options"})
+_OPEN_KEYS = frozenset({"", "hyperparams", "policy_kwargs", "env", "eval", "eval.env",
+                        "expert_options"})
 
 
 def load_training_config(path: str | Path) -> dict[str, Any]:

@@ -1,11 +1,19 @@
-"""Learning curves of RL runs (SB3 ``progress.csv``) as one PNG."""
+"""Learning curves of RL runs (SB3 ``progress.csv``) as one PNG, and the budget each run needed
+to reach a validation success level."""
 
 from __future__ import annotations
 
 import csv
+import math
 from pathlib import Path
 
-__all__ = ["read_progress", "plot_learning_curves"]
+__all__ = ["read_progress", "validation_curve", "steps_to_reach", "plot_learning_curves",
+           "CURVE_METRICS"]
+
+# validation metrics logged by morph_gym_baselines.rl.ValidationCallback: column -> title
+CURVE_METRICS = {"eval/success_passable": "success on passable openings",
+                 "eval/safe_stop": "safe stops at impassable openings",
+                 "eval/collision": "collisions (any failure)"}
 
 
 def read_progress(run_dir: str | Path) -> dict[str, list[float]]:
@@ -21,32 +29,57 @@ def read_progress(run_dir: str | Path) -> dict[str, list[float]]:
     return cols
 
 
+def validation_curve(run_dir: str | Path) -> dict[str, list[float]]:
+    """The validation rows of a run: ``timesteps``, ``wall_s`` and every :data:`CURVE_METRICS`
+    column, one entry per evaluation (empty lists for a run logged without them)."""
+    c = read_progress(run_dir)
+    if "eval/timesteps" not in c:
+        return {k: [] for k in ("timesteps", "wall_s", *CURVE_METRICS)}
+    rows = [i for i, v in enumerate(c["eval/timesteps"]) if not math.isnan(v)]
+    out = {"timesteps": [c["eval/timesteps"][i] for i in rows],
+           "wall_s": [c["eval/wall_s"][i] for i in rows]}
+    for key in CURVE_METRICS:
+        out[key] = [c[key][i] for i in rows]
+    return out
+
+
+def steps_to_reach(run_dir: str | Path, level: float,
+                   metric: str = "eval/success_passable") -> tuple[float, float] | None:
+    """(env-steps, wall seconds) at the first validation where ``metric`` reached ``level``;
+    ``None`` if it never did."""
+    v = validation_curve(run_dir)
+    for t, w, y in zip(v["timesteps"], v["wall_s"], v[metric]):
+        if y >= level:
+            return t, w
+    return None
+
+
 def plot_learning_curves(runs: dict[str, str | Path], output: str | Path) -> Path:
-    """Success rate (training rollouts and evaluation) and return against environment steps."""
+    """Validation success on passable openings, safe stops and collisions of every run, against
+    environment steps (top row) and wall-clock time (bottom row)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
 
-    fig, axes = plt.subplots(1, 3, figsize=(15, 3.8))
-    colors = plt.cm.tab20(np.linspace(0, 1, 20))       # distinct colours for up to 20 runs
+    fig, axes = plt.subplots(2, len(CURVE_METRICS), figsize=(15, 7.2), squeeze=False)
+    colors = plt.cm.tab10(np.linspace(0, 1, 10))
     for k, (name, run) in enumerate(runs.items()):
-        c = read_progress(run)
-        t = np.array(c["time/total_timesteps"])
-        for ax, key in zip(axes, ["rollout/success_rate", "eval/success_rate",
-                                  "rollout/ep_rew_mean"]):
-            if key in c:
-                y = np.array(c[key])
-                ok = ~np.isnan(y)
-                ax.plot(t[ok], y[ok], label=name, marker="o" if key.startswith("eval") else None,
-                        ms=3, color=colors[k % 20], lw=1.2)
-    for ax, title in zip(axes, ["training success rate (rollouts, curriculum difficulty)",
-                                "evaluation success rate (difficulty 1)", "episode return"]):
-        ax.set_title(title, fontsize=10)
-        ax.set_xlabel("environment steps")
-        ax.grid(alpha=0.3)
-    axes[1].legend(fontsize=7, ncol=2, loc="upper left")
+        v = validation_curve(run)
+        for col, key in enumerate(CURVE_METRICS):
+            for row, x in enumerate((np.array(v["timesteps"]), np.array(v["wall_s"]) / 60.0)):
+                axes[row, col].plot(x, v[key], label=name, color=colors[k % 10], lw=1.3,
+                                    marker="o", ms=2)
+    for col, title in enumerate(CURVE_METRICS.values()):
+        for row, xlabel in enumerate(("environment steps", "wall-clock (min)")):
+            ax = axes[row, col]
+            ax.set_title(title, fontsize=10)
+            ax.set_xlabel(xlabel)
+            ax.set_ylim(-0.02, 1.02)
+            ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=7, loc="lower right")
+    fig.suptitle("validation episodes (seeds 5000-5499, difficulty 1) during training", fontsize=11)
     fig.tight_layout()
     output = Path(output)
     output.parent.mkdir(parents=True, exist_ok=True)

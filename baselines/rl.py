@@ -39,7 +39,7 @@ from morph_gym.system import machine_description
 from morph_gym.vector_env import MorphEntranceVectorEnv
 
 __all__ = ["MorphSB3VecEnv", "CurriculumCallback", "ValidationCallback", "StudentFeatures", "StudentRegularizer", "student_policy_kwargs",
-           "load_student_weights", "train", "load", "ALGOS", "make_train_env",
+           "load_student_weights", "validation_env_kwargs", "train", "load", "ALGOS", "make_train_env",
            "load_start_states"]
 
 ALGOS = {"ppo": PPO, "sac": SAC, "td3": TD3}
@@ -358,6 +358,22 @@ def make_train_env(n_envs: int, seed: int, env_kwargs: dict[str, Any],
     return venv
 
 
+def validation_env_kwargs(env_kwargs: dict[str, Any], eval_cfg: dict[str, Any]
+                          ) -> dict[str, Any]:
+    """The validation env's kwargs: ``eval.env`` (the task measured; default: the training
+    env's kwargs) at ``eval.difficulty`` (default 1, the full randomisation)."""
+    unknown = sorted(set(eval_cfg) - {"freq", "episodes", "seed", "difficulty", "env"})
+    if unknown:
+        raise ValueError(f"eval.{unknown[0]}: unknown key (expected freq, episodes, seed, "
+                         "difficulty, env)")
+    kwargs = dict(env_kwargs if eval_cfg.get("env") is None else eval_cfg["env"])
+    overrides = {**(kwargs.get("overrides") or {})}
+    overrides["randomization"] = {**(overrides.get("randomization") or {}),
+                                  "difficulty": float(eval_cfg.get("difficulty", 1.0))}
+    kwargs["overrides"] = overrides
+    return kwargs
+
+
 def train(algo: str, config: dict[str, Any], out_dir: Path, seed: int,
           progress: bool = True) -> Path:
     """Train ``algo`` from ``config``; returns the saved model path (``out_dir/model.zip``)."""
@@ -383,16 +399,7 @@ def train(algo: str, config: dict[str, Any], out_dir: Path, seed: int,
     normalize = cfg.get("normalize")
     venv = make_train_env(n_envs, seed, env_kwargs, normalize, cfg.get("start_states"))
     eval_cfg = dict(cfg.get("eval") or {})
-    unknown = sorted(set(eval_cfg) - {"freq", "episodes", "seed", "difficulty"})
-    if unknown:
-        raise ValueError(f"eval.{unknown[0]}: unknown key (expected freq, episodes, seed, "
-                         "difficulty)")
-    # evaluation always runs at the configured evaluation difficulty (full by default)
-    eval_kwargs = dict(env_kwargs)
-    eval_kwargs["overrides"] = {**(env_kwargs.get("overrides") or {})}
-    eval_kwargs["overrides"]["randomization"] = {
-        **(eval_kwargs["overrides"].get("randomization") or {}),
-        "difficulty": float(eval_cfg.get("difficulty", 1.0))}
+    eval_kwargs = validation_env_kwargs(env_kwargs, eval_cfg)
 
     hyper = dict(cfg.get("hyperparams") or {})
     noise = cfg.get("action_noise")

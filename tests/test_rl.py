@@ -193,3 +193,14 @@ def test_ppo_starts_as_the_dagger_student(tmp_path):
     with pytest.raises(ValueError, match="init.teacher"):
         train("ppo", {**cfg, "init": {**cfg["init"], "teacher": 1}}, tmp_path / "b2", 0,
               progress=False)
+
+
+def test_validation_measures_the_task_not_the_training_overrides():
+    from morph_gym_baselines.rl import validation_env_kwargs
+
+    cfg = load_training_config(ROOT / "configs/train/ppo.yaml")
+    assert cfg["env"]["overrides"]["randomization"]["impassable_share"] == 0.5
+    kw = validation_env_kwargs(cfg["env"], cfg["eval"])
+    assert kw == {"overrides": {"randomization": {"difficulty": 1.0}}}
+    tier = validation_env_kwargs({"config": "tight"}, {"difficulty": 0.5})
+    assert tier == {"config": "tight", "overrides": {"randomization": {"difficulty": 0.5}}}

@@ -30,6 +30,7 @@ def test_rlzoo_files_hold_the_training_configs_values(algo):
     assert eval(zoo["normalize"]) == norm
     (cur,) = zoo["callback"]
     assert cur == {"morph_gym_baselines.rl.CurriculumCallback": ours["curriculum"]}
+    assert zoo.get("env_kwargs", {}) == ours["env"]
     if "action_noise" in ours:
         assert zoo["noise_type"] == "normal" and zoo["noise_std"] == ours["action_noise"]
 

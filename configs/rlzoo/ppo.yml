@@ -19,6 +19,9 @@ MorphEntrance-v0:
   max_grad_norm: 0.5
   normalize: "dict(norm_obs=True, norm_reward=True, clip_obs=10.0)"
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5)"
+  # half of the training episodes impassable, as ppo.yaml (rl-zoo3's evaluation env keeps the
+  # task's own distribution unless --eval-env-kwargs says otherwise)
+  env_kwargs: {overrides: {randomization: {impassable_share: 0.5}}}
   monitor_kwargs: "dict(info_keywords=('is_success',))"
   callback:
     - morph_gym_baselines.rl.CurriculumCallback:

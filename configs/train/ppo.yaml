@@ -3,7 +3,9 @@
 # Sized for the batched simulator (docs/rl.md, "Training throughput"): 1024 envs stepped by one
 # compiled call, 32 steps each per update (32,768 transitions), small networks, few epochs.
 # The curriculum starts from openings wider than the X configuration (difficulty 0) and reaches the
-# full randomisation at 40 % of the run.
+# full randomisation at 40 % of the run. Half of the training episodes are impassable at full
+# difficulty (the task has 20 %): with the task's share PPO learns to stop much later
+# (configs/train/ppo_task_share.yaml, docs/rl.md). Validation measures the task itself (eval.env).
 algo: ppo
 torch_threads: 1             # see baselines/rl.py
 n_envs: 1024
@@ -24,5 +26,5 @@ hyperparams:
   max_grad_norm: 0.5
 normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0, gamma: 0.99}
 curriculum: {start: 0.0, end: 1.0, fraction: 0.4}
-eval: {freq: 1000000, episodes: 500, seed: 5000, difficulty: 1.0}
-env: {}
+eval: {freq: 1000000, episodes: 500, seed: 5000, difficulty: 1.0, env: {}}
+env: {overrides: {randomization: {impassable_share: 0.5}}}
