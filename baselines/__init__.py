@@ -2,7 +2,8 @@
 
 Installed as ``morph_gym_baselines`` (extra ``baselines``). ``load_policy(kind, path, env)``
 returns an object with ``predict(obs, deterministic=True)``, the same signature as the NMPC
-expert; the package registers ``ppo``, ``sac``, ``td3``, ``bc`` and ``dagger`` with
+expert; the package registers ``ppo``, ``sac``, ``td3``, ``bc``, ``dagger`` and ``rsl_ppo``
+(rsl-rl PPO, :mod:`morph_gym_baselines.rsl_adapter`, extra ``rsl``) with
 ``morph_gym.evaluate`` through the ``morph_gym.policies`` entry-point group, and its commands
 (``train``, ``benchmark``, ``dataset``) with the ``morph-gym`` CLI through ``morph_gym.commands``.
 Importing it registers the Minari storage format of its datasets
@@ -14,8 +15,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-__all__ = ["load_policy", "RL_KINDS", "IMITATION_KINDS", "load_ppo", "load_sac", "load_td3",
-           "load_bc", "load_dagger", "load_training_config"]
+__all__ = ["load_policy", "RL_KINDS", "IMITATION_KINDS", "RSL_KINDS", "load_ppo", "load_sac",
+           "load_td3", "load_bc", "load_dagger", "load_rsl_ppo", "load_training_config"]
 
 try:
     from morph_gym_baselines import minari_storage as _minari_storage  # noqa: F401  (registers)
@@ -24,10 +25,12 @@ except ImportError:          # minari missing: the datasets need it, the policie
 
 RL_KINDS = ("ppo", "sac", "td3")
 IMITATION_KINDS = ("bc", "dagger")
+RSL_KINDS = ("rsl_ppo",)
 
 
 def load_policy(kind: str, path: str | Path, env: Any = None):
-    """Load a trained baseline: ``kind`` in ppo, sac, td3 (SB3) or bc, dagger (imitation)."""
+    """Load a trained baseline: ``kind`` in ppo, sac, td3 (SB3), bc, dagger (imitation) or
+    rsl_ppo (rsl-rl; needs the ``rsl`` extra)."""
     if kind in RL_KINDS:
         from morph_gym_baselines.rl import load
 
@@ -36,8 +39,17 @@ def load_policy(kind: str, path: str | Path, env: Any = None):
         from morph_gym_baselines.imitation import load
 
         return load(kind, path, env)
+    if kind in RSL_KINDS:
+        try:
+            from morph_gym_baselines.rsl_adapter import load
+        except ModuleNotFoundError as e:
+            if e.name and e.name.split(".")[0] in ("rsl_rl", "tensordict"):
+                raise ImportError(f"policy {kind!r} needs rsl-rl: pip install "
+                                  "'morph-gym[rsl]'") from e
+            raise
+        return load(path, env)
     raise ValueError(f"kind: unknown baseline {kind!r} (expected one of "
-                     f"{RL_KINDS + IMITATION_KINDS})")
+                     f"{RL_KINDS + IMITATION_KINDS + RSL_KINDS})")
 
 
 # Sections whose keys a base file need not list: the trainers check the top level against their
@@ -63,4 +75,5 @@ def _entry(kind: str):
     return load
 
 
-load_ppo, load_sac, load_td3, load_bc, load_dagger = (_entry(k) for k in RL_KINDS + IMITATION_KINDS)
+load_ppo, load_sac, load_td3, load_bc, load_dagger, load_rsl_ppo = (
+    _entry(k) for k in RL_KINDS + IMITATION_KINDS + RSL_KINDS)

@@ -7,7 +7,10 @@ One run on this machine, end to end (rollouts plus updates), in env-steps per se
   wall time including start-up (imports, kernel cache load, network set-up);
 - SB3 PPO over the native vector env at several env counts (64x64 networks, one torch thread,
   ``n_steps`` chosen so every update sees the same number of transitions), timed in-process
-  around ``learn``.
+  around ``learn``;
+- with ``--rsl``: SB3 PPO and rsl-rl PPO (:mod:`morph_gym_baselines.rsl_adapter`) at the update
+  sizes of ``configs/train/ppo.yaml`` (32 steps per env, minibatches of 8192, 4 epochs, 64x64),
+  back to back and alternating, ``--repeats`` times at each of ``--compare-sizes``.
 
 The target: ``morph-gym train ppo --steps 1000000`` with the shipped config at >= 1.5x
 Pendulum-v1's single-env steps/s.
@@ -16,6 +19,7 @@ Pendulum-v1's single-env steps/s.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import subprocess
 import sys
@@ -25,7 +29,8 @@ from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
-__all__ = ["bench_pendulum", "bench_shipped", "bench_sb3_ppo", "main"]
+__all__ = ["bench_pendulum", "bench_shipped", "bench_sb3_ppo", "bench_rsl_ppo", "compare_ppo",
+           "main"]
 
 
 def bench_pendulum(steps: int = 100_000) -> float:
@@ -54,27 +59,91 @@ def bench_shipped(steps: int, config: Path) -> dict[str, Any]:
 
 
 def bench_sb3_ppo(n_envs: int, steps: int, batch_transitions: int = 16_384,
-                  net: int = 64) -> dict[str, Any]:
-    """SB3 PPO over the native vector env: ``learn`` for ``steps`` env-steps, timed in-process."""
+                  net: int = 64, n_steps: int | None = None, batch_size: int = 4096,
+                  n_epochs: int = 5) -> dict[str, Any]:
+    """SB3 PPO over the native vector env: ``learn`` for ``steps`` env-steps, timed in-process
+    (``n_steps`` defaults to ``batch_transitions // n_envs``, at least 8)."""
     import torch
 
     from morph_gym_baselines.rl import ALGOS, make_train_env
 
     torch.set_num_threads(1)
-    n_steps = max(8, batch_transitions // n_envs)
+    n_steps = n_steps or max(8, batch_transitions // n_envs)
     venv = make_train_env(n_envs, 0, {}, {"norm_obs": True, "norm_reward": True,
                                           "clip_obs": 10.0, "gamma": 0.99})
     model = ALGOS["ppo"]("MlpPolicy", venv, n_steps=n_steps,
-                         batch_size=min(4096, n_steps * n_envs), n_epochs=5, seed=0, verbose=0,
-                         device="cpu", policy_kwargs={"net_arch": {"pi": [net, net],
-                                                                   "vf": [net, net]}})
+                         batch_size=min(batch_size, n_steps * n_envs), n_epochs=n_epochs, seed=0,
+                         verbose=0, device="cpu",
+                         policy_kwargs={"net_arch": {"pi": [net, net], "vf": [net, net]}})
     model.learn(total_timesteps=n_steps * n_envs)          # warm-up: first update's allocations
-    t0 = time.perf_counter()
+    start = model.num_timesteps
+    t0, c0 = time.perf_counter(), time.process_time()
     model.learn(total_timesteps=steps, reset_num_timesteps=False)
-    dt = time.perf_counter() - t0
+    dt, cpu = time.perf_counter() - t0, time.process_time() - c0
+    done = model.num_timesteps - start       # whole rollouts: can exceed ``steps``
     venv.close()
-    return {"n_envs": n_envs, "n_steps": n_steps, "net": [net, net], "steps": steps,
-            "seconds": dt, "steps_per_s": steps / dt}
+    return {"library": "sb3", "n_envs": n_envs, "n_steps": n_steps, "net": [net, net],
+            "batch_size": min(batch_size, n_steps * n_envs), "n_epochs": n_epochs,
+            "steps": done, "seconds": dt, "steps_per_s": done / dt, "cpu_seconds": cpu,
+            "steps_per_cpu_s": done / cpu}
+
+
+def bench_rsl_ppo(n_envs: int, steps: int, n_steps: int = 32, batch_size: int = 8192,
+                  n_epochs: int = 4, net: int = 64) -> dict[str, Any]:
+    """rsl-rl PPO (``OnPolicyRunner``, :mod:`morph_gym_baselines.rsl_adapter`) over the native
+    vector env with the sizes of :func:`bench_sb3_ppo`: ``n_steps`` per env, minibatches of
+    ``batch_size``, ``n_epochs``, ``net`` x ``net`` tanh networks, empirical observation and
+    reward normalisation, TensorBoard logging into a temporary directory; whole iterations,
+    timed in-process after one warm-up iteration."""
+    import torch
+
+    from morph_gym_baselines.rsl_adapter import MorphRslVecEnv, default_runner_cfg, make_runner
+
+    torch.set_num_threads(1)
+    if (n_envs * n_steps) % batch_size:
+        raise ValueError(f"batch_size: {batch_size} does not divide {n_envs} x {n_steps}")
+    cfg = default_runner_cfg()
+    cfg["num_steps_per_env"] = n_steps
+    cfg["save_interval"] = 10 ** 9
+    cfg["algorithm"].update(num_learning_epochs=n_epochs,
+                            num_mini_batches=n_envs * n_steps // batch_size)
+    for part in ("actor", "critic"):
+        cfg[part]["hidden_dims"] = [net, net]
+    iterations = max(1, round(steps / (n_envs * n_steps)))
+    env = MorphRslVecEnv(n_envs, seed=0, reward_gamma=0.99)
+    with tempfile.TemporaryDirectory() as log_dir, open(Path(log_dir) / "console.log", "w") as fh:
+        runner = make_runner(env, cfg, log_dir)
+        with contextlib.redirect_stdout(fh):
+            runner.learn(1)                                 # warm-up, as for SB3
+            t0, c0 = time.perf_counter(), time.process_time()
+            runner.learn(iterations)
+            dt, cpu = time.perf_counter() - t0, time.process_time() - c0
+    env.close()
+    done = iterations * n_envs * n_steps
+    return {"library": "rsl_rl", "n_envs": n_envs, "n_steps": n_steps, "net": [net, net],
+            "batch_size": batch_size, "n_epochs": n_epochs, "steps": done, "seconds": dt,
+            "steps_per_s": done / dt, "cpu_seconds": cpu, "steps_per_cpu_s": done / cpu}
+
+
+def rsl_available() -> bool:
+    """Whether rsl-rl (the ``rsl`` extra) is installed."""
+    import importlib.util
+
+    return importlib.util.find_spec("rsl_rl") is not None
+
+
+def compare_ppo(sizes: list[int], steps: int, repeats: int, n_steps: int = 32,
+                batch_size: int = 8192, n_epochs: int = 4) -> list[dict[str, Any]]:
+    """SB3 and rsl-rl PPO back to back at equal settings (default: those of
+    ``configs/train/ppo.yaml``), ``repeats`` times per env count, alternating the libraries so a
+    change in the machine's load hits both; each row one measurement."""
+    rows = []
+    for n in sizes:
+        for r in range(repeats):
+            for bench in (bench_sb3_ppo, bench_rsl_ppo):
+                row = bench(n, steps, n_steps=n_steps, batch_size=batch_size, n_epochs=n_epochs)
+                rows.append({**row, "repeat": r})
+    return rows
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -85,30 +154,59 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sb3-steps", type=int, default=300_000, help="env-steps per SB3 run")
     ap.add_argument("--sizes", type=int, nargs="+", default=[32, 512, 1024])
     ap.add_argument("--config", type=Path, default=ROOT / "configs/train/ppo.yaml")
+    ap.add_argument("--rsl", action="store_true",
+                    help="also SB3 against rsl-rl PPO at equal settings (needs the rsl extra)")
+    ap.add_argument("--compare-sizes", type=int, nargs="+", default=[1024],
+                    help="env counts of the SB3 / rsl-rl comparison")
+    ap.add_argument("--repeats", type=int, default=2,
+                    help="measurements per library and env count in the comparison")
+    ap.add_argument("--compare-only", action="store_true",
+                    help="only the SB3 / rsl-rl comparison (implies --rsl)")
     ap.add_argument("--output", type=Path, help="write the results as JSON here")
     args = ap.parse_args(argv)
-    if min([args.steps, args.sb3_steps, *args.sizes]) < 1:
-        ap.error("--steps, --sb3-steps and --sizes must be positive")
+    args.rsl = args.rsl or args.compare_only
+    if min([args.steps, args.sb3_steps, *args.sizes, *args.compare_sizes, args.repeats]) < 1:
+        ap.error("--steps, --sb3-steps, --sizes, --compare-sizes and --repeats must be positive")
+    if args.rsl and not rsl_available():
+        ap.error("--rsl: rsl-rl is not installed (pip install morph-gym[rsl])")
     from morph_gym.system import machine_description
 
     print(f"machine: {machine_description()}")
-    pend = bench_pendulum()
-    print(f"Pendulum-v1 single env (gym.make): {pend:,.0f} steps/s")
-    shipped = bench_shipped(args.steps, args.config)
-    print(f"shipped config: {shipped['command']}: {shipped['steps_per_s']:,.0f} steps/s "
-          f"({shipped['wall_seconds']:.1f} s wall, {shipped['learn_seconds']:.1f} s in learn)")
-    rows = [bench_sb3_ppo(n, args.sb3_steps) for n in args.sizes]
-    for r in rows:
-        print(f"SB3 PPO {r['n_envs']:5d} envs, n_steps {r['n_steps']:4d}, 64x64: "
-              f"{r['steps_per_s']:,.0f} steps/s")
-    ratio = shipped["steps_per_s"] / pend
-    print(f"target shipped config >= 1.5x Pendulum-v1: {'met' if ratio >= 1.5 else 'MISSED'} "
-          f"({ratio:.2f}x)")
+    out: dict[str, Any] = {"machine": machine_description()}
+    if not args.compare_only:
+        pend = bench_pendulum()
+        print(f"Pendulum-v1 single env (gym.make): {pend:,.0f} steps/s")
+        shipped = bench_shipped(args.steps, args.config)
+        print(f"shipped config: {shipped['command']}: {shipped['steps_per_s']:,.0f} steps/s "
+              f"({shipped['wall_seconds']:.1f} s wall, {shipped['learn_seconds']:.1f} s in learn)")
+        rows = [bench_sb3_ppo(n, args.sb3_steps) for n in args.sizes]
+        for r in rows:
+            print(f"SB3 PPO {r['n_envs']:5d} envs, n_steps {r['n_steps']:4d}, 64x64: "
+                  f"{r['steps_per_s']:,.0f} steps/s")
+        out.update(pendulum_steps_per_s=pend, shipped=shipped, sb3_ppo=rows,
+                   ratio=shipped["steps_per_s"] / pend)
+    if args.rsl:
+        compare = compare_ppo(args.compare_sizes, args.sb3_steps, args.repeats)
+        for r in compare:
+            print(f"{'SB3' if r['library'] == 'sb3' else 'rsl-rl':6s} PPO {r['n_envs']:5d} envs, "
+                  f"n_steps {r['n_steps']}, minibatch {r['batch_size']}, {r['n_epochs']} epochs, "
+                  f"64x64 (run {r['repeat'] + 1}): {r['steps_per_s']:,.0f} steps/s, "
+                  f"{r['steps_per_cpu_s']:,.0f} per CPU-second")
+        for n in args.compare_sizes:
+            runs = {lib: [r for r in compare if r["n_envs"] == n and r["library"] == lib]
+                    for lib in ("sb3", "rsl_rl")}
+            wall, cpu = ((sum(r[k] for r in runs["rsl_rl"]) / sum(r[k] for r in runs["sb3"]))
+                         for k in ("steps_per_s", "steps_per_cpu_s"))
+            print(f"rsl-rl / SB3 at {n} envs ({args.repeats} runs each): {wall:.2f}x steps/s, "
+                  f"{cpu:.2f}x steps per CPU-second")
+        out["sb3_vs_rsl_ppo"] = compare
+    if not args.compare_only:
+        ratio = out["ratio"]
+        print(f"target shipped config >= 1.5x Pendulum-v1: {'met' if ratio >= 1.5 else 'MISSED'} "
+              f"({ratio:.2f}x)")
     if args.output:
         args.output.parent.mkdir(parents=True, exist_ok=True)
-        args.output.write_text(json.dumps({"machine": machine_description(),
-                                           "pendulum_steps_per_s": pend, "shipped": shipped,
-                                           "sb3_ppo": rows, "ratio": ratio}, indent=2))
+        args.output.write_text(json.dumps(out, indent=2))
     return 0
 
 

@@ -38,9 +38,10 @@ from morph_gym.rollout import rollout_batch
 from morph_gym.system import machine_description
 from morph_gym.vector_env import MorphEntranceVectorEnv
 
-__all__ = ["MorphSB3VecEnv", "CurriculumCallback", "ValidationCallback", "StudentFeatures", "StudentRegularizer", "student_policy_kwargs",
-           "load_student_weights", "train", "load", "ALGOS", "make_train_env",
-           "load_start_states"]
+__all__ = ["MorphSB3VecEnv", "CurriculumCallback", "ValidationCallback", "StudentFeatures",
+           "StudentRegularizer", "student_policy_kwargs", "load_student_weights", "train", "load",
+           "ALGOS", "make_train_env", "load_start_states", "curriculum_difficulty", "validate",
+           "check_obs_batch"]
 
 ALGOS = {"ppo": PPO, "sac": SAC, "td3": TD3}
 
@@ -100,6 +101,35 @@ class MorphSB3VecEnv(VecEnv):
         return [self.venv.render()]
 
 
+def curriculum_difficulty(start: float, end: float, fraction: float, total: int,
+                          steps: int) -> float:
+    """The curriculum's ``randomization.difficulty`` after ``steps`` of ``total`` env-steps:
+    linear from ``start`` to ``end`` over the first ``fraction`` of the run, then ``end``."""
+    f = min(1.0, steps / max(1.0, fraction * total))
+    return start + (end - start) * f
+
+
+def validate(venv: MorphEntranceVectorEnv, policy: Any, seeds: list[int]) -> dict[str, Any]:
+    """``policy`` (deterministic) on the validation episodes ``seeds`` flown together in
+    ``venv`` (:func:`morph_gym.rollout.rollout_batch`): the evaluation's summary plus
+    ``success``, the success rate over all episodes (passable and impassable)."""
+    s = summarize(rollout_batch(venv, policy, seeds))
+    s["success"] = (s["success_rate_passable"] * s["passable_episodes"]
+                    + s["success_rate_impassable"] * s["impassable_episodes"]) / s["episodes"]
+    return s
+
+
+def check_obs_batch(obs: Any) -> np.ndarray:
+    """``obs`` as float32 of shape ``(OBS_DIM,)`` or ``(n, OBS_DIM)``; ``ValueError`` on another
+    shape or a non-finite value (a trained policy's input check)."""
+    obs = np.asarray(obs, dtype=np.float32)
+    if obs.ndim not in (1, 2) or obs.shape[-1] != OBS_DIM:
+        raise ValueError(f"obs: expected shape ({OBS_DIM},) or (n, {OBS_DIM}), got {obs.shape}")
+    if not np.isfinite(obs).all():
+        raise ValueError("obs: contains NaN or inf")
+    return obs
+
+
 class CurriculumCallback(BaseCallback):
     """Raise ``randomization.difficulty`` linearly from ``start`` to ``end`` over the first
     ``fraction`` of training (the training env only; evaluation runs at full difficulty).
@@ -115,8 +145,8 @@ class CurriculumCallback(BaseCallback):
             self.total = self.model._total_timesteps
 
     def _difficulty(self) -> float:
-        f = min(1.0, self.num_timesteps / max(1.0, self.fraction * self.total))
-        return self.start + (self.end - self.start) * f
+        return curriculum_difficulty(self.start, self.end, self.fraction, self.total,
+                                     self.num_timesteps)
 
     def _on_step(self) -> bool:
         d = round(self._difficulty(), 3)
@@ -155,9 +185,8 @@ class ValidationCallback(BaseCallback):
 
     def _evaluate(self) -> None:
         policy = SB3Policy(self.model, self.model.get_vec_normalize_env())
-        s = summarize(rollout_batch(self.venv, policy, self.seeds))
-        success = (s["success_rate_passable"] * s["passable_episodes"]
-                   + s["success_rate_impassable"] * s["impassable_episodes"]) / s["episodes"]
+        s = validate(self.venv, policy, self.seeds)
+        success = s.pop("success")
         for key, value in (("success_passable", s["success_rate_passable"]),
                            ("safe_stop", s["success_rate_impassable"]),
                            ("collision", s["collision_rate"]), ("success", success),
@@ -466,12 +495,7 @@ class SB3Policy:
     def predict(self, obs, state=None, episode_start=None, deterministic=True):
         """The action for one observation ``(OBS_DIM,)`` or a batch ``(n, OBS_DIM)``;
         ``ValueError`` on another shape or a non-finite value."""
-        obs = np.asarray(obs, dtype=np.float32)
-        if obs.ndim not in (1, 2) or obs.shape[-1] != OBS_DIM:
-            raise ValueError(f"obs: expected shape ({OBS_DIM},) or (n, {OBS_DIM}), got "
-                             f"{obs.shape}")
-        if not np.isfinite(obs).all():
-            raise ValueError("obs: contains NaN or inf")
+        obs = check_obs_batch(obs)
         if self.vec_normalize is not None:
             obs = self.vec_normalize.normalize_obs(obs).astype(np.float32)
         action, _ = self.model.predict(obs, deterministic=deterministic)

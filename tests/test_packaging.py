@@ -46,7 +46,7 @@ def test_core_imports_without_heavy_dependencies():
                "env.reset(seed=0); env.step(np.zeros(7, np.float32)); env.render()\n"
                "morph_gym.evaluate.policy_names()\n"
                "heavy = {'torch', 'stable_baselines3', 'casadi', 'matplotlib', 'minari', 'tqdm',"
-               " 'rich', 'alpaqa', 'morph_gym_baselines'}\n"
+               " 'rich', 'alpaqa', 'rsl_rl', 'tensordict', 'morph_gym_baselines'}\n"
                "print(sorted(heavy & set(sys.modules)))")
     assert out.strip() == "[]"
 
@@ -55,7 +55,8 @@ def test_policies_and_commands_come_from_entry_points():
     out = _run("import morph_gym.evaluate as e, morph_gym.cli as c\n"
                "print(e.policy_names()); print(sorted(c.commands()))")
     policies, commands = out.strip().splitlines()
-    assert policies == str(sorted(["bc", "dagger", "nmpc", "ppo", "random", "sac", "td3"]))
+    assert policies == str(sorted(["bc", "dagger", "nmpc", "ppo", "random", "rsl_ppo", "sac",
+                                   "td3"]))
     assert commands == str(sorted(["benchmark", "bench", "dataset", "demo", "evaluate", "paper",
                                    "train"]))
 
