@@ -41,7 +41,8 @@ from tensordict import TensorDict
 from morph_gym.layout import ACTION_DIM, OBS_DIM
 from morph_gym.system import machine_description
 from morph_gym.vector_env import MorphEntranceVectorEnv
-from morph_gym_baselines.rl import check_obs_batch, curriculum_difficulty, validate
+from morph_gym_baselines.rl import (check_obs_batch, curriculum_difficulty, validate,
+                                    validation_env_kwargs)
 
 __all__ = ["MorphRslVecEnv", "RslPolicy", "OBS_GROUP", "default_runner_cfg", "train_rsl", "load"]
 
@@ -239,17 +240,9 @@ def train_rsl(config: dict[str, Any], out_dir: str | Path, seed: int,
                          **env_kwargs)
 
     eval_cfg = dict(cfg.get("eval") or {})
-    unknown = sorted(set(eval_cfg) - {"freq", "episodes", "seed", "difficulty"})
-    if unknown:
-        raise ValueError(f"eval.{unknown[0]}: unknown key (expected freq, episodes, seed, "
-                         "difficulty)")
+    eval_kwargs = validation_env_kwargs(env_kwargs, eval_cfg)
     eval_venv, seeds = None, []
     if eval_cfg.get("freq", 0):
-        eval_kwargs = dict(env_kwargs)
-        eval_kwargs["overrides"] = {**(env_kwargs.get("overrides") or {})}
-        eval_kwargs["overrides"]["randomization"] = {
-            **(eval_kwargs["overrides"].get("randomization") or {}),
-            "difficulty": float(eval_cfg.get("difficulty", 1.0))}
         first = int(eval_cfg.get("seed", 5_000))
         seeds = list(range(first, first + int(eval_cfg.get("episodes", 200))))
         eval_venv = MorphEntranceVectorEnv(len(seeds), autoreset_mode=AutoresetMode.SAME_STEP,
