@@ -97,27 +97,27 @@ def bench_rsl_ppo(n_envs: int, steps: int, n_steps: int = 32, batch_size: int = 
     timed in-process after one warm-up iteration."""
     import torch
 
-    from morph_gym_baselines.rsl_adapter import MorphRslVecEnv, default_runner_cfg, make_runner
+    from morph_gym_baselines.rsl_adapter import MorphRslVecEnv, make_runner, runner_cfg
 
     torch.set_num_threads(1)
     if (n_envs * n_steps) % batch_size:
         raise ValueError(f"batch_size: {batch_size} does not divide {n_envs} x {n_steps}")
-    cfg = default_runner_cfg()
-    cfg["num_steps_per_env"] = n_steps
-    cfg["save_interval"] = 10 ** 9
-    cfg["algorithm"].update(num_learning_epochs=n_epochs,
-                            num_mini_batches=n_envs * n_steps // batch_size)
-    for part in ("actor", "critic"):
-        cfg[part]["hidden_dims"] = [net, net]
+    cfg = runner_cfg({"num_steps_per_env": n_steps, "save_interval": 10 ** 9,
+                      "algorithm": {"num_learning_epochs": n_epochs,
+                                    "num_mini_batches": n_envs * n_steps // batch_size},
+                      "actor": {"hidden_dims": [net, net]},
+                      "critic": {"hidden_dims": [net, net]}})
     iterations = max(1, round(steps / (n_envs * n_steps)))
     env = MorphRslVecEnv(n_envs, seed=0, reward_gamma=0.99)
     with tempfile.TemporaryDirectory() as log_dir, open(Path(log_dir) / "console.log", "w") as fh:
         runner = make_runner(env, cfg, log_dir)
         with contextlib.redirect_stdout(fh):
             runner.learn(1)                                 # warm-up, as for SB3
+            runner.logger.writer.close()                    # each learn() opens its own writer
             t0, c0 = time.perf_counter(), time.process_time()
             runner.learn(iterations)
             dt, cpu = time.perf_counter() - t0, time.process_time() - c0
+            runner.logger.writer.close()
     env.close()
     done = iterations * n_envs * n_steps
     return {"library": "rsl_rl", "n_envs": n_envs, "n_steps": n_steps, "net": [net, net],

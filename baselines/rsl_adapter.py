@@ -10,8 +10,8 @@ imports this module unless it is asked for (``morph-gym train rsl_ppo``, ``--pol
   ``Episode/success``, ``Episode/collision`` (the evaluation's failure: wall, ground or flight
   box) and ``Episode/return`` (raw reward) in ``extras["log"]``, an optional difficulty
   curriculum and reward normalisation (rsl-rl's own ``EmpiricalDiscountedVariationNormalization``).
-- :func:`train_rsl` trains with rsl-rl's ``OnPolicyRunner`` from a config
-  (``configs/train/rsl_ppo.yaml``) whose ``rsl:`` section is rsl-rl's own train-config dict;
+- :func:`train_rsl` trains with rsl-rl's ``OnPolicyRunner`` from a config with the keys of
+  ``configs/train/ppo.yaml`` that apply and an ``rsl:`` section, rsl-rl's own train-config dict;
   validation episodes, the best checkpoint and ``progress.csv`` as the SB3 runs have them.
 - :func:`load` gives back a policy with ``predict(obs, deterministic=True)`` (the actor's mean,
   with its empirical observation normalisation inside the network).
@@ -38,13 +38,15 @@ from rsl_rl.modules import EmpiricalDiscountedVariationNormalization
 from rsl_rl.runners import OnPolicyRunner
 from tensordict import TensorDict
 
+from morph_gym.config import deep_merge
 from morph_gym.layout import ACTION_DIM, OBS_DIM
 from morph_gym.system import machine_description
 from morph_gym.vector_env import MorphEntranceVectorEnv
 from morph_gym_baselines.rl import (check_obs_batch, curriculum_difficulty, validate,
                                     validation_env_kwargs)
 
-__all__ = ["MorphRslVecEnv", "RslPolicy", "OBS_GROUP", "default_runner_cfg", "train_rsl", "load"]
+__all__ = ["MorphRslVecEnv", "RslPolicy", "OBS_GROUP", "default_runner_cfg", "runner_cfg",
+           "make_runner", "train_rsl", "load"]
 
 OBS_GROUP = "policy"
 """The one observation group: rsl-rl's actor and critic both read it."""
@@ -147,29 +149,45 @@ def default_runner_cfg() -> dict[str, Any]:
                       "clip_param": 0.2, "entropy_coef": 0.0, "value_loss_coef": 0.5,
                       "use_clipped_value_loss": False, "max_grad_norm": 0.5},
         "logger": "tensorboard",
+        "check_for_nan": True,
+        "torch_compile_mode": None,
+        "run_name": None,
     }
 
 
-def _merged(base: dict[str, Any], over: dict[str, Any], where: str) -> dict[str, Any]:
-    """``over`` on top of ``base``, recursively; a section of ``base`` stays a mapping."""
-    out = copy.deepcopy(base)
-    for k, v in over.items():
-        if isinstance(out.get(k), dict):
-            if not isinstance(v, dict):
-                raise ValueError(f"{where}.{k}: expected a mapping, got {v!r}")
-            out[k] = _merged(out[k], v, f"{where}.{k}")
-        else:
-            out[k] = copy.deepcopy(v)
-    return out
+class _Runner(OnPolicyRunner):
+    """``OnPolicyRunner`` whose every checkpoint (its periodic ``model_<it>.pt`` too) carries
+    what :func:`load` needs to rebuild the actor."""
+
+    def save(self, path: str, infos: dict | None = None) -> None:
+        spec = {"actor": copy.deepcopy(self.cfg["actor"]),
+                "obs_groups": copy.deepcopy(self.cfg["obs_groups"]),
+                "obs_dim": OBS_DIM, "num_actions": ACTION_DIM}
+        super().save(path, {**(infos or {}), "morph_gym": spec})
 
 
-def make_runner(env: MorphRslVecEnv, runner_cfg: dict[str, Any], log_dir: str | Path | None
+# Sections of the rsl-rl config whose keys the library's constructors check themselves.
+_RSL_OPEN = frozenset({"rsl.obs_groups", "rsl.actor", "rsl.actor.distribution_cfg", "rsl.critic",
+                       "rsl.algorithm"})
+
+
+def runner_cfg(overrides: dict[str, Any] | None) -> dict[str, Any]:
+    """:func:`default_runner_cfg` with a config's ``rsl:`` section merged over it (unknown
+    top-level keys raise; the model and algorithm sections go to rsl-rl's constructors)."""
+    return deep_merge(default_runner_cfg(), overrides, "rsl.", open_keys=_RSL_OPEN)
+
+
+def make_runner(env: MorphRslVecEnv, cfg: dict[str, Any], log_dir: str | Path | None
                 ) -> OnPolicyRunner:
-    """rsl-rl's ``OnPolicyRunner`` on ``env`` (CPU), its model printout and git bookkeeping off:
-    the run directory records the config and the machine instead."""
-    with contextlib.redirect_stdout(None):
-        runner = OnPolicyRunner(env, copy.deepcopy(runner_cfg),
-                                None if log_dir is None else str(log_dir), device="cpu")
+    """rsl-rl's ``OnPolicyRunner`` on ``env`` (CPU) from the train-config dict ``cfg``, its
+    model printout and git bookkeeping off (the run directory records the config and the
+    machine instead); ``ValueError`` for a model or algorithm argument rsl-rl does not take."""
+    try:
+        with contextlib.redirect_stdout(None):
+            runner = _Runner(env, copy.deepcopy(cfg), None if log_dir is None else str(log_dir),
+                             device="cpu")
+    except TypeError as e:      # an unexpected keyword for MLPModel, a distribution or PPO
+        raise ValueError(f"rsl: {e}") from None
     runner.logger.git_status_repos = []
     return runner
 
@@ -188,17 +206,12 @@ def _episode_mean(extras: list[dict[str, Any]], key: str) -> float:
     return float(torch.cat(vals).float().mean()) if vals else math.nan
 
 
-def _spec(runner: OnPolicyRunner) -> dict[str, Any]:
-    """What :func:`load` needs to rebuild the actor, stored in each checkpoint's ``infos``."""
-    return {"morph_gym": {"actor": copy.deepcopy(runner.cfg["actor"]),
-                          "obs_groups": copy.deepcopy(runner.cfg["obs_groups"]),
-                          "obs_dim": OBS_DIM, "num_actions": ACTION_DIM}}
-
-
 def train_rsl(config: dict[str, Any], out_dir: str | Path, seed: int,
               progress: bool = True) -> Path:
-    """Train rsl-rl PPO from ``config`` (``configs/train/rsl_ppo.yaml``); returns the saved
-    model (``out_dir/model.pt``). The run directory holds ``model.pt``, ``best/`` (the
+    """Train rsl-rl PPO from ``config`` (the top-level keys of ``configs/train/ppo.yaml`` that
+    apply: ``n_envs``, ``total_timesteps``, ``torch_threads``, ``curriculum``, ``eval``, ``env``;
+    ``normalize_reward``, default on; ``rsl``, merged over :func:`default_runner_cfg`); returns
+    the saved model (``out_dir/model.pt``). The run directory holds ``model.pt``, ``best/`` (the
     checkpoint with the best validation success), ``config.yaml``, ``run.json``,
     ``progress.csv``, rsl-rl's TensorBoard events and console log (``rsl_rl.log``) and its
     periodic ``model_<iteration>.pt`` snapshots."""
@@ -215,8 +228,8 @@ def train_rsl(config: dict[str, Any], out_dir: str | Path, seed: int,
     n_envs = int(cfg.get("n_envs", 1024))
     if total < 1 or n_envs < 1:
         raise ValueError("total_timesteps, n_envs: must be positive")
-    runner_cfg = _merged(default_runner_cfg(), dict(cfg.get("rsl") or {}), "rsl")
-    batch = n_envs * int(runner_cfg["num_steps_per_env"])
+    rsl_cfg = runner_cfg(cfg.get("rsl"))
+    batch = n_envs * int(rsl_cfg["num_steps_per_env"])
     iterations = max(1, math.ceil(total / batch))
     torch.set_num_threads(int(cfg.get("torch_threads", 1)))
     torch.manual_seed(seed)
@@ -235,7 +248,7 @@ def train_rsl(config: dict[str, Any], out_dir: str | Path, seed: int,
         difficulty = lambda steps: curriculum_difficulty(  # noqa: E731
             float(cur["start"]), float(cur["end"]), float(cur["fraction"]), total, steps)
     norm = cfg.get("normalize_reward", True)
-    gamma = float(runner_cfg["algorithm"].get("gamma", 0.99)) if norm else None
+    gamma = float(rsl_cfg["algorithm"].get("gamma", 0.99)) if norm else None
     env = MorphRslVecEnv(n_envs, seed=seed, difficulty=difficulty, reward_gamma=gamma,
                          **env_kwargs)
 
@@ -250,7 +263,7 @@ def train_rsl(config: dict[str, Any], out_dir: str | Path, seed: int,
 
     (out_dir / "config.yaml").write_text(yaml.safe_dump(
         {"algo": "rsl_ppo", "seed": seed, **cfg}, sort_keys=False))
-    runner = make_runner(env, runner_cfg, out_dir)
+    runner = make_runner(env, rsl_cfg, out_dir)
     fh = open(out_dir / "progress.csv", "w", newline="")
     writer = csv.DictWriter(fh, fieldnames=_PROGRESS)
     writer.writeheader()
@@ -276,7 +289,7 @@ def train_rsl(config: dict[str, Any], out_dir: str | Path, seed: int,
             state["best"] = s["success"]
             best = out_dir / "best"
             best.mkdir(parents=True, exist_ok=True)
-            runner.save(str(best / "model.pt"), infos=_spec(runner))
+            runner.save(str(best / "model.pt"))
             (best / "validation.json").write_text(json.dumps(
                 {"timesteps": steps, "seeds": [seeds[0], seeds[-1]],
                  **{k: v for k, v in s.items() if not k.startswith("compute")}}, indent=2))
@@ -318,6 +331,8 @@ def train_rsl(config: dict[str, Any], out_dir: str | Path, seed: int,
         with open(out_dir / "rsl_rl.log", "w") as console, contextlib.redirect_stdout(console):
             runner.learn(num_learning_iterations=iterations)
     finally:
+        if runner.logger.writer is not None:
+            runner.logger.writer.close()      # rsl-rl stops only its own writers, not TensorBoard's
         fh.close()
         if bar is not None:
             bar.close()
@@ -325,7 +340,7 @@ def train_rsl(config: dict[str, Any], out_dir: str | Path, seed: int,
     with contextlib.suppress(OSError):
         (out_dir / "git").rmdir()        # rsl-rl's code-state folder, empty with git logging off
     path = out_dir / "model.pt"
-    runner.save(str(path), infos=_spec(runner))
+    runner.save(str(path))
     (out_dir / "run.json").write_text(json.dumps({
         "algo": "rsl_ppo", "seed": seed, "total_timesteps": iterations * batch,
         "iterations": iterations, "n_envs": n_envs, "seconds": elapsed,

@@ -106,6 +106,8 @@ def test_tiny_training_run_saves_and_loads(tiny_run):
     assert best["episodes"] == 6 and best["seeds"] == [5000, 5005]
     assert max(float(r["eval/success"]) for r in evals) == pytest.approx(best["success"])
 
+    # rsl-rl's periodic snapshots load too
+    assert load(tiny_run / "model_0.pt").predict(np.zeros(OBS_DIM))[0].shape == (ACTION_DIM,)
     ckpt = torch.load(tiny_run / "model.pt", weights_only=True)
     policy = load(tiny_run)
     # the loaded actor is the trained one, observation normalisation included
@@ -169,6 +171,12 @@ def test_bad_config_raises(tmp_path):
     with pytest.raises(ValueError, match="rsl.algorithm"):
         train_rsl({"total_timesteps": 10, "rsl": {"algorithm": 3}}, tmp_path, seed=0,
                   progress=False)
+    with pytest.raises(ValueError, match="rsl.num_steps"):          # a typo is not ignored
+        train_rsl({"total_timesteps": 10, "rsl": {"num_steps": 8}}, tmp_path, seed=0,
+                  progress=False)
+    with pytest.raises(ValueError, match="rsl: .*bogus_coef"):       # rsl-rl's PPO refuses it
+        train_rsl({"total_timesteps": 10, "n_envs": 2, "rsl": {"algorithm": {"bogus_coef": 1}}},
+                  tmp_path, seed=0, progress=False)
 
 
 def test_bench_row_and_comparison():
