@@ -1,6 +1,7 @@
 """The benchmark's report writer on real (tiny) evaluations, including a reused JSON result."""
 
 import json
+from pathlib import Path
 
 import gymnasium as gym
 import pytest
@@ -8,6 +9,8 @@ import pytest
 from morph_gym_baselines.benchmark import (RATIO_BINS, main as benchmark_main, ratio_bins,
                                            run_benchmark, write_report)
 from morph_gym.evaluate import RandomPolicy, evaluate, main as evaluate_main
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_report_from_tiny_runs(tmp_path):
@@ -35,27 +38,29 @@ def test_reused_results_must_match_seed(tmp_path):
 
 def test_suite_merges_shards_like_one_run(tmp_path):
     """--suite on two tiers: a tier's result from two evaluation shards equals the suite's own
-    run of the same seeds, table, JSON and figure included."""
+    run of the same seeds, table, JSON and figure included (a stateless policy, so that an
+    episode does not depend on the ones before it)."""
+    model = str(ROOT / "checkpoints" / "dagger")
     for seed, n, name in ((10_000, 2, "a"), (10_002, 2, "b")):
-        assert evaluate_main(["--policy", "random", "--episodes", str(n), "--seed", str(seed),
-                              "--env-id", "MorphEntranceTight-v0",
+        assert evaluate_main(["--policy", "dagger", "--model", model, "--episodes", str(n),
+                              "--seed", str(seed), "--env-id", "MorphEntranceTight-v0",
                               "--output", str(tmp_path / f"{name}.json")]) == 0
-    args = ["--suite", "--tiers", "standard", "tight", "--controllers", "random",
-            "--episodes", "4"]
+    args = ["--suite", "--tiers", "standard", "tight", "--controllers", "dagger",
+            "--model", f"dagger={model}", "--episodes", "4"]
     assert benchmark_main(args + ["--out", str(tmp_path / "run")]) == 0
     assert benchmark_main(args + ["--out", str(tmp_path / "merged"), "--results",
-                                  f"random@tight={tmp_path / 'a.json'},{tmp_path / 'b.json'}"]) == 0
+                                  f"dagger@tight={tmp_path / 'a.json'},{tmp_path / 'b.json'}"]) == 0
     run, merged = (json.loads((tmp_path / d / "suite.json").read_text()) for d in ("run", "merged"))
     keys = ("success_rate_passable", "success_rate_impassable", "collision_rate",
             "passable_episodes", "clearance_min")
     for tier in ("standard", "tight"):
         for k in keys:
-            assert run["results"][tier]["random"][k] == merged["results"][tier]["random"][k]
+            assert run["results"][tier]["dagger"][k] == merged["results"][tier]["dagger"][k]
         assert run["clearance_ratio_bins"][tier] == merged["clearance_ratio_bins"][tier]
-    bins = run["clearance_ratio_bins"]["tight"]["random"]
+    bins = run["clearance_ratio_bins"]["tight"]["dagger"]
     assert sum(b["episodes"] for b in bins) == 4
     text = (tmp_path / "merged" / "suite.md").read_text()
-    assert "## tight (`MorphEntranceTight-v0`)" in text and "| random |" in text
+    assert "## tight (`MorphEntranceTight-v0`)" in text and "| dagger |" in text
     assert (tmp_path / "merged" / "suite.png").stat().st_size > 0
 
 
