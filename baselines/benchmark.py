@@ -321,10 +321,11 @@ def write_suite_report(results: dict[str, dict[str, Any]],
                     ax.set_ylabel(("success (safe stop below 1)" if row == 0 else "collision")
                                   + " %")
         handles, leg = axes[0][0].get_legend_handles_labels()
-        fig.legend(handles, leg, loc="upper center", ncol=min(len(names), 8), fontsize=8)
-        fig.suptitle(f"{episodes} held-out episodes per tier (95 % intervals)", y=0.93,
+        fig.legend(handles, leg, loc="upper center", bbox_to_anchor=(0.5, 1.0),
+                   ncol=min(len(names), 10), fontsize=8)
+        fig.suptitle(f"{episodes} held-out episodes per tier (95 % intervals)", y=0.915,
                      fontsize=9)
-        fig.tight_layout(rect=(0, 0, 1, 0.9))
+        fig.tight_layout(rect=(0, 0, 1, 0.89))
         fig.savefig(out_dir / "suite.png", dpi=90)
         plt.close(fig)
     return md

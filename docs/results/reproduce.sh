@@ -6,8 +6,9 @@
 #
 # bash docs/results/reproduce.sh suite [NAME ...] instead reproduces docs/results/suite.md (+
 # suite.json, suite.png): the tracked controllers on 200 held-out episodes of every task tier
-# (seeds 10000..10199), one evaluation file per controller and tier in docs/results/suite/, then
-# `morph-gym benchmark --suite` over them. About 25 min on a 2-core machine.
+# (seeds 10000..10199), one evaluation file per controller and tier in docs/results/suite/ (or its
+# shards NAME_TIER_sSEED.json over disjoint seed ranges), then `morph-gym benchmark --suite` over
+# them. About 25 min on a 2-core machine.
 #
 # Only the published checkpoints are tracked (checkpoints/dagger, bc, ppo, sac, td3). A controller
 # whose checkpoint is missing is not evaluated: the table then uses its saved evaluation in
@@ -46,9 +47,12 @@ if [[ "${1:-}" == suite ]]; then
         args=(--policy "$kind" --episodes 200 --seed 10000 --env-id "$env_id" --output "$file")
         [[ "$model" != "-" ]] && args+=(--model "$model")
         echo "== $name on $tier" >&2
+        rm -f "$SOUT/${name}_${tier}"_s*.json        # one run replaces its shards
         OMP_NUM_THREADS=1 "$MG" evaluate "${args[@]}" > /dev/null
       fi
-      [[ -f "$file" ]] && results+=(--results "$name@$tier=$file")
+      # the file, or the shards of it (NAME_TIER_sSEED.json) evaluated over disjoint seed ranges
+      files=$(ls "$file" "$SOUT/${name}_${tier}"_s*.json 2>/dev/null | paste -sd, -)
+      [[ -n "$files" ]] && results+=(--results "$name@$tier=$files")
     done
   done
   "$MG" benchmark --suite --episodes 200 --seed 10000 --controllers "${names[@]}" \
