@@ -35,7 +35,7 @@ from morph_gym.layout import (A_ARMS, A_PITCH, A_ROLL, A_THRUST, ACTION_DIM, I_C
                               O_ENT, O_GOAL, O_SIZE, O_THICK, O_TYPE, O_VEL, OBS, OBS_DIM,
                               OBS_HIGH, OBS_LOW, S_ARMS, S_ATT, S_POS, S_VEL, ST_ARMS, ST_POS,
                               ST_VEL, START, STATE_DIM)
-from morph_gym.params import EnvConfig
+from morph_gym.params import GOAL_SEQUENCING, EnvConfig
 from morph_gym.system import TorchThreadGuard
 
 __all__ = ["Simulator", "OBS_FIELDS", "OBS_DIM", "OBS_LOW", "OBS_HIGH", "ACTION_DIM",
@@ -48,8 +48,8 @@ _INFO_CAST = tuple((c, f.name, _NP_TYPES[INFO_TYPES[f.name]]) for c, f in enumer
 # Layout of the config vector read by the kernels.
 (C_DT, C_TMIN, C_TMAX, C_RMAX, C_PMAX, C_RSTEP, C_PSTEP, C_ALO, C_AHI, C_SERVO, C_GTOL,
  C_BXL, C_BYL, C_BZL, C_BXH, C_BYH, C_BZH, C_STOP, C_HOLD, C_HOLD_RANGE, C_CTOL,
- C_TERM_COLL, W_PROGRESS, W_PASS, W_GOAL, W_COLLISION, W_MORPH, W_EFFORT, W_SMOOTH, W_HOLD,
- N_CONFIG) = range(31)
+ C_TERM_COLL, C_GOAL_SEQ, W_PROGRESS, W_PASS, W_GOAL, W_COLLISION, W_MORPH, W_EFFORT, W_SMOOTH,
+ W_HOLD, N_CONFIG) = range(32)
 
 _QUARTER = math.pi / 4
 # Batches at least this large are stepped on all of numba's threads (numba.set_num_threads, or the
@@ -76,6 +76,7 @@ def config_vector(cfg: EnvConfig) -> np.ndarray:
     c[C_STOP], c[C_HOLD], c[C_HOLD_RANGE] = sim.stop_speed, sim.hold_distance, sim.hold_range
     c[C_CTOL] = sim.collision_tolerance
     c[C_TERM_COLL] = 1.0 if sim.terminate_on_collision else 0.0
+    c[C_GOAL_SEQ] = float(GOAL_SEQUENCING.index(sim.goal_sequencing))
     c[W_PROGRESS], c[W_PASS], c[W_GOAL], c[W_COLLISION] = (rw.progress, rw.pass_bonus,
                                                             rw.goal_bonus, rw.collision)
     c[W_MORPH], c[W_EFFORT], c[W_SMOOTH], c[W_HOLD] = rw.morph, rw.effort, rw.smooth, rw.hold
@@ -124,14 +125,26 @@ def _pass_x(i, k, P, ents):
 
 
 @njit(cache=True)
-def _target(i, S, P, ents, n_ent, goals, ent_idx, goal_idx, hold, out):
+def _ahead(i, C, n_ent, n_goal, ent_idx, goal_idx):
+    """Index of the entrance ahead of env ``i`` on its way to the active goal, ``n_ent[i]`` if
+    none: the next entrance not passed; under ``sim.goal_sequencing: goal`` none while an
+    intermediate goal (goal ``g`` before the last) lies behind entrance ``g``, already passed."""
+    k = ent_idx[i]
+    g = goal_idx[i]
+    if C[C_GOAL_SEQ] != 0.0 and g < k and g < n_goal[i] - 1:
+        return n_ent[i]
+    return k
+
+
+@njit(cache=True)
+def _target(i, S, P, C, ents, n_ent, goals, n_goal, ent_idx, goal_idx, out):
     """The point progress is measured towards: before an impassable wall, a hold point in front
     of it; before a passable one, the pass point on its axis just behind it (where the entrance
     counts as passed), so that progress leads through the hole; then the goal."""
-    k = ent_idx[i]
+    k = _ahead(i, C, n_ent, n_goal, ent_idx, goal_idx)
     if k < n_ent[i]:
         if ents[i, k, E_PASSABLE] == 0.0:
-            out[0] = ents[i, k, E_X] - 0.5 * ents[i, k, E_T] - hold
+            out[0] = ents[i, k, E_X] - 0.5 * ents[i, k, E_T] - C[C_HOLD]
         else:
             out[0] = _pass_x(i, k, P, ents) + 0.05
         out[1] = ents[i, k, E_Y]
@@ -148,7 +161,7 @@ def _dist(S, i, q):
 
 
 @njit(cache=True)
-def _observe(i, S, cmd, ents, n_ent, goals, ent_idx, goal_idx, obs):
+def _observe(i, S, C, cmd, ents, n_ent, goals, n_goal, ent_idx, goal_idx, obs):
     g = goal_idx[i]
     for c in range(3):
         obs[i, O_GOAL + c] = goals[i, g, c] - S[i, S_POS + c]
@@ -157,7 +170,7 @@ def _observe(i, S, cmd, ents, n_ent, goals, ent_idx, goal_idx, obs):
         obs[i, O_ATT + c] = S[i, S_ATT + c]
     for c in range(4):
         obs[i, O_ARMS + c] = S[i, S_ARMS + c]
-    k = ent_idx[i]
+    k = _ahead(i, C, n_ent, n_goal, ent_idx, goal_idx)
     if k < n_ent[i]:
         obs[i, O_ENT] = ents[i, k, E_X] - S[i, S_POS]
         obs[i, O_ENT + 1] = ents[i, k, E_Y] - S[i, S_POS + 1]
@@ -204,11 +217,21 @@ def _evaluate(i, S, P, C, ents, n_ent, goals, n_goal, ent_idx, goal_idx, n_conta
         passed += 1
     ent_idx[i] = k
     last = n_goal[i] - 1
-    g = max(goal_idx[i], min(k, last))
-    dg = _dist(S, i, goals[i, g])
-    while k >= n_ent[i] and g < last and dg <= C[C_GTOL]:
-        g += 1
+    if C[C_GOAL_SEQ] == 0.0:
+        # "entrance": goal k once k entrances are passed; past the last entrance, each goal
+        # until it is reached
+        g = max(goal_idx[i], min(k, last))
         dg = _dist(S, i, goals[i, g])
+        while k >= n_ent[i] and g < last and dg <= C[C_GTOL]:
+            g += 1
+            dg = _dist(S, i, goals[i, g])
+    else:
+        # "goal": each goal until it is reached, whatever was passed (the paper's sequence)
+        g = goal_idx[i]
+        dg = _dist(S, i, goals[i, g])
+        while g < last and dg <= C[C_GTOL]:
+            g += 1
+            dg = _dist(S, i, goals[i, g])
     goal_idx[i] = g
     reached = (not ends) and k >= n_ent[i] and g == last and dg <= C[C_GTOL]
     held = False
@@ -291,7 +314,7 @@ def _step_range(lo, hi, P, C, S, cmd, last_action, ents, n_ent, goals, n_goal, e
         cmd[i, A_PITCH] = theta_d / C[C_PMAX]
         sweep_clearance(s0, s1, servo, dt, p, ents[i], n_ent[i], C[C_SERVO], C[C_CTOL],
                         pts0, pts1, geo, sweep)
-        _target(i, S, P, ents, n_ent, goals, ent_idx, goal_idx, C[C_HOLD], tgt)
+        _target(i, S, P, C, ents, n_ent, goals, n_goal, ent_idx, goal_idx, tgt)
         d0 = _dist(S, i, tgt)
         for c in range(STATE_DIM):
             S[i, c] = s1[c]
@@ -324,7 +347,7 @@ def _step_range(lo, hi, P, C, S, cmd, last_action, ents, n_ent, goals, n_goal, e
         terminated[i] = ends or reached
         if terminated[i]:
             active[i] = False
-        _observe(i, S, cmd, ents, n_ent, goals, ent_idx, goal_idx, obs)
+        _observe(i, S, C, cmd, ents, n_ent, goals, n_goal, ent_idx, goal_idx, obs)
 
 
 @njit(cache=True)
@@ -356,7 +379,7 @@ def _reset_eval(i, P, C, S, cmd, ents, n_ent, goals, n_goal, ent_idx, goal_idx, 
     _evaluate(i, S, P, C, ents, n_ent, goals, n_goal, ent_idx, goal_idx, n_contact, sweep, info)
     for c in range(I_R_PROGRESS, I_R_SMOOTH + 1):
         info[i, c] = 0.0
-    _observe(i, S, cmd, ents, n_ent, goals, ent_idx, goal_idx, obs)
+    _observe(i, S, C, cmd, ents, n_ent, goals, n_goal, ent_idx, goal_idx, obs)
 
 
 @njit(cache=True)

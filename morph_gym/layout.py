@@ -124,7 +124,8 @@ OBS = Layout("observation", (
     ("velocity", 3, "world-frame velocity (m/s)"),
     ("attitude", 2, "roll phi, pitch theta (rad)"),
     ("arms", 4, "servo angles ths1..ths4 (rad): pi/4 = X, pi/2 = H"),
-    ("entrance_offset", 3, "next entrance's centre minus position (m); 0 when none is left"),
+    ("entrance_offset", 3, "next entrance's centre minus position (m); 0 when none is left "
+                        "on the way to the active goal"),
     ("entrance_type", 2, "one-hot (cylinder, rectangle); both 0 when none is left"),
     ("opening_size", 2, "opening width along y and height along z (m); 2 r for a cylinder"),
     ("wall_thickness", 1, "thickness of the next wall (m)"),

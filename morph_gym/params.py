@@ -29,11 +29,16 @@ __all__ = [
     "env_config_path",
     "finite_number",
     "MIN_WALL_THICKNESS",
+    "GOAL_SEQUENCING",
 ]
 
 # Thinnest wall the collision check accepts (m): more than twice sim.collision_tolerance, so no wall
 # fits between two checked poses (docs/model.md, section 7).
 MIN_WALL_THICKNESS = 5e-4
+# Rules for moving from one goal to the next (sim.goal_sequencing; docs/model.md, section 8):
+# "entrance": goal k is the target once k entrances are passed; "goal": goal k stays the target
+# until the vehicle is within sim.goal_tolerance of it (the paper's sequential goals).
+GOAL_SEQUENCING = ("entrance", "goal")
 
 
 def finite_number(name: str, value: Any) -> float:
@@ -194,8 +199,12 @@ class SimParams(_Section):
     hold_range: float
     collision_tolerance: float
     terminate_on_collision: bool
+    goal_sequencing: str
 
     def _validated(self, prefix: str) -> "SimParams":
+        if self.goal_sequencing not in GOAL_SEQUENCING:
+            raise ValueError(f"{prefix}goal_sequencing: expected one of {list(GOAL_SEQUENCING)}, "
+                             f"got {self.goal_sequencing!r}")
         if not isinstance(self.terminate_on_collision, (bool, np.bool_)):
             raise ValueError(f"{prefix}terminate_on_collision: expected true or false, got "
                              f"{self.terminate_on_collision!r}")

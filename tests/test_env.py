@@ -8,6 +8,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import morph_gym  # noqa: F401  (registers the ids)
 from morph_gym.core import OBS_DIM, command_to_action
+from morph_gym import load_config
 from morph_gym.layout import A_PITCH, INFO, OBS
 
 
@@ -320,3 +321,57 @@ def test_nonsense_scenarios_and_configs_raise(tmp_path):
     blob.write_bytes(b"\xff\xfe\x00garbage")
     with pytest.raises(ValueError, match=r"blob\.json"):
         gym.make("MorphEntrance-v0", scenario=str(blob))
+
+
+def _fly_two_gates(rule: str):
+    """A hand-written controller flies two centred wide gates in a row; the per-step goal index,
+    entrances passed, distance to goal 1 and the observed entrance offset along x."""
+    sc = {"start": [0, 0, 1], "goals": [[2.5, 0, 1], [4.5, 0, 1]],
+          "entrances": [{"type": "cylinder", "center": [1.5, 0, 1], "radius": 0.3,
+                         "thickness": 0.1},
+                        {"type": "cylinder", "center": [3.5, 0, 1], "radius": 0.3,
+                         "thickness": 0.1}]}
+    env = gym.make("MorphEntrance-v0", scenario=sc, overrides={"sim": {
+        "goal_sequencing": rule, "episode_seconds": 20.0}})
+    obs, info = env.reset(seed=0)
+    goal1 = np.array(sc["goals"][0])
+    rows = []
+    for _ in range(400):
+        (goal_dx, _, goal_dz), (vx, _, vz) = obs[OBS["goal_offset"]], obs[OBS["velocity"]]
+        pitch = np.clip(0.5 * goal_dx - 1.2 * vx, -1, 1)
+        thrust = np.clip(0.5 * goal_dz - 0.5 * vz, -1, 1)
+        obs, r, term, trunc, info = env.step(np.array([thrust, 0, pitch, 1, 1, 1, 1], np.float32))
+        rows.append((info["goal_index"], info["entrances_passed"],
+                     float(np.linalg.norm(env.unwrapped.position - goal1)),
+                     float(obs[OBS["entrance_offset"]][0])))
+        if term or trunc:
+            break
+    return rows, info, env.unwrapped.cfg
+
+
+def test_goal_sequencing_entrance_rule_retires_a_goal_with_its_entrance():
+    rows, info, cfg = _fly_two_gates("entrance")
+    assert load_config().sim.goal_sequencing == "entrance"      # MorphEntrance-v0's rule
+    assert all(g == min(k, 1) for g, k, _, _ in rows)           # goal k once k are passed
+    first = next(i for i, (_, k, _, _) in enumerate(rows) if k == 1)
+    assert rows[first][2] > cfg.sim.goal_tolerance              # goal 1 not reached yet
+    assert rows[first][3] > 0.0                                 # entrance 2 is observed
+    assert info["is_success"]
+
+
+def test_goal_sequencing_goal_rule_keeps_goal_1_until_it_is_reached():
+    rows, info, cfg = _fly_two_gates("goal")
+    assert gym.make("MorphEntrancePaper-v0").unwrapped.cfg.sim.goal_sequencing == "goal"
+    switch = next(i for i, (g, _, _, _) in enumerate(rows) if g == 1)
+    passed = next(i for i, (_, k, _, _) in enumerate(rows) if k == 1)
+    assert passed < switch                                      # goal 1 outlives entrance 1
+    assert rows[switch][2] <= cfg.sim.goal_tolerance < rows[switch - 1][2]
+    # on the way back to goal 1 no entrance is ahead; entrance 2 appears with goal 2
+    assert all(off == 0.0 for _, _, _, off in rows[passed:switch])
+    assert rows[switch][3] > 0.0
+    assert info["is_success"] and info["entrances_passed"] == 2
+
+
+def test_goal_sequencing_is_validated():
+    with pytest.raises(ValueError, match=r"sim\.goal_sequencing"):
+        load_config(overrides={"sim": {"goal_sequencing": "entrances"}})

@@ -6,6 +6,7 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 import morph_gym  # noqa: F401
+from morph_gym.layout import OBS
 from morph_gym.vector_env import MorphEntranceVectorEnv
 
 
@@ -140,3 +141,40 @@ def test_start_states_replace_a_share_of_the_resets():
         env.set_start_states({k: v for k, v in pool.items() if k != "steps"})
     with pytest.raises(ValueError, match="time limit"):
         env.set_start_states({**pool, "steps": pool["steps"] + 10_000})
+
+
+def test_vector_equals_single_envs_under_the_goal_rule():
+    """Two gates in a row flown by a hand-written controller under sim.goal_sequencing: goal
+    (noisy observations, so every env flies its own path): the batched kernel and single envs
+    agree at every step, goal switches included."""
+    sc = {"start": [0, 0, 1], "goals": [[2.5, 0, 1], [4.5, 0, 1]],
+          "entrances": [{"type": "cylinder", "center": [x, 0, 1], "radius": 0.3,
+                         "thickness": 0.1} for x in (1.5, 3.5)]}
+    over = {"sim": {"goal_sequencing": "goal", "episode_seconds": 20.0},
+            "noise": {"observation_std": 0.01}}
+    n = 3
+    vec = MorphEntranceVectorEnv(n, scenario=sc, overrides=over)
+    singles = [gym.make("MorphEntrance-v0", scenario=sc, overrides=over) for _ in range(n)]
+    vobs, _ = vec.reset(seed=4)
+    sobs = np.stack([env.reset(seed=4 + i)[0] for i, env in enumerate(singles)])
+    assert np.array_equal(vobs, sobs)
+    goal = OBS["goal_offset"].start
+    vel = OBS["velocity"].start
+    switched, done = np.zeros(n, bool), np.zeros(n, bool)
+    for _ in range(300):
+        a = np.zeros((n, 7), np.float32)
+        a[:, 0] = np.clip(0.5 * vobs[:, goal + 2] - 0.5 * vobs[:, vel + 2], -1, 1)
+        a[:, 2] = np.clip(0.5 * vobs[:, goal] - 1.2 * vobs[:, vel], -1, 1)
+        a[:, 3:] = 1.0
+        vobs, vrew, vterm, vtrunc, vinfo = vec.step(a)
+        for i, env in enumerate(singles):
+            if done[i]:                   # the vector env has reset it (NEXT_STEP autoreset)
+                continue
+            o, r, te, tr, info = env.step(a[i])
+            assert np.array_equal(vobs[i], o) and vrew[i] == r and vterm[i] == te
+            assert vinfo["goal_index"][i] == info["goal_index"]
+            switched[i] |= info["goal_index"] == 1
+        done |= vterm | vtrunc
+        if done.all():
+            break
+    assert switched.all()

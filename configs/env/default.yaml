@@ -41,6 +41,9 @@ sim:
   terminate_on_collision: true  # false: fly on through wall contacts (info["cost"] = 1 on each),
                                 # entrances and the goal still count, success needs no contact;
                                 # ground contact and leaving the flight box always end the episode
+  goal_sequencing: entrance     # entrance: goal k is the target once k entrances are passed;
+                                # goal: goal k stays the target until the vehicle is within
+                                # goal_tolerance of it (the paper's sequential goals)
 
 reward:
   progress: 10.0                # per metre of progress towards the active target
