@@ -8,6 +8,7 @@ asserted here.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import types
 from pathlib import Path
@@ -31,7 +32,9 @@ ROOT = Path(__file__).resolve().parents[1]
 # the solver options whose values the backends held in code (acceptable_iter, mu_init,
 # mu_strategy, linear_solver and the warm-start pushes of IPOPT, PANOC's dual_tolerance, RTI's
 # qp_warm_start), with the same values; initial_penalty was the string "1.0e4". RTI's u0_tol and
-# iter_budget (when a cold start stops iterating) are the keys added since.
+# iter_budget (when a cold start stops iterating), PANOC's penalty_update_factor (alpaqa's own
+# default) and the paper section's fold_horizon / fold_reach are the keys added since; the paper
+# formulation's fold reference moved from fold_distance 1.5 m (fold_margin 0.02) to fold_horizon.
 PAPER_CONFIG = {
     "formulation": "paper", "solver": "fatrop", "horizon": 40, "ts": 0.05,
     "weights": {"state": [5, 5, 9, 9, 9, 9, 1, 1],
@@ -39,7 +42,8 @@ PAPER_CONFIG = {
                 "rate": {"roll": 20, "pitch": 20, "thrust": 20, "arms": 10},
                 "centre": [0, 10, 10], "centre_radius": 1.0},
     "paper": {"d_safe": 0.3, "tighten": 0.0, "normalise": True, "penalty": 2000.0,
-              "fold_distance": 1.5, "fold_margin": 0.02, "multistart": False},
+              "fold_distance": 0.0, "fold_horizon": True, "fold_reach": 0.01,
+              "fold_margin": 0.0, "multistart": False},
     "exact": {"margin": 0.003, "margin_room": 0.3, "margin_max": 0.03, "slab_margin": 0.1,
               "funnel_gain": 100.0, "fold_distance": 1.5, "fold_margin": 0.06, "unfold_gap": 0.1,
               "hold_impassable": True, "hold_gap": 0.1, "multistart": False, "guess_speed": 1.0},
@@ -49,7 +53,8 @@ PAPER_CONFIG = {
                   "warm_start_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6},
         "fatrop": {"max_iter": 100, "tol": 1e-4, "mu_init": 1e-3},
         "panoc": {"tolerance": 1e-3, "dual_tolerance": 1e-3, "max_iter": 2000,
-                  "alm_max_iter": 20, "initial_penalty": 1e4, "lbfgs_memory": 20,
+                  "alm_max_iter": 20, "initial_penalty": 1e4, "penalty_update_factor": 10.0,
+                  "lbfgs_memory": 20,
                   "symbolic": "sx"},
         "rti": {"sqp_iter": 1, "cold_iter": 3, "step_tol": 1e-4, "u0_tol": 0.02,
                 "iter_budget": 20, "mode": "speed_abs",
@@ -73,8 +78,8 @@ def expert(expert_env):
     return NMPCPolicy(expert_env)
 
 
-def run(policy, scenario: str):
-    env = gym.make("MorphEntrancePaper-v0", scenario=scenario)
+def run(policy, scenario: str, overrides=None):
+    env = gym.make("MorphEntrancePaper-v0", scenario=scenario, overrides=overrides)
     obs, info = env.reset(seed=0)
     policy.reset()
     rows = []
@@ -435,7 +440,9 @@ def test_new_episode_detected(expert, expert_env):
 
 @pytest.mark.slow
 def test_scenario1_spherical(expert, cfg):
-    rows, info, sc = run(expert, "spherical")
+    # the expert's own goal sequencing (MorphEntrance-v0's): under the paper's, which keeps goal 1
+    # until the vehicle is within 0.2 m of it, the expert reaches goal 2 after the 10.5 s
+    rows, info, sc = run(expert, "spherical", {"sim": {"goal_sequencing": "entrance"}})
     assert info["entrances_passed"] == 2 and not info["collision"]
     assert info["is_success"]
     assert min(r["clearance"] for r in rows) >= 0.0
@@ -616,3 +623,45 @@ def test_paper_formulation_does_what_the_paper_claims(paper_expert, name):
         assert s["passed"] == 2 and not math.isnan(s["time_to_goal"])
         for w, opening in zip(s["width_at_entrance"], s["opening"]):
             assert w <= 1.05 * opening
+
+
+# What the faithful configuration (paper.yaml, fatrop) measures against the paper's curves
+# (docs/paper/summary.md): the targets it meets are asserted as targets, the ones it misses at
+# the level measured, so that a regression fails either way.
+MISSED_LEVELS = {
+    ("spherical", "entrance 1 closest approach error [s]"): 0.45,        # target 0.3
+    ("spherical", "r_front RMS [m]"): 0.15,                              # target 0.05
+    ("rectangular", "entrance 2 closest approach error [s]"): 0.85,      # target 0.3
+    ("rectangular", "r_front RMS [m]"): 0.22,                            # target 0.05
+}
+
+
+@pytest.mark.slow
+def test_paper_runner_against_the_paper_curves(tmp_path):
+    """``morph-gym paper --formulation paper`` on all five scenarios, its summary compared with
+    the targets of morph_gym.nmpc.paper.TARGETS."""
+    from morph_gym.nmpc import paper
+
+    assert paper.main(["--formulation", "paper", "--no-figures", "--out", str(tmp_path)]) == 0
+    rows = json.loads((tmp_path / "summary.json").read_text())
+    assert [r["scenario"] for r in rows] == list(paper.SCENARIOS)
+    missed = set()
+    for r in rows:
+        assert (r["formulation"], r["solver"]) == ("paper", "fatrop")
+        assert not (r["ground_contact"] or r["out_of_bounds"])
+        for name, (value, target, met) in paper.paper_targets(r).items():
+            level = MISSED_LEVELS.get((r["scenario"], name))
+            if level is None:
+                assert met, (r["scenario"], name, value, target)
+            else:
+                assert value <= level, (r["scenario"], name, value, level)
+                assert not met, f"{r['scenario']}: {name} meets {target} now: move it out of " \
+                                "MISSED_LEVELS and say so in docs/paper/summary.md"
+                missed.add((r["scenario"], name))
+        if r["scenario"].startswith("impassable"):
+            assert r["passed"] == 0
+        else:
+            assert r["passed"] == 2 and not math.isnan(r["time_to_goal"])
+            for w, opening in zip(r["width_at_entrance"], r["opening"]):
+                assert w <= 1.05 * opening
+    assert missed == set(MISSED_LEVELS)

@@ -24,9 +24,12 @@ paper:               # settings of the paper formulation (unused here)
   normalise: true            # scale every [h]_+ factor to ~1 inside the wall (the raw products
                              #    are ~1e-5, too small for a penalty solver) [choice]
   penalty: 2000.0            # weight of the squared products in the penalty form
-  fold_distance: 0.0         # m: >0 folds u_r's arms ahead of a passable opening (remedy for the
-                             #    parking local minimum; 0 = the paper's u_r, always X)
-  fold_margin: 0.02
+  fold_distance: 0.0         # m: >0 folds u_r's arms within this distance of a passable opening
+                             #    (remedy for parking; 0 = the paper's u_r, always X)
+  fold_horizon: false        # true folds u_r's arms while the previous plan reaches the d_safe
+                             #    ball (+ fold_reach) of a passable opening (remedy for parking)
+  fold_reach: 0.01           # m
+  fold_margin: 0.02          # m: the folded u_r leaves this much room on each side
   multistart: false
 
 exact:
@@ -54,7 +57,7 @@ solver_options:              # one section per backend; each key is read by that
           warm_start_bound_push: 1.0e-6, warm_start_mult_bound_push: 1.0e-6}
   fatrop: {max_iter: 100, tol: 1.0e-4, mu_init: 1.0e-3}   # mu_init: 27 -> 19 iterations a step
   panoc: {tolerance: 1.0e-3, dual_tolerance: 1.0e-3, max_iter: 2000, alm_max_iter: 20,
-          initial_penalty: 1.0e+4, lbfgs_memory: 20,
+          initial_penalty: 1.0e+4, penalty_update_factor: 10.0, lbfgs_memory: 20,
           symbolic: sx}              # sx: unrolled (slow compile, fast run) | mx
   # rti: one QP per step (sqp_iter), up to cold_iter on a cold start, stopping once a step is
   # below step_tol or moves the first input (the one applied) by less than u0_tol of each input's

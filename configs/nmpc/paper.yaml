@@ -10,9 +10,13 @@ weights:
   centre_radius: 1.0         # m: Qc is on while the vehicle is this close to the entrance centre
 
 paper:
-  fold_distance: 1.5         # m: within this distance of a passable opening u_r's arms fold to fit
-                             #    it. 0 = the paper's literal u_r (always X), which parks in front
-                             #    of the wall (a local minimum of the paper's problem): [choice]
+  fold_horizon: true         # u_r's arms fold to the opening's width while the previous plan
+                             #    reaches the d_safe ball of a passable opening, X otherwise: the
+                             #    paper's u_r is always X, and the plan that stops on the ball is
+                             #    then the cheaper one once the vehicle has slowed, so it parks
+                             #    (docs/model.md, 9.6) [choice]
+  fold_margin: 0.0           # m: the folded u_r spans the opening exactly, as far as the width
+                             #    constraint needs
 
 exact:
   margin: 0.003              # unused by the paper formulation

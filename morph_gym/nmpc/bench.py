@@ -89,8 +89,15 @@ def bench_pair(formulation: str, solver: str, scenario: str, codegen: bool = Tru
             "success": summ["success"], "failures": st["failures"]}
 
 
+# What the paper reports for its own solver (OpEn's PANOC on the paper formulation): mean and
+# maximum time per NMPC solve over all of its simulations, Intel i7-8550U, one core.
+PAPER_TIMING = {"mean_ms": 10.0, "max_ms": 18.0,
+                "what": "the paper's report: OpEn PANOC, all its simulations, Intel i7-8550U, "
+                        "one core"}
+
+
 def table(rows: list[dict]) -> str:
-    """Markdown table of the results."""
+    """Markdown table of the results, with the paper's reported timing as the last row."""
     out = ["| formulation | solver | first build [s] (compiled?) | cached start [s] | solves "
            "| mean [ms] | p95 [ms] | max [ms] | iters | fallbacks | passed | wall contact "
            "| min clearance [cm] |",
@@ -105,6 +112,10 @@ def table(rows: list[dict]) -> str:
                    f"{r['p95_ms']:.1f} | {r['max_ms']:.1f} | {r['iterations_mean']:.1f} | "
                    f"{r['fallbacks']} | {r['passed']} | {r['wall_contact']} | "
                    f"{100 * r['min_clearance_m']:.1f} |")
+    out.append(f"| paper | panoc (OpEn) | - | - | - | {PAPER_TIMING['mean_ms']:.1f} | - | "
+               f"{PAPER_TIMING['max_ms']:.1f} | - | - | 2 | - | - |")
+    out.append("")
+    out.append(f"last row: {PAPER_TIMING['what']}")
     return "\n".join(out)
 
 
@@ -242,7 +253,7 @@ def main(argv: list[str] | None = None) -> int:
             rows.append(bench_pair(form, solver, args.scenario, not args.no_codegen))
         except Exception as exc:  # report and go on with the other backends
             rows.append({"formulation": form, "solver": solver, "error": repr(exc)[:80]})
-        print(table(rows[-1:]).splitlines()[-1], file=sys.stderr, flush=True)
+        print(table(rows[-1:]).splitlines()[2], file=sys.stderr, flush=True)
     print(f"scenario: {args.scenario}; speed targets: mean <= 3 ms, p95 <= 5 ms, max <= 10 ms")
     print(table(rows))
     if args.json:

@@ -118,7 +118,8 @@ def obs_to_problem(obs: np.ndarray, env_cfg: EnvConfig, cfg: NMPCConfig
         if cfg.formulation == "exact":
             behind += v.front_extent + float(sec["unfold_gap"])
         ahead = ent[0]                   # along x, the flight direction
-        if passable and (dist <= float(sec["fold_distance"]) or ahead <= 0) and ahead > -behind:
+        fold = float(sec["fold_distance"])
+        if passable and fold > 0 and (dist <= fold or ahead <= 0) and ahead > -behind:
             ps[PS_ARM] = fold_angle(ps[PS_A], env_cfg, float(sec["fold_margin"]))
         if cfg.formulation == "exact":
             if not passable and cfg.exact["hold_impassable"]:
@@ -170,6 +171,7 @@ class NMPCPolicy:
         self.N = self.cfg.horizon
         sec = self.cfg.exact if self.cfg.formulation == "exact" else self.cfg.paper
         self.multistart = bool(sec["multistart"])
+        self.fold_horizon = self.cfg.formulation == "paper" and bool(sec["fold_horizon"])
         self.reset()
         if new:
             self._warm_up()
@@ -216,6 +218,11 @@ class NMPCPolicy:
         """Start a new episode: forget the plan and the warm start (stats are kept)."""
         self._plan: SolveResult | None = None
         self._age = 0                 # steps since the plan was computed
+        # a failed solve's iterate that is still a trajectory of the model (PANOC's: single
+        # shooting) warm-starts the next solve, so that a solve cut short by the time limit is
+        # continued at the next step instead of restarted; the applied input still falls back
+        self._seed: SolveResult | None = None
+        self._seed_age = 0
         self._last_action: np.ndarray | None = None
         if not hasattr(self, "_times"):
             self.reset_stats()
@@ -255,12 +262,13 @@ class NMPCPolicy:
     def _guess(self, x0: np.ndarray):
         """Shifted previous plan in the current frame, or a hover guess."""
         N = self.N
-        if self._plan is None or not self.cfg.warm_start:
+        seeded = self._seed is not None
+        P, a = (self._seed, self._seed_age) if seeded else (self._plan, self._age)
+        if P is None or not self.cfg.warm_start:
             U = np.tile(self.ocp.u_ref, (N, 1))
             U[:, NMPC_INPUT["arms"]] = x0[NMPC_STATE["arms"]]
             X = np.tile(x0, (N + 1, 1))
             return X, U, None
-        P, a = self._plan, self._age
         idx = np.minimum(np.arange(N) + a, N - 1)
         U = P.U[idx].copy()
         X = P.X[np.minimum(np.arange(N + 1) + a, N)].copy()
@@ -268,7 +276,7 @@ class NMPCPolicy:
         X[:, pos] -= P.X[a, pos]         # move into the frame of the current position
         X[0] = x0
         duals = None
-        if a == 1 and self.cfg.warm_start_duals:
+        if a == 1 and self.cfg.warm_start_duals and not seeded:
             if self.backend.name == "panoc" and isinstance(P.duals, np.ndarray):
                 duals = P.duals
             elif self.backend.name == "ipopt" and isinstance(P.duals, tuple):
@@ -339,6 +347,15 @@ class NMPCPolicy:
         X = self._plan.X
         return bool(X[-1, X_POS] - X[self._age, X_POS] < front)
 
+    def _horizon_reaches_ball(self, X: np.ndarray, ps: np.ndarray) -> bool:
+        """Whether the warm start ``X`` (the previous plan, shifted, in the current frame) comes
+        within ``paper.d_safe`` (plus ``paper.fold_reach``) of a passable entrance's centre: the
+        paper formulation's fold trigger (``paper.fold_horizon``, docs/model.md, section 9.6)."""
+        if ps[PS_A] > 100.0 or not self._passable(ps):
+            return False
+        d = np.linalg.norm(X[1:, NMPC_STATE["position"]] - ps[NMPC_PARAMS["centre"]], axis=1)
+        return bool(d.min() <= float(self.cfg.paper["d_safe"]) + float(self.cfg.paper["fold_reach"]))
+
     def _passable(self, ps: np.ndarray) -> bool:
         v = self.env_cfg.vehicle
         kind = CYLINDER if ps[PS_CYL] > 0.5 else RECTANGLE
@@ -383,9 +400,12 @@ class NMPCPolicy:
         elif self._is_new_episode(obs):
             self.reset()
         self._age += 1
+        self._seed_age += 1
         x0, ps = obs_to_problem(obs, self.env_cfg, self.cfg)
         try:
             guesses = [self._guess(x0)]
+            if self.fold_horizon and self._horizon_reaches_ball(guesses[0][0], ps):
+                ps[PS_ARM] = fold_angle(ps[PS_A], self.env_cfg, float(self.cfg.paper["fold_margin"]))
             if self.multistart and self._parked(ps):
                 guesses.append(self._through_guess(x0, ps))
             res, ok, status, seconds, iters = None, False, "no solve", 0.0, 0
@@ -409,8 +429,12 @@ class NMPCPolicy:
             self._iters.append(iters)
         if ok:
             self._plan, self._age = res, 0
+            self._seed = None
             u = res.U[0]
         else:
+            if self.backend.iterate_is_trajectory and res is not None \
+                    and np.all(np.isfinite(res.U)) and np.all(np.isfinite(res.X)):
+                self._seed, self._seed_age = res, 0
             self.fallbacks += 1
             self.failures[status] = self.failures.get(status, 0) + 1
             if self._plan is not None and self._age < self.N:

@@ -55,6 +55,9 @@ class Backend:
     """Common part: problem sizes and the cache key of the formulation."""
 
     name = "base"
+    # whether a failed solve's iterate is still a trajectory of the model (its states simulated
+    # from its inputs), so that it can warm-start the next solve (NMPCPolicy)
+    iterate_is_trajectory = False
 
     def __init__(self, ocp: OCP, cfg: NMPCConfig, verbose: bool = True):
         self.ocp, self.cfg, self.verbose = ocp, cfg, verbose
@@ -253,6 +256,7 @@ class PanocBackend(Backend):
     or the exact geometry constraints by the quadratic-penalty method, input bounds as the box."""
 
     name = "panoc"
+    iterate_is_trajectory = True       # single shooting: the states are simulated from the inputs
 
     def __init__(self, ocp: OCP, cfg: NMPCConfig, verbose: bool = True):
         super().__init__(ocp, cfg, verbose)
@@ -307,7 +311,9 @@ class PanocBackend(Backend):
              "max_time": float(cfg.timeout)},
             alpaqa.LBFGSDirection({"memory": o["lbfgs_memory"]}))
         self.almp = {"tolerance": o["tolerance"], "dual_tolerance": o["dual_tolerance"],
-                     "initial_penalty": o["initial_penalty"], "max_iter": o["alm_max_iter"],
+                     "initial_penalty": o["initial_penalty"],
+                     "penalty_update_factor": o["penalty_update_factor"],
+                     "max_iter": o["alm_max_iter"],
                      "max_time": float(cfg.timeout), "print_interval": 0}
         self.solver_alm = alpaqa.ALMSolver(self.almp, self.panoc)
         self.build_seconds = time.perf_counter() - t0
