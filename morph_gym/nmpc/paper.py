@@ -38,7 +38,7 @@ from morph_gym.rollout import rollout
 from morph_gym.layout import A_ARMS, A_THRUST, ACTION_DIM, S_ATT, S_POS, STATE
 
 __all__ = ["main", "run_scenario", "SCENARIOS", "positive_int", "non_negative_int", "paper_curves",
-           "paper_comparison", "paper_targets", "comparison_table", "TARGETS"]
+           "paper_comparison", "paper_targets", "comparison_table", "targets_table", "TARGETS"]
 
 SCENARIOS = ("spherical", "impassable-1", "impassable-2", "impassable-3", "rectangular")
 
@@ -462,6 +462,18 @@ def comparison_table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(out)
 
 
+def targets_table(rows: list[dict[str, Any]]) -> str:
+    """Markdown table of :func:`paper_targets` for the paper formulation's rows (the exact
+    expert, with its own margins and hold point, is not meant to match the paper): measured
+    value, target, met or missed."""
+    out = ["| scenario | formulation | solver | target | measured | met |", "|" + "---|" * 6]
+    for r in (r for r in rows if r["formulation"] == "paper"):
+        for name, (value, target, met) in paper_targets(r).items():
+            out.append(f"| {r['scenario']} | {r['formulation']} | {r['solver']} | {name} "
+                       f"{target} | {value:.3f} | {'met' if met else '**missed**'} |")
+    return "\n".join(out)
+
+
 def _write_table(out: Path, stem: str, text: str, rows: list) -> None:
     """Print a Markdown table and save it with its rows as ``stem.md`` / ``stem.json``."""
     print(text)
@@ -537,6 +549,8 @@ def main(argv: list[str] | None = None) -> int:
         f"Made by `{cmd.strip()}` on {machine_description()}, "
         f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.",
         "Against the paper's curves:", comparison_table(rows),
+        "Targets (why the missed ones are missed: docs/nmpc.md, \"The paper's figures\"):",
+        targets_table(rows),
         "Judged by the env's collision check:", table(rows)])
     _write_table(out, "summary", text, rows)
     return 0
