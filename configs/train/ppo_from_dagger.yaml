@@ -2,31 +2,35 @@
 # configs/train/ppo_from_dagger.yaml --seed 0 --out checkpoints/ppo_from_dagger` (docs/rl.md).
 # The actor is checkpoints/dagger's network (its fixed input standardisation as the features
 # layer, the action de-standardisation folded into the last layer) with a small exploration
-# noise; for the first 2M env-steps only the critic learns, and until 30 % of the run each update
+# noise; for the first 1M env-steps only the critic learns, and until half of the run each update
 # is followed by behaviour-cloning steps toward the student with a weight falling to zero.
+# The student tolerates little action noise (validation seeds 5000..5299, Gaussian noise on its
+# actions: std 0.02 -> 93.8 % passable, 0.05 -> 83.8 %, 0.2 -> 8.3 %): std 0.03 here, and small,
+# KL-limited steps (with std 0.2 and lr 1e-4 PPO unlearned the student: docs/rl.md).
 # Against ppo.yaml: the network and the init block, no observation normalisation (the student's
 # is fixed), no curriculum (the student already flies the full task), the budget.
 algo: ppo
 torch_threads: 1
 n_envs: 1024
-total_timesteps: 20000000
+total_timesteps: 10000000
 policy: MlpPolicy
 init:
   student: checkpoints/dagger
-  log_std_init: -1.6            # std 0.2 in normalised action units
+  log_std_init: -3.5            # std 0.03 in normalised action units
   critic: [128, 128]
-  critic_warmup: 2000000
+  critic_warmup: 1000000
   bc_coef: 1.0
-  bc_until: 0.3
+  bc_until: 0.5
   bc_steps: 4
 hyperparams:
   n_steps: 32
   batch_size: 8192
   n_epochs: 4
-  learning_rate: 0.0001
+  learning_rate: 0.00003
   gamma: 0.99
   gae_lambda: 0.95
-  clip_range: 0.2
+  clip_range: 0.1
+  target_kl: 0.01
   ent_coef: 0.0
   max_grad_norm: 0.5
 normalize: {norm_obs: false, norm_reward: true, clip_obs: 10.0, gamma: 0.99}
