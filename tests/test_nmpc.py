@@ -78,6 +78,12 @@ def expert(expert_env):
     return NMPCPolicy(expert_env)
 
 
+# The expert's own goal sequencing (MorphEntrance-v0's): under the paper's (MorphEntrancePaper-v0),
+# which keeps goal 1 until the vehicle is within 0.2 m of it, the expert reaches scenario 1's
+# goal 2 after the 10.5 s.
+ENTRANCE_RULE = {"sim": {"goal_sequencing": "entrance"}}
+
+
 def run(policy, scenario: str, overrides=None):
     env = gym.make("MorphEntrancePaper-v0", scenario=scenario, overrides=overrides)
     obs, info = env.reset(seed=0)
@@ -165,7 +171,8 @@ def no_build(monkeypatch):
     monkeypatch.setattr(policy_module, "_BACKENDS", {})
 
     def fake_backend(ocp, cfg, verbose=True):
-        return types.SimpleNamespace(ocp=ocp, name=cfg.solver, build_seconds=0.0, compiled=False)
+        return types.SimpleNamespace(ocp=ocp, name=cfg.solver, build_seconds=0.0, compiled=False,
+                                     iterate_is_trajectory=False)
 
     monkeypatch.setattr(policy_module, "make_backend", fake_backend)
 
@@ -334,7 +341,7 @@ def test_failed_solve_leaves_no_poisoned_solver(expert, expert_env, monkeypatch)
     for policy in (expert, NMPCPolicy(expert_env, verbose=False)):
         assert policy.backend is expert.backend          # the one shared workspace
         policy.reset_stats()
-        rows, info, _ = run(policy, "spherical")
+        rows, info, _ = run(policy, "spherical", ENTRANCE_RULE)
         assert info["is_success"] and not any(r["collision"] for r in rows)
         assert policy.stats["fallbacks"] == 0
 
@@ -440,9 +447,7 @@ def test_new_episode_detected(expert, expert_env):
 
 @pytest.mark.slow
 def test_scenario1_spherical(expert, cfg):
-    # the expert's own goal sequencing (MorphEntrance-v0's): under the paper's, which keeps goal 1
-    # until the vehicle is within 0.2 m of it, the expert reaches goal 2 after the 10.5 s
-    rows, info, sc = run(expert, "spherical", {"sim": {"goal_sequencing": "entrance"}})
+    rows, info, sc = run(expert, "spherical", ENTRANCE_RULE)
     assert info["entrances_passed"] == 2 and not info["collision"]
     assert info["is_success"]
     assert min(r["clearance"] for r in rows) >= 0.0
@@ -665,3 +670,60 @@ def test_paper_runner_against_the_paper_curves(tmp_path):
             for w, opening in zip(r["width_at_entrance"], r["opening"]):
                 assert w <= 1.05 * opening
     assert missed == set(MISSED_LEVELS)
+
+
+class _CutShort:
+    """A backend whose first solve stops at the time limit with a usable iterate."""
+
+    name, build_seconds, compiled = "panoc", 0.0, False
+
+    def __init__(self, ocp, trajectory: bool):
+        self.ocp, self.iterate_is_trajectory, self.guesses = ocp, trajectory, []
+
+    def solve(self, x0, ps, guess):
+        self.guesses.append(guess)
+        N = self.ocp.N
+        U = np.tile(self.ocp.u_ref, (N, 1))
+        U[:, 1] = np.linspace(0.0, 0.2, N)           # a recognisable plan
+        X = np.tile(x0, (N + 1, 1))
+        ok = len(self.guesses) > 1
+        return SolveResult(X, U, ok, "Converged" if ok else "MaxTime", 10, 1.0)
+
+
+@pytest.mark.parametrize("trajectory", [True, False])
+def test_a_cut_short_iterate_warm_starts_the_next_solve(no_build, expert_env, trajectory):
+    """PANOC's iterate at the time limit is not applied (the step falls back) but, being a
+    trajectory of the model, seeds the next solve; another backend's next solve starts from hover."""
+    policy = NMPCPolicy(expert_env, formulation="paper", verbose=False)
+    policy.backend = backend = _CutShort(policy.ocp, trajectory)
+    obs, _ = expert_env.reset(seed=0)
+    policy.reset()
+    policy.reset_stats()
+    a, _ = policy.predict(obs)
+    assert policy.stats["fallbacks"] == 1
+    obs, *_ = expert_env.step(a)
+    policy.predict(obs)
+    U = backend.guesses[1][1]
+    if trajectory:
+        assert np.allclose(U[:-1, 1], np.linspace(0.0, 0.2, policy.N)[1:])   # shifted by one
+    else:
+        assert np.allclose(U[:, 1], 0.0)                                       # hover
+
+
+def test_fold_horizon_triggers_when_the_plan_reaches_the_ball(no_build, expert_env):
+    """paper.fold_horizon: u_r's arms fold while the warm start comes within d_safe (+ fold_reach)
+    of a passable opening's centre, never for an impassable one."""
+    policy = NMPCPolicy(expert_env, formulation="paper", verbose=False)
+    d_safe, reach = policy.cfg.paper["d_safe"], policy.cfg.paper["fold_reach"]
+    o = np.zeros(OBS.dim)
+    o[OBS["goal_offset"]] = (2.0, 0.0, 0.0)
+    o[OBS["entrance_offset"]] = (1.0, 0.0, 0.0)
+    o[OBS["entrance_type"]] = (1.0, 0.0)
+    o[OBS.start("wall_thickness")] = 0.1
+    X = np.zeros((policy.N + 1, NX))
+    for radius, passable in ((0.15, True), (0.10, False)):
+        o[OBS["opening_size"]] = (2 * radius, 2 * radius)
+        _, ps = obs_to_problem(o, policy.env_cfg, policy.cfg)
+        for end, reaches in ((1.0 - d_safe + 0.5 * reach, True), (1.0 - d_safe - 2 * reach, False)):
+            X[:, 0] = np.linspace(0.0, end, policy.N + 1)
+            assert policy._horizon_reaches_ball(X, ps) == (reaches and passable)
