@@ -108,8 +108,8 @@ def obs_to_problem(obs: np.ndarray, env_cfg: EnvConfig, cfg: NMPCConfig
         if passable and cfg.formulation == "exact":
             # spend part of the spare room on lateral margin (radius / half width; the arms
             # are what clips a rim): a wide hole is crossed with centimetres to spare, the
-            # narrowest with the geometric minimum. Not in z: a rectangle's height must leave
-            # the body room to pitch while it is in the wall.
+            # narrowest with the geometric minimum. This share is not taken in z: a rectangle's
+            # height must leave the body room to pitch while it is in the wall.
             room = opening_room(*shape)
             extra = min(float(sec["margin_max"]), float(sec["margin_room"]) * room)
             # under declared observation noise the plan must not ride the rim: a margin that
@@ -188,6 +188,9 @@ class NMPCPolicy:
         self.multistart = bool(sec["multistart"])
         # under declared observation noise the exact expert acts on a filtered observation
         self.obs_std = self.env_cfg.noise.observation_std
+        # an observed last command further than this from the one sent: not the one sent (a
+        # new episode, or another policy acted); six declared noise stds wider than without noise
+        self.command_tol = 0.02 + 6.0 * self.obs_std
         self.filter = (ObservationFilter(sec["filter"])
                        if self.obs_std > 0.0 and self.cfg.formulation == "exact" else None)
         self.fold_horizon = self.cfg.formulation == "paper" and bool(sec["fold_horizon"])
@@ -276,12 +279,11 @@ class NMPCPolicy:
         if self._plan is None or self._last_action is None:
             return False
         # the thresholds widen by six declared noise stds (a false alarm drops the warm start)
-        wide = 6.0 * self.obs_std
         if self.cfg.new_episode_on_command and \
-                np.max(np.abs(obs[OBS["last_command"]] - self._last_action)) > 0.02 + wide:
+                np.max(np.abs(obs[OBS["last_command"]] - self._last_action)) > self.command_tol:
             return True
         v_pred = self._plan.X[min(self._age, self.N), NMPC_STATE["velocity"]]
-        return bool(np.max(np.abs(obs[OBS["velocity"]] - v_pred)) > 0.5 + wide)
+        return bool(np.max(np.abs(obs[OBS["velocity"]] - v_pred)) > 0.5 + 6.0 * self.obs_std)
 
     def _guess(self, x0: np.ndarray):
         """Shifted previous plan in the current frame, or a hover guess."""
@@ -425,7 +427,7 @@ class NMPCPolicy:
             self.reset()
         self._age += 1
         if self.filter is not None:
-            obs = self.filter.update(obs, command_tol=0.02 + 6.0 * self.obs_std)
+            obs = self.filter.update(obs, command_tol=self.command_tol)
         self._seed_age += 1
         x0, ps = obs_to_problem(obs, self.env_cfg, self.cfg)
         try:
