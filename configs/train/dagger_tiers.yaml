@@ -11,8 +11,8 @@
 #   Tight with --noise 0.02 (at 0.05 the noise alone crashes 70 % of the tight episodes early);
 # - the labeller keeps its warm start while another policy flies (new_episode_on_command: false:
 #   one QP per label instead of a cold start per label, ~3x cheaper);
-# - 6 iterations of 60 episodes, 20 epochs each (the compute a 25-minute run on a shared 2-core
-#   machine allows); DAgger seeds from 5000 (the tier datasets use 4000..4059).
+# - DAgger seeds from 5000 (the tier datasets use 4000..4059); dagger.yaml's 10 iterations of 80
+#   episodes (20 of each tier), 30 epochs each (6 x 60 episodes with 20 epochs: docs/imitation.md).
 # Every training seed is < 10000: the benchmark holds out 10000.. .
 extends: dagger.yaml
 tiers: [standard, sequence, tight, noisy]
@@ -26,7 +26,4 @@ eval:
   episodes: 50
   seed: 9000
 dagger:
-  iterations: 6
-  episodes_per_iteration: 60
-  epochs_per_iteration: 20
   seed: 5000
