@@ -1,22 +1,22 @@
 algo: ppo
 seed: 0
 torch_threads: 1
-n_envs: 32
-total_timesteps: 1000000
+n_envs: 1024
+total_timesteps: 50000000
 policy: MlpPolicy
 policy_kwargs:
   net_arch:
     pi:
-    - 256
-    - 256
+    - 64
+    - 64
     vf:
-    - 256
-    - 256
+    - 64
+    - 64
   log_std_init: -0.5
 hyperparams:
-  n_steps: 256
-  batch_size: 2048
-  n_epochs: 10
+  n_steps: 32
+  batch_size: 8192
+  n_epochs: 4
   learning_rate: 0.0003
   gamma: 0.99
   gae_lambda: 0.95
@@ -31,15 +31,14 @@ normalize:
 curriculum:
   start: 0.0
   end: 1.0
-  fraction: 0.8
+  fraction: 0.4
 eval:
-  freq: 100000
-  episodes: 50
+  freq: 1000000
+  episodes: 500
   seed: 5000
   difficulty: 1.0
+  env: {}
 env:
   overrides:
-    reward:
-      collision: 10.0
-      pass_bonus: 20.0
-      goal_bonus: 30.0
+    randomization:
+      impassable_share: 0.5
