@@ -115,6 +115,8 @@ class EpisodeResult:
     compute_ms_mean: float
     compute_ms_max: float
     compute_ms_p95: float
+    # the tightest opening's clearance ratio (< 1: impassable; nan in files that predate it)
+    clearance_ratio: float = math.nan
     compute_hist: TimingHistogram = field(default_factory=TimingHistogram, repr=False)
 
     def to_json(self) -> dict[str, Any]:
@@ -126,6 +128,11 @@ class EpisodeResult:
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> "EpisodeResult":
         return cls(**{k: v for k, v in d.items() if k != "compute_hist"})
+
+
+def _tightest_ratio(scenario: Any, vehicle: Any) -> float:
+    """The clearance ratio of a scenario's tightest opening (inf without one)."""
+    return float(min((e.clearance_ratio(vehicle) for e in scenario.entrances), default=math.inf))
 
 
 def rollout(env: gym.Env, policy: Policy, seed: int | None, *,
@@ -143,6 +150,7 @@ def rollout(env: gym.Env, policy: Policy, seed: int | None, *,
         on_reset(obs, info)
     base = env.unwrapped
     passable = base.scenario.passable(base.cfg.vehicle)
+    ratio = _tightest_ratio(base.scenario, base.cfg.vehicle)
     dt = base.cfg.sim.dt
     clear = float(info["clearance"])
     failed = bool(info["failed"])
@@ -178,7 +186,7 @@ def rollout(env: gym.Env, policy: Policy, seed: int | None, *,
         action_change=change_sum / (steps - 1) if steps > 1 else 0.0,
         entrances_passed=int(info["entrances_passed"]),
         compute_ms_mean=total_ms / steps, compute_ms_max=max_ms,
-        compute_ms_p95=hist.percentile(95), compute_hist=hist)
+        compute_ms_p95=hist.percentile(95), clearance_ratio=ratio, compute_hist=hist)
 
 
 def rollout_batch(venv: Any, policy: Policy, seeds: list[int]) -> list[EpisodeResult]:
@@ -195,6 +203,7 @@ def rollout_batch(venv: Any, policy: Policy, seeds: list[int]) -> list[EpisodeRe
     if hasattr(policy, "reset"):
         policy.reset()
     passable = [venv.sim.scenario(i).passable(venv.cfg.vehicle) for i in range(n)]
+    ratios = [_tightest_ratio(venv.sim.scenario(i), venv.cfg.vehicle) for i in range(n)]
     dt = venv.cfg.sim.dt
     clear = np.asarray(info["clearance"], dtype=np.float64).copy()
     failed = np.asarray(info["failed"], dtype=np.bool_).copy()
@@ -237,5 +246,6 @@ def rollout_batch(venv: Any, policy: Policy, seeds: list[int]) -> list[EpisodeRe
             time_to_goal=int(steps[i]) * dt if (ok and passable[i]) else None,
             action_change=float(change[i] / (steps[i] - 1)) if steps[i] > 1 else 0.0,
             entrances_passed=int(passed[i]), compute_ms_mean=total_ms / max(1, steps_total),
-            compute_ms_max=max_ms, compute_ms_p95=hist.percentile(95)))
+            compute_ms_max=max_ms, compute_ms_p95=hist.percentile(95),
+            clearance_ratio=ratios[i]))
     return out

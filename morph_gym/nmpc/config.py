@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any, Literal, Mapping
 
 from morph_gym.config import deep_merge, load_layered, packaged_config, resolve_config_file
+from morph_gym.nmpc.estimator import ObservationFilter
 
 __all__ = ["NMPCConfig", "load_nmpc_config", "nmpc_config_path", "backend_options", "check_pair",
            "FORMULATIONS", "SOLVERS", "OPTION_TYPES", "UNSUPPORTED"]
@@ -55,7 +56,7 @@ UNSUPPORTED: dict[tuple[str, str], str] = {
 _WHAT = "NMPC config"
 _KEYS = ("formulation", "solver", "horizon", "ts", "weights", "paper", "exact", "solver_options",
          "timeout", "warm_start", "warm_start_duals", "codegen", "accept_feasible",
-         "feasibility_tol")
+         "feasibility_tol", "new_episode_on_command")
 
 
 def nmpc_config_path(name: str = "exact") -> Path:
@@ -154,6 +155,7 @@ class NMPCConfig:
     codegen: bool
     accept_feasible: bool
     feasibility_tol: float
+    new_episode_on_command: bool
     source: str = field(default="", compare=False)
 
     @classmethod
@@ -180,6 +182,14 @@ class NMPCConfig:
         room = float(d["exact"]["margin_room"])
         if not 0.0 <= room < 1.0:
             raise ValueError(f"exact.margin_room: must be in [0, 1), got {room}")
+        noise_room = float(d["exact"]["noise_room"])
+        if not 0.0 <= noise_room < 1.0 - room:
+            raise ValueError(f"exact.noise_room: must be in [0, 1 - exact.margin_room), got "
+                             f"{noise_room}")
+        if not float(d["exact"]["noise_margin"]) >= 0.0:
+            raise ValueError(f"exact.noise_margin: must be >= 0, got "
+                             f"{d['exact']['noise_margin']}")
+        ObservationFilter(d["exact"]["filter"])         # raises naming exact.filter.<key>
         if not float(d["timeout"]) > 0:
             raise ValueError(f"timeout: must be positive, got {d['timeout']}")
         return cls(formulation=d["formulation"], solver=d["solver"], horizon=int(n), ts=ts,
@@ -189,6 +199,7 @@ class NMPCConfig:
                    warm_start_duals=bool(d["warm_start_duals"]),
                    accept_feasible=bool(d["accept_feasible"]),
                    feasibility_tol=float(d["feasibility_tol"]),
+                   new_episode_on_command=bool(d["new_episode_on_command"]),
                    codegen=bool(d["codegen"]), source=source)
 
     def to_dict(self) -> dict[str, Any]:
@@ -198,7 +209,8 @@ class NMPCConfig:
                 "solver_options": copy.deepcopy(self.solver_options), "timeout": self.timeout,
                 "warm_start": self.warm_start, "warm_start_duals": self.warm_start_duals,
                 "codegen": self.codegen, "accept_feasible": self.accept_feasible,
-                "feasibility_tol": self.feasibility_tol}
+                "feasibility_tol": self.feasibility_tol,
+                "new_episode_on_command": self.new_episode_on_command}
 
     def replace(self, **overrides: Any) -> "NMPCConfig":
         """A copy with (nested, strictly merged) overrides, e.g. ``cfg.replace(solver="ipopt")``;
