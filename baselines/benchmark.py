@@ -43,10 +43,7 @@ DEFAULT_MODELS: dict[str, tuple[str, str | None]] = {
     "ppo": ("ppo", "checkpoints/ppo"),
     "ppo_seed1": ("ppo", "checkpoints/ppo_seed1"),
     "ppo_seed2": ("ppo", "checkpoints/ppo_seed2"),
-    "ppo_penalty50": ("ppo", "checkpoints/ppo_penalty50"),
-    "ppo_expert_resets": ("ppo", "checkpoints/ppo_expert_resets"),
-    "ppo_expert_resets_seed1": ("ppo", "checkpoints/ppo_expert_resets_seed1"),
-    "ppo_expert_resets_seed2": ("ppo", "checkpoints/ppo_expert_resets_seed2"),
+    "ppo_from_dagger": ("ppo", "checkpoints/ppo_from_dagger"),
     "sac": ("sac", "checkpoints/sac"),
     "sac_seed1": ("sac", "checkpoints/sac_seed1"),
     "td3": ("td3", "checkpoints/td3"),
@@ -58,8 +55,8 @@ DEFAULT_MODELS: dict[str, tuple[str, str | None]] = {
 }
 
 # the suite's default controllers: the tracked checkpoints (missing ones are listed as skipped)
-SUITE_CONTROLLERS = ("nmpc", "dagger", "dagger_tiers", "bc", "bc_tiers", "ppo", "sac", "td3",
-                     "random")
+SUITE_CONTROLLERS = ("nmpc", "dagger", "dagger_tiers", "bc", "bc_tiers", "ppo", "ppo_from_dagger",
+                     "sac", "td3", "random")
 
 # clearance-ratio bin edges of the suite's figure: below 1 is impassable (success = safe stop)
 RATIO_BINS = (0.0, 1.0, 1.1, 1.2, 1.35, 1.6, 2.0, 2.5, math.inf)
@@ -99,6 +96,26 @@ def _rate(s: dict[str, Any], key: str) -> str:
     return f"{100 * v:.1f} [{100 * lo:.1f}, {100 * hi:.1f}]"
 
 
+def _training_budget(model: str | None) -> str:
+    """Env-steps and wall-clock at which an RL run's validation curve (the ``progress.csv`` next
+    to its checkpoint) first reached 50 % and 90 % passable success; empty without a curve."""
+    if not model:
+        return ""
+    from morph_gym_baselines.plots import steps_to_reach, validation_curve
+
+    run = Path(model) if Path(model).is_dir() else Path(model).parent
+    if not (run / "progress.csv").is_file() or not validation_curve(run)["timesteps"]:
+        return ""
+    first = validation_curve(run)["timesteps"][0]
+    cells = []
+    for level in (0.5, 0.9):
+        hit = steps_to_reach(run, level)
+        cells.append("not reached" if hit is None else
+                     "at the start" if hit[0] == first else
+                     f"{hit[0] / 1e6:.1f}M steps, {hit[1] / 60:.0f} min")
+    return " / ".join(cells)
+
+
 def write_report(results: dict[str, Any], skipped: list[str], out_dir: Path, command: str,
                  episodes: int, seed: int, env_id: str = "MorphEntrance-v0") -> Path:
     """Markdown table + JSON + CSV + a bar plot of the benchmark."""
@@ -114,12 +131,13 @@ def write_report(results: dict[str, Any], skipped: list[str], out_dir: Path, com
     machine = "; ".join(machines)
     header = ("| controller | success passable % [95% CI] | safe stop impassable % [95% CI] | "
               "collision % [95% CI] | clearance min / mean (m) | time to goal (s) | "
-              "mean abs action change | compute ms mean / p95 | compute vs NMPC |")
+              "mean abs action change | compute ms mean / p95 | compute vs NMPC | "
+              "training to 50 % / 90 % passable (validation) |")
     lines = [
         "# Benchmark: every controller on the same held-out episodes", "",
         f"{episodes} episodes of `{env_id}`, seeds {seed}..{seed + episodes - 1} "
         "(disjoint from every training seed). Machine: " + machine + ".", "",
-        f"Command: `{command}`", "", header, "|" + "---|" * 9]
+        f"Command: `{command}`", "", header, "|" + "---|" * 10]
     rows = []
     ref = results.get("nmpc", {}).get("compute_ms_mean")
     ref_machine = results.get("nmpc", {}).get("machine") or here
@@ -135,7 +153,7 @@ def write_report(results: dict[str, Any], skipped: list[str], out_dir: Path, com
             f"{_rate(s, 'success_rate_impassable')} | {_rate(s, 'collision_rate')} | "
             f"{s['clearance_min']:.3f} / {s['clearance_mean']:.3f} | {ttg} | "
             f"{s['action_change_mean']:.3f} | {s['compute_ms_mean']:.3f} / "
-            f"{s['compute_ms_p95']:.3f} | {ratio} |")
+            f"{s['compute_ms_p95']:.3f} | {ratio} | {_training_budget(s.get('model'))} |")
         rows.append({"controller": name, **{k: v for k, v in s.items()
                                               if not isinstance(v, (dict, list))}})
     if len(machines) > 1:

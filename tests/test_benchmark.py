@@ -93,3 +93,20 @@ def test_ratio_bins_count_outcomes_per_bin():
     lo, hi = bins[1]["collision_rate_ci95"]
     assert 0.0 < lo < 0.5 < hi < 1.0
     assert bins[-1]["episodes"] == 1
+
+
+def test_training_budget_column_reads_the_validation_curve(tmp_path):
+    """The table's budget cell: env-steps and minutes at which validation first reached 50 % and
+    90 % passable success, from the progress.csv next to the checkpoint."""
+    from morph_gym_baselines.benchmark import _training_budget
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "model.zip").write_bytes(b"")
+    rows = ["eval/timesteps,eval/wall_s,eval/success_passable,eval/safe_stop,eval/collision",
+            "1024,1,0.1,0,0.9", ",,,,", "2000000,120,0.6,1,0.3", "4000000,600,0.95,1,0.02"]
+    (run / "progress.csv").write_text("\n".join(rows) + "\n")
+    assert _training_budget(str(run / "model.zip")) == "2.0M steps, 2 min / 4.0M steps, 10 min"
+    (run / "progress.csv").write_text("\n".join(rows[:4]) + "\n")
+    assert _training_budget(str(run)) == "2.0M steps, 2 min / not reached"
+    assert _training_budget(None) == "" and _training_budget(str(tmp_path)) == ""

@@ -10,7 +10,8 @@
 # shards NAME_TIER_sSEED.json over disjoint seed ranges), then `morph-gym benchmark --suite` over
 # them. About 25 min on a 2-core machine.
 #
-# Only the published checkpoints are tracked (checkpoints/dagger, bc, ppo, sac, td3). A controller
+# Only the published checkpoints are tracked (checkpoints/dagger, bc, ppo, ppo_from_dagger, sac,
+# td3, and the all-tier students). A controller
 # whose checkpoint is missing is not evaluated: the table then uses its saved evaluation in
 # docs/results/evaluations/NAME.json, or leaves it out when there is none; the script says which.
 # docs/results/README.md, "Rebuilding the other checkpoints", has the command for each of them.
@@ -26,6 +27,7 @@ if [[ "${1:-}" == suite ]]; then
   # name kind model
   SUITE=("nmpc nmpc -" "dagger dagger checkpoints/dagger" "dagger_tiers dagger checkpoints/dagger_tiers"
          "bc bc checkpoints/bc" "bc_tiers bc checkpoints/bc_tiers" "ppo ppo checkpoints/ppo"
+         "ppo_from_dagger ppo checkpoints/ppo_from_dagger"
          "sac sac checkpoints/sac" "td3 td3 checkpoints/td3" "random random -")
   TIER_IDS=("standard MorphEntrance-v0" "sequence MorphEntranceSequence-v0"
             "tight MorphEntranceTight-v0" "noisy MorphEntranceNoisy-v0")
@@ -51,7 +53,7 @@ if [[ "${1:-}" == suite ]]; then
         OMP_NUM_THREADS=1 "$MG" evaluate "${args[@]}" > /dev/null
       fi
       # the file, or the shards of it (NAME_TIER_sSEED.json) evaluated over disjoint seed ranges
-      files=$(ls "$file" "$SOUT/${name}_${tier}"_s*.json 2>/dev/null | paste -sd, -)
+      files=$( (ls "$file" "$SOUT/${name}_${tier}"_s*.json 2>/dev/null || true) | paste -sd, -)
       [[ -n "$files" ]] && results+=(--results "$name@$tier=$files")
     done
   done
@@ -72,10 +74,7 @@ SPECS=(
   "ppo ppo checkpoints/ppo"
   "ppo_seed1 ppo checkpoints/ppo_seed1"
   "ppo_seed2 ppo checkpoints/ppo_seed2"
-  "ppo_penalty50 ppo checkpoints/ppo_penalty50"
-  "ppo_expert_resets ppo checkpoints/ppo_expert_resets"
-  "ppo_expert_resets_seed1 ppo checkpoints/ppo_expert_resets_seed1"
-  "ppo_expert_resets_seed2 ppo checkpoints/ppo_expert_resets_seed2"
+  "ppo_from_dagger ppo checkpoints/ppo_from_dagger"
   "sac sac checkpoints/sac"
   "sac_seed1 sac checkpoints/sac_seed1"
   "td3 td3 checkpoints/td3"
