@@ -62,6 +62,27 @@ SUITE_CONTROLLERS = ("nmpc", "dagger", "dagger_tiers", "bc", "bc_tiers", "ppo", 
 RATIO_BINS = (0.0, 1.0, 1.1, 1.2, 1.35, 1.6, 2.0, 2.5, math.inf)
 
 
+def _evaluate_controller(kind: str, model: str | None, env_id: str,
+                         env_kwargs: dict[str, Any] | None, episodes: int, seed: int,
+                         progress: bool) -> tuple[dict[str, Any], list[EpisodeResult]] | str:
+    """One controller's evaluation on ``make_env(env_id, **env_kwargs)``: (summary with wall
+    time, model, machine and the policy's stats, episodes), or why it was skipped."""
+    if model is not None and not Path(model).exists():
+        return f"no checkpoint at {model}"
+    env = make_env(env_id, **(env_kwargs or {}))
+    try:
+        policy = make_policy(kind, env, model)
+    except (ImportError, ValueError) as e:
+        return str(e)
+    t0 = time.time()
+    summary, eps = evaluate(policy, episodes, seed, env=env, progress=progress)
+    summary.update(wall_seconds=time.time() - t0, model=model, machine=machine_description())
+    if hasattr(policy, "stats"):
+        summary["policy_stats"] = policy.stats
+    env.close()
+    return summary, eps
+
+
 def run_benchmark(controllers: dict[str, tuple[str, str | None]], episodes: int, seed: int,
                   env_kwargs: dict[str, Any] | None = None, env_id: str = "MorphEntrance-v0"
                   ) -> tuple[dict[str, Any], list[str]]:
@@ -69,23 +90,11 @@ def run_benchmark(controllers: dict[str, tuple[str, str | None]], episodes: int,
     ({name: summary}, [skipped with reason])."""
     results, skipped = {}, []
     for name, (kind, model) in controllers.items():
-        if model is not None and not Path(model).exists():
-            skipped.append(f"{name}: no checkpoint at {model}")
-            continue
-        env = make_env(env_id, **(env_kwargs or {}))
-        try:
-            policy = make_policy(kind, env, model)
-        except (ImportError, ValueError) as e:
-            skipped.append(f"{name}: {e}")
-            continue
-        t0 = time.time()
-        summary, _ = evaluate(policy, episodes, seed, env=env)
-        summary["wall_seconds"] = time.time() - t0
-        summary["model"] = model
-        if hasattr(policy, "stats"):
-            summary["policy_stats"] = policy.stats
-        results[name] = summary
-        env.close()
+        out = _evaluate_controller(kind, model, env_id, env_kwargs, episodes, seed, progress=True)
+        if isinstance(out, str):
+            skipped.append(f"{name}: {out}")
+        else:
+            results[name] = out[0]
     return results, skipped
 
 
@@ -239,20 +248,12 @@ def run_suite(controllers: dict[str, tuple[str, str | None]], tiers: dict[str, s
             if (name, tier) in reused:
                 summary, eps = reused[(name, tier)]
             else:
-                if model is not None and not Path(model).exists():
-                    skipped.append(f"{name} on {tier}: no checkpoint at {model}")
+                out = _evaluate_controller(kind, model, env_id, env_kwargs, episodes, seed,
+                                           progress=False)
+                if isinstance(out, str):
+                    skipped.append(f"{name} on {tier}: {out}")
                     continue
-                env = make_env(env_id, **(env_kwargs or {}))
-                try:
-                    policy = make_policy(kind, env, model)
-                except (ImportError, ValueError) as e:
-                    skipped.append(f"{name} on {tier}: {e}")
-                    continue
-                t0 = time.time()
-                summary, eps = evaluate(policy, episodes, seed, env=env, progress=False)
-                summary.update(wall_seconds=time.time() - t0, model=model,
-                               machine=machine_description())
-                env.close()
+                summary, eps = out
             results[tier][name] = summary
             episodes_of[tier][name] = eps
     return results, episodes_of, skipped
