@@ -43,10 +43,7 @@ DEFAULT_MODELS: dict[str, tuple[str, str | None]] = {
     "ppo": ("ppo", "checkpoints/ppo"),
     "ppo_seed1": ("ppo", "checkpoints/ppo_seed1"),
     "ppo_seed2": ("ppo", "checkpoints/ppo_seed2"),
-    "ppo_penalty50": ("ppo", "checkpoints/ppo_penalty50"),
-    "ppo_expert_resets": ("ppo", "checkpoints/ppo_expert_resets"),
-    "ppo_expert_resets_seed1": ("ppo", "checkpoints/ppo_expert_resets_seed1"),
-    "ppo_expert_resets_seed2": ("ppo", "checkpoints/ppo_expert_resets_seed2"),
+    "ppo_from_dagger": ("ppo", "checkpoints/ppo_from_dagger"),
     "sac": ("sac", "checkpoints/sac"),
     "sac_seed1": ("sac", "checkpoints/sac_seed1"),
     "td3": ("td3", "checkpoints/td3"),
@@ -58,11 +55,32 @@ DEFAULT_MODELS: dict[str, tuple[str, str | None]] = {
 }
 
 # the suite's default controllers: the tracked checkpoints (missing ones are listed as skipped)
-SUITE_CONTROLLERS = ("nmpc", "dagger", "dagger_tiers", "bc", "bc_tiers", "ppo", "sac", "td3",
-                     "random")
+SUITE_CONTROLLERS = ("nmpc", "dagger", "dagger_tiers", "bc", "bc_tiers", "ppo", "ppo_from_dagger",
+                     "sac", "td3", "random")
 
 # clearance-ratio bin edges of the suite's figure: below 1 is impassable (success = safe stop)
 RATIO_BINS = (0.0, 1.0, 1.1, 1.2, 1.35, 1.6, 2.0, 2.5, math.inf)
+
+
+def _evaluate_controller(kind: str, model: str | None, env_id: str,
+                         env_kwargs: dict[str, Any] | None, episodes: int, seed: int,
+                         progress: bool) -> tuple[dict[str, Any], list[EpisodeResult]] | str:
+    """One controller's evaluation on ``make_env(env_id, **env_kwargs)``: (summary with wall
+    time, model, machine and the policy's stats, episodes), or why it was skipped."""
+    if model is not None and not Path(model).exists():
+        return f"no checkpoint at {model}"
+    env = make_env(env_id, **(env_kwargs or {}))
+    try:
+        policy = make_policy(kind, env, model)
+    except (ImportError, ValueError) as e:
+        return str(e)
+    t0 = time.time()
+    summary, eps = evaluate(policy, episodes, seed, env=env, progress=progress)
+    summary.update(wall_seconds=time.time() - t0, model=model, machine=machine_description())
+    if hasattr(policy, "stats"):
+        summary["policy_stats"] = policy.stats
+    env.close()
+    return summary, eps
 
 
 def run_benchmark(controllers: dict[str, tuple[str, str | None]], episodes: int, seed: int,
@@ -72,23 +90,11 @@ def run_benchmark(controllers: dict[str, tuple[str, str | None]], episodes: int,
     ({name: summary}, [skipped with reason])."""
     results, skipped = {}, []
     for name, (kind, model) in controllers.items():
-        if model is not None and not Path(model).exists():
-            skipped.append(f"{name}: no checkpoint at {model}")
-            continue
-        env = make_env(env_id, **(env_kwargs or {}))
-        try:
-            policy = make_policy(kind, env, model)
-        except (ImportError, ValueError) as e:
-            skipped.append(f"{name}: {e}")
-            continue
-        t0 = time.time()
-        summary, _ = evaluate(policy, episodes, seed, env=env)
-        summary["wall_seconds"] = time.time() - t0
-        summary["model"] = model
-        if hasattr(policy, "stats"):
-            summary["policy_stats"] = policy.stats
-        results[name] = summary
-        env.close()
+        out = _evaluate_controller(kind, model, env_id, env_kwargs, episodes, seed, progress=True)
+        if isinstance(out, str):
+            skipped.append(f"{name}: {out}")
+        else:
+            results[name] = out[0]
     return results, skipped
 
 
@@ -97,6 +103,26 @@ def _rate(s: dict[str, Any], key: str) -> str:
     if v is None or (isinstance(v, float) and math.isnan(v)):
         return "n/a"
     return f"{100 * v:.1f} [{100 * lo:.1f}, {100 * hi:.1f}]"
+
+
+def _training_budget(model: str | None) -> str:
+    """Env-steps and wall-clock at which an RL run's validation curve (the ``progress.csv`` next
+    to its checkpoint) first reached 50 % and 90 % passable success; empty without a curve."""
+    if not model:
+        return ""
+    from morph_gym_baselines.plots import steps_to_reach, validation_curve
+
+    run = Path(model) if Path(model).is_dir() else Path(model).parent
+    if not (run / "progress.csv").is_file() or not validation_curve(run)["timesteps"]:
+        return ""
+    first = validation_curve(run)["timesteps"][0]
+    cells = []
+    for level in (0.5, 0.9):
+        hit = steps_to_reach(run, level)
+        cells.append("not reached" if hit is None else
+                     "at the start" if hit[0] == first else
+                     f"{hit[0] / 1e6:.1f}M steps, {hit[1] / 60:.0f} min")
+    return " / ".join(cells)
 
 
 def write_report(results: dict[str, Any], skipped: list[str], out_dir: Path, command: str,
@@ -114,12 +140,13 @@ def write_report(results: dict[str, Any], skipped: list[str], out_dir: Path, com
     machine = "; ".join(machines)
     header = ("| controller | success passable % [95% CI] | safe stop impassable % [95% CI] | "
               "collision % [95% CI] | clearance min / mean (m) | time to goal (s) | "
-              "mean abs action change | compute ms mean / p95 | compute vs NMPC |")
+              "mean abs action change | compute ms mean / p95 | compute vs NMPC | "
+              "training to 50 % / 90 % passable (validation) |")
     lines = [
         "# Benchmark: every controller on the same held-out episodes", "",
         f"{episodes} episodes of `{env_id}`, seeds {seed}..{seed + episodes - 1} "
         "(disjoint from every training seed). Machine: " + machine + ".", "",
-        f"Command: `{command}`", "", header, "|" + "---|" * 9]
+        f"Command: `{command}`", "", header, "|" + "---|" * 10]
     rows = []
     ref = results.get("nmpc", {}).get("compute_ms_mean")
     ref_machine = results.get("nmpc", {}).get("machine") or here
@@ -135,7 +162,7 @@ def write_report(results: dict[str, Any], skipped: list[str], out_dir: Path, com
             f"{_rate(s, 'success_rate_impassable')} | {_rate(s, 'collision_rate')} | "
             f"{s['clearance_min']:.3f} / {s['clearance_mean']:.3f} | {ttg} | "
             f"{s['action_change_mean']:.3f} | {s['compute_ms_mean']:.3f} / "
-            f"{s['compute_ms_p95']:.3f} | {ratio} |")
+            f"{s['compute_ms_p95']:.3f} | {ratio} | {_training_budget(s.get('model'))} |")
         rows.append({"controller": name, **{k: v for k, v in s.items()
                                               if not isinstance(v, (dict, list))}})
     if len(machines) > 1:
@@ -221,20 +248,12 @@ def run_suite(controllers: dict[str, tuple[str, str | None]], tiers: dict[str, s
             if (name, tier) in reused:
                 summary, eps = reused[(name, tier)]
             else:
-                if model is not None and not Path(model).exists():
-                    skipped.append(f"{name} on {tier}: no checkpoint at {model}")
+                out = _evaluate_controller(kind, model, env_id, env_kwargs, episodes, seed,
+                                           progress=False)
+                if isinstance(out, str):
+                    skipped.append(f"{name} on {tier}: {out}")
                     continue
-                env = make_env(env_id, **(env_kwargs or {}))
-                try:
-                    policy = make_policy(kind, env, model)
-                except (ImportError, ValueError) as e:
-                    skipped.append(f"{name} on {tier}: {e}")
-                    continue
-                t0 = time.time()
-                summary, eps = evaluate(policy, episodes, seed, env=env, progress=False)
-                summary.update(wall_seconds=time.time() - t0, model=model,
-                               machine=machine_description())
-                env.close()
+                summary, eps = out
             results[tier][name] = summary
             episodes_of[tier][name] = eps
     return results, episodes_of, skipped
