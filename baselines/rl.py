@@ -5,9 +5,9 @@
   ``is_success`` in each env's info, so ``VecMonitor``, ``VecNormalize`` and SB3's callbacks
   work unchanged.
 - :func:`train` reads a training config (``configs/train/{ppo,sac,td3}.yaml``), trains with a
-  progress bar, a difficulty curriculum and periodic evaluation (success rate logged), writes
-  CSV learning curves, and saves the model, its ``VecNormalize`` statistics, the exact config and
-  the seed side by side.
+  progress bar, a difficulty curriculum and batched validation episodes that log the learning
+  curves into ``progress.csv`` and keep the best model, and saves the model, its
+  ``VecNormalize`` statistics, the exact config and the seed side by side.
 - :func:`load` gives back a policy with ``predict(obs, deterministic=True)`` that applies the
   saved observation normalisation.
 """
@@ -237,14 +237,14 @@ def student_policy_kwargs(student: str | Path, log_std_init: float,
     """PPO ``policy_kwargs`` whose actor has the shape of the student checkpoint ``student``
     (a ``morph-gym train dagger`` output), and that student's loaded policy; the weights are
     copied in by :func:`load_student_weights` once the model exists."""
-    from morph_gym_baselines.imitation import load as load_student
+    from morph_gym_baselines.imitation import _ACTIVATIONS, load as load_student
 
     pol = load_student("dagger", student)
     if pol.members:
         raise ValueError(f"init.student: {student} is an ensemble; PPO starts from one network")
     hidden = [int(w.shape[-1]) for w in pol._w[:-1]]
-    act = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "elu": torch.nn.ELU}[pol.model.activation]
-    kwargs = {"net_arch": {"pi": hidden, "vf": list(critic or hidden)}, "activation_fn": act,
+    kwargs = {"net_arch": {"pi": hidden, "vf": list(critic or hidden)},
+              "activation_fn": _ACTIVATIONS[pol.model.activation],
               "log_std_init": float(log_std_init), "ortho_init": False,
               "features_extractor_class": StudentFeatures,
               "features_extractor_kwargs": {"scale": pol._scale.tolist(),
@@ -293,10 +293,6 @@ class StudentRegularizer(BaseCallback):
         p = self.model.policy
         return [*p.mlp_extractor.policy_net.parameters(), *p.action_net.parameters(), p.log_std]
 
-    def _mean(self, policy: Any, obs: torch.Tensor) -> torch.Tensor:
-        latent = policy.mlp_extractor.forward_actor(policy.extract_features(obs))
-        return policy.action_net(latent)
-
     def _on_training_start(self) -> None:
         import copy
 
@@ -328,7 +324,8 @@ class StudentRegularizer(BaseCallback):
             x = torch.as_tensor(obs[idx], dtype=torch.float32)
             with torch.no_grad():
                 target = self._teacher.get_distribution(x).distribution.mean
-            loss = weight * ((self._mean(self.model.policy, x) - target) ** 2).mean()
+            mean = self.model.policy.get_distribution(x).distribution.mean
+            loss = weight * ((mean - target) ** 2).mean()
             self._opt.zero_grad()
             loss.backward()
             self._opt.step()
