@@ -8,8 +8,10 @@ Importing the package registers the environment ids:
   configuration (10.5 s episodes);
 - the task tiers ``MorphEntranceSequence-v0`` (2-3 entrances), ``MorphEntranceTight-v0``
   (clearance ratio 1.03-1.35, close spacing, large offsets, moving starts) and
-  ``MorphEntranceNoisy-v0`` (observation noise, attitude-lag spread); ``TIERS`` maps tier names
-  to ids (``standard`` is ``MorphEntrance-v0``).
+  ``MorphEntranceNoisy-v0`` (observation noise, attitude-lag spread) and
+  ``MorphEntranceIrregular-v0`` (slots, L, T, cross, U and random polygons in turned walls, with
+  the walls' frame and polygon in the observation); ``TIERS`` maps tier names to ids
+  (``standard`` is ``MorphEntrance-v0``).
 
 Both have a native batched ``vector_entry_point``. The time limit is the config's
 ``sim.episode_seconds`` over ``sim.dt``, applied by the envs themselves (so no ``TimeLimit``
@@ -31,9 +33,11 @@ _IDS = {
     "MorphEntranceSequence-v0": {"config": "sequence"},
     "MorphEntranceTight-v0": {"config": "tight"},
     "MorphEntranceNoisy-v0": {"config": "noisy"},
+    "MorphEntranceIrregular-v0": {"config": "irregular"},
 }
 TIERS = {"standard": "MorphEntrance-v0", "sequence": "MorphEntranceSequence-v0",
-         "tight": "MorphEntranceTight-v0", "noisy": "MorphEntranceNoisy-v0"}
+         "tight": "MorphEntranceTight-v0", "noisy": "MorphEntranceNoisy-v0",
+         "irregular": "MorphEntranceIrregular-v0"}
 for _id, _kwargs in _IDS.items():
     if _id not in registry:
         register(

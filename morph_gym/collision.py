@@ -32,8 +32,11 @@ from numba import njit
 from morph_gym.arms import (ARM_POINT0, N_BOX_EDGES, N_POINTS, N_SEGMENTS, SEGMENTS,
                             max_reach, vehicle_points, vehicle_reach)
 from morph_gym.dynamics import P_ARM, P_H, P_L, P_PROP, P_TAU_P, P_TAU_R, P_W
-from morph_gym.entrances import CYLINDER, E_A, E_B, E_T, E_TYPE, E_X, E_Y, E_Z
+from morph_gym.entrances import (CYLINDER, E_A, E_B, E_FRAME, E_GENERAL, E_NV, E_T, E_TYPE,
+                                 E_VY, E_VZ, E_X, E_Y, E_Z, MAX_VERTICES, N_ECOLS, POLYGON)
 from morph_gym.layout import S_ARMS, S_ATT, S_POS, S_VEL
+from morph_gym.polygon import (point_in_polygon, polygon_margin, segment_crossings,
+                               segment_distance_2d, segment_distance_3d)
 
 __all__ = ["opening_margin", "point_clearance", "segment_clearance", "pose_clearance",
            "pose_check", "sweep_clearance", "motion_bound", "vehicle_clearance", "REFINE_PROBES"]
@@ -397,14 +400,302 @@ def _wall_clearance(pts, prop, e, cut, geo):
 def pose_clearance(pts, prop, ents, n_ent, cx, reach, geo):
     """Exact signed distance of the vehicle (points ``pts``, centre x ``cx``, every point within
     ``reach`` of the centre) to the nearest wall's solid; ``inf`` with no walls. ``geo`` (16 x 3)
-    is scratch."""
+    is scratch. A tilted or polygon wall (``E_GENERAL``) is checked in its own frame
+    (:func:`_general_clearance`)."""
     best = np.inf
+    local, row = _general_scratch(ents, n_ent)
     for k in range(n_ent):
         e = ents[k]
+        if e[E_GENERAL] != 0.0:
+            if _to_local(pts, e, local, row) - 0.5 * e[E_T] - reach >= best:
+                continue
+            best = min(best, _general_clearance(local, prop, row, best, geo))
+            continue
         if max(abs(cx - e[E_X]) - 0.5 * e[E_T], 0.0) - reach >= best:
             continue                      # this wall cannot be the nearest
         best = min(best, _wall_clearance(pts, prop, e, best, geo))
     return best
+
+
+# --- tilted and polygon walls ------------------------------------------------------------------
+
+@njit(cache=True)
+def _general_scratch(ents, n_ent):
+    """Scratch for the walls' frames: (points, row) sized only when a tilted or polygon wall is
+    there (upright walls need none)."""
+    for k in range(n_ent):
+        if ents[k, E_GENERAL] != 0.0:
+            return np.empty((N_POINTS, 3)), np.empty(N_ECOLS)
+    return np.empty((0, 3)), np.empty(0)
+
+
+@njit(cache=True)
+def _to_local(pts, e, out, row):
+    """The vehicle's points in wall ``e``'s frame (``xi`` along the normal, then the opening's
+    axes u, v; the centre at 0) into ``out``, ``e`` with its centre at 0 into ``row``; returns
+    ``|xi|`` of the vehicle's centre (the mean of the body corners)."""
+    for c in range(N_ECOLS):
+        row[c] = e[c]
+    row[E_X] = row[E_Y] = row[E_Z] = 0.0
+    for i in range(N_POINTS):
+        dx, dy, dz = pts[i, 0] - e[E_X], pts[i, 1] - e[E_Y], pts[i, 2] - e[E_Z]
+        for c in range(3):
+            f = E_FRAME + 3 * c
+            out[i, c] = e[f] * dx + e[f + 1] * dy + e[f + 2] * dz
+    xi = 0.0
+    for i in range(8):
+        xi += out[i, 0]
+    return abs(xi / 8.0) - 1e-9
+
+
+@njit(cache=True)
+def _general_clearance(local, prop, row, cut, geo):
+    """The vehicle (points in the wall's frame) against a tilted or polygon wall (``row``, its
+    centre at 0): cylinders and rectangles by :func:`_wall_clearance` in that frame (distances
+    are rotation-invariant), polygons by :func:`_polygon_clearance`."""
+    if row[E_TYPE] == POLYGON:
+        return _polygon_clearance(local, prop, row, cut, geo)
+    return _wall_clearance(local, prop, row, cut, geo)
+
+
+@njit(cache=True)
+def polygon_beta(y, z, e):
+    """Signed in-plane distance to a polygon opening's rim (positive inside), local frame."""
+    nv = int(e[E_NV])
+    return polygon_margin(y, z, e[E_VY:E_VY + nv], e[E_VZ:E_VZ + nv], nv)
+
+
+@njit(cache=True)
+def _poly_point(x, y, z, e):
+    return _combine(abs(x) - 0.5 * e[E_T], polygon_beta(y, z, e))
+
+
+@njit(cache=True)
+def _poly_outside(ax, ay, az, bx, by, bz, xf, e):
+    """Exact least distance to the solid of a segment on one side of the slab (``xf`` the near
+    face). Where the point projects into the opening the distance is the one to the rim edges
+    drawn on that face (3-D segment distances), elsewhere the distance to the face, linear along
+    the segment: so the least is over the rim edges and the ends that project outside."""
+    nv = int(e[E_NV])
+    best = np.inf
+    for j in range(nv):
+        i = j + 1 if j + 1 < nv else 0
+        best = min(best, segment_distance_3d(ax, ay, az, bx, by, bz, xf, e[E_VY + j],
+                                             e[E_VZ + j], xf, e[E_VY + i], e[E_VZ + i]))
+    vy, vz = e[E_VY:E_VY + nv], e[E_VZ:E_VZ + nv]
+    if not point_in_polygon(ay, az, vy, vz, nv):
+        best = min(best, abs(ax - xf))
+    if not point_in_polygon(by, bz, vy, vz, nv):
+        best = min(best, abs(bx - xf))
+    return best
+
+
+@njit(cache=True)
+def _poly_inside(ax, ay, az, bx, by, bz, e):
+    """The least signed distance of a segment inside the slab. With the projection inside the
+    opening it is the least distance to the rim (exact, 2-D segment distances). A part outside
+    the opening is in the solid: then the value is negative, the deepest of the checked points
+    (the ends, the crossings' midpoints and quarter points, the slab's mid-plane), at most the
+    depth of the deepest point."""
+    nv = int(e[E_NV])
+    vy, vz = e[E_VY:E_VY + nv], e[E_VZ:E_VZ + nv]
+    rim = np.inf
+    for j in range(nv):
+        i = j + 1 if j + 1 < nv else 0
+        rim = min(rim, segment_distance_2d(ay, az, by, bz, vy[j], vz[j], vy[i], vz[i]))
+    cross = np.empty(2 * MAX_VERTICES + 3)
+    m = segment_crossings(ay, az, by, bz, vy, vz, nv, cross[1:])
+    if m == 0 and point_in_polygon(ay, az, vy, vz, nv) and point_in_polygon(by, bz, vy, vz, nv):
+        return rim
+    cross[0] = 0.0
+    cross[m + 1] = 1.0
+    n = m + 2
+    dx = bx - ax
+    if dx != 0.0:
+        sk = -ax / dx
+        if 0.0 < sk < 1.0:
+            cross[n] = sk
+            n += 1
+    brk = np.sort(cross[:n])
+    neg = np.inf
+    for q in range(n):
+        s = brk[q]
+        neg = min(neg, _poly_point(ax + s * dx, ay + s * (by - ay), az + s * (bz - az), e))
+        if q + 1 < n:
+            for w in (0.25, 0.5, 0.75):
+                s = brk[q] + w * (brk[q + 1] - brk[q])
+                neg = min(neg, _poly_point(ax + s * dx, ay + s * (by - ay), az + s * (bz - az),
+                                           e))
+    return neg if neg < 0.0 else rim
+
+
+@njit(cache=True)
+def _poly_segment(ax, ay, az, bx, by, bz, e):
+    """Least signed distance of a segment (local frame) to a polygon wall's solid: exact when
+    apart (the parts in front of, inside and behind the slab, :func:`_poly_outside`,
+    :func:`_poly_inside`), negative exactly when some point is inside the solid."""
+    h = 0.5 * e[E_T]
+    best = min(_poly_point(ax, ay, az, e), _poly_point(bx, by, bz, e))
+    dx = bx - ax
+    if dx == 0.0:
+        if abs(ax) <= h:
+            return min(best, _poly_inside(ax, ay, az, bx, by, bz, e))
+        return min(best, _poly_outside(ax, ay, az, bx, by, bz, math.copysign(h, ax), e))
+    sf, sb = (-h - ax) / dx, (h - ax) / dx
+    s_in, s_out = min(sf, sb), max(sf, sb)
+    dy, dz = by - ay, bz - az
+    lo, hi = max(s_in, 0.0), min(s_out, 1.0)
+    if lo <= hi:
+        best = min(best, _poly_inside(ax + lo * dx, ay + lo * dy, az + lo * dz, ax + hi * dx,
+                                      ay + hi * dy, az + hi * dz, e))
+    if s_in > 0.0:
+        s1 = min(s_in, 1.0)
+        best = min(best, _poly_outside(ax, ay, az, ax + s1 * dx, ay + s1 * dy, az + s1 * dz,
+                                       -h if dx > 0.0 else h, e))
+    if s_out < 1.0:
+        s0 = max(s_out, 0.0)
+        best = min(best, _poly_outside(ax + s0 * dx, ay + s0 * dy, az + s0 * dz, bx, by, bz,
+                                       h if dx > 0.0 else -h, e))
+    return best
+
+
+@njit(cache=True)
+def _poly_bounds(ax, ay, az, bx, by, bz, e):
+    """Lower bounds ``(alpha, beta)`` over a segment (local frame): the least ``|xi| - t/2``
+    (convex along it) and the least rim margin, from the middle's margin minus half the
+    projection's length (the margin is 1-Lipschitz)."""
+    h = 0.5 * e[E_T]
+    amin = -h if ax * bx <= 0.0 else min(abs(ax), abs(bx)) - h
+    half = 0.5 * math.sqrt((by - ay) ** 2 + (bz - az) ** 2)
+    return amin, polygon_beta(0.5 * (ay + by), 0.5 * (az + bz), e) - half
+
+
+@njit(cache=True)
+def _box_frame(local, bc, ax):
+    """Centre (3) and half-axis vectors (3 x 3, rows) of the body box from its 8 corners."""
+    for c in range(3):
+        bc[c] = 0.0
+        for i in range(8):
+            bc[c] += local[i, c]
+        bc[c] /= 8.0
+        ax[0, c] = 0.5 * (local[1, c] - local[0, c])       # bit 0, 1, 2: the box's three edges
+        ax[1, c] = 0.5 * (local[2, c] - local[0, c])
+        ax[2, c] = 0.5 * (local[4, c] - local[0, c])
+
+
+@njit(cache=True)
+def _box_coords(x, y, z, bc, ax, out):
+    """Coordinates of a point along the box's half axes, in units of the half sizes."""
+    for k in range(3):
+        hk2 = ax[k, 0] ** 2 + ax[k, 1] ** 2 + ax[k, 2] ** 2
+        out[k] = ((x - bc[0]) * ax[k, 0] + (y - bc[1]) * ax[k, 1] + (z - bc[2]) * ax[k, 2]) / hk2
+
+
+@njit(cache=True)
+def _point_box(x, y, z, bc, ax, hs, cb):
+    """Signed distance of a point to the solid box (negative inside)."""
+    _box_coords(x, y, z, bc, ax, cb)
+    inside = -np.inf
+    out2 = 0.0
+    for k in range(3):
+        o = (abs(cb[k]) - 1.0) * hs[k]
+        if o > 0.0:
+            out2 += o * o
+        inside = max(inside, o)
+    return math.sqrt(out2) if out2 > 0.0 else inside
+
+
+@njit(cache=True)
+def _segment_in_box_depth(x0, y0, z0, x1, y1, z1, bc, ax, hs, c0, c1):
+    """Minus the depth of the deepest point of a segment inside the solid box, or ``inf`` when
+    the segment misses the box (the clip of the segment to the box, then a ternary search of the
+    concave depth along the clip)."""
+    _box_coords(x0, y0, z0, bc, ax, c0)
+    _box_coords(x1, y1, z1, bc, ax, c1)
+    lo, hi = 0.0, 1.0
+    for k in range(3):
+        d = c1[k] - c0[k]
+        if d == 0.0:
+            if abs(c0[k]) > 1.0:
+                return np.inf
+            continue
+        ta, tb = (-1.0 - c0[k]) / d, (1.0 - c0[k]) / d
+        lo, hi = max(lo, min(ta, tb)), min(hi, max(ta, tb))
+        if lo > hi:
+            return np.inf
+    best = 0.0
+    a, b = lo, hi
+    for _ in range(40):
+        m1, m2 = a + (b - a) / 3.0, b - (b - a) / 3.0
+        d1 = d2 = np.inf
+        for k in range(3):
+            d1 = min(d1, (1.0 - abs(c0[k] + m1 * (c1[k] - c0[k]))) * hs[k])
+            d2 = min(d2, (1.0 - abs(c0[k] + m2 * (c1[k] - c0[k]))) * hs[k])
+        best = max(best, d1, d2)
+        if d1 < d2:
+            a = m1
+        else:
+            b = m2
+    return -best
+
+
+@njit(cache=True)
+def _skeleton_clearance(local, e, cut):
+    """The solid body box against a polygon wall's edges: the rim's corners on both faces, the
+    rim edges on both faces and the columns through the slab at each vertex. With a non-convex
+    opening the solid can reach into the box between its edges; when apart, the box's distance is
+    the least of its edges' (:func:`_poly_segment`) and these corners' (docs/model.md,
+    section 7.1). Returns at least ``cut`` when nothing is nearer."""
+    nv = int(e[E_NV])
+    h = 0.5 * e[E_T]
+    bc = np.empty(3)
+    ax = np.empty((3, 3))
+    hs = np.empty(3)
+    cb = np.empty(3)
+    c1 = np.empty(3)
+    _box_frame(local, bc, ax)
+    rad = 0.0
+    for k in range(3):
+        hs[k] = math.sqrt(ax[k, 0] ** 2 + ax[k, 1] ** 2 + ax[k, 2] ** 2)
+        rad += hs[k] * hs[k]
+    rad = math.sqrt(rad)
+    best = cut
+    gap_x = max(abs(bc[0]) - h, 0.0)
+    for j in range(nv):
+        i = j + 1 if j + 1 < nv else 0
+        yj, zj, yi, zi = e[E_VY + j], e[E_VZ + j], e[E_VY + i], e[E_VZ + i]
+        near = math.sqrt(gap_x * gap_x + (bc[1] - yj) ** 2 + (bc[2] - zj) ** 2) - rad
+        if near < best:
+            for xf in (-h, h):
+                best = min(best, _point_box(xf, yj, zj, bc, ax, hs, cb))
+            best = min(best, _segment_in_box_depth(-h, yj, zj, h, yj, zj, bc, ax, hs, cb, c1))
+        edge = segment_distance_2d(bc[1], bc[2], bc[1], bc[2], yj, zj, yi, zi)
+        if math.sqrt(gap_x * gap_x + edge * edge) - rad < best:
+            for xf in (-h, h):
+                best = min(best, _segment_in_box_depth(xf, yj, zj, xf, yi, zi, bc, ax, hs, cb,
+                                                       c1))
+    return best
+
+
+@njit(cache=True)
+def _polygon_clearance(local, prop, e, cut, geo):
+    """Signed distance of the vehicle (points in the wall's frame) to a polygon wall's solid, or
+    a value of at least ``cut`` when nothing comes below it: the 16 segments and capsules
+    (:func:`_poly_segment`, pruned by :func:`_poly_bounds`) and the box's skeleton term."""
+    best = cut
+    h = 0.5 * e[E_T]
+    for m in range(N_SEGMENTS):
+        r = prop if m >= N_BOX_EDGES else 0.0
+        ia, ib = SEGMENTS[m, 0], SEGMENTS[m, 1]
+        ax_, ay, az = local[ia, 0], local[ia, 1], local[ia, 2]
+        bx, by, bz = local[ib, 0], local[ib, 1], local[ib, 2]
+        amin, bmin = _poly_bounds(ax_, ay, az, bx, by, bz, e)
+        cap = best + r
+        lb = _combine(amin, bmin) if amin > 0.0 or bmin > 0.0 else -np.inf
+        if lb >= cap:
+            continue
+        best = min(best, _poly_segment(ax_, ay, az, bx, by, bz, e) - r)
+    return min(best, _skeleton_clearance(local, e, best))
 
 
 @njit(cache=True)
@@ -433,35 +724,80 @@ def _hold_time(a, b, va, vb, c):
 
 
 @njit(cache=True)
-def _hold(pts, prop, ents, n_ent, cx, reach, geo, vx, vyz, c):
+def _hold(pts, prop, ents, n_ent, cx, reach, geo, vx, vyz, c, speed):
     """How long the clearance certainly stays at least ``c >= 0`` when no vehicle point moves
-    faster than ``vx`` along x and ``vyz`` across.
+    faster than ``vx`` along x, ``vyz`` across and ``speed`` in any direction.
 
     Outside the solid the signed distance is ``sqrt(alpha^2 + beta^2)`` of the positive parts, and
     a segment's least ``alpha`` (convex along it) and least ``beta`` (concave: at an end) change no
     faster than ``vx`` and ``vyz``; a wall beyond the vehicle's reach is at least its x gap away.
+    A tilted or polygon wall in its own frame, with ``speed`` for both rates; a polygon's least
+    ``beta`` from :func:`_poly_bounds` (it need not be concave), and the box's skeleton term
+    changes no faster than ``speed``.
     """
     hold = np.inf
+    local, row = _general_scratch(ents, n_ent)
     for k in range(n_ent):
         e = ents[k]
-        xc, h = e[E_X], 0.5 * e[E_T]
-        gap = max(abs(cx - xc) - h, 0.0) - reach
+        h = 0.5 * e[E_T]
+        general = e[E_GENERAL] != 0.0
+        if general:
+            gap = _to_local(pts, e, local, row) - h - reach
+            q, e, vn, vt, xc = local, row, speed, speed, 0.0
+        else:
+            xc = e[E_X]
+            gap = max(abs(cx - xc) - h, 0.0) - reach
+            q, vn, vt = pts, vx, vyz
         if gap > c:
-            hold = min(hold, (gap - c) / vx if vx > 0.0 else np.inf)
+            hold = min(hold, (gap - c) / vn if vn > 0.0 else np.inf)
             continue
-        for i in range(N_POINTS):
-            geo[i, 0] = abs(pts[i, 0] - xc) - h
-            geo[i, 1] = opening_margin(pts[i, 1], pts[i, 2], e)
+        poly = general and e[E_TYPE] == POLYGON
+        if not poly:
+            for i in range(N_POINTS):
+                geo[i, 0] = abs(q[i, 0] - xc) - h
+                geo[i, 1] = opening_margin(q[i, 1], q[i, 2], e)
         for m in range(N_SEGMENTS):
             r = prop if m >= N_BOX_EDGES else 0.0
             ia = SEGMENTS[m, 0]
             ib = SEGMENTS[m, 1]
-            amin = -h if (pts[ia, 0] - xc) * (pts[ib, 0] - xc) <= 0.0 else \
-                min(geo[ia, 0], geo[ib, 0])
-            hold = min(hold, _hold_time(amin, min(geo[ia, 1], geo[ib, 1]), vx, vyz, c + r))
+            if poly:
+                amin, bmin = _poly_bounds(q[ia, 0], q[ia, 1], q[ia, 2], q[ib, 0], q[ib, 1],
+                                          q[ib, 2], e)
+            else:
+                amin = -h if (q[ia, 0] - xc) * (q[ib, 0] - xc) <= 0.0 else \
+                    min(geo[ia, 0], geo[ib, 0])
+                bmin = min(geo[ia, 1], geo[ib, 1])
+            hold = min(hold, _hold_time(amin, bmin, vn, vt, c + r))
+            if hold <= 0.0:
+                return 0.0
+        if poly:
+            sk = _skeleton_clearance(q, e, np.inf)
+            hold = min(hold, (sk - c) / speed if speed > 0.0 else np.inf)
             if hold <= 0.0:
                 return 0.0
     return hold
+
+
+@njit(cache=True)
+def _path_near(s0, s1, dt, e, reach):
+    """Whether the centre's path (in the hull of the Hermite curve's Bezier control points) comes
+    within ``reach`` of a tilted wall's slab, along its normal."""
+    lo, hi = np.inf, -np.inf
+    for j in range(4):
+        xi = 0.0
+        for c in range(3):
+            if j == 0:
+                q = s0[S_POS + c]
+            elif j == 1:
+                q = s0[S_POS + c] + dt * s0[S_VEL + c] / 3.0
+            elif j == 2:
+                q = s1[S_POS + c] - dt * s1[S_VEL + c] / 3.0
+            else:
+                q = s1[S_POS + c]
+            xi += e[E_FRAME + c] * (q - e[E_X + c])
+        lo, hi = min(lo, xi), max(hi, xi)
+    half = 0.5 * e[E_T]
+    return hi + reach >= -half and lo - reach <= half
 
 
 @njit(cache=True)
@@ -598,7 +934,9 @@ def sweep_clearance(s0, s1, tgt, dt, p, ents, n_ent, servo_rate, tol, pts0, pts1
     near = False
     for k in range(n_ent):
         half = 0.5 * ents[k, E_T]
-        if ents[k, E_X] + half >= xlo and ents[k, E_X] - half <= xhi:
+        if ents[k, E_GENERAL] != 0.0:
+            near = near or _path_near(s0, s1, dt, ents[k], reach)
+        elif ents[k, E_X] + half >= xlo and ents[k, E_X] - half <= xhi:
             near = True
     if not near:                          # no wall within reach: the end pose says it all
         out[0] = pose_clearance(pts1, prop, ents, n_ent, s1[S_POS], reach, geo)
@@ -627,7 +965,7 @@ def sweep_clearance(s0, s1, tgt, dt, p, ents, n_ent, servo_rate, tol, pts0, pts1
                 step = max(d - c, tol) / speed
                 if t + step < dt:
                     step = max(step, _hold(pts0, prop, ents, n_ent, cx, reach, geo, vx, vyz,
-                                           c))
+                                           c, speed))
             else:                         # in contact: the step already counts as a collision
                 step = max(-d, CONTACT_STEP) / speed
             t_new = t + step

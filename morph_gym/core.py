@@ -19,22 +19,27 @@ import numpy as np
 import numba
 from numba import njit, prange
 
-from morph_gym.arms import N_POINTS
+from morph_gym.arms import N_POINTS, max_reach
 from morph_gym.collision import pose_check, sweep_clearance
 from morph_gym.dynamics import (P_ARM, P_G, P_H, P_L, P_PROP, P_TAU_P, P_TAU_R, P_W, rk4_step,
                                 vehicle_param_vector)
-from morph_gym.entrances import (E_A, E_B, E_PASSABLE, E_T, E_TYPE, E_X, E_Y, E_Z, N_ECOLS,
-                                 Scenario, draws_per_scenario, opening_ratio_kernel, pack_entrances,
-                                 pack_goals, randomization_vector, sample_into,
-                                 scenario_from_arrays, start_speed)
+from morph_gym.entrances import slabs_meet
+from morph_gym.entrances import (E_A, E_B, E_FRAME, E_GENERAL, E_NV, E_PASSABLE, E_RATIO, E_T,
+                                 E_TYPE, E_VY, E_VZ, E_X, E_Y, E_Z, N_ECOLS, N_OPEN, POLYGON,
+                                 Scenario, draws_per_scenario, limit_vector, opening_ratio_kernel,
+                                 openings_vector, pack_entrances, pack_goals, randomization_vector,
+                                 sample_into, sample_irregular_into, scenario_from_arrays,
+                                 start_speed)
 from morph_gym.layout import (A_ARMS, A_PITCH, A_ROLL, A_THRUST, ACTION_DIM, I_CLEARANCE,
                               I_COLLISION, I_DENT, I_DGOAL, I_GOAL, I_GROUND, I_HELD, I_OUT,
                               I_PASSABLE, I_PASSED, I_R_COLLISION, I_R_EFFORT, I_R_GOAL, I_R_HOLD,
                               I_R_MORPH, I_R_PASS, I_R_PROGRESS, I_R_SMOOTH, I_RATIO, I_SUBSTEPS,
                               I_SUCCESS, I_WF, I_WR, INFO_KERNEL, INFO_TYPES, N_INFO, O_ARMS, O_ATT, O_CMD,
                               O_ENT, O_GOAL, O_SIZE, O_THICK, O_TYPE, O_VEL, OBS, OBS_DIM,
-                              OBS_HIGH, OBS_LOW, S_ARMS, S_ATT, S_POS, S_VEL, ST_ARMS, ST_POS,
-                              ST_VEL, START, STATE_DIM)
+                              OBS_HIGH, OBS_LOW, OBS_WALL_DIM, OBS_WALL_HIGH, OBS_WALL_LOW,
+                              OW_AXIS, OW_NORMAL, OW_NV, OW_POLYGON, OW_VERTS, POLYGON_VERTICES,
+                              S_ARMS, S_ATT, S_POS, S_VEL, ST_ARMS, ST_POS, ST_VEL, START,
+                              STATE_DIM)
 from morph_gym.params import EnvConfig
 from morph_gym.system import TorchThreadGuard
 
@@ -118,18 +123,44 @@ def command_to_action(command: np.ndarray, cfg: EnvConfig) -> np.ndarray:
 
 @njit(cache=True)
 def _pass_x(i, k, P, ents):
-    """x beyond which env ``i``'s centre has the whole vehicle behind entrance ``k``'s wall."""
+    """x beyond which env ``i``'s centre has the whole vehicle behind (upright) entrance ``k``'s
+    wall."""
     p = P[i]
     return ents[i, k, E_X] + 0.5 * ents[i, k, E_T] + p[P_L] + p[P_ARM] + p[P_PROP]
+
+
+@njit(cache=True)
+def _depth(i, k, S, ents):
+    """Signed distance of env ``i``'s centre from entrance ``k``'s mid-plane along its normal."""
+    d = 0.0
+    for c in range(3):
+        d += ents[i, k, E_FRAME + c] * (S[i, S_POS + c] - ents[i, k, E_X + c])
+    return d
+
+
+@njit(cache=True)
+def _behind(i, k, S, P, ents):
+    """Whether env ``i``'s whole vehicle is behind entrance ``k``'s wall: upright, the centre
+    beyond :func:`_pass_x`; turned, the centre farther than the vehicle's reach behind the slab."""
+    if ents[i, k, E_GENERAL] == 0.0:
+        return S[i, 0] > _pass_x(i, k, P, ents)
+    return _depth(i, k, S, ents) > 0.5 * ents[i, k, E_T] + max_reach(P[i])
 
 
 @njit(cache=True)
 def _target(i, S, P, ents, n_ent, goals, ent_idx, goal_idx, hold, out):
     """The point progress is measured towards: before an impassable wall, a hold point in front
     of it; before a passable one, the pass point on its axis just behind it (where the entrance
-    counts as passed), so that progress leads through the hole; then the goal."""
+    counts as passed), so that progress leads through the hole; then the goal. A turned wall's
+    points lie on its normal through the centre."""
     k = ent_idx[i]
     if k < n_ent[i]:
+        if ents[i, k, E_GENERAL] != 0.0:
+            t = 0.5 * ents[i, k, E_T]
+            off = -(t + hold) if ents[i, k, E_PASSABLE] == 0.0 else t + max_reach(P[i]) + 0.05
+            for c in range(3):
+                out[c] = ents[i, k, E_X + c] + off * ents[i, k, E_FRAME + c]
+            return
         if ents[i, k, E_PASSABLE] == 0.0:
             out[0] = ents[i, k, E_X] - 0.5 * ents[i, k, E_T] - hold
         else:
@@ -162,9 +193,9 @@ def _observe(i, S, cmd, ents, n_ent, goals, ent_idx, goal_idx, obs):
         obs[i, O_ENT] = ents[i, k, E_X] - S[i, S_POS]
         obs[i, O_ENT + 1] = ents[i, k, E_Y] - S[i, S_POS + 1]
         obs[i, O_ENT + 2] = ents[i, k, E_Z] - S[i, S_POS + 2]
-        cyl = ents[i, k, E_TYPE] == 0.0
-        obs[i, O_TYPE] = 1.0 if cyl else 0.0
-        obs[i, O_TYPE + 1] = 0.0 if cyl else 1.0
+        kind = ents[i, k, E_TYPE]
+        obs[i, O_TYPE] = 1.0 if kind == 0.0 else 0.0
+        obs[i, O_TYPE + 1] = 1.0 if kind == 1.0 else 0.0
         obs[i, O_SIZE] = 2.0 * ents[i, k, E_A]
         obs[i, O_SIZE + 1] = 2.0 * ents[i, k, E_B]
         obs[i, O_THICK] = ents[i, k, E_T]
@@ -173,8 +204,32 @@ def _observe(i, S, cmd, ents, n_ent, goals, ent_idx, goal_idx, obs):
             obs[i, c] = 0.0
     for c in range(ACTION_DIM):
         obs[i, O_CMD + c] = cmd[i, c]
+    if obs.shape[1] == OBS_WALL_DIM:
+        _observe_wall(i, ents, n_ent, ent_idx, obs)
     for c in range(obs.shape[1]):
-        obs[i, c] = min(max(obs[i, c], OBS_LOW[c]), OBS_HIGH[c])
+        obs[i, c] = min(max(obs[i, c], OBS_WALL_LOW[c]), OBS_WALL_HIGH[c])
+
+
+@njit(cache=True)
+def _observe_wall(i, ents, n_ent, ent_idx, obs):
+    """The wall part of :data:`morph_gym.layout.OBS_WALL`: the next wall's normal and width axis,
+    the polygon flag, its vertex count and vertices."""
+    for c in range(OW_NORMAL, OBS_WALL_DIM):
+        obs[i, c] = 0.0
+    k = ent_idx[i]
+    if k >= n_ent[i]:
+        return
+    e = ents[i, k]
+    for c in range(3):
+        obs[i, OW_NORMAL + c] = e[E_FRAME + c]
+        obs[i, OW_AXIS + c] = e[E_FRAME + 3 + c]
+    if e[E_TYPE] == POLYGON:
+        obs[i, OW_POLYGON] = 1.0
+        nv = int(e[E_NV])
+        obs[i, OW_NV] = nv
+        for j in range(min(nv, POLYGON_VERTICES)):
+            obs[i, OW_VERTS + 2 * j] = e[E_VY + j]
+            obs[i, OW_VERTS + 2 * j + 1] = e[E_VZ + j]
 
 
 @njit(cache=True)
@@ -199,7 +254,7 @@ def _evaluate(i, S, P, C, ents, n_ent, goals, n_goal, ent_idx, goal_idx, n_conta
         n_contact[i] += 1
     k = ent_idx[i]
     passed = 0
-    while (not ends) and k < n_ent[i] and S[i, 0] > _pass_x(i, k, P, ents):
+    while (not ends) and k < n_ent[i] and _behind(i, k, S, P, ents):
         k += 1
         passed += 1
     ent_idx[i] = k
@@ -217,15 +272,21 @@ def _evaluate(i, S, P, C, ents, n_ent, goals, n_goal, ent_idx, goal_idx, n_conta
     ratio = np.inf
     if k < n_ent[i]:
         passable = ents[i, k, E_PASSABLE] != 0.0
-        ratio = opening_ratio_kernel(ents[i, k, E_TYPE], ents[i, k, E_A], ents[i, k, E_B],
-                                     P[i, P_W], P[i, P_H], P[i, P_PROP])
+        if ents[i, k, E_GENERAL] != 0.0:
+            ratio = ents[i, k, E_RATIO]
+        else:
+            ratio = opening_ratio_kernel(ents[i, k, E_TYPE], ents[i, k, E_A], ents[i, k, E_B],
+                                         P[i, P_W], P[i, P_H], P[i, P_PROP])
         dx = ents[i, k, E_X] - S[i, 0]
         dy = ents[i, k, E_Y] - S[i, 1]
         dz = ents[i, k, E_Z] - S[i, 2]
         dent = math.sqrt(dx * dx + dy * dy + dz * dz)
         if not passable and not failed:
             speed = math.sqrt(S[i, S_VEL] ** 2 + S[i, S_VEL + 1] ** 2 + S[i, S_VEL + 2] ** 2)
-            gap = ents[i, k, E_X] - 0.5 * ents[i, k, E_T] - S[i, S_POS]   # centre to the face
+            if ents[i, k, E_GENERAL] != 0.0:                       # centre to the face
+                gap = -_depth(i, k, S, ents) - 0.5 * ents[i, k, E_T]
+            else:
+                gap = ents[i, k, E_X] - 0.5 * ents[i, k, E_T] - S[i, S_POS]
             held = speed < C[C_STOP] and 0.0 < gap <= C[C_HOLD_RANGE]
     info[i, I_SUCCESS] = 1.0 if (reached or held) and n_contact[i] == 0 else 0.0
     info[i, I_COLLISION] = 1.0 if collided else 0.0
@@ -388,13 +449,19 @@ def _place(i, base, tau, start, P, S, cmd, last_action, ent_idx, goal_idx, n_con
 
 
 @njit(cache=True)
-def _reset_sampled(idx, U, TAU, R, base, C, P, S, start, cmd, last_action, ents, n_ent, goals,
-                   n_goal, ent_idx, goal_idx, n_contact, active, terminated, reward, obs, info):
-    """Draw a random scenario for each env in ``idx`` from its row of uniforms and place it."""
+def _reset_sampled(idx, U, TAU, R, RO, LIM, base, C, P, S, start, cmd, last_action, ents, n_ent,
+                   goals, n_goal, ent_idx, goal_idx, n_contact, active, terminated, reward, obs,
+                   info):
+    """Draw a random scenario for each env in ``idx`` from its row of uniforms and place it:
+    :func:`~morph_gym.entrances.sample_into`, or with an openings vector ``RO`` (non-empty:
+    ``openings.enabled``) :func:`~morph_gym.entrances.sample_irregular_into`."""
     pos = np.empty(3)
     for j in range(idx.shape[0]):
         i = idx[j]
-        n, ng = sample_into(U[j], R, ents[i], goals[i], pos)
+        if RO.shape[0] > 0:
+            n, ng = sample_irregular_into(U[j], R, RO, base, LIM, ents[i], goals[i], pos)
+        else:
+            n, ng = sample_into(U[j], R, ents[i], goals[i], pos)
         n_ent[i] = n
         n_goal[i] = ng
         for c in range(3):
@@ -416,7 +483,8 @@ _compiled = False
 # The modules whose code or module-level constants the kernels compile in. numba's disk cache
 # checks only the file of the function it caches, so an edit to one of these would otherwise
 # keep serving the old compiled code.
-_KERNEL_SOURCES = ("arms", "collision", "core", "dynamics", "entrances", "layout")
+_KERNEL_SOURCES = ("arms", "collision", "core", "dynamics", "entrances", "layout", "passability",
+                   "polygon")
 
 
 def _drop_stale_kernel_cache() -> None:
@@ -497,7 +565,9 @@ class Simulator:
         self.base_params = vehicle_param_vector(cfg.vehicle)
         self.C = config_vector(cfg)
         self.R = randomization_vector(cfg.randomization, cfg.vehicle)
-        self.draws = draws_per_scenario(cfg.randomization)
+        self.RO = openings_vector(cfg.openings) if cfg.openings.enabled else np.zeros(0)
+        self.LIM = np.asarray(limit_vector(cfg.limits))
+        self.draws = draws_per_scenario(cfg.randomization, cfg.openings)
         self.P = np.tile(self.base_params, (num_envs, 1))
         self.S = np.zeros((num_envs, STATE_DIM))
         self.start = np.zeros((num_envs, START.dim))
@@ -511,7 +581,8 @@ class Simulator:
         self.goal_idx = np.zeros(num_envs, dtype=np.int64)
         self.n_contact = np.zeros(num_envs, dtype=np.int64)   # wall-contact steps this episode
         self.active = np.zeros(num_envs, dtype=np.bool_)
-        self.obs = np.zeros((num_envs, OBS_DIM), dtype=np.float32)
+        self.obs_dim = OBS_WALL_DIM if cfg.openings.observe else OBS_DIM
+        self.obs = np.zeros((num_envs, self.obs_dim), dtype=np.float32)
         self.reward = np.zeros(num_envs)
         self.terminated = np.zeros(num_envs, dtype=np.bool_)
         self.info = np.zeros((num_envs, N_INFO))
@@ -565,6 +636,12 @@ class Simulator:
             raise ValueError(f"entrances: {len(sc.entrances)} entrances / {len(sc.goals)} goals "
                              f"do not fit max_entrances={self.ents.shape[1]} / "
                              f"max_goals={self.goals.shape[1]}")
+        for k in range(1, len(sc.entrances)):
+            a, b = sc.entrances[k - 1], sc.entrances[k]
+            if (a.general or b.general) and slabs_meet(a, b, lo, hi):
+                raise ValueError(f"entrances[{k}].orientation: its wall meets the wall of "
+                                 f"entrances[{k - 1}] inside the flight box {list(lo)} .. "
+                                 f"{list(hi)} (turned walls must not cross there)")
 
     def set_scenario(self, i: int, sc: Scenario, tau_scale=(1.0, 1.0)) -> None:
         """Place env ``i`` at the start of ``sc``; ``tau_scale`` scales its attitude lags.
@@ -575,7 +652,7 @@ class Simulator:
         self.check_scenario(sc)
         before = self.snapshot(i)
         scenario_before = self._scenarios[i]
-        self.n_ent[i] = pack_entrances(sc, self.cfg.vehicle, self.ents[i])
+        self.n_ent[i] = pack_entrances(sc, self.cfg.vehicle, self.ents[i], self.cfg.limits)
         self.n_goal[i] = pack_goals(sc, self.goals[i])
         st = sc.start
         self.start[i, START["position"]] = st.position
@@ -598,7 +675,8 @@ class Simulator:
         """Place envs ``idx`` in random scenarios drawn from rows of ``uniforms`` (len(idx) x
         ``self.draws``), with attitude-lag scales ``tau_scale`` (len(idx) x 2)."""
         idx = np.ascontiguousarray(idx, dtype=np.int64)
-        _reset_sampled(idx, uniforms, tau_scale, self.R, self.base_params, self.C, self.P, self.S,
+        _reset_sampled(idx, uniforms, tau_scale, self.R, self.RO, self.LIM, self.base_params,
+                       self.C, self.P, self.S,
                        self.start, self.cmd, self.last_action, self.ents, self.n_ent, self.goals,
                        self.n_goal, self.ent_idx, self.goal_idx, self.n_contact, self.active,
                        self.terminated, self.reward, self.obs, self.info)

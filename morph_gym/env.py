@@ -53,7 +53,7 @@ from gymnasium import spaces
 
 from morph_gym.core import Simulator
 from morph_gym.entrances import Scenario, resolve_scenario
-from morph_gym.layout import ACTION_DIM, OBS_HIGH, OBS_LOW, STATE
+from morph_gym.layout import ACTION_DIM, OBS_WALL_HIGH, OBS_WALL_LOW, STATE
 from morph_gym.params import EnvConfig, load_config
 
 __all__ = ["MorphEntranceEnv", "resolve_config", "check_action", "check_seed", "positive_int",
@@ -164,7 +164,9 @@ class MorphEntranceEnv(gym.Env):
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.cfg.sim.dt))}
         self.action_space = spaces.Box(-1.0, 1.0, (ACTION_DIM,), np.float32)
-        self.observation_space = spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32)
+        self._low = OBS_WALL_LOW[:self.sim.obs_dim]
+        self._high = OBS_WALL_HIGH[:self.sim.obs_dim]
+        self.observation_space = spaces.Box(self._low, self._high, dtype=np.float32)
         self.max_episode_steps = self.cfg.sim.max_episode_steps
         self._action = np.zeros((1, ACTION_DIM))
         self._obs_std = self.cfg.noise.observation_std
@@ -214,7 +216,7 @@ class MorphEntranceEnv(gym.Env):
         obs = self.sim.obs[0].copy()
         if self._obs_std > 0.0:
             obs += self.np_random.normal(0.0, self._obs_std, obs.shape).astype(np.float32)
-            np.clip(obs, OBS_LOW, OBS_HIGH, out=obs)
+            np.clip(obs, self._low, self._high, out=obs)
         return obs
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):

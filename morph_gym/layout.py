@@ -18,7 +18,8 @@ from typing import Iterator
 import numpy as np
 
 __all__ = ["Field", "Layout", "OBS", "ACTION", "STATE", "START", "INFO", "INFO_KERNEL", "INFO_TYPES",
-           "OBS_LOW", "OBS_HIGH", "mirror_obs", "mirror_action"]
+           "OBS_LOW", "OBS_HIGH", "OBS_WALL", "OBS_WALL_DIM", "OBS_WALL_LOW", "OBS_WALL_HIGH",
+           "POLYGON_VERTICES", "obs_layout", "mirror_obs", "mirror_action"]
 
 
 @dataclass(frozen=True)
@@ -134,14 +135,46 @@ OBS = Layout("observation", (
     OBS.start(n) for n in OBS.names)
 OBS_DIM = OBS.dim
 
+# The observation of envs with `openings.observe` (MorphEntranceIrregular-v0): the standard fields,
+# then the next wall's frame and its polygon. A polygon has entrance_type (0, 0) and its opening_size
+# is twice its largest |y| and |z|.
+POLYGON_VERTICES = 16
+OBS_WALL = Layout("observation (with the wall)", tuple((f.name, f.size, f.meaning) for f in OBS) + (
+    ("wall_normal", 3, "unit normal of the next wall (world; (1, 0, 0) upright); 0 when none is left"),
+    ("wall_axis", 3, "the next opening's width axis u in the wall's plane (world; (0, 1, 0) upright)"),
+    ("opening_polygon", 1, "1 when the next opening is a polygon, else 0"),
+    ("opening_vertex_count", 1, "its number of vertices (0 for a cylinder or a rectangle)"),
+    ("opening_vertices", 2 * POLYGON_VERTICES, "its vertices y0, z0, y1, z1, ... along the wall's "
+                                               "axes u, v from the centre (m); 0 beyond the count"),
+))
+(OW_NORMAL, OW_AXIS, OW_POLYGON, OW_NV, OW_VERTS) = (
+    OBS_WALL.start(n) for n in OBS_WALL.names[len(OBS.names):])
+OBS_WALL_DIM = OBS_WALL.dim
+
 # Finite observation bounds (the env clips to them): offsets within 50 m, speeds within 30 m/s.
 _OBS_BOUNDS = {
     "goal_offset": (-50.0, 50.0), "velocity": (-30.0, 30.0), "attitude": (-math.pi, math.pi),
     "arms": (0.0, math.pi / 2), "entrance_offset": (-50.0, 50.0), "entrance_type": (0.0, 1.0),
     "opening_size": (0.0, 20.0), "wall_thickness": (0.0, 5.0), "last_command": (-1.0, 1.0),
+    "wall_normal": (-1.0, 1.0), "wall_axis": (-1.0, 1.0), "opening_polygon": (0.0, 1.0),
+    "opening_vertex_count": (0.0, float(POLYGON_VERTICES)), "opening_vertices": (-10.0, 10.0),
 }
-OBS_LOW = np.concatenate([np.full(f.size, _OBS_BOUNDS[f.name][0]) for f in OBS]).astype(np.float32)
-OBS_HIGH = np.concatenate([np.full(f.size, _OBS_BOUNDS[f.name][1]) for f in OBS]).astype(np.float32)
+OBS_WALL_LOW = np.concatenate([np.full(f.size, _OBS_BOUNDS[f.name][0])
+                               for f in OBS_WALL]).astype(np.float32)
+OBS_WALL_HIGH = np.concatenate([np.full(f.size, _OBS_BOUNDS[f.name][1])
+                                for f in OBS_WALL]).astype(np.float32)
+OBS_LOW = OBS_WALL_LOW[:OBS_DIM].copy()
+OBS_HIGH = OBS_WALL_HIGH[:OBS_DIM].copy()
+
+
+def obs_layout(dim: int) -> Layout:
+    """The observation layout with ``dim`` entries (:data:`OBS` or :data:`OBS_WALL`)."""
+    for lay in (OBS, OBS_WALL):
+        if lay.dim == dim:
+            return lay
+    raise ValueError(f"observation: {dim} entries match no layout (expected {OBS.dim} or "
+                     f"{OBS_WALL.dim})")
+
 
 # Info: the columns the compiled kernel writes per env (their order is the kernel's), then the
 # keys the env derives from them. Every key is present at reset and at every step, with this type.
@@ -209,15 +242,31 @@ def _mirror_tables(layout: Layout, negate: dict[str, list[int]], swap: dict[str,
 
 
 _A_PERM, _A_SIGN = _mirror_tables(ACTION, {"roll": [0]}, {"arms": _ARM_SWAP})
-_O_PERM, _O_SIGN = _mirror_tables(OBS, _MIRROR_Y, {"arms": _ARM_SWAP})
-_cmd = OBS.field("last_command")
-_O_PERM[_cmd.slice] = _cmd.start + _A_PERM
-_O_SIGN[_cmd.slice] = _A_SIGN
+
+
+def _obs_mirror(layout: Layout) -> tuple[np.ndarray, np.ndarray]:
+    negate = dict(_MIRROR_Y)
+    if "wall_normal" in layout:
+        # the mirrored wall's frame stays right-handed: n -> M n, u -> -M u, v -> M v (M: y -> -y),
+        # so a vertex's u coordinate changes sign
+        negate.update({"wall_normal": [1], "wall_axis": [0, 2],
+                       "opening_vertices": list(range(0, 2 * POLYGON_VERTICES, 2))})
+    perm, sign = _mirror_tables(layout, negate, {"arms": _ARM_SWAP})
+    cmd = layout.field("last_command")
+    perm[cmd.slice] = cmd.start + _A_PERM
+    sign[cmd.slice] = _A_SIGN
+    return perm, sign
+
+
+_O_MIRROR = {lay.dim: _obs_mirror(lay) for lay in (OBS, OBS_WALL)}
 
 
 def mirror_obs(obs: np.ndarray) -> np.ndarray:
-    """The mirror image (y -> -y) of observations ``(..., OBS_DIM)`` (a new array)."""
-    return np.asarray(obs)[..., _O_PERM] * _O_SIGN.astype(np.asarray(obs).dtype, copy=False)
+    """The mirror image (y -> -y) of observations ``(..., OBS_DIM)`` or ``(..., OBS_WALL_DIM)``
+    (a new array)."""
+    obs = np.asarray(obs)
+    perm, sign = _O_MIRROR[obs_layout(obs.shape[-1]).dim]
+    return obs[..., perm] * sign.astype(obs.dtype, copy=False)
 
 
 def mirror_action(act: np.ndarray) -> np.ndarray:

@@ -23,6 +23,8 @@ __all__ = [
     "RewardWeights",
     "Randomization",
     "Noise",
+    "Openings",
+    "SHAPES",
     "EnvConfig",
     "load_config",
     "default_config_path",
@@ -311,6 +313,82 @@ class Noise(_Section):
         return self
 
 
+SHAPES = ("slot", "L", "T", "cross", "U", "polygon")
+
+
+@dataclass(frozen=True)
+class Openings(_Section):
+    """Irregular and tilted openings (``MorphEntranceIrregular-v0``; off in the default task).
+
+    With ``enabled`` the sampler draws, instead of cylinders and rectangles, the opening shapes
+    ``SHAPES`` with the relative weights ``shapes``, in walls turned by a yaw and a pitch drawn
+    per scenario (the walls of a scenario are parallel) for a share ``tilt_share`` of the
+    scenarios, each opening rolled, and scales every opening to a clearance ratio drawn from
+    ``clearance_ratio`` (passable) or ``impassable_ratio`` (docs/model.md, section 6.3). With
+    ``observe`` the observation also holds the next wall's frame and polygon
+    (:data:`morph_gym.layout.OBS_WALL`).
+    """
+
+    enabled: bool
+    observe: bool
+    shapes: dict[str, float]
+    tilt_share: float
+    yaw: tuple[float, float]
+    pitch: tuple[float, float]
+    roll: tuple[float, float]
+    clearance_ratio: tuple[float, float]
+    impassable_ratio: tuple[float, float]
+    easy_ratio: float
+    polygon_vertices: tuple[int, int]
+    max_half_size: float
+
+    def _validated(self, prefix: str) -> "Openings":
+        for n in ("enabled", "observe"):
+            if not isinstance(getattr(self, n), (bool, np.bool_)):
+                raise ValueError(f"{prefix}{n}: expected true or false, got {getattr(self, n)!r}")
+            object.__setattr__(self, n, bool(getattr(self, n)))
+        if not isinstance(self.shapes, Mapping):
+            raise ValueError(f"{prefix}shapes: expected a mapping of {list(SHAPES)} to weights")
+        unknown = sorted(set(self.shapes) - set(SHAPES))
+        if unknown:
+            raise ValueError(f"{prefix}shapes.{unknown[0]}: unknown shape (expected {list(SHAPES)})")
+        weights = {k: finite_number(f"{prefix}shapes.{k}", self.shapes.get(k, 0.0)) for k in SHAPES}
+        if min(weights.values()) < 0 or sum(weights.values()) <= 0:
+            raise ValueError(f"{prefix}shapes: weights must be >= 0 and not all 0, got {weights}")
+        object.__setattr__(self, "shapes", weights)
+        v = finite_number(prefix + "tilt_share", self.tilt_share)
+        if not 0.0 <= v <= 1.0:
+            raise ValueError(f"{prefix}tilt_share: must be in [0, 1], got {v}")
+        object.__setattr__(self, "tilt_share", v)
+        for n in ("yaw", "pitch"):
+            r = _range(prefix + n, getattr(self, n))
+            if max(abs(r[0]), abs(r[1])) > math.pi / 3 + 1e-12:
+                raise ValueError(f"{prefix}{n}: walls turn by at most 60 degrees "
+                                 f"({math.pi / 3:.4f} rad), got {list(r)}")
+            object.__setattr__(self, n, r)
+        object.__setattr__(self, "roll", _range(prefix + "roll", self.roll))
+        ratio = _range(prefix + "clearance_ratio", self.clearance_ratio)
+        if ratio[0] <= 1.0:
+            raise ValueError(f"{prefix}clearance_ratio: passable openings need a ratio > 1, got "
+                             f"{list(ratio)}")
+        object.__setattr__(self, "clearance_ratio", ratio)
+        imp = _range(prefix + "impassable_ratio", self.impassable_ratio)
+        if imp[0] <= 0.0 or imp[1] >= 1.0:
+            raise ValueError(f"{prefix}impassable_ratio: must lie in (0, 1), got {list(imp)}")
+        object.__setattr__(self, "impassable_ratio", imp)
+        easy = finite_number(prefix + "easy_ratio", self.easy_ratio)
+        if easy < ratio[0]:
+            raise ValueError(f"{prefix}easy_ratio: must be at least clearance_ratio[0] "
+                             f"({ratio[0]}), got {easy}")
+        object.__setattr__(self, "easy_ratio", easy)
+        lo, hi = _range(prefix + "polygon_vertices", self.polygon_vertices)
+        if lo != int(lo) or hi != int(hi) or lo < 3 or hi > 16:
+            raise ValueError(f"{prefix}polygon_vertices: integers in [3, 16], got {[lo, hi]}")
+        object.__setattr__(self, "polygon_vertices", (int(lo), int(hi)))
+        _positive(prefix, self, "max_half_size")
+        return self
+
+
 _SECTIONS: dict[str, type[_Section]] = {
     "vehicle": VehicleParams,
     "limits": Limits,
@@ -318,6 +396,7 @@ _SECTIONS: dict[str, type[_Section]] = {
     "reward": RewardWeights,
     "randomization": Randomization,
     "noise": Noise,
+    "openings": Openings,
 }
 
 
@@ -331,6 +410,7 @@ class EnvConfig:
     reward: RewardWeights
     randomization: Randomization
     noise: Noise
+    openings: Openings
     source: str = field(default="", compare=False)
 
     @classmethod

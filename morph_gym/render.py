@@ -25,10 +25,12 @@ import numpy as np
 
 from morph_gym.arms import N_BOX_EDGES, N_POINTS, SEGMENTS, vehicle_points
 from morph_gym.dynamics import vehicle_param_vector
-from morph_gym.entrances import Scenario
+from morph_gym.entrances import Entrance, Scenario
+from morph_gym.polygon import points_in_polygon
 from morph_gym.params import EnvConfig
 
-__all__ = ["Renderer", "save_animation", "plot_scenario", "record_episode", "COLORS"]
+__all__ = ["Renderer", "save_animation", "plot_scenario", "record_episode", "COLORS", "in_opening",
+           "wall_solid", "front_hole"]
 
 _WALL = "#555555"
 _BODY = "#1f77b4"
@@ -69,9 +71,53 @@ def _limits(sc: Scenario, cfg: EnvConfig) -> tuple[tuple[float, float], ...]:
     return xlim, ylim, zlim
 
 
-def _draw_walls(ax, sc: Scenario, lateral: int, lim: tuple[float, float]) -> None:
-    """Walls as filled slabs with the opening cut out, in the x-y (lateral=1) or x-z (2) plane."""
+def in_opening(e: Entrance, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
+    """Whether points ``(eta, zeta)`` of the wall's plane (its own axes, from the centre) lie in
+    the opening."""
+    eta, zeta = np.asarray(eta, float), np.asarray(zeta, float)
+    if e.type == "cylinder":
+        return eta * eta + zeta * zeta <= e.radius ** 2
+    if e.type == "rectangle":
+        return (np.abs(eta) <= 0.5 * e.width) & (np.abs(zeta) <= 0.5 * e.height)
+    v = np.asarray(e.vertices, dtype=float)
+    out = np.empty(eta.size, dtype=np.bool_)
+    points_in_polygon(eta.ravel(), zeta.ravel(), v[:, 0].copy(), v[:, 1].copy(), len(v), out)
+    return out.reshape(eta.shape)
+
+
+def wall_solid(e: Entrance, x, y, z) -> np.ndarray:
+    """Whether world points lie in the wall's solid (the slab outside the opening)."""
+    q = np.stack(np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float),
+                                     np.asarray(z, float)), axis=-1) - np.asarray(e.center)
+    loc = q @ e.frame
+    return (np.abs(loc[..., 0]) <= 0.5 * e.thickness) & ~in_opening(e, loc[..., 1], loc[..., 2])
+
+
+def front_hole(e: Entrance, y, z) -> np.ndarray:
+    """Whether the line along x through ``(y, z)`` meets the wall's mid-plane inside the opening
+    (the front view, looking along +x)."""
+    n = e.normal
+    y, z = np.broadcast_arrays(np.asarray(y, float), np.asarray(z, float))
+    dy, dz = y - e.center[1], z - e.center[2]
+    dx = -(n[1] * dy + n[2] * dz) / n[0]
+    q = np.stack([dx, dy, dz], axis=-1)
+    loc = q @ e.frame
+    return in_opening(e, loc[..., 1], loc[..., 2])
+
+
+def _draw_walls(ax, sc: Scenario, lateral: int, lim: tuple[float, float],
+                xlim: tuple[float, float]) -> None:
+    """Walls as filled slabs with the opening cut out, in the x-y (lateral=1) or x-z (2) plane
+    (a tilted or polygon wall: its section by the plane through the opening's centre)."""
     for e in sc.entrances:
+        if e.general:
+            xs = np.linspace(xlim[0], xlim[1], 600)
+            vs = np.linspace(lim[0], lim[1], 400)
+            X, V = np.meshgrid(xs, vs)
+            other = np.full_like(X, e.center[3 - lateral])
+            solid = wall_solid(e, X, V, other) if lateral == 1 else wall_solid(e, X, other, V)
+            ax.contourf(X, V, solid.astype(float), levels=[0.5, 1.5], colors=[_WALL])
+            continue
         half = 0.5 * (e.opening_width if lateral == 1 else e.opening_height)
         c = e.center[lateral]
         x0, x1 = e.x_front, e.x_back
@@ -84,7 +130,7 @@ def plot_scenario(ax_top, ax_side, sc: Scenario, cfg: EnvConfig, path: np.ndarra
     """Draw a scenario (and optionally a path and the vehicle) on two matplotlib axes."""
     xlim, ylim, zlim = _limits(sc, cfg)
     for ax, lat, lim, lab in ((ax_top, 1, ylim, "y (m)"), (ax_side, 2, zlim, "z (m)")):
-        _draw_walls(ax, sc, lat, lim)
+        _draw_walls(ax, sc, lat, lim, xlim)
         for k, g in enumerate(sc.goals):
             ax.plot(g[0], g[lat], marker="*", ms=12, color="#2ca02c", zorder=5)
         ax.plot(sc.start.position[0], sc.start.position[lat], marker="o", color="k", ms=5)
@@ -314,8 +360,18 @@ class Renderer:
                 _rect(img, r, r + 1, ca, cb, COLORS["grid"], view.clip)
                 label = f"{v + 0.0:.0f}"
                 _text(img, ca - len(label) * CHAR_W - 3, int(r) - CHAR_H // 2, label, COLORS["text"])
-            # walls: the slab above and below (or left and right of) the opening
+            # walls: the slab above and below (or left and right of) the opening; a tilted or
+            # polygon wall as its section by the plane through the opening's centre
             for e in sc.entrances:
+                if e.general:
+                    rows = np.arange(ra, rb)
+                    cols = np.arange(ca, cb)
+                    X = view.u_of(cols)[None, :]
+                    V = view.v_of(rows)[:, None]
+                    other = np.full((len(rows), len(cols)), e.center[3 - lat])
+                    solid = wall_solid(e, X, V, other) if lat == 1 else wall_solid(e, X, other, V)
+                    img[ra:rb, ca:cb][solid] = COLORS["wall"]
+                    continue
                 half = 0.5 * (e.opening_width if lat == 1 else e.opening_height)
                 c = e.center[lat]
                 rf, cf = view.px(e.x_front, c - half)
@@ -338,10 +394,13 @@ class Renderer:
         _text(img, side.clip[3] - CHAR_W, side.clip[1] + 4, "X", COLORS["text"])
         # what the status shows about each entrance, and the bars' full scale
         v = self.cfg.vehicle
+        lim = self.cfg.limits
         self._entrance_text = [
             (f"CYL D {e.opening_width:.2f}" if e.type == "cylinder"
-             else f"RECT {e.opening_width:.2f}X{e.opening_height:.2f}")
-            + ("" if e.passable(v) else " IMPASSABLE") for e in sc.entrances]
+             else f"RECT {e.opening_width:.2f}X{e.opening_height:.2f}" if e.type == "rectangle"
+             else f"POLY {len(e.vertices)} {e.opening_width:.2f}X{e.opening_height:.2f}")
+            + (" TILTED" if any(e.orientation[:2]) else "")
+            + ("" if e.passable(v, lim) else " IMPASSABLE") for e in sc.entrances]
         self._bar_max = 1.1 * max([self._max_span] + [e.opening_width for e in sc.entrances])
         return img
 
@@ -371,7 +430,9 @@ class Renderer:
             u = view.u_of(np.arange(c0, c0 + fs))[None, :]
             vv = view.v_of(np.arange(r0, r0 + fs))[:, None]
             dy, dz = -u - e.center[1], vv - e.center[2]
-            if e.type == "cylinder":
+            if e.general:
+                hole = front_hole(e, np.broadcast_to(-u, (fs, fs)), np.broadcast_to(vv, (fs, fs)))
+            elif e.type == "cylinder":
                 hole = dy * dy + dz * dz <= e.radius ** 2
             else:
                 hole = (np.abs(dy) <= 0.5 * e.width) & (np.abs(dz) <= 0.5 * e.height)

@@ -21,7 +21,7 @@ from gymnasium.vector.utils import batch_space
 from morph_gym.core import Simulator
 from morph_gym.entrances import resolve_scenario
 from morph_gym.env import check_action, check_seed, episode_draws, positive_int, resolve_config
-from morph_gym.layout import ACTION_DIM, OBS_HIGH, OBS_LOW
+from morph_gym.layout import ACTION_DIM, OBS_WALL_HIGH, OBS_WALL_LOW
 
 __all__ = ["MorphEntranceVectorEnv"]
 
@@ -55,7 +55,9 @@ class MorphEntranceVectorEnv(VectorEnv):
             self.sim.check_scenario(self.fixed_scenario)
         self.render_mode = render_mode
         self.single_action_space = spaces.Box(-1.0, 1.0, (ACTION_DIM,), np.float32)
-        self.single_observation_space = spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32)
+        self._low = OBS_WALL_LOW[:self.sim.obs_dim]
+        self._high = OBS_WALL_HIGH[:self.sim.obs_dim]
+        self.single_observation_space = spaces.Box(self._low, self._high, dtype=np.float32)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self._rngs: list[np.random.Generator] = [seeding.np_random()[0]
@@ -135,7 +137,7 @@ class MorphEntranceVectorEnv(VectorEnv):
         if self._obs_std > 0.0:
             for i in range(self.num_envs):
                 obs[i] += self._rngs[i].normal(0.0, self._obs_std, obs.shape[1]).astype(np.float32)
-            np.clip(obs, OBS_LOW, OBS_HIGH, out=obs)
+            np.clip(obs, self._low, self._high, out=obs)
         return obs
 
     def _infos(self) -> dict[str, Any]:

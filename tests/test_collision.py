@@ -12,7 +12,7 @@ from morph_gym.arms import N_POINTS, X_ANGLE, H_ANGLE, vehicle_points
 from morph_gym.collision import (opening_margin, point_clearance, segment_clearance,
                                  sweep_clearance, vehicle_clearance)
 from morph_gym.dynamics import vehicle_param_vector
-from morph_gym.entrances import Entrance, Scenario, pack_entrances
+from morph_gym.entrances import N_ECOLS, Entrance, Scenario, pack_entrances
 from morph_gym.env import MorphEntranceEnv
 from morph_gym.params import MIN_WALL_THICKNESS
 
@@ -20,7 +20,7 @@ from morph_gym.params import MIN_WALL_THICKNESS
 def walls(cfg, *entrances):
     sc = Scenario.from_dict({"start": [-5.0, 0.0, 1.0], "goals": [[20.0, 0.0, 1.0]],
                              "entrances": list(entrances)})
-    ents = np.zeros((4, 8))
+    ents = np.zeros((4, N_ECOLS))
     n = pack_entrances(sc, cfg.vehicle, ents)
     return ents[:n].copy()
 

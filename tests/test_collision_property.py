@@ -21,7 +21,8 @@ from morph_gym.arms import N_POINTS, vehicle_points
 from morph_gym.core import Simulator, _reset_eval, action_to_command
 from morph_gym.dynamics import (P_ARM, P_AX, P_AY, P_AZ, P_G, P_H, P_K_P, P_K_R, P_L, P_PROP,
                                 P_TAU_P, P_TAU_R, P_W, attitude_rates, translational_accel)
-from morph_gym.entrances import E_A, E_B, E_T, E_TYPE, E_X, E_Y, E_Z, Scenario, pack_entrances
+from morph_gym.entrances import (E_A, E_B, E_T, E_TYPE, E_X, E_Y, E_Z, N_ECOLS, Scenario,
+                                 pack_entrances)
 from morph_gym.env import MorphEntranceEnv
 from morph_gym.layout import (A_ARMS, I_CLEARANCE, I_COLLISION, S_ARMS, S_ATT, S_POS, S_VEL,
                               STATE_DIM)
@@ -262,7 +263,7 @@ def place(sim, i, state, walls):
 def wall_row(cfg, entrance: dict) -> np.ndarray:
     sc = Scenario.from_dict({"start": [-10.0, 0.0, 1.0], "goals": [[15.0, 0.0, 1.0]],
                              "entrances": [entrance]})
-    out = np.zeros((1, 8))
+    out = np.zeros((1, N_ECOLS))
     pack_entrances(sc, cfg.vehicle, out)
     return out[0]
 

@@ -81,3 +81,17 @@ randomization:
 noise:
   observation_std: 0.0          # Gaussian noise (in observation units) added to every observation entry
   tau_spread: 0.0               # attitude time constants drawn in tau * [1 - s, 1 + s] at each reset
+
+openings:                       # irregular and tilted openings (MorphEntranceIrregular-v0; off here)
+  enabled: false                # true: draw the shapes below instead of cylinders and rectangles
+  observe: false                # true: the observation also holds the next wall's frame and polygon
+  shapes: {slot: 1.0, L: 1.0, T: 1.0, cross: 1.0, U: 1.0, polygon: 1.0}   # relative weights
+  tilt_share: 0.7               # share of scenarios whose walls are turned (at difficulty 1)
+  yaw: [-0.7, 0.7]              # rad, the walls' yaw (one per scenario: its walls are parallel)
+  pitch: [-0.5, 0.5]            # rad, the walls' pitch (both scale with difficulty)
+  roll: [-3.14159, 3.14159]     # rad, each opening's roll about the wall normal
+  clearance_ratio: [1.05, 1.6]  # passable openings are scaled to a clearance ratio in this range
+  impassable_ratio: [0.55, 0.9] # impassable ones to a ratio in this range
+  easy_ratio: 2.2               # at difficulty 0 the passable ratios start here (not below)
+  polygon_vertices: [5, 10]     # vertex count of the random (star-shaped) polygons
+  max_half_size: 1.2            # m, a shape this large (half extent) is drawn as a slot instead
