@@ -487,10 +487,19 @@ _KERNEL_SOURCES = ("arms", "collision", "core", "dynamics", "entrances", "layout
                    "polygon")
 
 
+_cache_checked = False
+
+
 def _drop_stale_kernel_cache() -> None:
-    """Delete numba's cached kernels when any kernel source changed since they were built."""
+    """Delete numba's cached kernels when any kernel source changed since they were built (once
+    per process, before any of them is loaded: the simulator and the passability search call
+    it)."""
     import hashlib
 
+    global _cache_checked
+    if _cache_checked:
+        return
+    _cache_checked = True
     here = os.path.dirname(os.path.abspath(__file__))
     digest = hashlib.sha256()
     for name in _KERNEL_SOURCES:

@@ -345,6 +345,9 @@ def limit_vector(limits: Limits) -> tuple[float, float, float, float]:
 
 @lru_cache(maxsize=4096)
 def _search_cached(e: Entrance, vehicle: VehicleParams, limits: Limits) -> np.ndarray:
+    from morph_gym.core import _drop_stale_kernel_cache   # not at import: core imports this module
+
+    _drop_stale_kernel_cache()
     row = np.zeros(N_ECOLS)
     _pack_geometry(e, row)
     out = np.zeros(N_WITNESS)

@@ -259,7 +259,7 @@ def search_opening(poly_y, poly_z, nv, thickness, frame, p, roll_max, pitch_max,
                     _shadow(pts[8 + m], frame, a, b, half_t, arm_pts[m, g], 0)
                     _shadow(pts[12 + m], frame, a, b, half_t, arm_pts[m, g], 2)
             for jb in range(n_pieces):
-                for g0 in range(0, N_ANGLES, 2):
+                for g0 in range(N_ANGLES):
                     for m in range(4):
                         arm_angle[m] = g0
                         arm_piece[m] = jb
@@ -291,7 +291,10 @@ def search_opening(poly_y, poly_z, nv, thickness, frame, p, roll_max, pitch_max,
                             for m in range(4):
                                 arm_angle[m] = best_angle[m]
                                 arm_piece[m] = best_piece[m]
-                        if not free_angles:
+                        symmetric = True
+                        for m in range(1, 4):
+                            symmetric = symmetric and arm_angle[m] == arm_angle[0]
+                        if symmetric:
                             best_sym = max(best_sym, lam)
                         if lam > best:
                             best = lam

@@ -31,7 +31,7 @@ __all__ = ["wall_frame", "point_in_polygon", "points_in_polygon", "polygon_margi
            "convex_cover", "MAX_PIECES", "MAX_HALFPLANES", "is_convex", "is_rectilinear"]
 
 MAX_PIECES = 16        # convex pieces of a cover
-MAX_HALFPLANES = 16    # half-planes (edges) of a piece
+MAX_HALFPLANES = 32    # half-planes (edges) of a piece (a circle is searched as a 32-gon)
 _EPS = 1e-12
 
 

@@ -2,8 +2,11 @@
 
 The checker here shares nothing with ``morph_gym.collision``: it re-derives the vehicle's shape
 (``morph_gym.arms`` is used only to confirm the conventions agree), samples the body box's edges
-and the arms densely (0.5 mm apart; arm samples are balls of the propeller radius), takes the exact
-signed distance of every sample to the wall's solid (slab minus opening) and follows each control
+and the arms densely (0.5 mm apart; arm samples are balls of the propeller radius), for polygon
+openings also the box's faces (2.5 mm apart: a non-convex rim can reach into the box between its
+edges), takes the exact signed distance of every sample to the wall's solid (slab minus opening;
+a turned wall in a frame rebuilt here from its yaw, pitch and roll, a polygon by its winding
+number and its edges) and follows each control
 step in fine time with the simulator's own model: the dynamics' RK4 at 1/256 of the step, the
 servos slewing at ``limits.servo_rate`` until they reach their targets. A coarse pass (64 poses a
 step) bounds where the vehicle can come within 2 cm of the wall; there the poses are refined until
@@ -21,8 +24,9 @@ from morph_gym.arms import N_POINTS, vehicle_points
 from morph_gym.core import Simulator, _reset_eval, action_to_command
 from morph_gym.dynamics import (P_ARM, P_AX, P_AY, P_AZ, P_G, P_H, P_K_P, P_K_R, P_L, P_PROP,
                                 P_TAU_P, P_TAU_R, P_W, attitude_rates, translational_accel)
-from morph_gym.entrances import (E_A, E_B, E_T, E_TYPE, E_X, E_Y, E_Z, N_ECOLS, Scenario,
-                                 pack_entrances)
+from morph_gym.entrances import (E_A, E_B, E_GENERAL, E_NV, E_PITCH, E_ROLL, E_T, E_TYPE, E_VY,
+                                 E_VZ, E_X, E_Y, E_YAW, E_Z, N_ECOLS, SHAPES, Scenario,
+                                 pack_entrances, unit_shape)
 from morph_gym.env import MorphEntranceEnv
 from morph_gym.layout import (A_ARMS, I_CLEARANCE, I_COLLISION, S_ARMS, S_ATT, S_POS, S_VEL,
                               STATE_DIM)
@@ -98,21 +102,112 @@ def sample_grid(p: np.ndarray, spacing: float):
 
 
 @njit
+def rotation(yaw, pitch, roll):
+    """``Rz(yaw) Ry(pitch) Rx(roll)`` as a product of the three matrices."""
+    cz, sz, cy, sy, cx, sx = (math.cos(yaw), math.sin(yaw), math.cos(pitch), math.sin(pitch),
+                              math.cos(roll), math.sin(roll))
+    rz = np.array([[cz, -sz, 0.0], [sz, cz, 0.0], [0.0, 0.0, 1.0]])
+    ry = np.array([[cy, 0.0, sy], [0.0, 1.0, 0.0], [-sy, 0.0, cy]])
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, cx, -sx], [0.0, sx, cx]])
+    out = np.zeros((3, 3))
+    for a in range(3):
+        for b in range(3):
+            for c in range(3):
+                for d in range(3):
+                    out[a, d] += rz[a, b] * ry[b, c] * rx[c, d]
+    return out
+
+
+@njit
+def polygon_beta(y, z, wall):
+    """Signed distance to a polygon's boundary: its winding number decides inside."""
+    n = int(wall[E_NV])
+    wind = 0
+    d2 = np.inf
+    for i in range(n):
+        j = (i + 1) % n
+        ay, az = wall[E_VY + i], wall[E_VZ + i]
+        by, bz = wall[E_VY + j], wall[E_VZ + j]
+        ey, ez = by - ay, bz - az
+        s = min(max(((y - ay) * ey + (z - az) * ez) / (ey * ey + ez * ez), 0.0), 1.0)
+        d2 = min(d2, (ay + s * ey - y) ** 2 + (az + s * ez - z) ** 2)
+        side = ey * (z - az) - ez * (y - ay)
+        if az <= z < bz and side > 0:
+            wind += 1
+        elif bz <= z < az and side < 0:
+            wind -= 1
+    return math.sqrt(d2) if wind != 0 else -math.sqrt(d2)
+
+
+@njit
 def solid_distance(x, y, z, wall):
     """Exact signed distance of a point to the wall's solid (negative inside)."""
-    alpha = abs(x - wall[E_X]) - 0.5 * wall[E_T]
-    dy, dz = abs(y - wall[E_Y]), abs(z - wall[E_Z])
+    px, py, pz = x - wall[E_X], y - wall[E_Y], z - wall[E_Z]
+    if wall[E_GENERAL] != 0:
+        r = wall[N_ECOLS:N_ECOLS + 9]       # the checker's own rotation (checker_walls), by rows
+        px, py, pz = (r[0] * px + r[3] * py + r[6] * pz,
+                      r[1] * px + r[4] * py + r[7] * pz,
+                      r[2] * px + r[5] * py + r[8] * pz)
+    alpha = abs(px) - 0.5 * wall[E_T]
+    dy, dz = abs(py), abs(pz)
     if wall[E_TYPE] == 0:
         beta = wall[E_A] - math.hypot(dy, dz)
-    else:
+    elif wall[E_TYPE] == 1:
         oy, oz = dy - wall[E_A], dz - wall[E_B]
         if oy <= 0 and oz <= 0:
             beta = -max(oy, oz)
         else:
             beta = -math.hypot(max(oy, 0.0), max(oz, 0.0))
+    else:
+        beta = polygon_beta(py, pz, wall)
     if alpha <= 0 and beta <= 0:
         return max(alpha, beta)
     return math.hypot(max(alpha, 0.0), max(beta, 0.0))
+
+
+def checker_walls(walls: np.ndarray) -> np.ndarray:
+    """Packed walls with the checker's own rotation matrix (from yaw, pitch, roll) appended."""
+    walls = np.atleast_2d(walls)
+    out = np.zeros((len(walls), N_ECOLS + 9))
+    out[:, :N_ECOLS] = walls
+    for k, w in enumerate(walls):
+        out[k, N_ECOLS:] = rotation(w[E_YAW], w[E_PITCH], w[E_ROLL]).ravel()
+    return out
+
+
+FACE_SPACING = 2.5e-3   # m between the box-face samples (polygon walls)
+# the box's faces as (corner, edge a, edge b) of the 8 corners (bit 0: +x, 1: +y, 2: +z)
+FACES = np.array([[0, 1, 2], [4, 5, 6], [0, 1, 4], [2, 3, 6], [0, 2, 4], [1, 3, 5]],
+                 dtype=np.int64)
+
+
+def face_grid(p: np.ndarray, spacing: float = FACE_SPACING):
+    """Samples on the box's six faces: (face, s, t) with s, t in [0, 1], at most ``spacing``
+    apart."""
+    pts = np.empty((16, 3))
+    body_points(np.r_[np.zeros(S_ARMS), np.full(4, math.pi / 4)], p, pts)
+    out = []
+    for f, (c, a, b) in enumerate(FACES):
+        na = int(math.ceil(np.linalg.norm(pts[a] - pts[c]) / spacing)) + 1
+        nb = int(math.ceil(np.linalg.norm(pts[b] - pts[c]) / spacing)) + 1
+        s, t = np.meshgrid(np.linspace(0, 1, na), np.linspace(0, 1, nb))
+        out.append(np.stack([np.full(s.size, f), s.ravel(), t.ravel()], axis=1))
+    return np.concatenate(out)
+
+
+@njit
+def face_minimum(s, p, walls, faces):
+    """Least signed distance of the box-face samples of the vehicle at state ``s``."""
+    pts = np.empty((16, 3))
+    body_points(s, p, pts)
+    best = np.inf
+    for j in range(faces.shape[0]):
+        c, a, b = FACES[int(faces[j, 0])]
+        u, v = faces[j, 1], faces[j, 2]
+        q = pts[c] + u * (pts[a] - pts[c]) + v * (pts[b] - pts[c])
+        for k in range(walls.shape[0]):
+            best = min(best, solid_distance(q[0], q[1], q[2], walls[k]))
+    return best
 
 
 @njit
@@ -296,7 +391,7 @@ def check_steps(sim, log):
             end = fine_states(s0[i], u[i], p, cfg.sim.dt, cfg.limits.servo_rate,
                               np.array([cfg.sim.dt]))[0]
             assert np.abs(end - s1[i]).max() < 1e-6, (k, i, end - s1[i])
-            walls = sim.ents[i, :sim.n_ent[i]]
+            walls = checker_walls(sim.ents[i, :sim.n_ent[i]])
             true = step_minimum(s0[i], u[i], p, cfg.sim.dt, cfg.limits.servo_rate, walls,
                                 *grids[p[P_PROP]])
             rows.append((k, i, true, clear[i], coll[i]))
@@ -546,3 +641,160 @@ def test_servo_reaching_its_target_mid_step():
     assert min(r[2] for r in rows) < -0.004
     for _, _, true, clear, coll in rows:
         assert coll == (true < 0) and (abs(true) > NEAR or abs(clear - true) <= CHECKER_SLACK)
+
+
+# --- turned walls and polygon openings ------------------------------------------------------------
+
+def random_general_wall(rng, x=2.0):
+    """A turned wall (|yaw|, |pitch| <= 0.6, any roll), 0.5 mm to 20 cm thick, with a rectangle,
+    a circle or one of the irregular tier's shapes (slot, L, T, cross, U, star polygon), 0.4-1.2 m
+    across."""
+    t = float(rng.choice([5e-4, 0.01, 0.05, 0.1, 0.2]))
+    o = {"yaw": rng.uniform(-0.6, 0.6), "pitch": rng.uniform(-0.6, 0.6),
+         "roll": rng.uniform(-math.pi, math.pi)}
+    kind = rng.integers(len(SHAPES) + 2)
+    base = {"center": [x, 0.0, 1.5], "thickness": t, "orientation": o}
+    if kind == len(SHAPES):
+        return {**base, "type": "cylinder", "radius": rng.uniform(0.2, 0.5)}
+    if kind == len(SHAPES) + 1:
+        return {**base, "type": "rectangle", "width": rng.uniform(0.3, 0.9),
+                "height": rng.uniform(0.2, 0.8)}
+    py, pz = np.empty(16), np.empty(16)
+    n = unit_shape(int(kind), rng.random(4), rng.random(), rng.random(20), np.array([5.0, 10.0]),
+                   py, pz)
+    scale = rng.uniform(0.4, 1.2)
+    return {**base, "type": "polygon",
+            "vertices": np.stack([py[:n], pz[:n]], axis=1).__mul__(scale).tolist()}
+
+
+def rim_pose(rng, row, wall):
+    """A state whose centre lies near the opening's rim (in the wall's plane, +-0.6 m along its
+    normal), at a random attitude and servo angles."""
+    if wall["type"] == "polygon":
+        v = np.asarray(wall["vertices"])
+        k = rng.integers(len(v))
+        q = v[k] + rng.uniform(0, 1) * (v[(k + 1) % len(v)] - v[k])
+        q = q + rng.normal(0, 0.15, 2)
+    else:
+        ang = rng.uniform(0, 2 * math.pi)
+        q = np.array([row[E_A] * math.cos(ang), row[E_B] * math.sin(ang)]) * rng.uniform(0.3, 1.2)
+    r = rotation(row[E_YAW], row[E_PITCH], row[E_ROLL])
+    pos = np.array([row[E_X], row[E_Y], row[E_Z]]) + r @ np.r_[rng.uniform(-0.6, 0.6), q]
+    s = np.zeros(STATE_DIM)
+    s[S_POS:S_POS + 3] = pos
+    s[S_ATT:S_ATT + 2] = rng.uniform(-0.4, 0.4, 2)
+    s[S_ARMS:] = rng.uniform(0, math.pi / 2, 4)
+    return s
+
+
+def general_wall_row(cfg, entrance):
+    sc = Scenario.from_dict({"start": [-10.0, 0.0, 1.0], "goals": [[15.0, 0.0, 1.0]],
+                             "entrances": [entrance]})
+    out = np.zeros((1, N_ECOLS))
+    pack_entrances(sc, cfg.vehicle, out, cfg.limits)
+    return out[0]
+
+
+@pytest.mark.parametrize("prop", [0.0, 0.03])
+def test_static_clearance_at_turned_and_polygon_walls(prop):
+    """Random poses at the rims of turned walls and polygon openings: apart, the reset clearance
+    is the true distance (between the sampled one and the samples' reach below it); in contact it
+    is negative (in contact its size is a penetration depth, of the vehicle into the solid or of
+    the rim into the body box, at most the deepest: docs/model.md, section 7.1)."""
+    n = 600
+    rng = np.random.default_rng(11 + int(prop * 100))
+    sim = make_sim(n, [prop])
+    cfg = sim.cfg
+    walls, states, polys = [], [], []
+    for i in range(n):
+        w = random_general_wall(rng)
+        row = general_wall_row(cfg, w)
+        walls.append(row[None])
+        polys.append(w["type"] == "polygon")
+        states.append(rim_pose(rng, row, w))
+        place(sim, i, states[i], walls[i])
+    grid = sample_grid(sim.P[0], SPACING)
+    faces = face_grid(sim.P[0])
+    cw = [checker_walls(w) for w in walls]
+    true = np.array([min(pose_minima(states[i][None], sim.P[i], cw[i], *grid)[0],
+                         face_minimum(states[i], sim.P[i], cw[i], faces) if polys[i] else np.inf)
+                     for i in range(n)])
+    got = sim.info[:, I_CLEARANCE]
+    slack = max(SPACING / 2, FACE_SPACING / math.sqrt(2))
+    assert (got < 0).sum() > 60 and ((got > 0) & (got < 0.05)).sum() > 60 and sum(polys) > 250
+    polys = np.array(polys)
+    apart = true > slack
+    # never above a real sample's distance (in contact at a polygon the depth may be the rim's)
+    assert np.all((got <= true + 1e-9)[apart | ~polys])
+    assert np.all(got[apart] >= true[apart] - slack - 1e-9)
+    assert np.all(got[true < -slack] < 0)               # every sampled contact is reported
+    edges_only = np.array([pose_minima(states[i][None], sim.P[i], cw[i], *grid)[0]
+                           for i in range(n)])
+    # the box's faces matter: some polygon rims are nearer to a face than to any edge
+    assert np.any(polys & (true < edges_only - 0.002))
+
+
+def general_crossings(n, rng, sim):
+    """Motions at 1-10 m/s through turned walls and polygon openings: the centre aimed at a
+    random point near the rim, along the wall's normal or along x, the front starting 2-30 cm
+    before the wall, attitude and servos moving."""
+    walls, states, polys = [], [], []
+    for c in range(n):
+        w = random_general_wall(rng)
+        row = general_wall_row(sim.cfg, w)
+        s = rim_pose(rng, row, w)
+        r = rotation(row[E_YAW], row[E_PITCH], row[E_ROLL])
+        d = r[:, 0] if c % 2 else np.array([1.0, 0.0, 0.0])
+        centre = np.array([row[E_X], row[E_Y], row[E_Z]])
+        # move the centre back along d until it is 2-30 cm + the reach in front of the slab
+        depth = (s[S_POS:S_POS + 3] - centre) @ r[:, 0]
+        back = (depth + 0.5 * row[E_T] + sim.cfg.vehicle.reach + rng.uniform(0.02, 0.3)) \
+            / (d @ r[:, 0])
+        s[S_POS:S_POS + 3] -= back * d
+        s[S_ATT:S_ATT + 2] = rng.uniform(-0.2, 0.2, 2)
+        s[S_VEL:S_VEL + 3] = d * rng.uniform(1.0, 10.0)
+        walls.append(row[None])
+        states.append(s)
+        polys.append(w["type"] == "polygon")
+    return walls, states, polys
+
+
+@pytest.mark.slow
+def test_crossings_of_turned_and_polygon_walls():
+    """No missed contact, no false alarm, and apart the reported clearance within the checker's
+    slack of the truth, over steps through turned walls and polygon openings. The checker samples
+    the box's faces too (its slack is the faces' spacing)."""
+    n, n_steps = 200, 3
+    rng = np.random.default_rng(3)
+    sim = make_sim(n, [0.0, 0.02])
+    walls, states, polys = general_crossings(n, rng, sim)
+    for i in range(n):
+        place(sim, i, states[i], walls[i])
+    actions = grazing_actions(rng, states, n_steps)
+    log = run_steps(sim, actions, n_steps)
+    rows = check_steps(sim, log)
+    faces = face_grid(sim.P[0], 5e-3)
+    cfg = sim.cfg
+    slack = CHECKER_SLACK + 5e-3 / math.sqrt(2)
+    misses = alarms = near = contacts = 0
+    over = under = 0.0
+    for (k, i, true, clear, coll) in rows:
+        if polys[i]:
+            # the box's faces at the poses of the step (fine in time where the edges were near)
+            s0, u = log[k][0][i], log[k][1][i]
+            times = np.linspace(0.0, cfg.sim.dt, 65)
+            st = fine_states(s0, u, sim.P[i], cfg.sim.dt, cfg.limits.servo_rate, times)
+            cw = checker_walls(walls[i])
+            true = min(true, min(face_minimum(q, sim.P[i], cw, faces) for q in st))
+        near += abs(true) < NEAR
+        contacts += bool(coll)
+        misses += bool(true < -max(MISS_DEPTH, slack) and not coll)
+        alarms += bool(coll and true > slack)
+        if 0.0 < true < NEAR:
+            over = max(over, clear - true)
+            under = max(under, true - slack - clear)
+    print({"steps": len(rows), "near": near, "contacts": contacts, "misses": misses,
+           "alarms": alarms, "over": over, "under": under})
+    assert near > 45 and contacts > 100
+    assert misses == 0 and alarms == 0
+    assert over < 2e-4 and under < 1e-6

@@ -1,0 +1,167 @@
+"""The passability label from the geometry (morph_gym.passability, docs/model.md section 6.2):
+constructed openings, the closed forms it reproduces, the depth of a tilted slab, an opening only
+asymmetric arms pass, and the clearance ratio in the env's info."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from morph_gym.arms import H_ANGLE, N_POINTS, X_ANGLE
+from morph_gym.collision import sweep_clearance
+from morph_gym.dynamics import vehicle_param_vector
+from morph_gym.entrances import N_ECOLS, Entrance, Scenario, pack_entrances
+from morph_gym.passability import (N_WITNESS, W_A, W_ARMS, W_B, W_OFFSET, W_PITCH, W_RATIO,
+                                   W_ROLL, W_SYMMETRIC, search_opening)
+
+# A wide T (bar 1.94 x 0.20 m over a 0.39 m stem) in a 0.44 m wall turned by 0.43 rad of yaw and
+# 0.63 of pitch: passing along the wall's normal, the front arms' shadow falls into the bar and
+# the rear arms' into the stem. Only arms folded differently (front spread, rear folded) fit.
+ASYMMETRIC_T = {
+    "type": "polygon", "center": [2.5, 0.0, 1.4], "thickness": 0.4421,
+    "orientation": {"yaw": 0.4349, "pitch": 0.6285},
+    "vertices": [[-0.9675, 0.1937], [-0.9675, -0.0048], [-0.1972, -0.0048], [-0.1972, -0.1937],
+                 [0.1972, -0.1937], [0.1972, -0.0048], [0.9675, -0.0048], [0.9675, 0.1937]]}
+
+
+def entrance(**d):
+    return Entrance.from_dict({"center": [0.0, 0.0, 1.0], "thickness": 0.1, **d})
+
+
+def ratio(e, cfg):
+    return e.clearance_ratio(cfg.vehicle, cfg.limits)
+
+
+def symmetric_ratio(e, cfg, angles):
+    """The best clearance ratio with all four servo angles equal, over ``angles`` (the search
+    with the servo range narrowed to one angle)."""
+    poly = e.polygon()
+    p = vehicle_param_vector(cfg.vehicle)
+    out = np.zeros(N_WITNESS)
+    return max(search_opening(poly[:, 0].copy(), poly[:, 1].copy(), len(poly), e.thickness,
+                              e.frame, p, cfg.limits.roll_max, cfg.limits.pitch_max, th, th, out)
+               for th in angles)
+
+
+def test_search_reproduces_the_closed_forms(cfg):
+    v = cfg.vehicle
+    for w, h in ((0.4, 0.3), (0.26, 0.9), (0.9, 0.16)):
+        upright = entrance(type="rectangle", width=w, height=h)
+        as_polygon = entrance(type="polygon", vertices=[[-w / 2, -h / 2], [w / 2, -h / 2],
+                                                        [w / 2, h / 2], [-w / 2, h / 2]])
+        assert not upright.general and as_polygon.general
+        assert ratio(as_polygon, cfg) == pytest.approx(upright.clearance_ratio(v), rel=1e-6)
+    # a circle is searched as its inscribed 32-gon: within cos(pi / 32) of the closed form
+    tilted = entrance(type="cylinder", radius=0.3, orientation={"roll": 0.3})
+    closed = entrance(type="cylinder", radius=0.3).clearance_ratio(v)
+    assert math.cos(math.pi / 32) * closed - 1e-6 <= ratio(tilted, cfg) <= closed + 1e-6
+
+
+def test_ratio_scales_with_the_opening(cfg):
+    for d in (dict(type="polygon", center=[0, 0, 1], vertices=[[-0.16, -0.3], [0.5, -0.3],
+                                                               [0.5, -0.12], [0.16, -0.12],
+                                                               [0.16, 0.5], [-0.16, 0.5]]),
+              ASYMMETRIC_T):
+        e = Entrance.from_dict(d)
+        big = Entrance.from_dict({**d, "vertices": (1.7 * np.asarray(d["vertices"])).tolist()})
+        assert ratio(big, cfg) == pytest.approx(1.7 * ratio(e, cfg), rel=1e-6)
+
+
+def test_l_opening_labels(cfg):
+    """An L whose column is 0.32 m wide: H fits it (ratio 0.16 / 0.125); 0.24 m wide it is
+    impassable, whatever the foot."""
+    e = entrance(type="polygon", vertices=[[-0.16, -0.3], [0.5, -0.3], [0.5, -0.12],
+                                           [0.16, -0.12], [0.16, 0.5], [-0.16, 0.5]])
+    assert ratio(e, cfg) == pytest.approx(0.16 / 0.125, rel=1e-6) and e.passable(cfg.vehicle,
+                                                                                  cfg.limits)
+    thin = entrance(type="polygon", vertices=[[-0.12, -0.3], [0.5, -0.3], [0.5, -0.25],
+                                              [0.12, -0.25], [0.12, 0.5], [-0.12, 0.5]])
+    assert not thin.passable(cfg.vehicle, cfg.limits)
+
+
+def test_rolled_slot_within_and_beyond_the_roll_limit(cfg):
+    """A 0.17 m slot: level H fits it upright; rolled by 0.2 rad the vehicle rolls with it (limit
+    0.21 rad); rolled by 0.5 rad no reachable roll fits the body's section."""
+    assert entrance(type="rectangle", width=0.9, height=0.17).passable(cfg.vehicle)
+    rolled = entrance(type="rectangle", width=0.9, height=0.17, orientation={"roll": 0.2})
+    w = rolled.search(cfg.vehicle, cfg.limits)
+    assert w[W_RATIO] > 1.0 and w[W_ROLL] == pytest.approx(cfg.limits.roll_max)
+    assert not entrance(type="rectangle", width=0.9, height=0.17,
+                        orientation={"roll": 0.5}).passable(cfg.vehicle, cfg.limits)
+
+
+def test_depth_of_a_tilted_slab_decides(cfg):
+    """A 0.40 m slot yawed by 0.6 rad: the H crosses it along x when the wall is 5 cm thick; 20 cm
+    thick, its depth shifts the section by another 10 cm and nothing fits."""
+    thin = entrance(type="rectangle", width=0.4, height=0.5, thickness=0.05,
+                    orientation={"yaw": 0.6})
+    thick = entrance(type="rectangle", width=0.4, height=0.5, thickness=0.2,
+                     orientation={"yaw": 0.6})
+    assert thin.passable(cfg.vehicle, cfg.limits) and not thick.passable(cfg.vehicle, cfg.limits)
+    w = thin.search(cfg.vehicle, cfg.limits)
+    n = thin.normal
+    # the witness crosses along x: d = n + a u + b v is parallel to x
+    d = n + w[W_A] * thin.frame[:, 1] + w[W_B] * thin.frame[:, 2]
+    assert np.allclose(d[1:] / d[0], 0.0, atol=1e-9)
+
+
+def _fly(cfg, e, w, arms, x_span=1.2, steps=48):
+    """Least clearance of a straight flight along the witness's direction, its centre crossing
+    the wall's mid-plane at the witness's offset, at its attitude, with servo angles ``arms``."""
+    sc = Scenario.from_dict({"start": [-5.0, 0.0, 1.4], "goals": [[9.0, 0.0, 1.4]],
+                             "entrances": [e.to_dict()]})
+    ents = np.zeros((1, N_ECOLS))
+    pack_entrances(sc, cfg.vehicle, ents, cfg.limits)
+    f = e.frame
+    d = f[:, 0] + w[W_A] * f[:, 1] + w[W_B] * f[:, 2]
+    d /= np.linalg.norm(d)
+    cross = np.asarray(e.center) + w[W_OFFSET] * f[:, 1] + w[W_OFFSET + 1] * f[:, 2]
+    p = vehicle_param_vector(cfg.vehicle)
+    out = np.empty(5)
+    scratch = [np.empty((N_POINTS, 3)) for _ in range(3)]
+    best = np.inf
+    ss = np.linspace(-x_span, x_span, steps + 1)
+    for sa, sb in zip(ss[:-1], ss[1:]):
+        s0, s1 = np.zeros(12), np.zeros(12)
+        for s, q in ((s0, sa), (s1, sb)):
+            s[:3] = cross + q * d
+            s[3:6] = d * (sb - sa) / 0.05
+            s[6], s[7] = w[W_ROLL], w[W_PITCH]
+            s[8:] = arms
+        sweep_clearance(s0, s1, s1[8:].copy(), 0.05, p, ents, 1, cfg.limits.servo_rate,
+                        cfg.sim.collision_tolerance, *scratch, out)
+        best = min(best, out[0])
+    return best
+
+
+def test_an_opening_only_asymmetric_arms_pass(cfg):
+    """ASYMMETRIC_T is labelled passable; its witness folds the arms differently; every symmetric
+    configuration (all four servo angles equal, on a 1.9 degree grid) falls short of fitting; a
+    straight flight along the witness passes, and with X, H or any symmetric grid angle instead
+    it collides."""
+    e = Entrance.from_dict(ASYMMETRIC_T)
+    w = e.search(cfg.vehicle, cfg.limits)
+    assert w[W_RATIO] == pytest.approx(1.15, rel=1e-3) and e.passable(cfg.vehicle, cfg.limits)
+    arms = w[W_ARMS:W_ARMS + 4]
+    assert np.ptp(arms) > 0.5                      # front and rear folded differently
+    assert w[W_SYMMETRIC] < 1.0
+    angles = np.linspace(0.0, math.pi / 2, 49)
+    assert symmetric_ratio(e, cfg, angles) < 0.98
+    assert _fly(cfg, e, w, arms) > 0.0
+    for th in [X_ANGLE, H_ANGLE, *angles[::4]]:
+        assert _fly(cfg, e, w, np.full(4, th)) < 0.0, th
+
+
+def test_clearance_ratio_in_the_info(cfg):
+    e = Entrance.from_dict(ASYMMETRIC_T)
+    sc = {"start": [0.0, 0.0, 1.4], "goals": [[5.5, 0.0, 1.4]], "entrances": [ASYMMETRIC_T]}
+    env = gym.make("MorphEntrance-v0", scenario=sc)
+    _, info = env.reset(seed=0)
+    assert info["clearance_ratio"] == pytest.approx(ratio(e, cfg)) and info["passable"]
+    imp = dict(ASYMMETRIC_T, vertices=(0.8 * np.asarray(ASYMMETRIC_T["vertices"])).tolist())
+    _, info = gym.make("MorphEntrance-v0", scenario=dict(sc, entrances=[imp])).reset(seed=0)
+    assert info["clearance_ratio"] == pytest.approx(0.8 * ratio(e, cfg), rel=1e-6)
+    assert not info["passable"]
