@@ -22,7 +22,9 @@ over shapes:
 - servo angles on a grid of ``N_ANGLES`` values over the arm range, starting from every
   symmetric configuration (all four equal) with every piece for the body, then improving one arm
   at a time (angle and piece) at the current offset and re-solving, while ``lambda`` grows
-  (block-coordinate ascent, at most ``ASCENT_ROUNDS`` rounds).
+  (block-coordinate ascent, at most ``ASCENT_ROUNDS`` rounds); a body piece, direction and
+  attitude whose body alone fits no better than the best symmetric configuration so far is
+  skipped (arms only shrink the scale).
 
 The result is the **clearance ratio**: the best ``lambda`` found (the opening's room over what the
 best configuration needs; scaling the opening by ``s`` scales it by ``s`` exactly). The opening is
@@ -53,7 +55,7 @@ N_ATTITUDES = 5
 N_ANGLES = 9
 ASCENT_ROUNDS = 3
 CIRCLE_SIDES = 32          # a tilted circle is searched as its inscribed regular polygon
-_BISECT = 34
+_BISECT = 26
 _BIG = 50.0
 
 # The witness vector: best ratio, best ratio of a symmetric configuration, the direction (a, b),
@@ -259,6 +261,14 @@ def search_opening(poly_y, poly_z, nv, thickness, frame, p, roll_max, pitch_max,
                     _shadow(pts[8 + m], frame, a, b, half_t, arm_pts[m, g], 0)
                     _shadow(pts[12 + m], frame, a, b, half_t, arm_pts[m, g], 2)
             for jb in range(n_pieces):
+                # the body alone bounds what any arms allow: skip what cannot beat the best
+                nr = 0
+                for h in range(nhp[jb]):
+                    rows[nr, 0:3] = hp[jb, h]
+                    rows[nr, 3] = _support(hp[jb, h], body, body.shape[0], 0.0)
+                    nr += 1
+                if _best_scale(rows, nr, work, t) <= best_sym:
+                    continue
                 for g0 in range(N_ANGLES):
                     for m in range(4):
                         arm_angle[m] = g0

@@ -77,6 +77,35 @@ def test_rectangle_opening_in_front_view():
     assert _is(frame, ren.pixel("front", y, z + hh + 0.05), "wall")
 
 
+def test_polygon_and_tilted_walls_drawn_where_they_are():
+    """A yawed L opening: the top view shows the slanted slab's section (solid at its centre's
+    height beside the L, free in front of it along the normal), the front view the L's foot and
+    its notch where the line of sight along x meets the wall's mid-plane."""
+    sc = {"start": [0.0, 0.0, 1.0], "goals": [[4.0, 0.0, 1.0]], "entrances": [
+        {"type": "polygon", "center": [2.0, 0.0, 1.0], "thickness": 0.1,
+         "orientation": {"yaw": 0.5},
+         "vertices": [[-0.16, -0.3], [0.5, -0.3], [0.5, -0.12], [0.16, -0.12], [0.16, 0.5],
+                      [-0.16, 0.5]]}]}
+    env = gym.make("MorphEntrance-v0", scenario=sc, render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    ren = env.unwrapped._renderer
+    e = env.unwrapped.scenario.entrances[0]
+    n, u = e.normal, e.frame[:, 1]
+    at = lambda eta, xi=0.0: np.asarray(e.center) + eta * u + xi * n          # noqa: E731
+    # top view at z = 1.0 (the column spans eta in [-0.16, 0.16] there)
+    for eta, solid in ((0.0, False), (0.6, True), (-0.6, True)):
+        q = at(eta)
+        assert _is(frame, ren.pixel("top", q[0], q[1]), "wall") == solid, eta
+    q = at(0.6, xi=-0.25)
+    assert not _is(frame, ren.pixel("top", q[0], q[1]), "wall")               # in front
+    # front view: the line along x through a point of the mid-plane meets it there
+    for eta, zeta, hole in ((0.0, 0.3, True), (0.35, -0.2, True), (0.35, 0.1, False),
+                            (-0.3, -0.2, False)):
+        q = at(eta) + zeta * e.frame[:, 2]
+        assert _is(frame, ren.pixel("front", q[1], q[2]), "wall") != hole, (eta, zeta)
+
+
 def test_frame_follows_the_vehicle():
     env = _paper("spherical")
     env.reset(seed=0)
