@@ -796,10 +796,12 @@ def sample_irregular_into(u, r, ro, p, lim, ents, goals, start):
     entrance: impassable with probability ``impassable_share * d``, a shape family by the weights,
     its proportions, a roll, the wall's centre and thickness as in :func:`sample_into` (moved
     along x until the previous point, the start or the previous goal, is ``CLEAR_AHEAD`` beyond
-    the vehicle's reach in front of the slab), then the opening scaled to a clearance ratio drawn
-    from ``impassable_ratio`` or from ``clearance_ratio`` (its lower bound moved towards
-    ``easy_ratio`` as ``d`` falls) with the passability search (the ratio scales with the
-    opening); a shape larger than ``max_half_size`` becomes a slot. The goal as in
+    the vehicle's reach in front of the slab), then the opening scaled with the passability
+    search (the ratio scales with the opening) so that an impassable one's clearance ratio is
+    drawn from ``impassable_ratio``, a passable one's ratio flying level from
+    ``clearance_ratio`` (its lower bound moved towards ``easy_ratio`` as ``d`` falls; its
+    clearance ratio, with roll and pitch, is at least that); a shape larger than
+    ``max_half_size`` becomes a slot. The goal as in
     :func:`sample_into`, moved along x until it is as far behind the slab.
     """
     d = r[R_DIFF]
@@ -818,6 +820,7 @@ def sample_irregular_into(u, r, ro, p, lim, ents, goals, start):
     py = np.empty(MAX_VERTICES)
     pz = np.empty(MAX_VERTICES)
     witness = np.empty(N_WITNESS)
+    lim_level = np.empty(4)
     prev = np.empty(3)
     prev[0], prev[1], prev[2] = start[0], start[1], start[2]
     reach = max_reach(p)
@@ -858,12 +861,20 @@ def sample_irregular_into(u, r, ro, p, lim, ents, goals, start):
                             ro[O_NV:O_NV + 2], py, pz)
             _place_polygon(e, py, pz, nv, 1.0)
             lam = search_row(e, p, lim, witness)
-            scale = target / lam if lam > 0.0 else 1.0
+            # a passable opening leaves the target's room to the vehicle flying level (holding
+            # a roll or pitch through a wall is hard to fly); an impassable one fits no
+            # configuration at all
+            ref = lam
+            if not impassable:
+                lim_level[0], lim_level[1] = 0.0, 0.0
+                lim_level[2], lim_level[3] = lim[2], lim[3]
+                ref = search_row(e, p, lim_level, witness)
+            scale = target / ref if ref > 0.0 else 1.0
             if max(e[E_A], e[E_B]) * scale <= ro[O_MAXH]:
                 break
         _place_polygon(e, py, pz, nv, scale)
-        e[E_RATIO] = target
-        e[E_PASSABLE] = 1.0 if target > 1.0 else 0.0
+        e[E_RATIO] = lam * scale
+        e[E_PASSABLE] = 1.0 if e[E_RATIO] > 1.0 else 0.0
         goals[k, 0] = e[E_X] + 0.5 * t + _uniform(r, R_GDIST, v[12])
         goals[k, 1] = e[E_Y] + d * _uniform(r, R_GLAT, v[13])
         goals[k, 2] = max(0.5, e[E_Z] + d * _uniform(r, R_GVERT, v[14]))

@@ -46,7 +46,7 @@ from morph_gym.arms import vehicle_points
 from morph_gym.dynamics import P_PROP
 from morph_gym.polygon import MAX_HALFPLANES, MAX_PIECES, convex_cover
 
-__all__ = ["search_opening", "opening_polygon", "clip_polygon", "N_DIRECTIONS", "N_ATTITUDES",
+__all__ = ["search_opening", "opening_polygon", "clip_polygon", "witness_room", "prop_support", "N_DIRECTIONS", "N_ATTITUDES",
            "N_ANGLES", "ASCENT_ROUNDS", "W_RATIO", "W_SYMMETRIC", "W_A", "W_B", "W_ROLL", "W_PITCH",
            "W_ARMS", "W_OFFSET", "W_BODY_PIECE", "W_ARM_PIECES", "N_WITNESS", "CIRCLE_SIDES"]
 
@@ -163,7 +163,14 @@ def _support(hp, pts, npts, extra):
 
 
 @njit(cache=True)
-def _rows(hp, nhp, body, arm_pts, arm_angle, body_piece, arm_piece, prop, rows):
+def prop_support(hp, prop, a, b):
+    """Support of a propeller ball's shadow along ``d = n + a u + b v`` in the direction of the
+    unit half-plane normal ``hp[:2]``: the ball projects to an ellipse stretched along (a, b)."""
+    return prop * math.sqrt(1.0 + (hp[0] * a + hp[1] * b) ** 2)
+
+
+@njit(cache=True)
+def _rows(hp, nhp, body, arm_pts, arm_angle, body_piece, arm_piece, prop, a, b, rows):
     """LP rows ``(a, b, c, M)`` of an assignment: the body's 16 points in its piece, each arm's
     4 points (and the propeller radius) in the arm's piece."""
     n = 0
@@ -176,18 +183,18 @@ def _rows(hp, nhp, body, arm_pts, arm_angle, body_piece, arm_piece, prop, rows):
         pts = arm_pts[i, arm_angle[i]]
         for h in range(nhp[j]):
             rows[n, 0:3] = hp[j, h]
-            rows[n, 3] = _support(hp[j, h], pts, 4, prop)
+            rows[n, 3] = _support(hp[j, h], pts, 4, prop_support(hp[j, h], prop, a, b))
             n += 1
     return n
 
 
 @njit(cache=True)
-def _arm_scale(hp, nhp, j, pts, prop, t):
+def _arm_scale(hp, nhp, j, pts, prop, a, b, t):
     """Largest scale at which one arm's points fit piece ``j`` at offset ``t``."""
     lam = np.inf
     for h in range(nhp[j]):
         room = hp[j, h, 2] - hp[j, h, 0] * t[0] - hp[j, h, 1] * t[1]
-        m = _support(hp[j, h], pts, 4, prop)
+        m = _support(hp[j, h], pts, 4, prop_support(hp[j, h], prop, a, b))
         if m > 0.0:
             lam = min(lam, room / m)
         elif room < 0.0:
@@ -209,10 +216,12 @@ def _shadow(q, frame, a, b, half_t, out, k):
 
 @njit(cache=True)
 def search_opening(poly_y, poly_z, nv, thickness, frame, p, roll_max, pitch_max, arm_lo,
-                   arm_hi, out):
+                   arm_hi, out, attitudes=N_ATTITUDES, directions=(1 << N_DIRECTIONS) - 1):
     """Run the search (module docstring) for the opening polygon ``poly_y, poly_z`` (local
     frame, ``nv`` vertices) in a wall of ``thickness`` with rotation ``frame``; the witness into
-    ``out`` (``N_WITNESS``, see ``W_*``); returns the clearance ratio (0 if nothing fits)."""
+    ``out`` (``N_WITNESS``, see ``W_*``); returns the clearance ratio (0 if nothing fits).
+    ``attitudes`` (the first so many: 1 is level only) and the bit mask ``directions`` (bit
+    ``k``: ``kappa = k / 3``) narrow the search (the label uses all of them)."""
     hp = np.zeros((MAX_PIECES, MAX_HALFPLANES, 3))
     nhp = np.zeros(MAX_PIECES, dtype=np.int64)
     n_pieces = convex_cover(poly_y, poly_z, nv, hp, nhp)
@@ -244,9 +253,11 @@ def search_opening(poly_y, poly_z, nv, thickness, frame, p, roll_max, pitch_max,
     for di in range(N_DIRECTIONS):
         if upright and di > 0:
             break
+        if not upright and (directions >> di) & 1 == 0:
+            continue
         kappa = di / (N_DIRECTIONS - 1)
         a, b = kappa * ax, kappa * bx
-        for ai in range(N_ATTITUDES):
+        for ai in range(min(attitudes, N_ATTITUDES)):
             phi = (roll_max if ai == 1 else -roll_max if ai == 2 else 0.0)
             theta = (pitch_max if ai == 3 else -pitch_max if ai == 4 else 0.0)
             # body corners (independent of the arms), then every arm's root and tip per angle
@@ -273,7 +284,7 @@ def search_opening(poly_y, poly_z, nv, thickness, frame, p, roll_max, pitch_max,
                     for m in range(4):
                         arm_angle[m] = g0
                         arm_piece[m] = jb
-                    nr = _rows(hp, nhp, body, arm_pts, arm_angle, jb, arm_piece, prop, rows)
+                    nr = _rows(hp, nhp, body, arm_pts, arm_angle, jb, arm_piece, prop, a, b, rows)
                     lam = _best_scale(rows, nr, work, t)
                     if lam < 0.0:
                         continue
@@ -286,13 +297,13 @@ def search_opening(poly_y, poly_z, nv, thickness, frame, p, roll_max, pitch_max,
                                     if not free_angles and g != g0:
                                         continue
                                     for j in range(n_pieces):
-                                        sc = _arm_scale(hp, nhp, j, arm_pts[m, g], prop, t)
+                                        sc = _arm_scale(hp, nhp, j, arm_pts[m, g], prop, a, b, t)
                                         if sc > top + 1e-12:
                                             top = sc
                                             best_angle[m] = g
                                             best_piece[m] = j
                             nr = _rows(hp, nhp, body, arm_pts, best_angle, jb, best_piece, prop,
-                                       rows)
+                                       a, b, rows)
                             lam_new = _best_scale(rows, nr, work, t_new)
                             if lam_new <= lam + 1e-9:
                                 break
@@ -317,3 +328,51 @@ def search_opening(poly_y, poly_z, nv, thickness, frame, p, roll_max, pitch_max,
     out[W_RATIO] = best
     out[W_SYMMETRIC] = best_sym
     return best
+
+
+@njit(cache=True)
+def _part_points(frame, a, b, half_t, phi, theta, arms, p, body, arm_pts):
+    """The smeared shadows of the body (16 points) and of each arm (4 points) of one shape."""
+    pts = np.empty((16, 3))
+    vehicle_points(0.0, 0.0, 0.0, phi, theta, arms, p, pts)
+    for c in range(8):
+        _shadow(pts[c], frame, a, b, half_t, body, 2 * c)
+    for m in range(4):
+        _shadow(pts[8 + m], frame, a, b, half_t, arm_pts[m], 0)
+        _shadow(pts[12 + m], frame, a, b, half_t, arm_pts[m], 2)
+
+
+@njit(cache=True)
+def witness_room(poly_y, poly_z, nv, thickness, frame, p, witness, out_offset):
+    """For the witness's shape at scale 1: the largest margin by which every piece of its
+    assignment could shrink and the shape still fit, and the offset at the middle of the offsets
+    that keep half of it (``out_offset``); -1 if the witness does not fit."""
+    hp = np.zeros((MAX_PIECES, MAX_HALFPLANES, 3))
+    nhp = np.zeros(MAX_PIECES, dtype=np.int64)
+    convex_cover(poly_y, poly_z, nv, hp, nhp)
+    a, b = witness[W_A], witness[W_B]
+    arms = witness[W_ARMS:W_ARMS + 4].copy()
+    body = np.empty((16, 2))
+    arm_pts = np.empty((4, 4, 2))
+    _part_points(frame, a, b, 0.5 * thickness, witness[W_ROLL], witness[W_PITCH], arms, p, body,
+                 arm_pts)
+    rows = np.empty((5 * MAX_HALFPLANES, 4))
+    n = 0
+    for i in range(5):
+        j = int(witness[W_BODY_PIECE]) if i == 0 else int(witness[W_ARM_PIECES + i - 1])
+        for h in range(nhp[j]):
+            rows[n, 0:2] = hp[j, h, 0:2]
+            if i == 0:
+                m = _support(hp[j, h], body, 16, 0.0)
+            else:
+                m = _support(hp[j, h], arm_pts[i - 1], 4, prop_support(hp[j, h], p[P_PROP], a, b))
+            rows[n, 2] = hp[j, h, 2] - m          # a . o <= c - M - delta: delta is the scale
+            rows[n, 3] = 1.0
+            n += 1
+    work = np.empty((4, 5 * MAX_HALFPLANES + 8))
+    t = np.empty(2)
+    room = _best_scale(rows, n, work, t)
+    if room < 0.0:
+        return -1.0
+    _feasible(rows, n, 0.5 * room, work, out_offset)
+    return room

@@ -142,7 +142,7 @@ def rollout(env: gym.Env, policy: Policy, seed: int | None, *,
     if on_reset is not None:
         on_reset(obs, info)
     base = env.unwrapped
-    passable = base.scenario.passable(base.cfg.vehicle)
+    passable = base.scenario.passable(base.cfg.vehicle, base.cfg.limits)
     dt = base.cfg.sim.dt
     clear = float(info["clearance"])
     failed = bool(info["failed"])
@@ -194,7 +194,7 @@ def rollout_batch(venv: Any, policy: Policy, seeds: list[int]) -> list[EpisodeRe
     obs, info = venv.reset(seed=list(seeds))
     if hasattr(policy, "reset"):
         policy.reset()
-    passable = [venv.sim.scenario(i).passable(venv.cfg.vehicle) for i in range(n)]
+    passable = [venv.sim.scenario(i).passable(venv.cfg.vehicle, venv.cfg.limits) for i in range(n)]
     dt = venv.cfg.sim.dt
     clear = np.asarray(info["clearance"], dtype=np.float64).copy()
     failed = np.asarray(info["failed"], dtype=np.bool_).copy()

@@ -204,6 +204,16 @@ def test_packed_polygon_round_trips(cfg):
         pack_entrances(sc, cfg.vehicle, ents)
 
 
+def level_ratio(e, cfg):
+    """The clearance ratio flying level (the search with roll and pitch bounds of 0)."""
+    from morph_gym.passability import search_opening, N_WITNESS
+    poly = e.polygon()
+    out = np.zeros(N_WITNESS)
+    return search_opening(poly[:, 0].copy(), poly[:, 1].copy(), len(poly), e.thickness, e.frame,
+                          vehicle_param_vector(cfg.vehicle), 0.0, 0.0, *cfg.limits.arm_range,
+                          out)
+
+
 @pytest.fixture(scope="module")
 def irregular_cfg():
     return load_config("irregular")
@@ -213,7 +223,7 @@ def test_irregular_sampler_draws_what_it_promises(irregular_cfg):
     cfg = irregular_cfg
     lo, hi = cfg.sim.flight_box_low, cfg.sim.flight_box_high
     reach = cfg.vehicle.reach
-    kinds, ratios, counts, tilted = set(), [], set(), 0
+    kinds, ratios, level, counts, tilted = set(), [], [], set(), 0
     n = 60
     for seed in range(n):
         sc = sample_scenario(np.random.default_rng(seed), cfg.randomization, cfg.vehicle,
@@ -229,6 +239,7 @@ def test_irregular_sampler_draws_what_it_promises(irregular_cfg):
             kinds.add(len(e.vertices))
             assert e.depth(sc.goals[k]) > 0.5 * e.thickness + reach
             ratios.append(e.clearance_ratio(cfg.vehicle, cfg.limits))
+            level.append(level_ratio(e, cfg))
         for g in sc.goals:
             assert all(lo[c] < g[c] < hi[c] for c in range(3))
     ratios = np.array(ratios)
@@ -237,7 +248,10 @@ def test_irregular_sampler_draws_what_it_promises(irregular_cfg):
     assert {4, 6, 8, 12} <= kinds                      # slots, L, T/U, cross; polygons besides
     assert 0.08 < 1.0 - passable.mean() < 0.35         # about 20 % impassable
     lo_r, hi_r = cfg.openings.clearance_ratio
-    assert ratios[passable].min() >= lo_r - 1e-6 and ratios[passable].max() <= hi_r + 1e-6
+    level = np.array(level)
+    assert ratios[passable].min() >= lo_r - 1e-6
+    assert level[passable].min() >= lo_r - 1e-6 and level[passable].max() <= hi_r + 1e-6
+    assert ratios[~passable].min() >= cfg.openings.impassable_ratio[0] - 1e-6
     assert ratios[~passable].max() <= cfg.openings.impassable_ratio[1] + 1e-6
 
 

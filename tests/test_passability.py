@@ -17,14 +17,15 @@ from morph_gym.entrances import N_ECOLS, Entrance, Scenario, pack_entrances
 from morph_gym.passability import (N_WITNESS, W_A, W_ARMS, W_B, W_OFFSET, W_PITCH, W_RATIO,
                                    W_ROLL, W_SYMMETRIC, search_opening)
 
-# A wide T (bar 1.94 x 0.20 m over a 0.39 m stem) in a 0.44 m wall turned by 0.43 rad of yaw and
-# 0.63 of pitch: passing along the wall's normal, the front arms' shadow falls into the bar and
-# the rear arms' into the stem. Only arms folded differently (front spread, rear folded) fit.
+# A wide T (bar 1.61 x 0.37 m over a 0.38 m stem) in a 0.30 m wall turned by 0.40 rad of yaw and
+# 1.05 (60 degrees) of pitch: crossing level along the wall's normal (a dive), the shadows of the
+# left arms spread sideways fall into the bar, those of the right arms into the stem. Only arms
+# folded differently fit; the best symmetric configuration leaves a ratio of 0.94.
 ASYMMETRIC_T = {
-    "type": "polygon", "center": [2.5, 0.0, 1.4], "thickness": 0.4421,
-    "orientation": {"yaw": 0.4349, "pitch": 0.6285},
-    "vertices": [[-0.9675, 0.1937], [-0.9675, -0.0048], [-0.1972, -0.0048], [-0.1972, -0.1937],
-                 [0.1972, -0.1937], [0.1972, -0.0048], [0.9675, -0.0048], [0.9675, 0.1937]]}
+    "type": "polygon", "center": [2.5, 0.0, 2.0], "thickness": 0.2965,
+    "orientation": {"yaw": 0.3959, "pitch": 1.047},
+    "vertices": [[-0.8039, 0.3613], [-0.8039, -0.0054], [-0.1881, -0.0054], [-0.1881, -0.3613],
+                 [0.1881, -0.3613], [0.1881, -0.0054], [0.8039, -0.0054], [0.8039, 0.3613]]}
 
 
 def entrance(**d):
@@ -111,7 +112,7 @@ def test_depth_of_a_tilted_slab_decides(cfg):
 def _fly(cfg, e, w, arms, x_span=1.2, steps=48):
     """Least clearance of a straight flight along the witness's direction, its centre crossing
     the wall's mid-plane at the witness's offset, at its attitude, with servo angles ``arms``."""
-    sc = Scenario.from_dict({"start": [-5.0, 0.0, 1.4], "goals": [[9.0, 0.0, 1.4]],
+    sc = Scenario.from_dict({"start": [-5.0, 0.0, 4.0], "goals": [[9.0, 0.0, 0.5]],
                              "entrances": [e.to_dict()]})
     ents = np.zeros((1, N_ECOLS))
     pack_entrances(sc, cfg.vehicle, ents, cfg.limits)
@@ -138,18 +139,19 @@ def _fly(cfg, e, w, arms, x_span=1.2, steps=48):
 
 
 def test_an_opening_only_asymmetric_arms_pass(cfg):
-    """ASYMMETRIC_T is labelled passable; its witness folds the arms differently; every symmetric
-    configuration (all four servo angles equal, on a 1.9 degree grid) falls short of fitting; a
-    straight flight along the witness passes, and with X, H or any symmetric grid angle instead
-    it collides."""
+    """ASYMMETRIC_T is labelled passable; its witness flies level and folds the arms differently;
+    every symmetric configuration (all four servo angles equal, on a 1.9 degree grid, any
+    searched attitude and direction) falls short of fitting; a straight flight along the witness
+    passes, and with X, H or any symmetric grid angle instead it collides."""
     e = Entrance.from_dict(ASYMMETRIC_T)
     w = e.search(cfg.vehicle, cfg.limits)
     assert w[W_RATIO] == pytest.approx(1.15, rel=1e-3) and e.passable(cfg.vehicle, cfg.limits)
+    assert w[W_ROLL] == 0.0 and w[W_PITCH] == 0.0          # level
     arms = w[W_ARMS:W_ARMS + 4]
-    assert np.ptp(arms) > 0.5                      # front and rear folded differently
-    assert w[W_SYMMETRIC] < 1.0
+    assert np.ptp(arms) > 0.5                              # left and right folded differently
+    assert w[W_SYMMETRIC] < 0.95
     angles = np.linspace(0.0, math.pi / 2, 49)
-    assert symmetric_ratio(e, cfg, angles) < 0.98
+    assert symmetric_ratio(e, cfg, angles) < 0.95
     assert _fly(cfg, e, w, arms) > 0.0
     for th in [X_ANGLE, H_ANGLE, *angles[::4]]:
         assert _fly(cfg, e, w, np.full(4, th)) < 0.0, th
@@ -157,7 +159,7 @@ def test_an_opening_only_asymmetric_arms_pass(cfg):
 
 def test_clearance_ratio_in_the_info(cfg):
     e = Entrance.from_dict(ASYMMETRIC_T)
-    sc = {"start": [0.0, 0.0, 1.4], "goals": [[5.5, 0.0, 1.4]], "entrances": [ASYMMETRIC_T]}
+    sc = {"start": [0.0, 0.0, 3.0], "goals": [[5.5, 0.0, 1.0]], "entrances": [ASYMMETRIC_T]}
     env = gym.make("MorphEntrance-v0", scenario=sc)
     _, info = env.reset(seed=0)
     assert info["clearance_ratio"] == pytest.approx(ratio(e, cfg)) and info["passable"]

@@ -47,6 +47,12 @@ exact:
   multistart: false          # also try a folded, centred guess through a passable opening when
                              #    the plan stops in front of it (the parking local minimum)
   guess_speed: 1.0           # m/s along that guess
+  prefer_x_ratio: 1.1        # walls (envs that observe the wall): cross level along x when that
+  prefer_level_ratio: 1.05   #   leaves this clearance ratio, else level in any searched direction
+                             #   when that leaves this one, else the best configuration found
+  wall_corners: 4            # walls: each half-plane constrains the body's 4 corners nearest it
+  approach_gap: 0.3          # walls: the reference is on the crossing line this far before the
+  align_tol: 0.12            #   constraint band until the vehicle is this close to the line
 
 solver_options:              # one section per backend; each key is read by that backend
   ipopt: {max_iter: 100, tol: 1.0e-4, acceptable_tol: 1.0e-2, acceptable_iter: 3, mu_init: 1.0e-2,

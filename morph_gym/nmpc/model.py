@@ -40,7 +40,9 @@ __all__ = ["NX", "NU", "NPS", "NMPC_STATE", "NMPC_INPUT", "NMPC_RATE", "NMPC_PAR
            "build_ocp", "casadi_numpy_mode", "vehicle_points_sym", "NO_ENTRANCE",
            "X_POS", "X_VEL", "X_ATT", "X_ARMS", "X_CMD", "U_THRUST", "U_ROLL", "U_PITCH", "U_ARMS",
            "R_ARMS", "R_ROLL", "R_PITCH", "PS_GOAL", "PS_CYL", "PS_CENTRE", "PS_A", "PS_B",
-           "PS_HT", "PS_QC", "PS_ARM"]
+           "PS_HT", "PS_QC", "PS_ARM", "NMPC_WALL_PARAMS", "PLANE_SETS", "PLANES", "SET_POINTS", "PW_GOAL",
+           "PW_CROSS", "PW_DIR", "PW_NORMAL", "PW_CENTRE", "PW_BAND", "PW_QC", "PW_ARM",
+           "PW_PLANES"]
 
 # The NMPC's own state: the simulator's state (morph_gym.layout.STATE; position relative to the
 # vehicle at the time of the solve) followed by the previously applied command.
@@ -82,6 +84,28 @@ PS_GOAL, PS_CYL, PS_CENTRE, PS_A, PS_B, PS_HT, PS_QC, PS_ARM = (
 NX, NU, NPS = NMPC_STATE.dim, NMPC_INPUT.dim, NMPC_PARAMS.dim
 # Stand-in for "no entrance left": a huge opening far away (every constraint inactive).
 NO_ENTRANCE = np.array([1.0, 1.0e3, 0.0, 0.0, 1.0e3, 1.0e3, 0.05, 0.0])
+
+# Stage parameters of the exact formulation for envs that observe the wall (openings.observe,
+# morph_gym.nmpc.walls): the vehicle's parts (the body, then each arm) stay in convex pieces of
+# the opening, written as half-planes w . q <= g in the solve frame (docs/nmpc.md, "Walls").
+PLANE_SETS = 5          # the body's 8 corners; arm i's root and tip (i = 1..4)
+PLANES = 8              # half-planes per set
+SET_POINTS = (8, 2, 2, 2, 2)
+# per set, per half-plane: w (3), then one g per point of the set (a large g leaves the row out)
+PLANE_PARAMS = sum(PLANES * (3 + k) for k in SET_POINTS)
+NMPC_WALL_PARAMS = Layout("nmpc_wall_params", (
+    ("goal", 3, "goal offset (m)"),
+    ("cross", 3, "where the centre's crossing line meets the wall's mid-plane (m)"),
+    ("direction", 3, "unit direction of the crossing line"),
+    ("normal", 3, "the wall's unit normal"),
+    ("centre", 3, "the wall's centre offset (m)"),
+    ("band", 1, "the constraints act while the centre is this close to the mid-plane (m)"),
+    ("centre_flag", 1, "1 while the pull onto the crossing line is on"),
+    ("arm_ref", 4, "servo angles of u_r (rad), one per arm"),
+    ("planes", PLANE_PARAMS, "per set and half-plane: w (3), then g per point: w . q <= g"),
+))
+(PW_GOAL, PW_CROSS, PW_DIR, PW_NORMAL, PW_CENTRE, PW_BAND, PW_QC, PW_ARM, PW_PLANES) = (
+    NMPC_WALL_PARAMS.start(n) for n in NMPC_WALL_PARAMS.names)
 
 
 def casadi_numpy_mode() -> None:
@@ -156,6 +180,8 @@ class OCP:
     N: int
     ts: float
     formulation: str
+    nps: int = NPS          # stage parameters: NMPC_PARAMS, or NMPC_WALL_PARAMS (walls)
+    walls: bool = False
 
 
 def build_ocp(env_cfg: EnvConfig, cfg: NMPCConfig) -> OCP:
@@ -165,7 +191,9 @@ def build_ocp(env_cfg: EnvConfig, cfg: NMPCConfig) -> OCP:
     ts = cfg.ts
     x = ca.SX.sym("x", NX)
     u = ca.SX.sym("u", NU)
-    ps = ca.SX.sym("ps", NPS)
+    walls = cfg.formulation == "exact" and env_cfg.openings.observe
+    nps = NMPC_WALL_PARAMS.dim if walls else NPS
+    ps = ca.SX.sym("ps", nps)
 
     # --- dynamics: the env's formulas, RK4 with zero-order hold -----------------------------
     def f(s, T, phi_d, theta_d):
@@ -196,15 +224,24 @@ def build_ocp(env_cfg: EnvConfig, cfg: NMPCConfig) -> OCP:
     qc = _dm(W["centre"])
     u_ref = np.array([v.gravity, 0.0, 0.0] + [math.pi / 4] * 4)
     u_prev = ca.vertcat(x[NMPC_STATE["last_command"]], x[NMPC_STATE["arms"]])
-    u_ref_k = ca.vertcat(ca.DM(u_ref[:3]), ca.repmat(ps[PS_ARM], 4, 1))
+    arm_ref = ps[NMPC_WALL_PARAMS["arm_ref"]] if walls else ca.repmat(ps[PS_ARM], 4, 1)
+    u_ref_k = ca.vertcat(ca.DM(u_ref[:3]), arm_ref)
     du = u - u_ref_k
     dd = u - u_prev
     L = ca.Function("L", [x, u, ps], [ca.dot(qu * du, du) + ca.dot(qdu * dd, dd)])
     x_ref = ca.vertcat(ps[NMPC_PARAMS["goal"]], ca.DM.zeros(X_ARMS - X_VEL))
     dx = x[:X_ARMS] - x_ref
-    centre = ps[NMPC_PARAMS["centre"]]
-    dc = x[NMPC_STATE["position"]] - centre
-    state_cost = ca.dot(qx * dx, dx) + ps[PS_QC] * ca.dot(qc * dc, dc)
+    if walls:
+        # the pull onto the crossing line: the lateral weight on the offset across it (for an
+        # upright wall crossed along x, the paper's Qc)
+        d = ps[NMPC_WALL_PARAMS["direction"]]
+        dc = x[NMPC_STATE["position"]] - ps[NMPC_WALL_PARAMS["cross"]]
+        dc = dc - ca.dot(dc, d) * d
+        state_cost = ca.dot(qx * dx, dx) + ps[PW_QC] * float(W["centre"][1]) * ca.dot(dc, dc)
+    else:
+        centre = ps[NMPC_PARAMS["centre"]]
+        dc = x[NMPC_STATE["position"]] - centre
+        state_cost = ca.dot(qx * dx, dx) + ps[PS_QC] * ca.dot(qc * dc, dc)
 
     # --- rate bounds (stage-local thanks to the augmented state) -------------------------------
     R = ca.Function("R", [x, u], [ca.vertcat(u[NMPC_INPUT["arms"]] - x[NMPC_STATE["arms"]],
@@ -247,6 +284,9 @@ def build_ocp(env_cfg: EnvConfig, cfg: NMPCConfig) -> OCP:
         P = ca.Function("P", [x, ps], [ca.vertcat(c_hole, hd * ef, hd * er)])
         penalty = float(o["penalty"])
         M = ca.Function("M", [x, ps], [state_cost])
+    elif walls:
+        G = _wall_rows(x, ps, env_cfg, float(cfg.exact["funnel_gain"]))
+        M = ca.Function("M", [x, ps], [state_cost])
     else:
         o = cfg.exact
         margin, slab, gain = float(o["margin"]), float(o["slab_margin"]), float(o["funnel_gain"])
@@ -267,4 +307,35 @@ def build_ocp(env_cfg: EnvConfig, cfg: NMPCConfig) -> OCP:
         G = ca.Function("G", [x, ps], [ca.vertcat(*g)])
         M = ca.Function("M", [x, ps], [state_cost])
     return OCP(F=F, L=L, M=M, G=G, P=P, R=R, rate_bound=rate_bound, u_lb=u_lb, u_ub=u_ub,
-               u_ref=u_ref, penalty=penalty, N=cfg.horizon, ts=ts, formulation=cfg.formulation)
+               u_ref=u_ref, penalty=penalty, N=cfg.horizon, ts=ts, formulation=cfg.formulation,
+               nps=nps, walls=walls)
+
+
+def _wall_rows(x, ps, env_cfg: EnvConfig, gain: float) -> ca.Function:
+    """``G(x, ps) <= 0`` of the wall formulation: every half-plane of each set for the set's
+    points (the 8 body corners; each arm's root and tip), relaxed by ``gain * o^2`` where the
+    centre is ``o`` beyond the band about the wall's mid-plane (docs/nmpc.md, "Walls")."""
+    v = env_cfg.vehicle
+    w, l, a = v.half_width, v.half_length, v.arm_length
+    pts, is_tip = vehicle_points_sym(x, env_cfg)
+    px, py, pz, phi, theta = x[X_POS], x[X_POS + 1], x[X_POS + 2], x[X_ATT], x[X_ATT + 1]
+    roots = []
+    for bx, by in ((-w, l), (-w, -l), (w, -l), (w, l)):
+        d = _rotate(bx, by, 0.0, phi, theta)
+        roots.append((px + d[0], py + d[1], pz + d[2]))
+    tips = [q for q, t in zip(pts, is_tip) if t]
+    corners = [q for q, t in zip(pts, is_tip) if not t]
+    n, c = ps[NMPC_WALL_PARAMS["normal"]], ps[NMPC_WALL_PARAMS["centre"]]
+    depth = ca.dot(n, x[NMPC_STATE["position"]] - c)
+    out = _hinge(_sabs(depth) - ps[PW_BAND])
+    relax = gain * out * out
+    groups = [corners] + [[roots[i], tips[i]] for i in range(4)]
+    g = []
+    base = PW_PLANES
+    for group in groups:
+        for h in range(PLANES):
+            wv = ps[base:base + 3]
+            for j, q in enumerate(group):
+                g.append(wv[0] * q[0] + wv[1] * q[1] + wv[2] * q[2] - ps[base + 3 + j] - relax)
+            base += 3 + len(group)
+    return ca.Function("G", [x, ps], [ca.vertcat(*g)])

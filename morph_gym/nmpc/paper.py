@@ -137,7 +137,8 @@ def compare_random(formulations: list[str], episodes: int, seed: int,
         for ep in range(episodes):
             obs, info = env.reset(seed=seed + ep)
             policy.reset()
-            passable = bool(env.unwrapped.scenario.passable(env.unwrapped.cfg.vehicle))
+            passable = bool(env.unwrapped.scenario.passable(env.unwrapped.cfg.vehicle,
+                                                            env.unwrapped.cfg.limits))
             min_clear, failed = math.inf, False
             while True:
                 a, _ = policy.predict(obs, deterministic=True)

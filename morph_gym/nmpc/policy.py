@@ -24,13 +24,14 @@ import numpy as np
 
 from morph_gym.core import action_to_command, command_to_action
 from morph_gym.entrances import CYLINDER, RECTANGLE, opening_passable, opening_room
-from morph_gym.layout import O_THICK, OBS, OBS_DIM
+from morph_gym.layout import O_THICK, OBS, OBS_DIM, OBS_WALL, Layout
 from morph_gym.nmpc.config import NMPCConfig, load_nmpc_config
 from morph_gym.nmpc.model import (NMPC_INPUT, NMPC_PARAMS, NMPC_STATE, NO_ENTRANCE, NPS, NX,
                                   PS_A, PS_ARM, PS_B, PS_CENTRE, PS_CYL, PS_HT, PS_QC, R_ARMS,
                                   R_PITCH, R_ROLL, U_ARMS, U_PITCH, U_ROLL, U_THRUST, X_CMD, X_POS,
                                   build_ocp)
 from morph_gym.nmpc.solvers import Backend, SolveResult, make_backend
+from morph_gym.nmpc.walls import WallPlanner
 from morph_gym.params import EnvConfig
 
 __all__ = ["NMPCPolicy", "obs_to_problem", "check_obs", "clear_backend_cache"]
@@ -61,16 +62,16 @@ def fold_angle(half_opening: float, env_cfg: EnvConfig, margin: float) -> float:
     return float(np.clip(np.arccos(np.clip(c, 0.0, 1.0)), max(lo, math.pi / 4), hi))
 
 
-def check_obs(obs: Any) -> np.ndarray:
-    """``obs`` as a float array of shape ``(OBS_DIM,)``; ``ValueError`` for another shape or a
+def check_obs(obs: Any, layout: Layout = OBS) -> np.ndarray:
+    """``obs`` as a float array of shape ``(layout.dim,)``; ``ValueError`` for another shape or a
     non-finite entry (naming its field), so that nothing non-finite ever reaches a solver."""
     o = np.asarray(obs, dtype=float)
-    if o.shape != (OBS_DIM,):
-        raise ValueError(f"obs: expected shape ({OBS_DIM},), got {o.shape}")
+    if o.shape != (layout.dim,):
+        raise ValueError(f"obs: expected shape ({layout.dim},), got {o.shape}")
     bad = np.flatnonzero(~np.isfinite(o))
     if bad.size:
         where = [f"{f.name}[{i - f.start}] = {o[i]} (obs[{i}])"
-                 for i in bad for f in OBS if f.start <= i < f.stop]
+                 for i in bad for f in layout if f.start <= i < f.stop]
         raise ValueError(f"obs: non-finite entries: {', '.join(where)}")
     return o
 
@@ -169,7 +170,10 @@ class NMPCPolicy:
         self.ocp = self.backend.ocp
         self.N = self.cfg.horizon
         sec = self.cfg.exact if self.cfg.formulation == "exact" else self.cfg.paper
-        self.multistart = bool(sec["multistart"])
+        # envs that observe the wall (turned walls, polygon openings): morph_gym.nmpc.walls
+        self.walls = WallPlanner(self.env_cfg, self.cfg) if self.ocp.walls else None
+        self.obs_layout = OBS_WALL if self.walls is not None else OBS
+        self.multistart = bool(sec["multistart"]) and self.walls is None
         self.reset()
         if new:
             self._warm_up()
@@ -195,7 +199,10 @@ class NMPCPolicy:
         step. A solve leaves nothing behind that changes the next one (the next result is
         bit-identical).
         """
-        o = np.zeros(OBS_DIM)
+        o = np.zeros(self.obs_layout.dim)
+        if self.walls is not None:
+            o[OBS_WALL["wall_normal"]] = (1.0, 0.0, 0.0)
+            o[OBS_WALL["wall_axis"]] = (0.0, 1.0, 0.0)
         o[OBS["goal_offset"]] = (3.0, 0.0, 0.0)
         o[OBS["arms"]] = math.pi / 4
         o[OBS["entrance_offset"]] = (1.0, 0.0, 0.0)
@@ -345,16 +352,26 @@ class NMPCPolicy:
         return opening_passable(kind, ps[PS_A], ps[PS_B], v.half_width, 0.5 * v.body_height,
                                 v.prop_radius)
 
+    def problem(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(x0, ps)`` of one checked observation: :func:`obs_to_problem`, or for an env that
+        observes the wall its state with :class:`~morph_gym.nmpc.walls.WallPlanner`'s
+        parameters."""
+        if self.walls is None:
+            return obs_to_problem(obs, self.env_cfg, self.cfg)
+        x0, _ = obs_to_problem(obs[:OBS_DIM], self.env_cfg, self.cfg)
+        return x0, self.walls.params(obs)[0]
+
     def plan(self, obs: np.ndarray) -> SolveResult:
         """Solve once from ``obs`` (no fallback); the raw :class:`SolveResult`."""
-        x0, ps = obs_to_problem(obs, self.env_cfg, self.cfg)
+        x0, ps = self.problem(check_obs(obs, self.obs_layout))
         return self.backend.solve(x0, ps, self._guess(x0))
 
     def predict(self, obs: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[np.ndarray, None]:
         """The action (float32, (7,), in [-1, 1]) for one observation; SB3 signature.
 
-        A batch of one observation (shape ``(1, 27)``, as from a one-env VecEnv) gives ``(1, 7)``;
+        A batch of one observation (shape ``(1, 27)``, or ``(1, 67)`` on an env that observes
+        the wall, as from a one-env VecEnv) gives ``(1, 7)``;
         the controller keeps one warm start, so it serves one env at a time. An observation of
         another shape or with a non-finite entry raises ``ValueError`` (:func:`check_obs`) before
         the controller's state or the solver is touched. Python's cyclic garbage collector is
@@ -365,7 +382,7 @@ class NMPCPolicy:
             start = None if episode_start is None else np.asarray(episode_start).reshape(-1)[:1]
             a, _ = self.predict(obs[0], state, start, deterministic)
             return a[None, :], None
-        obs = check_obs(obs)
+        obs = check_obs(obs, self.obs_layout)
         # the cyclic garbage collector waits until the action is out: a collection that falls
         # due now runs at the caller's next allocation, not inside the control step
         collecting = gc.isenabled()
@@ -383,7 +400,7 @@ class NMPCPolicy:
         elif self._is_new_episode(obs):
             self.reset()
         self._age += 1
-        x0, ps = obs_to_problem(obs, self.env_cfg, self.cfg)
+        x0, ps = self.problem(obs)
         try:
             guesses = [self._guess(x0)]
             if self.multistart and self._parked(ps):

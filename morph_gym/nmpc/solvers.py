@@ -26,7 +26,7 @@ import numpy as np
 from morph_gym.cache import (alpaqa_cache_env, compile_lock, content_key, cpu_model,
                              shared_library)
 from morph_gym.nmpc.config import NMPCConfig, backend_options, check_pair
-from morph_gym.nmpc.model import NMPC_RATE, NPS, NU, NX, OCP
+from morph_gym.nmpc.model import NMPC_RATE, NU, NX, OCP
 
 __all__ = ["SolveResult", "Backend", "MultipleShooting", "PanocBackend", "RTIBackend",
            "make_backend"]
@@ -79,7 +79,7 @@ def _ms_nlp(ocp: OCP):
     N = ocp.N
     X = [ca.SX.sym(f"x{k}", NX) for k in range(N + 1)]
     U = [ca.SX.sym(f"u{k}", NU) for k in range(N)]
-    ps = ca.SX.sym("ps", NPS)
+    ps = ca.SX.sym("ps", ocp.nps)
     w, g, lbg, ubg, eq = [], [], [], [], []
     J = 0
     nG = ocp.G.size1_out(0) if ocp.G is not None else 0
@@ -266,7 +266,7 @@ class PanocBackend(Backend):
                              f"got {o['symbolic']!r}")
         sym = ca.SX if o["symbolic"] == "sx" else ca.MX
         U = sym.sym("U", NU, N)
-        p = sym.sym("p", NX + NPS)
+        p = sym.sym("p", NX + ocp.nps)
         x0, ps = p[:NX], p[NX:]
         if sym is ca.SX:     # unrolled: slower to compile (once, cached), faster to run
             xs = [x0]
@@ -289,7 +289,7 @@ class PanocBackend(Backend):
         npen = g_pen.shape[0]
         u_lb = np.tile(ocp.u_lb, N)
         u_ub = np.tile(ocp.u_ub, N)
-        p0 = np.zeros(NX + NPS)
+        p0 = np.zeros(NX + ocp.nps)
         prob = (alpaqa.minimize(J, ca.vec(U))
                 .subject_to_box((u_lb, u_ub))
                 .subject_to_penalty(g_pen, (np.full(npen, -np.inf), np.zeros(npen)))
@@ -433,7 +433,7 @@ class RTIBackend(Backend):
         N = ocp.N
         nr = len(ocp.rate_bound)
         x, u, xn = ca.SX.sym("x", NX), ca.SX.sym("u", NU), ca.SX.sym("xn", NX)
-        ps = ca.SX.sym("ps", NPS)
+        ps = ca.SX.sym("ps", ocp.nps)
 
         def quadratic(cost, z):
             """Hessian and gradient of ``cost`` plus the Gauss-Newton penalty terms."""
@@ -458,7 +458,7 @@ class RTIBackend(Backend):
         term = ca.Function("term", [x, ps], [ca.densify(e) for e in (
             Ht, gt, ca.jacobian(gct, x), gct)])
         # MX + map: the generated C loops over one stage function (compiles in seconds)
-        Xs, Us, P = ca.MX.sym("X", NX, N + 1), ca.MX.sym("U", NU, N), ca.MX.sym("ps", NPS)
+        Xs, Us, P = ca.MX.sym("X", NX, N + 1), ca.MX.sym("U", NU, N), ca.MX.sym("ps", ocp.nps)
         outs = stage.map(N)(Xs[:, :N], Us, Xs[:, 1:], ca.repmat(P, 1, N))
         return ca.Function("rti_qp_data", [Xs, Us, P], list(outs) + list(term(Xs[:, N], P)))
 
