@@ -67,7 +67,7 @@ from tqdm.auto import tqdm
 
 import morph_gym
 from morph_gym.core import command_to_action
-from morph_gym.layout import INFO, OBS, OBS_DIM
+from morph_gym.layout import INFO, OBS
 from morph_gym.rollout import rollout
 from morph_gym_baselines.minari_storage import FORMAT as COMPACT_FORMAT
 
@@ -627,7 +627,8 @@ def transitions(source: Any, episodes: int | None = None
             break
         infos = ep.infos or {}
         labels = infos["expert_action"][:-1] if "expert_action" in infos else ep.actions
-        O.append(np.asarray(ep.observations[:-1], np.float32).reshape(-1, OBS_DIM))
+        O.append(np.asarray(ep.observations[:-1], np.float32)
+                 .reshape(-1, np.shape(ep.observations)[-1]))
         A.append(np.asarray(labels, np.float32))
         E.append(np.full(len(O[-1]), len(seeds), np.int64))
         seeds.append(-1 if s is None else int(s))

@@ -56,7 +56,7 @@ from tqdm.auto import tqdm
 
 import morph_gym  # noqa: F401  (registers the ids)
 from morph_gym.config import deep_merge
-from morph_gym.layout import ACTION_DIM, OBS, OBS_DIM, mirror_action, mirror_obs
+from morph_gym.layout import ACTION_DIM, OBS, Layout, mirror_action, mirror_obs, obs_layout
 from morph_gym.rollout import rollout
 from morph_gym_baselines.dataset import (TRAINING_SEED_LIMIT, EpisodeRecorder, create_dataset,
                                          dataset_exists, make_expert, open_dataset, outcomes,
@@ -123,15 +123,16 @@ def resolve_config(config: dict[str, Any] | None) -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------------------------------------
-def field_mask(drop_fields: list[str] | tuple[str, ...]) -> np.ndarray:
-    """A (27,) float32 mask: 0 on the named fields of :data:`morph_gym.layout.OBS`, 1 elsewhere."""
-    bad = sorted(set(drop_fields) - set(OBS.names))
+def field_mask(drop_fields: list[str] | tuple[str, ...], layout: Layout = OBS) -> np.ndarray:
+    """A float32 mask over ``layout`` (:data:`morph_gym.layout.OBS`, or ``OBS_WALL`` on envs that
+    observe the wall): 0 on the named fields, 1 elsewhere."""
+    bad = sorted(set(drop_fields) - set(layout.names))
     if bad:
         raise ValueError(f"network.drop_fields: unknown fields {bad} (expected some of "
-                         f"{OBS.names})")
-    mask = np.ones(OBS_DIM, np.float32)
+                         f"{layout.names})")
+    mask = np.ones(layout.dim, np.float32)
     for name in drop_fields:
-        mask[OBS[name]] = 0.0
+        mask[layout[name]] = 0.0
     return mask
 
 
@@ -203,7 +204,8 @@ class MLP(nn.Module):
 class ImitationPolicy:
     """A trained BC/DAgger policy: ``predict(obs) -> (action, None)`` with SB3's signature.
 
-    Accepts one observation ``(27,)`` or a batch ``(n, 27)``; returns float32 actions in
+    Accepts one observation ``(d,)`` or a batch ``(n, d)`` (``d`` = 27, or 67 on an env that
+    observes the wall: the normalisation's size); returns float32 actions in
     ``[-1, 1]`` of shape ``(7,)`` or ``(n, 7)``. Stateless (``reset()`` does nothing).
     ``members``: further networks of the same shape and normalisation; the policy then acts with
     the mean of their actions (a snapshot ensemble, e.g. of the last DAgger iterations).
@@ -219,7 +221,8 @@ class ImitationPolicy:
         self.members = list(members or [])
         self.obs_norm, self.act_norm = obs_norm, act_norm
         self.drop_fields = list(drop_fields)
-        self.mask = field_mask(self.drop_fields)
+        self.obs_dim = int(self.obs_norm.mean.size)
+        self.mask = field_mask(self.drop_fields, obs_layout(self.obs_dim))
         self.refresh()
 
     @property
@@ -271,16 +274,17 @@ class ImitationPolicy:
 
     def predict(self, obs: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[np.ndarray, None]:
-        """The action(s) for ``obs`` (27,) or (n, 27); SB3 signature."""
+        """The action(s) for ``obs`` (d,) or (n, d); SB3 signature."""
         o = np.asarray(obs, dtype=np.float32)
         single = o.ndim == 1
-        if o.shape[-1] != OBS_DIM or o.ndim not in (1, 2):
-            raise ValueError(f"obs: expected shape ({OBS_DIM},) or (n, {OBS_DIM}), got {o.shape}")
+        d = self.obs_dim
+        if o.shape[-1] != d or o.ndim not in (1, 2):
+            raise ValueError(f"obs: expected shape ({d},) or (n, {d}), got {o.shape}")
         if single and self.compiled and self._compiled_forward():
             return self._fast(o), None
         if not np.isfinite(o).all():
             raise ValueError("obs: non-finite values")
-        h = o.reshape(-1, OBS_DIM) * self._scale - self._shift
+        h = o.reshape(-1, d) * self._scale - self._shift
         if self._clip is not None:
             np.clip(h, -self._clip, self._clip, out=h)
         last = len(self._w) - 1
@@ -475,15 +479,15 @@ def dagger_rollout(env: gym.Env, learner: ImitationPolicy, expert: Any, seed: in
 
 
 # ---------------------------------------------------------------------------------------------
-def _mlp(state_dict: dict[str, Any], hidden: list[int], activation: str) -> MLP:
+def _mlp(state_dict: dict[str, Any], hidden: list[int], activation: str, n_in: int) -> MLP:
     """An MLP of the policy's shape holding ``state_dict`` (eval mode)."""
-    net = MLP(OBS_DIM, ACTION_DIM, [int(h) for h in hidden], activation)
+    net = MLP(n_in, ACTION_DIM, [int(h) for h in hidden], activation)
     net.load_state_dict(state_dict)
     return net.eval()
 
 
 def _new_policy(obs: np.ndarray, act: np.ndarray, network: dict[str, Any]) -> ImitationPolicy:
-    model = MLP(OBS_DIM, ACTION_DIM, list(network["hidden"]), network["activation"])
+    model = MLP(obs.shape[1], ACTION_DIM, list(network["hidden"]), network["activation"])
     return ImitationPolicy(model, Normalizer.fit(obs, clip=OBS_CLIP), Normalizer.fit(act),
                            network.get("drop_fields", []))
 
@@ -722,7 +726,8 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
                    "completed_iterations": it, "seconds": time.perf_counter() - t_start})
         _plot_dagger(rows, data["success_rate"], out_dir / "dagger_success_vs_queries.png")
         if len(snapshots) > 1:            # the policy averages the last `ensemble_last` iterates
-            policy.members = [_mlp(sd, cfg["network"]["hidden"], cfg["network"]["activation"])
+            policy.members = [_mlp(sd, cfg["network"]["hidden"], cfg["network"]["activation"],
+                                   policy.obs_dim)
                               for sd in snapshots[:-1]]
             policy.refresh()
             result["ensemble_validation"] = _rates(_evaluate(policy, env, cfg["eval"]))
@@ -766,11 +771,12 @@ def load(kind: Kind, path: str | Path, env: gym.Env | None = None) -> ImitationP
     if missing:
         raise ValueError(f"--model: {path} is not a BC/DAgger checkpoint (missing {missing})")
     # BC and DAgger checkpoints hold the same network, so either loads as either kind.
+    n_in = int(ck["obs_mean"].numel()) if isinstance(ck["obs_mean"], torch.Tensor) else -1
     try:
-        nets = [_mlp(sd, ck["hidden"], ck["activation"])
+        nets = [_mlp(sd, ck["hidden"], ck["activation"], n_in)
                 for sd in [ck["state_dict"]] + list(ck.get("members", []))]
-    except (RuntimeError, KeyError, TypeError, ValueError) as e:
-        raise ValueError(f"--model: {path}: weights do not fit a {OBS_DIM}->{ACTION_DIM} MLP of "
+    except (RuntimeError, KeyError, TypeError, ValueError, AttributeError) as e:
+        raise ValueError(f"--model: {path}: weights do not fit a {n_in}->{ACTION_DIM} MLP of "
                          f"hidden sizes {ck['hidden']} ({str(e)[:200]})") from None
     policy = ImitationPolicy(nets[0], Normalizer(ck["obs_mean"].numpy(), ck["obs_std"].numpy(),
                                                  clip=OBS_CLIP),

@@ -44,7 +44,7 @@ PAPER_CONFIG = {
               "funnel_gain": 100.0, "fold_distance": 1.5, "fold_margin": 0.06, "unfold_gap": 0.1,
               "hold_impassable": True, "hold_gap": 0.1, "multistart": False, "guess_speed": 1.0,
               "prefer_x_ratio": 1.1, "prefer_level_ratio": 1.05, "wall_corners": 4,
-              "approach_gap": 0.3, "align_tol": 0.12},
+              "approach_gap": 0.3, "align_tol": 0.12, "wall_iter_budget": 8},
     "solver_options": {
         "ipopt": {"max_iter": 100, "tol": 1e-4, "acceptable_tol": 1e-2, "acceptable_iter": 3,
                   "mu_init": 1e-2, "mu_strategy": "adaptive", "linear_solver": "mumps",

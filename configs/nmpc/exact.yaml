@@ -53,6 +53,7 @@ exact:
   wall_corners: 4            # walls: each half-plane constrains the body's 4 corners nearest it
   approach_gap: 0.3          # walls: the reference is on the crossing line this far before the
   align_tol: 0.12            #   constraint band until the vehicle is this close to the line
+  wall_iter_budget: 8        # walls: solver rti's iter_budget (its QPs near a wall are larger)
 
 solver_options:              # one section per backend; each key is read by that backend
   ipopt: {max_iter: 100, tol: 1.0e-4, acceptable_tol: 1.0e-2, acceptable_iter: 3, mu_init: 1.0e-2,

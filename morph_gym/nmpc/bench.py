@@ -20,6 +20,7 @@ docs/nmpc.md).
 
     python -m morph_gym.nmpc.bench [--pairs exact:ipopt paper:panoc ...] [--scenario spherical]
     python -m morph_gym.nmpc.bench --latency [--random 100] [--seed 10000] [--repeat 2]
+    python -m morph_gym.nmpc.bench --latency --env-id MorphEntranceIrregular-v0 --random 40
 """
 
 from __future__ import annotations
@@ -139,10 +140,11 @@ def _steal_seconds() -> float:
 
 
 def latency(formulation: str, solver: str, which: str, episodes: int = 100,
-            seed: int = 10000) -> dict:
+            seed: int = 10000, env_id: str = "MorphEntrance-v0") -> dict:
     """Per-step ``predict()`` times of one expert on ``which``: ``"paper"`` (the five paper
-    scenarios, the env's defaults) or ``"random"`` (``episodes`` seeded ``MorphEntrance-v0``
-    episodes from ``seed``); with the outcomes and the load average around the run."""
+    scenarios, the env's defaults) or ``"random"`` (``episodes`` seeded ``env_id`` episodes
+    from ``seed``); with the outcomes, the load average around the run, and the times over the
+    steps of the passing runs alone (passable episodes flown to success)."""
     import numpy as np
 
     from morph_gym.nmpc import NMPCPolicy
@@ -152,13 +154,17 @@ def latency(formulation: str, solver: str, which: str, episodes: int = 100,
     if which == "paper":
         runs = [(gym.make("MorphEntrancePaper-v0", scenario=name), 0) for name in SCENARIOS]
     elif which == "random":
-        env = gym.make("MorphEntrance-v0")
+        env = gym.make(env_id)
         runs = [(env, seed + k) for k in range(episodes)]
     else:
         raise ValueError(f"which: expected 'paper' or 'random', got {which!r}")
     timed = _Timed(NMPCPolicy.from_config(formulation, runs[0][0], verbose=False, solver=solver))
     load0, steal0 = os.getloadavg(), _steal_seconds()
-    results = [rollout(env, timed, s) for env, s in runs]
+    results, spans = [], []
+    for env, s in runs:
+        first = len(timed.wall)
+        results.append(rollout(env, timed, s))
+        spans.append((first, len(timed.wall)))
     load1, steal1 = os.getloadavg(), _steal_seconds()
     for env in {id(e): e for e, _ in runs}.values():
         env.close()
@@ -166,7 +172,12 @@ def latency(formulation: str, solver: str, which: str, episodes: int = 100,
     over = wall > 10.0
     passable = [r for r in results if r.passable]
     held = [r for r in results if not r.passable]
-    return {"formulation": formulation, "solver": solver, "set": which,
+    passing = np.concatenate([wall[a:b] for r, (a, b) in zip(results, spans)
+                              if r.passable and r.success] or [np.zeros(0)])
+    return {"formulation": formulation, "solver": solver, "set": which, "env_id": env_id,
+            "passing_steps": int(passing.size),
+            "passing_mean_ms": float(passing.mean()) if passing.size else float("nan"),
+            "passing_p95_ms": float(np.percentile(passing, 95)) if passing.size else float("nan"),
             "episodes": len(results), "steps": int(wall.size),
             "mean_ms": float(wall.mean()), "p95_ms": float(np.percentile(wall, 95)),
             "p99_ms": float(np.percentile(wall, 99)), "max_ms": float(wall.max()),
@@ -224,6 +235,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="--latency: first seed")
     ap.add_argument("--repeat", type=positive_int, default=1,
                     help="--latency: measure each set this many times")
+    ap.add_argument("--env-id", default="MorphEntrance-v0",
+                    help="--latency: the env of the random episodes (another than "
+                         "MorphEntrance-v0 leaves the paper scenarios out)")
     args = ap.parse_args(argv)
     if args.latency:
         return _main_latency(args.pairs or ["exact:rti"], args)
@@ -256,14 +270,18 @@ def _main_latency(pairs: list[str], args: argparse.Namespace) -> int:
     for pair in pairs:
         form, solver = pair.split(":")
         for k in range(args.repeat):
-            for which in ("paper", "random"):
+            sets = ("paper", "random") if args.env_id == "MorphEntrance-v0" else ("random",)
+            for which in sets:
                 print(f"[bench] latency {form} / {solver}, {which} (run {k + 1}) ...",
                       file=sys.stderr, flush=True)
-                rows.append(latency(form, solver, which, args.random, args.seed))
+                rows.append(latency(form, solver, which, args.random, args.seed, args.env_id))
                 print(latency_table(rows[-1:]).splitlines()[-1], file=sys.stderr, flush=True)
-    print(f"predict() per step, wall clock (CPU time: the thread's); random episodes: seeds "
-          f"{args.seed}..{args.seed + args.random - 1}")
+    print(f"predict() per step, wall clock (CPU time: the thread's); random episodes: "
+          f"{args.env_id}, seeds {args.seed}..{args.seed + args.random - 1}")
     print(latency_table(rows))
+    for r in rows:
+        print(f"{r['set']}: passing runs {r['passing_steps']} steps, mean "
+              f"{r['passing_mean_ms']:.2f} ms, p95 {r['passing_p95_ms']:.2f} ms")
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1) + "\n")
     return 0

@@ -372,6 +372,8 @@ class RTIBackend(Backend):
         self.sqp_iter, self.cold_iter = o["sqp_iter"], o["cold_iter"]
         self.step_tol, self.screen = o["step_tol"], o["screen"]
         self.u0_tol, self.iter_budget = o["u0_tol"], o["iter_budget"]
+        if ocp.walls:       # walls: about twice the rows near a wall, so fewer iterations a step
+            self.iter_budget = int(cfg.exact["wall_iter_budget"])
         # the first input's step is measured in shares of each input's half range (action units)
         self._u_half = 0.5 * (np.asarray(ocp.u_ub, float) - np.asarray(ocp.u_lb, float))
         self.timeout = cfg.timeout

@@ -212,8 +212,9 @@ class WallPlanner:
                 if (dist <= float(ex["fold_distance"]) or ahead <= 0.0) and ahead > -behind:
                     ps[PW_ARM:PW_ARM + 4] = op.witness[W_ARMS:W_ARMS + 4]
                 if ahead > -behind:
-                    # aim along the crossing line: at a point before the band until the vehicle
-                    # (at the origin) is on the line, then where the line leaves the band (a
+                    # aim along the crossing line: at a point before the band while the vehicle
+                    # (at the origin) is off the line before the band, else where the line
+                    # leaves the band (a
                     # turned wall otherwise parks the plan at the band's edge: moving onto the line
                     # along the wall costs more goal distance than it saves)
                     along = float(-cross @ d)
@@ -221,7 +222,8 @@ class WallPlanner:
                     dn = float(d @ n)
                     s_in = -(ps[PW_BAND] + float(ex["approach_gap"])) / dn
                     s_out = (ps[PW_BAND] + float(ex["hold_gap"])) / dn
-                    s_ref = s_in if lateral > float(ex["align_tol"]) and along < s_in else s_out
+                    outside = ahead > ps[PW_BAND]          # the centre not yet in the band
+                    s_ref = s_in if lateral > float(ex["align_tol"]) and outside else s_out
                     ps[PW_GOAL:PW_GOAL + 3] = cross + s_ref * d
             else:
                 # every point stays in front of the wall; the goal is a hold point before it
