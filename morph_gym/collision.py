@@ -683,7 +683,6 @@ def _polygon_clearance(local, prop, e, cut, geo):
     a value of at least ``cut`` when nothing comes below it: the 16 segments and capsules
     (:func:`_poly_segment`, pruned by :func:`_poly_bounds`) and the box's skeleton term."""
     best = cut
-    h = 0.5 * e[E_T]
     for m in range(N_SEGMENTS):
         r = prop if m >= N_BOX_EDGES else 0.0
         ia, ib = SEGMENTS[m, 0], SEGMENTS[m, 1]

@@ -23,9 +23,8 @@ from morph_gym.arms import N_POINTS, max_reach
 from morph_gym.collision import pose_check, sweep_clearance
 from morph_gym.dynamics import (P_ARM, P_G, P_H, P_L, P_PROP, P_TAU_P, P_TAU_R, P_W, rk4_step,
                                 vehicle_param_vector)
-from morph_gym.entrances import slabs_meet
 from morph_gym.entrances import (E_A, E_B, E_FRAME, E_GENERAL, E_NV, E_PASSABLE, E_RATIO, E_T,
-                                 E_TYPE, E_VY, E_VZ, E_X, E_Y, E_Z, N_ECOLS, N_OPEN, POLYGON,
+                                 E_TYPE, E_VY, E_VZ, E_X, E_Y, E_Z, N_ECOLS, POLYGON, slabs_meet,
                                  Scenario, draws_per_scenario, limit_vector, opening_ratio_kernel,
                                  openings_vector, pack_entrances, pack_goals, randomization_vector,
                                  sample_into, sample_irregular_into, scenario_from_arrays,

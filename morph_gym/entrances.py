@@ -693,6 +693,7 @@ DRAWS_IRREGULAR = 36
 _SHAPE_DRAWS = 4
 _STAR_DRAWS = 2 * 10
 CLEAR_AHEAD = 0.3          # m: starts and goals are this far beyond the vehicle's reach of a wall
+GROUND_CLEAR = 0.4         # m: an irregular opening's lowest point at least this high
 
 
 def openings_vector(o: Openings) -> np.ndarray:
@@ -875,6 +876,17 @@ def sample_irregular_into(u, r, ro, p, lim, ents, goals, start):
         _place_polygon(e, py, pz, nv, scale)
         e[E_RATIO] = lam * scale
         e[E_PASSABLE] = 1.0 if e[E_RATIO] > 1.0 else 0.0
+        # the opening's lowest point at least GROUND_CLEAR above the ground (the search knows
+        # no ground), then the previous point in front of the slab again
+        low = np.inf
+        for i in range(nv):
+            low = min(low, e[E_VY + i] * frame[2, 1] + e[E_VZ + i] * frame[2, 2])
+        lift = GROUND_CLEAR + 0.5 * t - (e[E_Z] + low)
+        if lift > 0.0:
+            e[E_Z] += lift
+            dep = _depth(prev, e)
+            if dep > -need:
+                e[E_X] += (dep + need) / frame[0, 0]
         goals[k, 0] = e[E_X] + 0.5 * t + _uniform(r, R_GDIST, v[12])
         goals[k, 1] = e[E_Y] + d * _uniform(r, R_GLAT, v[13])
         goals[k, 2] = max(0.5, e[E_Z] + d * _uniform(r, R_GVERT, v[14]))

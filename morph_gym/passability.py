@@ -46,8 +46,9 @@ from morph_gym.arms import vehicle_points
 from morph_gym.dynamics import P_PROP
 from morph_gym.polygon import MAX_HALFPLANES, MAX_PIECES, convex_cover
 
-__all__ = ["search_opening", "opening_polygon", "clip_polygon", "witness_room", "prop_support", "N_DIRECTIONS", "N_ATTITUDES",
-           "N_ANGLES", "ASCENT_ROUNDS", "W_RATIO", "W_SYMMETRIC", "W_A", "W_B", "W_ROLL", "W_PITCH",
+__all__ = ["search_opening", "opening_polygon", "clip_polygon", "witness_room", "prop_support",
+           "N_DIRECTIONS", "N_ATTITUDES", "N_ANGLES", "ASCENT_ROUNDS", "W_RATIO", "W_SYMMETRIC",
+           "W_A", "W_B", "W_ROLL", "W_PITCH",
            "W_ARMS", "W_OFFSET", "W_BODY_PIECE", "W_ARM_PIECES", "N_WITNESS", "CIRCLE_SIDES"]
 
 N_DIRECTIONS = 4
@@ -244,7 +245,6 @@ def search_opening(poly_y, poly_z, nv, thickness, frame, p, roll_max, pitch_max,
     arm_piece = np.zeros(4, dtype=np.int64)
     best_angle = np.zeros(4, dtype=np.int64)
     best_piece = np.zeros(4, dtype=np.int64)
-    q = np.empty(3)
     for c in range(N_WITNESS):
         out[c] = 0.0
     best = 0.0

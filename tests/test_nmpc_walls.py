@@ -116,7 +116,7 @@ def test_expert_passes_the_asymmetric_only_opening():
     """The opening only asymmetric arms pass (tests/test_passability.py: X, H and every
     symmetric configuration collide there): the expert dives through it along the wall's normal
     with its left and right arms folded differently, without contact."""
-    from test_passability import ASYMMETRIC_T
+    from morph_gym_baselines.irregular_report import ASYMMETRIC_T
 
     e = Entrance.from_dict(ASYMMETRIC_T)
     c, n = np.asarray(e.center), e.normal

@@ -1,6 +1,7 @@
 """The passability label from the geometry (morph_gym.passability, docs/model.md section 6.2):
 constructed openings, the closed forms it reproduces, the depth of a tilted slab, an opening only
-asymmetric arms pass, and the clearance ratio in the env's info."""
+asymmetric arms pass (ASYMMETRIC_T, morph_gym_baselines.irregular_report), and the clearance
+ratio in the env's info."""
 
 from __future__ import annotations
 
@@ -10,23 +11,13 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from morph_gym.arms import H_ANGLE, N_POINTS, X_ANGLE
-from morph_gym.collision import sweep_clearance
+from morph_gym.arms import H_ANGLE, X_ANGLE
 from morph_gym.dynamics import vehicle_param_vector
-from morph_gym.entrances import N_ECOLS, Entrance, Scenario, pack_entrances
-from morph_gym.passability import (N_WITNESS, W_A, W_ARMS, W_B, W_OFFSET, W_PITCH, W_RATIO,
-                                   W_ROLL, W_SYMMETRIC, search_opening)
-
-# A wide T (bar 1.61 x 0.37 m over a 0.38 m stem) in a 0.30 m wall turned by 0.40 rad of yaw and
-# 1.05 (60 degrees) of pitch: crossing level along the wall's normal (a dive), the shadows of the
-# left arms spread sideways fall into the bar, those of the right arms into the stem. Only arms
-# folded differently fit; the best symmetric configuration leaves a ratio of 0.94.
-ASYMMETRIC_T = {
-    "type": "polygon", "center": [2.5, 0.0, 2.0], "thickness": 0.2965,
-    "orientation": {"yaw": 0.3959, "pitch": 1.047},
-    "vertices": [[-0.8039, 0.3613], [-0.8039, -0.0054], [-0.1881, -0.0054], [-0.1881, -0.3613],
-                 [0.1881, -0.3613], [0.1881, -0.0054], [0.8039, -0.0054], [0.8039, 0.3613]]}
-
+from morph_gym.entrances import Entrance
+from morph_gym.passability import (N_WITNESS, W_A, W_ARMS, W_B, W_PITCH, W_RATIO, W_ROLL,
+                                   W_SYMMETRIC,
+                                   search_opening)
+from morph_gym_baselines.irregular_report import ASYMMETRIC_T, straight_clearance
 
 def entrance(**d):
     return Entrance.from_dict({"center": [0.0, 0.0, 1.0], "thickness": 0.1, **d})
@@ -109,35 +100,6 @@ def test_depth_of_a_tilted_slab_decides(cfg):
     assert np.allclose(d[1:] / d[0], 0.0, atol=1e-9)
 
 
-def _fly(cfg, e, w, arms, x_span=1.2, steps=48):
-    """Least clearance of a straight flight along the witness's direction, its centre crossing
-    the wall's mid-plane at the witness's offset, at its attitude, with servo angles ``arms``."""
-    sc = Scenario.from_dict({"start": [-5.0, 0.0, 4.0], "goals": [[9.0, 0.0, 0.5]],
-                             "entrances": [e.to_dict()]})
-    ents = np.zeros((1, N_ECOLS))
-    pack_entrances(sc, cfg.vehicle, ents, cfg.limits)
-    f = e.frame
-    d = f[:, 0] + w[W_A] * f[:, 1] + w[W_B] * f[:, 2]
-    d /= np.linalg.norm(d)
-    cross = np.asarray(e.center) + w[W_OFFSET] * f[:, 1] + w[W_OFFSET + 1] * f[:, 2]
-    p = vehicle_param_vector(cfg.vehicle)
-    out = np.empty(5)
-    scratch = [np.empty((N_POINTS, 3)) for _ in range(3)]
-    best = np.inf
-    ss = np.linspace(-x_span, x_span, steps + 1)
-    for sa, sb in zip(ss[:-1], ss[1:]):
-        s0, s1 = np.zeros(12), np.zeros(12)
-        for s, q in ((s0, sa), (s1, sb)):
-            s[:3] = cross + q * d
-            s[3:6] = d * (sb - sa) / 0.05
-            s[6], s[7] = w[W_ROLL], w[W_PITCH]
-            s[8:] = arms
-        sweep_clearance(s0, s1, s1[8:].copy(), 0.05, p, ents, 1, cfg.limits.servo_rate,
-                        cfg.sim.collision_tolerance, *scratch, out)
-        best = min(best, out[0])
-    return best
-
-
 def test_an_opening_only_asymmetric_arms_pass(cfg):
     """ASYMMETRIC_T is labelled passable; its witness flies level and folds the arms differently;
     every symmetric configuration (all four servo angles equal, on a 1.9 degree grid, any
@@ -152,9 +114,9 @@ def test_an_opening_only_asymmetric_arms_pass(cfg):
     assert w[W_SYMMETRIC] < 0.95
     angles = np.linspace(0.0, math.pi / 2, 49)
     assert symmetric_ratio(e, cfg, angles) < 0.95
-    assert _fly(cfg, e, w, arms) > 0.0
+    assert straight_clearance(cfg, ASYMMETRIC_T, w, arms) > 0.0
     for th in [X_ANGLE, H_ANGLE, *angles[::4]]:
-        assert _fly(cfg, e, w, np.full(4, th)) < 0.0, th
+        assert straight_clearance(cfg, ASYMMETRIC_T, w, np.full(4, th)) < 0.0, th
 
 
 def test_clearance_ratio_in_the_info(cfg):

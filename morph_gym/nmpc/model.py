@@ -316,7 +316,7 @@ def _wall_rows(x, ps, env_cfg: EnvConfig, gain: float) -> ca.Function:
     points (the 8 body corners; each arm's root and tip), relaxed by ``gain * o^2`` where the
     centre is ``o`` beyond the band about the wall's mid-plane (docs/nmpc.md, "Walls")."""
     v = env_cfg.vehicle
-    w, l, a = v.half_width, v.half_length, v.arm_length
+    w, l = v.half_width, v.half_length
     pts, is_tip = vehicle_points_sym(x, env_cfg)
     px, py, pz, phi, theta = x[X_POS], x[X_POS + 1], x[X_POS + 2], x[X_ATT], x[X_ATT + 1]
     roots = []
