@@ -56,13 +56,15 @@ from tqdm.auto import tqdm
 
 import morph_gym  # noqa: F401  (registers the ids)
 from morph_gym.config import deep_merge
-from morph_gym.layout import ACTION_DIM, OBS, Layout, mirror_action, mirror_obs, obs_layout
+from morph_gym.layout import (ACTION_DIM, OBS, OBS_WALL, Layout, mirror_action, mirror_obs,
+                              obs_layout)
 from morph_gym.rollout import rollout
 from morph_gym_baselines.dataset import (TRAINING_SEED_LIMIT, EpisodeRecorder, create_dataset,
                                          dataset_exists, make_expert, open_dataset, outcomes,
                                          record_episodes, summary, transitions)
 
-__all__ = ["Normalizer", "MLP", "mirror", "field_mask", "ImitationPolicy", "fit_bc",
+__all__ = ["Normalizer", "MLP", "mirror", "field_mask", "wall_features", "ImitationPolicy",
+           "fit_bc",
            "beta_schedule", "dagger_rollout", "train", "load", "ensemble", "DEFAULTS",
            "TRAINING_SEED_LIMIT"]
 
@@ -77,7 +79,8 @@ DEFAULTS: dict[str, Any] = {
     # MINARI_DATASETS_PATH; None: that variable, else Minari's ~/.minari/datasets); no id: record
     # `episodes` expert episodes from `seed` (kept in memory, or written as the dataset `save`)
     "dataset": {"id": None, "root": None, "episodes": 100, "seed": 0, "save": None},
-    "network": {"hidden": [256, 256], "activation": "tanh", "drop_fields": []},
+    "network": {"hidden": [256, 256], "activation": "tanh", "drop_fields": [],
+                "wall_features": False},
     "training": {"lr": 1e-3, "weight_decay": 0.0, "batch_size": 256, "epochs": 200,
                  "val_fraction": 0.1, "patience": 20, "threads": 1, "mirror": False},
     "eval": {"episodes": 50, "seed": 9000},
@@ -134,6 +137,22 @@ def field_mask(drop_fields: list[str] | tuple[str, ...], layout: Layout = OBS) -
     for name in drop_fields:
         mask[layout[name]] = 0.0
     return mask
+
+
+WALL_FEATURES = 9          # the vehicle's position, the goal offset and the velocity, wall frame
+
+
+def wall_features(obs: np.ndarray) -> np.ndarray:
+    """Observations ``(n, 67)`` (:data:`morph_gym.layout.OBS_WALL`) with the vehicle's position
+    relative to the next wall's centre, the goal offset and the velocity appended in the wall's
+    frame (normal n, axes u, v = n x u; zero when no wall is left): ``(n, 76)``."""
+    o = np.asarray(obs, dtype=np.float32)
+    n, u = o[:, OBS_WALL["wall_normal"]], o[:, OBS_WALL["wall_axis"]]
+    v = np.cross(n, u)
+    frame = np.stack([n, u, v], axis=1)                   # (k, 3, 3): rows n, u, v
+    parts = [-o[:, OBS["entrance_offset"]], o[:, OBS["goal_offset"]], o[:, OBS["velocity"]]]
+    local = [np.einsum("kij,kj->ki", frame, q) for q in parts]
+    return np.concatenate([o] + local, axis=1).astype(np.float32)
 
 
 def mirror(obs: np.ndarray, act: np.ndarray | None = None):
@@ -215,14 +234,17 @@ class ImitationPolicy:
 
     def __init__(self, model: MLP, obs_norm: Normalizer, act_norm: Normalizer,
                  drop_fields: list[str] | tuple[str, ...] = (), members: list[MLP] | None = None,
-                 compiled: bool = True):
+                 compiled: bool = True, wall_frame: bool = False):
         self.model = model
         self.compiled = compiled
         self.members = list(members or [])
         self.obs_norm, self.act_norm = obs_norm, act_norm
         self.drop_fields = list(drop_fields)
-        self.obs_dim = int(self.obs_norm.mean.size)
+        self.wall_frame = bool(wall_frame)          # wall_features() before the network
+        self.obs_dim = int(self.obs_norm.mean.size) - (WALL_FEATURES if self.wall_frame else 0)
         self.mask = field_mask(self.drop_fields, obs_layout(self.obs_dim))
+        if self.wall_frame:
+            self.mask = np.concatenate([self.mask, np.ones(WALL_FEATURES, np.float32)])
         self.refresh()
 
     @property
@@ -268,9 +290,14 @@ class ImitationPolicy:
     def reset(self) -> None:
         """Stateless; present for the policy protocol."""
 
+    def expand(self, obs: np.ndarray) -> np.ndarray:
+        """The observation(s) ``(n, d)`` as the normalisation sees them (with
+        :func:`wall_features` when ``wall_frame``)."""
+        return wall_features(obs) if self.wall_frame else np.asarray(obs, dtype=np.float32)
+
     def features(self, obs: np.ndarray) -> np.ndarray:
         """The network input: standardised, clipped observation with dropped fields zeroed."""
-        return self.obs_norm.normalize(obs) * self.mask
+        return self.obs_norm.normalize(self.expand(obs)) * self.mask
 
     def predict(self, obs: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[np.ndarray, None]:
@@ -280,11 +307,14 @@ class ImitationPolicy:
         d = self.obs_dim
         if o.shape[-1] != d or o.ndim not in (1, 2):
             raise ValueError(f"obs: expected shape ({d},) or (n, {d}), got {o.shape}")
+        if self.wall_frame:
+            o = self.expand(o.reshape(-1, d))
+            o = o[0] if single else o
         if single and self.compiled and self._compiled_forward():
             return self._fast(o), None
         if not np.isfinite(o).all():
             raise ValueError("obs: non-finite values")
-        h = o.reshape(-1, d) * self._scale - self._shift
+        h = o.reshape(-1, o.shape[-1]) * self._scale - self._shift
         if self._clip is not None:
             np.clip(h, -self._clip, self._clip, out=h)
         last = len(self._w) - 1
@@ -487,9 +517,11 @@ def _mlp(state_dict: dict[str, Any], hidden: list[int], activation: str, n_in: i
 
 
 def _new_policy(obs: np.ndarray, act: np.ndarray, network: dict[str, Any]) -> ImitationPolicy:
-    model = MLP(obs.shape[1], ACTION_DIM, list(network["hidden"]), network["activation"])
-    return ImitationPolicy(model, Normalizer.fit(obs, clip=OBS_CLIP), Normalizer.fit(act),
-                           network.get("drop_fields", []))
+    wall = bool(network.get("wall_features", False))
+    x = wall_features(obs) if wall else obs
+    model = MLP(x.shape[1], ACTION_DIM, list(network["hidden"]), network["activation"])
+    return ImitationPolicy(model, Normalizer.fit(x, clip=OBS_CLIP), Normalizer.fit(act),
+                           network.get("drop_fields", []), wall_frame=wall)
 
 
 def _expert_dataset(cfg: dict[str, Any], env: gym.Env, expert: Callable[[], Any], progress: bool
@@ -586,7 +618,7 @@ def _save(kind: str, policy: ImitationPolicy, cfg: dict[str, Any], seed: int, ou
                 "act_std": torch.from_numpy(policy.act_norm.std),
                 "hidden": [int(h) for h in cfg["network"]["hidden"]],
                 "activation": cfg["network"]["activation"],
-                "drop_fields": list(policy.drop_fields)}, path)
+                "drop_fields": list(policy.drop_fields), "wall_frame": policy.wall_frame}, path)
     (out_dir / f"{kind}.json").write_text(json.dumps(
         {"kind": kind, "seed": seed, "config": cfg, "result": result,
          "torch": torch.__version__}, indent=2, default=float))
@@ -727,7 +759,7 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
         _plot_dagger(rows, data["success_rate"], out_dir / "dagger_success_vs_queries.png")
         if len(snapshots) > 1:            # the policy averages the last `ensemble_last` iterates
             policy.members = [_mlp(sd, cfg["network"]["hidden"], cfg["network"]["activation"],
-                                   policy.obs_dim)
+                                   policy.obs_norm.mean.size)
                               for sd in snapshots[:-1]]
             policy.refresh()
             result["ensemble_validation"] = _rates(_evaluate(policy, env, cfg["eval"]))
@@ -781,7 +813,8 @@ def load(kind: Kind, path: str | Path, env: gym.Env | None = None) -> ImitationP
     policy = ImitationPolicy(nets[0], Normalizer(ck["obs_mean"].numpy(), ck["obs_std"].numpy(),
                                                  clip=OBS_CLIP),
                              Normalizer(ck["act_mean"].numpy(), ck["act_std"].numpy()),
-                             ck.get("drop_fields", []), members=nets[1:])
+                             ck.get("drop_fields", []), members=nets[1:],
+                             wall_frame=bool(ck.get("wall_frame", False)))
     policy._compiled_forward()       # build it now, not inside the first timed predict()
     return policy
 

@@ -7,7 +7,7 @@ episodes flown with asymmetric arms, and the opening only asymmetric arms pass
 
 Per controller, every held-out episode ``seed + k`` of ``MorphEntranceIrregular-v0`` is flown
 once (:func:`morph_gym.rollout.rollout`); its clearance ratio is the smallest of its openings'
-(the passability search's, ``info["clearance_ratio"]``), and it counts as *asymmetric* when, while
+(the passability search's, as ``info["clearance_ratio"]``), and it counts as *asymmetric* when, while
 the vehicle is within ``NEAR`` m of an opening's centre, two servo angles differed by more than
 ``ASYMMETRY`` rad. ``asymmetric_only`` flies the constructed opening of
 ``tests/test_passability.py`` with the expert, records its widths and servo angles against time,
@@ -59,18 +59,18 @@ def fly_report(policy: Any, env: gym.Env, episodes: int, seed: int) -> list[dict
     """One row per episode: passable, success, collision, the smallest clearance ratio of its
     openings, and whether the arms were asymmetric near an opening."""
     rows = []
+    base = env.unwrapped
     for k in range(episodes):
         ratios: list[float] = []
         asym = [False]
 
         def on_reset(obs, info, ratios=ratios):
-            ratios.append(float(info["clearance_ratio"]))
+            ratios.extend(e.clearance_ratio(base.cfg.vehicle, base.cfg.limits)
+                          for e in base.scenario.entrances)
 
-        def on_step(step, ratios=ratios, asym=asym):
+        def on_step(step, asym=asym):
             info = step.info
-            if np.isfinite(info["clearance_ratio"]):
-                ratios.append(float(info["clearance_ratio"]))
-            arms = env.unwrapped.state[8:12]
+            arms = base.state[8:12]
             if info["distance_to_entrance"] < NEAR and np.ptp(arms) > ASYMMETRY:
                 asym[0] = True
 

@@ -4,10 +4,12 @@
 # checkpoints/dagger_irregular (docs/imitation.md, "The irregular task").
 # Differences from dagger.yaml, and why:
 # - the env: `config: irregular` (the id MorphEntranceIrregular-v0 is the same env);
-# - the initial data is a fresh recording of 150 expert episodes (no committed dataset exists for
-#   this task), seeds 5000..5149;
-# - 6 DAgger iterations of 40 episodes (seeds 6000..6239) and 2x256 networks: one job of about
-#   25 minutes on this machine's 2 cores (an expert action costs 2-3 ms, an episode up to 600 steps);
+# - the initial data is a fresh recording of 250 expert episodes (no committed dataset exists for
+#   this task), seeds 5000..5249;
+# - the network also sees the vehicle's position, the goal offset and the velocity in the next
+#   wall's frame (network.wall_features; imitation.wall_features);
+# - 3 DAgger iterations of 40 episodes (seeds 6000..6119) and 2x256 networks: 6.5 minutes on this
+#   machine's 2 cores (an expert action costs about 2 ms, an episode up to 600 steps);
 # - 40 validation episodes per iteration (seeds 9000..9039) instead of 100, for the same reason.
 # Every training seed is < 10000: the benchmark holds out 10000..10499, validation is 9000.. .
 expert: nmpc
@@ -15,12 +17,13 @@ env: {config: irregular}
 dataset:
   id: null
   root: null
-  episodes: 150
+  episodes: 250
   seed: 5000
   save: null
 network:
   hidden: [256, 256]
   activation: tanh
+  wall_features: true
 training:
   lr: 1.0e-3
   weight_decay: 0.0
@@ -34,7 +37,7 @@ eval:
   episodes: 40
   seed: 9000
 dagger:
-  iterations: 6
+  iterations: 3
   episodes_per_iteration: 40
   seed: 6000                    # iteration i uses seeds 6000 + (i-1)*40 + k
   epochs_per_iteration: 30
