@@ -21,14 +21,15 @@ from numba import njit, prange
 
 from morph_gym.arms import N_POINTS, max_reach
 from morph_gym.collision import pose_check, sweep_clearance
-from morph_gym.dynamics import (P_ARM, P_G, P_H, P_L, P_PROP, P_TAU_P, P_TAU_R, P_W, rk4_step,
-                                vehicle_param_vector)
+from morph_gym.dynamics import (P_ARM, P_G, P_H, P_L, P_PROP, P_TAU_P, P_TAU_R, P_W, P_SERVO,
+                                rk4_step, vehicle_param_vector)
 from morph_gym.entrances import (E_A, E_B, E_FRAME, E_GENERAL, E_NV, E_PASSABLE, E_RATIO, E_T,
                                  E_TYPE, E_VY, E_VZ, E_X, E_Y, E_Z, N_ECOLS, POLYGON, slabs_meet,
                                  Scenario, draws_per_scenario, limit_vector, opening_ratio_kernel,
                                  openings_vector, pack_entrances, pack_goals, randomization_vector,
                                  sample_into, sample_irregular_into, scenario_from_arrays,
                                  start_speed)
+from morph_gym.kernel_cache import drop_stale_kernel_cache
 from morph_gym.layout import (A_ARMS, A_PITCH, A_ROLL, A_THRUST, ACTION_DIM, I_CLEARANCE,
                               I_COLLISION, I_DENT, I_DGOAL, I_GOAL, I_GROUND, I_HELD, I_OUT,
                               I_PASSABLE, I_PASSED, I_R_COLLISION, I_R_EFFORT, I_R_GOAL, I_R_HOLD,
@@ -39,7 +40,7 @@ from morph_gym.layout import (A_ARMS, A_PITCH, A_ROLL, A_THRUST, ACTION_DIM, I_C
                               OW_AXIS, OW_NORMAL, OW_NV, OW_POLYGON, OW_VERTS, POLYGON_VERTICES,
                               S_ARMS, S_ATT, S_POS, S_VEL, ST_ARMS, ST_POS, ST_VEL, START,
                               STATE_DIM)
-from morph_gym.params import EnvConfig
+from morph_gym.params import GOAL_SEQUENCING, EnvConfig
 from morph_gym.system import TorchThreadGuard
 
 __all__ = ["Simulator", "OBS_FIELDS", "OBS_DIM", "OBS_LOW", "OBS_HIGH", "ACTION_DIM",
@@ -50,10 +51,10 @@ _NP_TYPES = {bool: np.bool_, int: np.int64, float: np.float64}
 _INFO_CAST = tuple((c, f.name, _NP_TYPES[INFO_TYPES[f.name]]) for c, f in enumerate(INFO_KERNEL))
 
 # Layout of the config vector read by the kernels.
-(C_DT, C_TMIN, C_TMAX, C_RMAX, C_PMAX, C_RSTEP, C_PSTEP, C_ALO, C_AHI, C_SERVO, C_GTOL,
+(C_DT, C_TMIN, C_TMAX, C_RMAX, C_PMAX, C_RSTEP, C_PSTEP, C_ALO, C_AHI, C_GTOL,
  C_BXL, C_BYL, C_BZL, C_BXH, C_BYH, C_BZH, C_STOP, C_HOLD, C_HOLD_RANGE, C_CTOL,
- C_TERM_COLL, W_PROGRESS, W_PASS, W_GOAL, W_COLLISION, W_MORPH, W_EFFORT, W_SMOOTH, W_HOLD,
- N_CONFIG) = range(31)
+ C_TERM_COLL, C_GOAL_SEQ, W_PROGRESS, W_PASS, W_GOAL, W_COLLISION, W_MORPH, W_EFFORT, W_SMOOTH,
+ W_HOLD, N_CONFIG) = range(31)
 
 _QUARTER = math.pi / 4
 # Batches at least this large are stepped on all of numba's threads (numba.set_num_threads, or the
@@ -73,13 +74,13 @@ def config_vector(cfg: EnvConfig) -> np.ndarray:
     c[C_RMAX], c[C_PMAX], c[C_RSTEP], c[C_PSTEP] = (lim.roll_max, lim.pitch_max, lim.roll_step,
                                                      lim.pitch_step)
     c[C_ALO], c[C_AHI] = lim.arm_range
-    c[C_SERVO] = lim.servo_rate
     c[C_GTOL] = sim.goal_tolerance
     c[C_BXL:C_BZL + 1] = sim.flight_box_low
     c[C_BXH:C_BZH + 1] = sim.flight_box_high
     c[C_STOP], c[C_HOLD], c[C_HOLD_RANGE] = sim.stop_speed, sim.hold_distance, sim.hold_range
     c[C_CTOL] = sim.collision_tolerance
     c[C_TERM_COLL] = 1.0 if sim.terminate_on_collision else 0.0
+    c[C_GOAL_SEQ] = float(GOAL_SEQUENCING.index(sim.goal_sequencing))
     c[W_PROGRESS], c[W_PASS], c[W_GOAL], c[W_COLLISION] = (rw.progress, rw.pass_bonus,
                                                             rw.goal_bonus, rw.collision)
     c[W_MORPH], c[W_EFFORT], c[W_SMOOTH], c[W_HOLD] = rw.morph, rw.effort, rw.smooth, rw.hold
@@ -147,21 +148,34 @@ def _behind(i, k, S, P, ents):
 
 
 @njit(cache=True)
-def _target(i, S, P, ents, n_ent, goals, ent_idx, goal_idx, hold, out):
+def _ahead(i, C, n_ent, n_goal, ent_idx, goal_idx):
+    """Index of the entrance ahead of env ``i`` on its way to the active goal, ``n_ent[i]`` if
+    none: the next entrance not passed; under ``sim.goal_sequencing: goal`` none while an
+    intermediate goal (goal ``g`` before the last) lies behind entrance ``g``, already passed."""
+    k = ent_idx[i]
+    g = goal_idx[i]
+    if C[C_GOAL_SEQ] != 0.0 and g < k and g < n_goal[i] - 1:
+        return n_ent[i]
+    return k
+
+
+@njit(cache=True)
+def _target(i, S, P, C, ents, n_ent, goals, n_goal, ent_idx, goal_idx, out):
     """The point progress is measured towards: before an impassable wall, a hold point in front
     of it; before a passable one, the pass point on its axis just behind it (where the entrance
     counts as passed), so that progress leads through the hole; then the goal. A turned wall's
     points lie on its normal through the centre."""
-    k = ent_idx[i]
+    k = _ahead(i, C, n_ent, n_goal, ent_idx, goal_idx)
     if k < n_ent[i]:
         if ents[i, k, E_GENERAL] != 0.0:
             t = 0.5 * ents[i, k, E_T]
-            off = -(t + hold) if ents[i, k, E_PASSABLE] == 0.0 else t + max_reach(P[i]) + 0.05
+            off = -(t + C[C_HOLD]) if ents[i, k, E_PASSABLE] == 0.0 else \
+                t + max_reach(P[i]) + 0.05
             for c in range(3):
                 out[c] = ents[i, k, E_X + c] + off * ents[i, k, E_FRAME + c]
             return
         if ents[i, k, E_PASSABLE] == 0.0:
-            out[0] = ents[i, k, E_X] - 0.5 * ents[i, k, E_T] - hold
+            out[0] = ents[i, k, E_X] - 0.5 * ents[i, k, E_T] - C[C_HOLD]
         else:
             out[0] = _pass_x(i, k, P, ents) + 0.05
         out[1] = ents[i, k, E_Y]
@@ -178,7 +192,7 @@ def _dist(S, i, q):
 
 
 @njit(cache=True)
-def _observe(i, S, cmd, ents, n_ent, goals, ent_idx, goal_idx, obs):
+def _observe(i, S, C, cmd, ents, n_ent, goals, n_goal, ent_idx, goal_idx, obs):
     g = goal_idx[i]
     for c in range(3):
         obs[i, O_GOAL + c] = goals[i, g, c] - S[i, S_POS + c]
@@ -187,7 +201,7 @@ def _observe(i, S, cmd, ents, n_ent, goals, ent_idx, goal_idx, obs):
         obs[i, O_ATT + c] = S[i, S_ATT + c]
     for c in range(4):
         obs[i, O_ARMS + c] = S[i, S_ARMS + c]
-    k = ent_idx[i]
+    k = _ahead(i, C, n_ent, n_goal, ent_idx, goal_idx)
     if k < n_ent[i]:
         obs[i, O_ENT] = ents[i, k, E_X] - S[i, S_POS]
         obs[i, O_ENT + 1] = ents[i, k, E_Y] - S[i, S_POS + 1]
@@ -204,18 +218,17 @@ def _observe(i, S, cmd, ents, n_ent, goals, ent_idx, goal_idx, obs):
     for c in range(ACTION_DIM):
         obs[i, O_CMD + c] = cmd[i, c]
     if obs.shape[1] == OBS_WALL_DIM:
-        _observe_wall(i, ents, n_ent, ent_idx, obs)
+        _observe_wall(i, ents, n_ent, k, obs)
     for c in range(obs.shape[1]):
         obs[i, c] = min(max(obs[i, c], OBS_WALL_LOW[c]), OBS_WALL_HIGH[c])
 
 
 @njit(cache=True)
-def _observe_wall(i, ents, n_ent, ent_idx, obs):
-    """The wall part of :data:`morph_gym.layout.OBS_WALL`: the next wall's normal and width axis,
-    the polygon flag, its vertex count and vertices."""
+def _observe_wall(i, ents, n_ent, k, obs):
+    """The wall part of :data:`morph_gym.layout.OBS_WALL`: the normal and width axis of entrance
+    ``k`` (the next one), the polygon flag, its vertex count and vertices."""
     for c in range(OW_NORMAL, OBS_WALL_DIM):
         obs[i, c] = 0.0
-    k = ent_idx[i]
     if k >= n_ent[i]:
         return
     e = ents[i, k]
@@ -258,11 +271,21 @@ def _evaluate(i, S, P, C, ents, n_ent, goals, n_goal, ent_idx, goal_idx, n_conta
         passed += 1
     ent_idx[i] = k
     last = n_goal[i] - 1
-    g = max(goal_idx[i], min(k, last))
-    dg = _dist(S, i, goals[i, g])
-    while k >= n_ent[i] and g < last and dg <= C[C_GTOL]:
-        g += 1
+    if C[C_GOAL_SEQ] == 0.0:
+        # "entrance": goal k once k entrances are passed; past the last entrance, each goal
+        # until it is reached
+        g = max(goal_idx[i], min(k, last))
         dg = _dist(S, i, goals[i, g])
+        while k >= n_ent[i] and g < last and dg <= C[C_GTOL]:
+            g += 1
+            dg = _dist(S, i, goals[i, g])
+    else:
+        # "goal": each goal until it is reached, whatever was passed (the paper's sequence)
+        g = goal_idx[i]
+        dg = _dist(S, i, goals[i, g])
+        while g < last and dg <= C[C_GTOL]:
+            g += 1
+            dg = _dist(S, i, goals[i, g])
     goal_idx[i] = g
     reached = (not ends) and k >= n_ent[i] and g == last and dg <= C[C_GTOL]
     held = False
@@ -339,7 +362,7 @@ def _step_range(lo, hi, P, C, S, cmd, last_action, ents, n_ent, goals, n_goal, e
         rk4_step(s0[:S_ARMS], thrust, phi_d, theta_d, p, dt, s1[:S_ARMS], work)
         # each servo slews at servo_rate towards its target and stops there (mid-step if it is
         # closer than servo_rate * dt); the sweep follows the same path
-        max_move = C[C_SERVO] * dt
+        max_move = p[P_SERVO] * dt
         for m in range(4):
             target = min(max(_QUARTER * (1.0 + a[A_ARMS + m]), C[C_ALO]), C[C_AHI])
             servo[m] = target
@@ -349,9 +372,9 @@ def _step_range(lo, hi, P, C, S, cmd, last_action, ents, n_ent, goals, n_goal, e
         cmd[i, A_THRUST] = a[A_THRUST]
         cmd[i, A_ROLL] = phi_d / C[C_RMAX]
         cmd[i, A_PITCH] = theta_d / C[C_PMAX]
-        sweep_clearance(s0, s1, servo, dt, p, ents[i], n_ent[i], C[C_SERVO], C[C_CTOL],
+        sweep_clearance(s0, s1, servo, dt, p, ents[i], n_ent[i], p[P_SERVO], C[C_CTOL],
                         pts0, pts1, geo, sweep)
-        _target(i, S, P, ents, n_ent, goals, ent_idx, goal_idx, C[C_HOLD], tgt)
+        _target(i, S, P, C, ents, n_ent, goals, n_goal, ent_idx, goal_idx, tgt)
         d0 = _dist(S, i, tgt)
         for c in range(STATE_DIM):
             S[i, c] = s1[c]
@@ -384,7 +407,7 @@ def _step_range(lo, hi, P, C, S, cmd, last_action, ents, n_ent, goals, n_goal, e
         terminated[i] = ends or reached
         if terminated[i]:
             active[i] = False
-        _observe(i, S, cmd, ents, n_ent, goals, ent_idx, goal_idx, obs)
+        _observe(i, S, C, cmd, ents, n_ent, goals, n_goal, ent_idx, goal_idx, obs)
 
 
 @njit(cache=True)
@@ -416,16 +439,17 @@ def _reset_eval(i, P, C, S, cmd, ents, n_ent, goals, n_goal, ent_idx, goal_idx, 
     _evaluate(i, S, P, C, ents, n_ent, goals, n_goal, ent_idx, goal_idx, n_contact, sweep, info)
     for c in range(I_R_PROGRESS, I_R_SMOOTH + 1):
         info[i, c] = 0.0
-    _observe(i, S, cmd, ents, n_ent, goals, ent_idx, goal_idx, obs)
+    _observe(i, S, C, cmd, ents, n_ent, goals, n_goal, ent_idx, goal_idx, obs)
 
 
 @njit(cache=True)
-def _place(i, base, tau, start, P, S, cmd, last_action, ent_idx, goal_idx, n_contact, active,
+def _place(i, base, scale, start, P, S, cmd, last_action, ent_idx, goal_idx, n_contact, active,
            terminated, reward):
     for c in range(base.shape[0]):
         P[i, c] = base[c]
-    P[i, P_TAU_R] *= tau[0]
-    P[i, P_TAU_P] *= tau[1]
+    P[i, P_TAU_R] *= scale[0]
+    P[i, P_TAU_P] *= scale[1]
+    P[i, P_SERVO] *= scale[2]
     for c in range(3):
         S[i, S_POS + c] = start[ST_POS + c]
         S[i, S_VEL + c] = start[ST_VEL + c]
@@ -448,9 +472,9 @@ def _place(i, base, tau, start, P, S, cmd, last_action, ent_idx, goal_idx, n_con
 
 
 @njit(cache=True)
-def _reset_sampled(idx, U, TAU, R, RO, LIM, base, C, P, S, start, cmd, last_action, ents, n_ent,
-                   goals, n_goal, ent_idx, goal_idx, n_contact, active, terminated, reward, obs,
-                   info):
+def _reset_sampled(idx, U, SCALE, R, RO, LIM, base, C, P, S, start, cmd, last_action, ents,
+                   n_ent, goals, n_goal, ent_idx, goal_idx, n_contact, active, terminated, reward,
+                   obs, info):
     """Draw a random scenario for each env in ``idx`` from its row of uniforms and place it:
     :func:`~morph_gym.entrances.sample_into`, or with an openings vector ``RO`` (non-empty:
     ``openings.enabled``) :func:`~morph_gym.entrances.sample_irregular_into`."""
@@ -469,7 +493,7 @@ def _reset_sampled(idx, U, TAU, R, RO, LIM, base, C, P, S, start, cmd, last_acti
         start[i, ST_VEL] = start_speed(U[j], R)
         for m in range(4):
             start[i, ST_ARMS + m] = _QUARTER
-        _place(i, base, TAU[j], start[i], P, S, cmd, last_action, ent_idx, goal_idx, n_contact,
+        _place(i, base, SCALE[j], start[i], P, S, cmd, last_action, ent_idx, goal_idx, n_contact,
                active, terminated, reward)
         _reset_eval(i, P, C, S, cmd, ents, n_ent, goals, n_goal, ent_idx, goal_idx, n_contact,
                     obs, info)
@@ -479,50 +503,6 @@ _KERNELS = ("_step_serial", "_step_parallel", "_reset_sampled", "_reset_eval")
 _compiled = False
 
 
-# The modules whose code or module-level constants the kernels compile in. numba's disk cache
-# checks only the file of the function it caches, so an edit to one of these would otherwise
-# keep serving the old compiled code.
-_KERNEL_SOURCES = ("arms", "collision", "core", "dynamics", "entrances", "layout", "passability",
-                   "polygon")
-
-
-_cache_checked = False
-
-
-def _drop_stale_kernel_cache() -> None:
-    """Delete numba's cached kernels when any kernel source changed since they were built (once
-    per process, before any of them is loaded: the simulator and the passability search call
-    it)."""
-    import hashlib
-
-    global _cache_checked
-    if _cache_checked:
-        return
-    _cache_checked = True
-    here = os.path.dirname(os.path.abspath(__file__))
-    digest = hashlib.sha256()
-    for name in _KERNEL_SOURCES:
-        with open(os.path.join(here, f"{name}.py"), "rb") as fh:
-            digest.update(fh.read())
-    stamp_dir = os.path.dirname(_step_serial._cache._cache_file._index_path)
-    stamp = os.path.join(stamp_dir, "morph_gym_kernels.sha256")
-    try:
-        with open(stamp) as fh:
-            if fh.read().strip() == digest.hexdigest():
-                return
-    except OSError:
-        pass
-    try:
-        os.makedirs(stamp_dir, exist_ok=True)
-        for f in os.listdir(stamp_dir):
-            if f.endswith((".nbi", ".nbc")) and f.split(".")[0] in _KERNEL_SOURCES:
-                os.remove(os.path.join(stamp_dir, f))
-        with open(stamp, "w") as fh:
-            fh.write(digest.hexdigest())
-    except OSError:                       # a read-only install: numba then caches elsewhere
-        pass
-
-
 def ensure_compiled(cfg: EnvConfig) -> None:
     """Compile the kernels once per process, with a spinner when numba's disk cache is cold
     (the first run after installing takes tens of seconds; later runs load the cache)."""
@@ -530,7 +510,7 @@ def ensure_compiled(cfg: EnvConfig) -> None:
     if _compiled:
         return
     _compiled = True
-    _drop_stale_kernel_cache()
+    drop_stale_kernel_cache()
     cold = []
     for name in _KERNELS:
         cache = getattr(globals()[name], "_cache", None)
@@ -543,9 +523,11 @@ def ensure_compiled(cfg: EnvConfig) -> None:
           "about a minute) ...", file=sys.stderr, flush=True)
     t0 = time.perf_counter()
     sim = Simulator(cfg, 1, _warm=False)
-    sim.reset_random(np.array([0]), np.full((1, sim.draws), 0.5), np.ones((1, 2)))
+    sim.reset_random(np.array([0]), np.full((1, sim.draws), 0.5),
+                     np.ones((1, len(EPISODE_SCALES))))
     sim.step(np.zeros((1, ACTION_DIM)))
-    sim.reset_random(np.array([0]), np.full((1, sim.draws), 0.5), np.ones((1, 2)))
+    sim.reset_random(np.array([0]), np.full((1, sim.draws), 0.5),
+                     np.ones((1, len(EPISODE_SCALES))))
     with TorchThreadGuard():
         _step_parallel(sim.P, sim.C, sim.S, sim.cmd, sim.last_action, sim.ents, sim.n_ent,
                        sim.goals, sim.n_goal, sim.ent_idx, sim.goal_idx, sim.n_contact,
@@ -553,6 +535,19 @@ def ensure_compiled(cfg: EnvConfig) -> None:
                        sim.terminated, sim.info, 1)
     print(f"morph-gym: kernels compiled in {time.perf_counter() - t0:.0f} s", file=sys.stderr,
           flush=True)
+
+
+# The per-episode parameter scales a reset takes, in this order (1 each: the nominal vehicle).
+EPISODE_SCALES = ("tau_roll", "tau_pitch", "servo_rate")
+
+
+def _scales(scales: Any, n: int) -> np.ndarray:
+    s = np.asarray(scales, dtype=float)
+    s = s.reshape(n, -1) if s.size == n * len(EPISODE_SCALES) else s.reshape(0, 0)
+    if s.shape != (n, len(EPISODE_SCALES)) or not np.all(s > 0.0):
+        raise ValueError(f"scales: expected {n} rows of {len(EPISODE_SCALES)} positive scales "
+                         f"{EPISODE_SCALES}, got {np.asarray(scales).tolist()}")
+    return s
 
 
 class Simulator:
@@ -570,7 +565,7 @@ class Simulator:
                              f"max_entrances={max_entrances} / max_goals={max_goals}")
         self.cfg = cfg
         self.num_envs = num_envs
-        self.base_params = vehicle_param_vector(cfg.vehicle)
+        self.base_params = vehicle_param_vector(cfg.vehicle, cfg.limits.servo_rate)
         self.C = config_vector(cfg)
         self.R = randomization_vector(cfg.randomization, cfg.vehicle)
         self.RO = openings_vector(cfg.openings) if cfg.openings.enabled else np.zeros(0)
@@ -651,8 +646,9 @@ class Simulator:
                                  f"entrances[{k - 1}] inside the flight box {list(lo)} .. "
                                  f"{list(hi)} (turned walls must not cross there)")
 
-    def set_scenario(self, i: int, sc: Scenario, tau_scale=(1.0, 1.0)) -> None:
-        """Place env ``i`` at the start of ``sc``; ``tau_scale`` scales its attitude lags.
+    def set_scenario(self, i: int, sc: Scenario, scales=(1.0, 1.0, 1.0)) -> None:
+        """Place env ``i`` at the start of ``sc``; ``scales`` multiply its roll and pitch lags
+        and its servo rate (:data:`EPISODE_SCALES`).
 
         A start in collision or outside the flight box raises ``ValueError`` and leaves env ``i``
         as it was.
@@ -666,7 +662,7 @@ class Simulator:
         self.start[i, START["position"]] = st.position
         self.start[i, START["velocity"]] = st.velocity
         self.start[i, START["arms"]] = st.arms
-        _place(i, self.base_params, np.asarray(tau_scale, dtype=float), self.start[i], self.P,
+        _place(i, self.base_params, _scales(scales, 1)[0], self.start[i], self.P,
                self.S, self.cmd, self.last_action, self.ent_idx, self.goal_idx, self.n_contact,
                self.active, self.terminated, self.reward)
         _reset_eval(i, self.P, self.C, self.S, self.cmd, self.ents, self.n_ent, self.goals,
@@ -679,12 +675,12 @@ class Simulator:
                              f"(clearance {clearance:.3f} m) or outside the flight box")
         self._scenarios[i] = sc
 
-    def reset_random(self, idx: np.ndarray, uniforms: np.ndarray, tau_scale: np.ndarray) -> None:
+    def reset_random(self, idx: np.ndarray, uniforms: np.ndarray, scales: np.ndarray) -> None:
         """Place envs ``idx`` in random scenarios drawn from rows of ``uniforms`` (len(idx) x
-        ``self.draws``), with attitude-lag scales ``tau_scale`` (len(idx) x 2)."""
+        ``self.draws``), with parameter scales ``scales`` (len(idx) x 3, see set_scenario)."""
         idx = np.ascontiguousarray(idx, dtype=np.int64)
-        _reset_sampled(idx, uniforms, tau_scale, self.R, self.RO, self.LIM, self.base_params,
-                       self.C, self.P, self.S,
+        _reset_sampled(idx, uniforms, _scales(scales, len(idx)), self.R, self.RO, self.LIM,
+                       self.base_params, self.C, self.P, self.S,
                        self.start, self.cmd, self.last_action, self.ents, self.n_ent, self.goals,
                        self.n_goal, self.ent_idx, self.goal_idx, self.n_contact, self.active,
                        self.terminated, self.reward, self.obs, self.info)

@@ -36,6 +36,7 @@ from numba import njit
 from morph_gym.config import load_file
 from morph_gym.arms import max_reach
 from morph_gym.dynamics import vehicle_param_vector
+from morph_gym.kernel_cache import drop_stale_kernel_cache
 from morph_gym.layout import POLYGON_VERTICES
 from morph_gym.params import (MIN_WALL_THICKNESS, SHAPES, Limits, Openings, Randomization,
                               VehicleParams, finite_number)
@@ -345,9 +346,7 @@ def limit_vector(limits: Limits) -> tuple[float, float, float, float]:
 
 @lru_cache(maxsize=4096)
 def _search_cached(e: Entrance, vehicle: VehicleParams, limits: Limits) -> np.ndarray:
-    from morph_gym.core import _drop_stale_kernel_cache   # not at import: core imports this module
-
-    _drop_stale_kernel_cache()
+    drop_stale_kernel_cache()
     row = np.zeros(N_ECOLS)
     _pack_geometry(e, row)
     out = np.zeros(N_WITNESS)

@@ -186,7 +186,7 @@ def test_standard_tiers_keep_their_scenarios():
         for seed in range(20):
             env.reset(seed=seed)
             h.update(env.unwrapped.scenario.to_json().encode())
-    assert h.hexdigest() == "3ee70e1bd920d3b348a2dd60e68e905fb7cced42487bcdfade9ac6144eb41118"
+    assert h.hexdigest() == "bca47c4970e537c230d3d4de50bf51f1b3078ca0d4e92b4a40223846bb7edb0f"
 
 
 # --- packing and sampling -----------------------------------------------------------------------

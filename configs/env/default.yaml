@@ -41,6 +41,9 @@ sim:
   terminate_on_collision: true  # false: fly on through wall contacts (info["cost"] = 1 on each),
                                 # entrances and the goal still count, success needs no contact;
                                 # ground contact and leaving the flight box always end the episode
+  goal_sequencing: entrance     # entrance: goal k is the target once k entrances are passed;
+                                # goal: goal k stays the target until the vehicle is within
+                                # goal_tolerance of it (the paper's sequential goals)
 
 reward:
   progress: 10.0                # per metre of progress towards the active target
@@ -81,6 +84,7 @@ randomization:
 noise:
   observation_std: 0.0          # Gaussian noise (in observation units) added to every observation entry
   tau_spread: 0.0               # attitude time constants drawn in tau * [1 - s, 1 + s] at each reset
+  servo_rate_spread: 0.0        # servo slew rate drawn in servo_rate * [1 - s, 1 + s] at each reset
 
 openings:                       # irregular and tilted openings (MorphEntranceIrregular-v0; off here)
   enabled: false                # true: draw the shapes below instead of cylinders and rectangles

@@ -24,9 +24,12 @@ paper:               # settings of the paper formulation (unused here)
   normalise: true            # scale every [h]_+ factor to ~1 inside the wall (the raw products
                              #    are ~1e-5, too small for a penalty solver) [choice]
   penalty: 2000.0            # weight of the squared products in the penalty form
-  fold_distance: 0.0         # m: >0 folds u_r's arms ahead of a passable opening (remedy for the
-                             #    parking local minimum; 0 = the paper's u_r, always X)
-  fold_margin: 0.02
+  fold_distance: 0.0         # m: >0 folds u_r's arms within this distance of a passable opening
+                             #    (remedy for parking; 0 = the paper's u_r, always X)
+  fold_horizon: false        # true folds u_r's arms while the previous plan reaches the d_safe
+                             #    ball (+ fold_reach) of a passable opening (remedy for parking)
+  fold_reach: 0.01           # m
+  fold_margin: 0.02          # m: the folded u_r leaves this much room on each side
   multistart: false
 
 exact:
@@ -47,6 +50,18 @@ exact:
   multistart: false          # also try a folded, centred guess through a passable opening when
                              #    the plan stops in front of it (the parking local minimum)
   guess_speed: 1.0           # m/s along that guess
+  axis_approach: true        # within centre_radius of a passable opening still ahead, the
+                             #   reference's y and z are the opening's (not the goal's: their pull
+                             #   against the centre term makes a hover in front a local minimum)
+  # Under the env's declared observation noise (noise.observation_std = s; nothing changes at
+  # s = 0): the margins grow by noise_margin * s on every axis of the opening (at most noise_room
+  # of the room on that axis), and the expert acts on a filtered observation
+  # (morph_gym.nmpc.estimator: its own last command, the entrance's constants averaged, offsets
+  # and the vehicle state predicted by the model and corrected by these shares of the
+  # innovation; a jump over `jump` m is a new goal or entrance).
+  noise_margin: 2.0
+  noise_room: 0.3
+  filter: {gain_position: 0.2, gain_velocity: 0.5, gain_attitude: 0.5, gain_arms: 0.5, jump: 0.3}
   prefer_x_ratio: 1.1        # walls (envs that observe the wall): cross level along x when that
   prefer_level_ratio: 1.05   #   leaves this clearance ratio, else level in any searched direction
                              #   when that leaves this one, else the best configuration found
@@ -61,7 +76,7 @@ solver_options:              # one section per backend; each key is read by that
           warm_start_bound_push: 1.0e-6, warm_start_mult_bound_push: 1.0e-6}
   fatrop: {max_iter: 100, tol: 1.0e-4, mu_init: 1.0e-3}   # mu_init: 27 -> 19 iterations a step
   panoc: {tolerance: 1.0e-3, dual_tolerance: 1.0e-3, max_iter: 2000, alm_max_iter: 20,
-          initial_penalty: 1.0e+4, lbfgs_memory: 20,
+          initial_penalty: 1.0e+4, penalty_update_factor: 10.0, lbfgs_memory: 20,
           symbolic: sx}              # sx: unrolled (slow compile, fast run) | mx
   # rti: one QP per step (sqp_iter), up to cold_iter on a cold start, stopping once a step is
   # below step_tol or moves the first input (the one applied) by less than u0_tol of each input's
@@ -81,4 +96,8 @@ warm_start: true             # from the previous plan, shifted one step
 warm_start_duals: true       # also its multipliers (IPOPT: shifted per stage; PANOC: as they are)
 accept_feasible: true        # a non-converged multiple-shooting iterate that satisfies every
 feasibility_tol: 1.0e-6      #   constraint to this tolerance is used (safe, if not optimal)
+new_episode_on_command: true # an observed last command other than the one sent starts a new
+                             #   episode (plan and warm start dropped); false for a labeller whose
+                             #   states another policy flies (DART, DAgger): it keeps its warm
+                             #   start (a velocity jump still starts a new episode)
 codegen: true                # compile the problem's functions to C (cached on disk by content)

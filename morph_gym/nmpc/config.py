@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any, Literal, Mapping
 
 from morph_gym.config import deep_merge, load_layered, packaged_config, resolve_config_file
+from morph_gym.nmpc.estimator import ObservationFilter
 
 __all__ = ["NMPCConfig", "load_nmpc_config", "nmpc_config_path", "backend_options", "check_pair",
            "FORMULATIONS", "SOLVERS", "OPTION_TYPES", "UNSUPPORTED"]
@@ -31,7 +32,8 @@ OPTION_TYPES: dict[str, dict[str, type]] = {
               "warm_start_bound_push": float, "warm_start_mult_bound_push": float},
     "fatrop": {"max_iter": int, "tol": float, "mu_init": float},
     "panoc": {"tolerance": float, "dual_tolerance": float, "max_iter": int, "alm_max_iter": int,
-              "initial_penalty": float, "lbfgs_memory": int, "symbolic": str},
+              "initial_penalty": float, "penalty_update_factor": float, "lbfgs_memory": int,
+              "symbolic": str},
     "rti": {"sqp_iter": int, "cold_iter": int, "step_tol": float, "u0_tol": float,
             "iter_budget": int, "mode": str,
             "tol": float,
@@ -54,7 +56,7 @@ UNSUPPORTED: dict[tuple[str, str], str] = {
 _WHAT = "NMPC config"
 _KEYS = ("formulation", "solver", "horizon", "ts", "weights", "paper", "exact", "solver_options",
          "timeout", "warm_start", "warm_start_duals", "codegen", "accept_feasible",
-         "feasibility_tol")
+         "feasibility_tol", "new_episode_on_command")
 
 
 def nmpc_config_path(name: str = "exact") -> Path:
@@ -153,6 +155,7 @@ class NMPCConfig:
     codegen: bool
     accept_feasible: bool
     feasibility_tol: float
+    new_episode_on_command: bool
     source: str = field(default="", compare=False)
 
     @classmethod
@@ -179,6 +182,14 @@ class NMPCConfig:
         room = float(d["exact"]["margin_room"])
         if not 0.0 <= room < 1.0:
             raise ValueError(f"exact.margin_room: must be in [0, 1), got {room}")
+        noise_room = float(d["exact"]["noise_room"])
+        if not 0.0 <= noise_room < 1.0 - room:
+            raise ValueError(f"exact.noise_room: must be in [0, 1 - exact.margin_room), got "
+                             f"{noise_room}")
+        if not float(d["exact"]["noise_margin"]) >= 0.0:
+            raise ValueError(f"exact.noise_margin: must be >= 0, got "
+                             f"{d['exact']['noise_margin']}")
+        ObservationFilter(d["exact"]["filter"])         # raises naming exact.filter.<key>
         if not float(d["timeout"]) > 0:
             raise ValueError(f"timeout: must be positive, got {d['timeout']}")
         return cls(formulation=d["formulation"], solver=d["solver"], horizon=int(n), ts=ts,
@@ -188,6 +199,7 @@ class NMPCConfig:
                    warm_start_duals=bool(d["warm_start_duals"]),
                    accept_feasible=bool(d["accept_feasible"]),
                    feasibility_tol=float(d["feasibility_tol"]),
+                   new_episode_on_command=bool(d["new_episode_on_command"]),
                    codegen=bool(d["codegen"]), source=source)
 
     def to_dict(self) -> dict[str, Any]:
@@ -197,7 +209,8 @@ class NMPCConfig:
                 "solver_options": copy.deepcopy(self.solver_options), "timeout": self.timeout,
                 "warm_start": self.warm_start, "warm_start_duals": self.warm_start_duals,
                 "codegen": self.codegen, "accept_feasible": self.accept_feasible,
-                "feasibility_tol": self.feasibility_tol}
+                "feasibility_tol": self.feasibility_tol,
+                "new_episode_on_command": self.new_episode_on_command}
 
     def replace(self, **overrides: Any) -> "NMPCConfig":
         """A copy with (nested, strictly merged) overrides, e.g. ``cfg.replace(solver="ipopt")``;

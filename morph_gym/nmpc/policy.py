@@ -26,6 +26,7 @@ from morph_gym.core import action_to_command, command_to_action
 from morph_gym.entrances import CYLINDER, RECTANGLE, opening_passable, opening_room
 from morph_gym.layout import O_THICK, OBS, OBS_DIM, OBS_WALL, Layout
 from morph_gym.nmpc.config import NMPCConfig, load_nmpc_config
+from morph_gym.nmpc.estimator import ObservationFilter
 from morph_gym.nmpc.model import (NMPC_INPUT, NMPC_PARAMS, NMPC_STATE, NO_ENTRANCE, NPS, NX,
                                   PS_A, PS_ARM, PS_B, PS_CENTRE, PS_CYL, PS_HT, PS_QC, R_ARMS,
                                   R_PITCH, R_ROLL, U_ARMS, U_PITCH, U_ROLL, U_THRUST, X_CMD, X_POS,
@@ -108,10 +109,17 @@ def obs_to_problem(obs: np.ndarray, env_cfg: EnvConfig, cfg: NMPCConfig
         if passable and cfg.formulation == "exact":
             # spend part of the spare room on lateral margin (radius / half width; the arms
             # are what clips a rim): a wide hole is crossed with centimetres to spare, the
-            # narrowest with the geometric minimum. Not in z: a rectangle's height must leave
-            # the body room to pitch while it is in the wall.
-            extra = min(float(sec["margin_max"]), float(sec["margin_room"]) * opening_room(*shape))
-            ps[PS_A] -= extra
+            # narrowest with the geometric minimum. This share is not taken in z: a rectangle's
+            # height must leave the body room to pitch while it is in the wall.
+            room = opening_room(*shape)
+            extra = min(float(sec["margin_max"]), float(sec["margin_room"]) * room)
+            # under declared observation noise the plan must not ride the rim: a margin that
+            # grows with the noise, on every axis, capped by a share of the room on that axis
+            noise = float(sec["noise_margin"]) * env_cfg.noise.observation_std
+            share = float(sec["noise_room"])
+            ps[PS_A] -= extra + min(noise, share * room)
+            if not cylinder:
+                ps[PS_B] -= min(noise, share * (ps[PS_B] - max(shape[4], shape[5])))
         # the fold is kept until the centre is past the back face (paper); the exact expert keeps
         # it until the rear arm tips are `unfold_gap` behind it, so that it does not unfold along
         # the rim with millimetres to spare (what a learner imitating it cannot reproduce)
@@ -119,8 +127,16 @@ def obs_to_problem(obs: np.ndarray, env_cfg: EnvConfig, cfg: NMPCConfig
         if cfg.formulation == "exact":
             behind += v.front_extent + float(sec["unfold_gap"])
         ahead = ent[0]                   # along x, the flight direction
-        if passable and (dist <= float(sec["fold_distance"]) or ahead <= 0) and ahead > -behind:
+        fold = float(sec["fold_distance"])
+        if passable and fold > 0 and (dist <= fold or ahead <= 0) and ahead > -behind:
             ps[PS_ARM] = fold_angle(ps[PS_A], env_cfg, float(sec["fold_margin"]))
+        if passable and cfg.formulation == "exact" and sec["axis_approach"] and ahead > 0 \
+                and ps[PS_QC] > 0:
+            # near a passable opening still ahead, the goal's lateral and vertical pull would
+            # balance the centre term off the opening's axis: a hover in front of the wall is
+            # then a local minimum (the vehicle parks). The reference's y and z are the opening's
+            # until its centre is reached; the goal's x stays and draws the vehicle through.
+            ps[NMPC_PARAMS["goal"]][1:] = ent[1:]
         if cfg.formulation == "exact":
             if not passable and cfg.exact["hold_impassable"]:
                 # the vehicle cannot fit: aim at a hold point in front of the wall (in X)
@@ -174,6 +190,14 @@ class NMPCPolicy:
         self.walls = WallPlanner(self.env_cfg, self.cfg) if self.ocp.walls else None
         self.obs_layout = OBS_WALL if self.walls is not None else OBS
         self.multistart = bool(sec["multistart"]) and self.walls is None
+        # under declared observation noise the exact expert acts on a filtered observation
+        self.obs_std = self.env_cfg.noise.observation_std
+        # an observed last command further than this from the one sent: not the one sent (a
+        # new episode, or another policy acted); six declared noise stds wider than without noise
+        self.command_tol = 0.02 + 6.0 * self.obs_std
+        self.filter = (ObservationFilter(sec["filter"])
+                       if self.obs_std > 0.0 and self.cfg.formulation == "exact" else None)
+        self.fold_horizon = self.cfg.formulation == "paper" and bool(sec["fold_horizon"])
         self.reset()
         if new:
             self._warm_up()
@@ -223,7 +247,14 @@ class NMPCPolicy:
         """Start a new episode: forget the plan and the warm start (stats are kept)."""
         self._plan: SolveResult | None = None
         self._age = 0                 # steps since the plan was computed
+        # a failed solve's iterate that is still a trajectory of the model (PANOC's: single
+        # shooting) warm-starts the next solve, so that a solve cut short by the time limit is
+        # continued at the next step instead of restarted; the applied input still falls back
+        self._seed: SolveResult | None = None
+        self._seed_age = 0
         self._last_action: np.ndarray | None = None
+        if getattr(self, "filter", None) is not None:
+            self.filter.reset()
         if not hasattr(self, "_times"):
             self.reset_stats()
 
@@ -254,20 +285,23 @@ class NMPCPolicy:
     def _is_new_episode(self, obs: np.ndarray) -> bool:
         if self._plan is None or self._last_action is None:
             return False
-        if np.max(np.abs(obs[OBS["last_command"]] - self._last_action)) > 0.02:
+        # the thresholds widen by six declared noise stds (a false alarm drops the warm start)
+        if self.cfg.new_episode_on_command and \
+                np.max(np.abs(obs[OBS["last_command"]] - self._last_action)) > self.command_tol:
             return True
         v_pred = self._plan.X[min(self._age, self.N), NMPC_STATE["velocity"]]
-        return bool(np.max(np.abs(obs[OBS["velocity"]] - v_pred)) > 0.5)
+        return bool(np.max(np.abs(obs[OBS["velocity"]] - v_pred)) > 0.5 + 6.0 * self.obs_std)
 
     def _guess(self, x0: np.ndarray):
         """Shifted previous plan in the current frame, or a hover guess."""
         N = self.N
-        if self._plan is None or not self.cfg.warm_start:
+        seeded = self._seed is not None
+        P, a = (self._seed, self._seed_age) if seeded else (self._plan, self._age)
+        if P is None or not self.cfg.warm_start:
             U = np.tile(self.ocp.u_ref, (N, 1))
             U[:, NMPC_INPUT["arms"]] = x0[NMPC_STATE["arms"]]
             X = np.tile(x0, (N + 1, 1))
             return X, U, None
-        P, a = self._plan, self._age
         idx = np.minimum(np.arange(N) + a, N - 1)
         U = P.U[idx].copy()
         X = P.X[np.minimum(np.arange(N + 1) + a, N)].copy()
@@ -275,7 +309,7 @@ class NMPCPolicy:
         X[:, pos] -= P.X[a, pos]         # move into the frame of the current position
         X[0] = x0
         duals = None
-        if a == 1 and self.cfg.warm_start_duals:
+        if a == 1 and self.cfg.warm_start_duals and not seeded:
             if self.backend.name == "panoc" and isinstance(P.duals, np.ndarray):
                 duals = P.duals
             elif self.backend.name == "ipopt" and isinstance(P.duals, tuple):
@@ -346,6 +380,15 @@ class NMPCPolicy:
         X = self._plan.X
         return bool(X[-1, X_POS] - X[self._age, X_POS] < front)
 
+    def _horizon_reaches_ball(self, X: np.ndarray, ps: np.ndarray) -> bool:
+        """Whether the warm start ``X`` (the previous plan, shifted, in the current frame) comes
+        within ``paper.d_safe`` (plus ``paper.fold_reach``) of a passable entrance's centre: the
+        paper formulation's fold trigger (``paper.fold_horizon``, docs/model.md, section 9.6)."""
+        if ps[PS_A] > 100.0 or not self._passable(ps):
+            return False
+        d = np.linalg.norm(X[1:, NMPC_STATE["position"]] - ps[NMPC_PARAMS["centre"]], axis=1)
+        return bool(d.min() <= float(self.cfg.paper["d_safe"]) + float(self.cfg.paper["fold_reach"]))
+
     def _passable(self, ps: np.ndarray) -> bool:
         v = self.env_cfg.vehicle
         kind = CYLINDER if ps[PS_CYL] > 0.5 else RECTANGLE
@@ -400,9 +443,16 @@ class NMPCPolicy:
         elif self._is_new_episode(obs):
             self.reset()
         self._age += 1
+        if self.filter is not None:
+            # the filter reads the standard entries; a wall observation keeps its wall part
+            std = self.filter.update(obs[:OBS_DIM], command_tol=self.command_tol)
+            obs = np.concatenate([std, obs[OBS_DIM:]]) if self.walls is not None else std
+        self._seed_age += 1
         x0, ps = self.problem(obs)
         try:
             guesses = [self._guess(x0)]
+            if self.fold_horizon and self._horizon_reaches_ball(guesses[0][0], ps):
+                ps[PS_ARM] = fold_angle(ps[PS_A], self.env_cfg, float(self.cfg.paper["fold_margin"]))
             if self.multistart and self._parked(ps):
                 guesses.append(self._through_guess(x0, ps))
             res, ok, status, seconds, iters = None, False, "no solve", 0.0, 0
@@ -426,8 +476,12 @@ class NMPCPolicy:
             self._iters.append(iters)
         if ok:
             self._plan, self._age = res, 0
+            self._seed = None
             u = res.U[0]
         else:
+            if self.backend.iterate_is_trajectory and res is not None \
+                    and np.all(np.isfinite(res.U)) and np.all(np.isfinite(res.X)):
+                self._seed, self._seed_age = res, 0
             self.fallbacks += 1
             self.failures[status] = self.failures.get(status, 0) + 1
             if self._plan is not None and self._age < self.N:
@@ -444,4 +498,9 @@ class NMPCPolicy:
         action = np.clip(command_to_action(np.clip(u, self.ocp.u_lb, self.ocp.u_ub),
                                            self.env_cfg), -1.0, 1.0).astype(np.float32)
         self._last_action = action.astype(float)
+        if self.filter is not None:
+            x1 = np.asarray(self.ocp.F(x0, action_to_command(action, self.env_cfg))).ravel()
+            self.filter.predict(self._last_action, x1[NMPC_STATE["position"]],
+                                x1[NMPC_STATE["velocity"]], x1[NMPC_STATE["attitude"]],
+                                x1[NMPC_STATE["arms"]])
         return action, None
