@@ -25,7 +25,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["wall_frame", "point_in_polygon", "points_in_polygon", "polygon_margin", "segment_distance_2d",
+__all__ = ["wall_frame", "point_in_polygon", "polygon_margin", "segment_distance_2d",
            "segment_distance_3d", "segments_intersect", "segment_crossings", "polygon_problem",
            "signed_area",
            "convex_cover", "MAX_PIECES", "MAX_HALFPLANES", "is_convex", "is_rectilinear"]
@@ -63,13 +63,6 @@ def point_in_polygon(y, z, vy, vz, n):
                 inside = not inside
         j = i
     return inside
-
-
-@njit(cache=True)
-def points_in_polygon(ys, zs, vy, vz, n, out):
-    """:func:`point_in_polygon` of many points (flat arrays) into the boolean array ``out``."""
-    for k in range(ys.shape[0]):
-        out[k] = point_in_polygon(ys[k], zs[k], vy, vz, n)
 
 
 @njit(cache=True)

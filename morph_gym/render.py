@@ -26,7 +26,6 @@ import numpy as np
 from morph_gym.arms import N_BOX_EDGES, N_POINTS, SEGMENTS, vehicle_points
 from morph_gym.dynamics import vehicle_param_vector
 from morph_gym.entrances import Entrance, Scenario
-from morph_gym.polygon import points_in_polygon
 from morph_gym.params import EnvConfig
 
 __all__ = ["Renderer", "save_animation", "plot_scenario", "record_episode", "COLORS", "in_opening",
@@ -79,10 +78,16 @@ def in_opening(e: Entrance, eta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
         return eta * eta + zeta * zeta <= e.radius ** 2
     if e.type == "rectangle":
         return (np.abs(eta) <= 0.5 * e.width) & (np.abs(zeta) <= 0.5 * e.height)
+    # crossing number, one edge at a time over every point
     v = np.asarray(e.vertices, dtype=float)
-    out = np.empty(eta.size, dtype=np.bool_)
-    points_in_polygon(eta.ravel(), zeta.ravel(), v[:, 0].copy(), v[:, 1].copy(), len(v), out)
-    return out.reshape(eta.shape)
+    inside = np.zeros(np.broadcast(eta, zeta).shape, dtype=bool)
+    for (ay, az), (by, bz) in zip(v, np.roll(v, -1, axis=0)):
+        if az == bz:
+            continue
+        crosses = (az > zeta) != (bz > zeta)
+        yc = ay + (zeta - az) * (by - ay) / (bz - az)
+        inside ^= crosses & (eta < yc)
+    return inside
 
 
 def wall_solid(e: Entrance, x, y, z) -> np.ndarray:

@@ -26,13 +26,16 @@ docs/nmpc.md).
 from __future__ import annotations
 
 import os
+import sys
 
 for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
-    os.environ.setdefault(_v, "1")
+    # numba rereads NUMBA_NUM_THREADS at every compile and refuses a value other than its running
+    # pool's: once it is imported (this module imported inside a process), leave it alone
+    if _v != "NUMBA_NUM_THREADS" or "numba" not in sys.modules:
+        os.environ.setdefault(_v, "1")
 
 import argparse  # noqa: E402
 import json  # noqa: E402
-import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
