@@ -393,6 +393,12 @@ def _reused_results(items: list[str], seed: int, episodes: int, ap: argparse.Arg
     return reused
 
 
+def _suite_tiers() -> list[str]:
+    """The suite's default tiers: those of the standard observation (a wall tier, e.g.
+    ``irregular``, runs with ``--tiers irregular`` and controllers of its own observation)."""
+    return [t for t in morph_gym.TIERS if t not in morph_gym.WALL_TIERS]
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="morph-gym benchmark", description=__doc__.split("\n")[0])
     ap.add_argument("--episodes", type=int, default=500)
@@ -403,7 +409,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--suite", action="store_true",
                     help="every controller on every task tier: suite.md, suite.json, suite.png")
     ap.add_argument("--tiers", nargs="+", choices=list(morph_gym.TIERS), default=None,
-                    help="with --suite: the tiers (default: all)")
+                    help="with --suite: the tiers (default: all of the standard observation, "
+                         "not the wall tiers)")
     ap.add_argument("--model", action="append", default=[], metavar="NAME=PATH",
                     help="override a checkpoint path, e.g. ppo=runs/ppo/seed_0")
     ap.add_argument("--results", action="append", default=[], metavar="NAME=FILE.json",
@@ -425,7 +432,7 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--env-id: --suite runs every tier (choose them with --tiers)")
     env_kwargs = {"overrides": args.overrides, "max_episode_steps": args.max_episode_steps}
     try:                                                  # bad input fails before any work
-        for env_id in ([morph_gym.TIERS[t] for t in args.tiers or morph_gym.TIERS]
+        for env_id in ([morph_gym.TIERS[t] for t in args.tiers or _suite_tiers()]
                        if args.suite else [args.env_id]):
             make_env(env_id, **env_kwargs).close()
     except ValueError as e:
@@ -443,7 +450,7 @@ def main(argv: list[str] | None = None) -> int:
     reused = _reused_results(args.results, args.seed, args.episodes, ap, args.suite)
     command = "morph-gym benchmark " + " ".join(argv if argv is not None else [])
     if args.suite:
-        tiers = {t: morph_gym.TIERS[t] for t in (args.tiers or morph_gym.TIERS)}
+        tiers = {t: morph_gym.TIERS[t] for t in (args.tiers or _suite_tiers())}
         chosen = {c: models[c] for c in args.controllers}
         results, eps, skipped = run_suite(chosen, tiers, args.episodes, args.seed, env_kwargs,
                                           reused)

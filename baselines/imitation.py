@@ -62,13 +62,15 @@ from tqdm.auto import tqdm
 
 import morph_gym  # (also registers the ids)
 from morph_gym.config import deep_merge
-from morph_gym.layout import ACTION_DIM, OBS, OBS_DIM, mirror_action, mirror_obs
+from morph_gym.layout import (ACTION_DIM, OBS, OBS_WALL, Layout, mirror_action, mirror_obs,
+                              obs_layout)
 from morph_gym.rollout import rollout
 from morph_gym_baselines.dataset import (TRAINING_SEED_LIMIT, EpisodeRecorder, create_dataset,
                                          dataset_exists, make_expert, open_dataset, outcomes,
                                          record_episodes, summary, transitions)
 
-__all__ = ["Normalizer", "MLP", "mirror", "field_mask", "ImitationPolicy", "fit_bc",
+__all__ = ["Normalizer", "MLP", "mirror", "field_mask", "wall_features", "ImitationPolicy",
+           "fit_bc",
            "beta_schedule", "dagger_rollout", "train", "load", "ensemble", "DEFAULTS",
            "TRAINING_SEED_LIMIT"]
 
@@ -84,7 +86,8 @@ DEFAULTS: dict[str, Any] = {
     # MINARI_DATASETS_PATH; None: that variable, else Minari's ~/.minari/datasets); no id: record
     # `episodes` expert episodes from `seed` (kept in memory, or written as the dataset `save`)
     "dataset": {"id": None, "root": None, "episodes": 100, "seed": 0, "save": None},
-    "network": {"hidden": [256, 256], "activation": "tanh", "drop_fields": []},
+    "network": {"hidden": [256, 256], "activation": "tanh", "drop_fields": [],
+                "wall_features": False},
     "training": {"lr": 1e-3, "weight_decay": 0.0, "batch_size": 256, "epochs": 200,
                  "val_fraction": 0.1, "patience": 20, "threads": 1, "mirror": False},
     "eval": {"episodes": 50, "seed": 9000},
@@ -128,6 +131,9 @@ def resolve_config(config: dict[str, Any] | None) -> dict[str, Any]:
                 or any(t not in morph_gym.TIERS for t in tiers)):
             raise ValueError(f"tiers: expected distinct names of {sorted(morph_gym.TIERS)}, got "
                              f"{tiers!r}")
+        if len({t in morph_gym.WALL_TIERS for t in tiers}) > 1:
+            raise ValueError(f"tiers: {tiers!r} mix observations of different sizes (the wall "
+                             f"tiers {list(morph_gym.WALL_TIERS)} observe 67 entries, the others 27)")
         cfg["tiers"] = list(tiers)
     field_mask(cfg["network"]["drop_fields"])
     if cfg["network"]["activation"] not in _ACTIVATIONS:
@@ -137,16 +143,33 @@ def resolve_config(config: dict[str, Any] | None) -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------------------------------------
-def field_mask(drop_fields: list[str] | tuple[str, ...]) -> np.ndarray:
-    """A (27,) float32 mask: 0 on the named fields of :data:`morph_gym.layout.OBS`, 1 elsewhere."""
-    bad = sorted(set(drop_fields) - set(OBS.names))
+def field_mask(drop_fields: list[str] | tuple[str, ...], layout: Layout = OBS) -> np.ndarray:
+    """A float32 mask over ``layout`` (:data:`morph_gym.layout.OBS`, or ``OBS_WALL`` on envs that
+    observe the wall): 0 on the named fields, 1 elsewhere."""
+    bad = sorted(set(drop_fields) - set(layout.names))
     if bad:
         raise ValueError(f"network.drop_fields: unknown fields {bad} (expected some of "
-                         f"{OBS.names})")
-    mask = np.ones(OBS_DIM, np.float32)
+                         f"{layout.names})")
+    mask = np.ones(layout.dim, np.float32)
     for name in drop_fields:
-        mask[OBS[name]] = 0.0
+        mask[layout[name]] = 0.0
     return mask
+
+
+WALL_FEATURES = 9          # the vehicle's position, the goal offset and the velocity, wall frame
+
+
+def wall_features(obs: np.ndarray) -> np.ndarray:
+    """Observations ``(n, 67)`` (:data:`morph_gym.layout.OBS_WALL`) with the vehicle's position
+    relative to the next wall's centre, the goal offset and the velocity appended in the wall's
+    frame (normal n, axes u, v = n x u; zero when no wall is left): ``(n, 76)``."""
+    o = np.asarray(obs, dtype=np.float32)
+    n, u = o[:, OBS_WALL["wall_normal"]], o[:, OBS_WALL["wall_axis"]]
+    v = np.cross(n, u)
+    frame = np.stack([n, u, v], axis=1)                   # (k, 3, 3): rows n, u, v
+    parts = [-o[:, OBS["entrance_offset"]], o[:, OBS["goal_offset"]], o[:, OBS["velocity"]]]
+    local = [np.einsum("kij,kj->ki", frame, q) for q in parts]
+    return np.concatenate([o] + local, axis=1).astype(np.float32)
 
 
 def mirror(obs: np.ndarray, act: np.ndarray | None = None):
@@ -217,7 +240,8 @@ class MLP(nn.Module):
 class ImitationPolicy:
     """A trained BC/DAgger policy: ``predict(obs) -> (action, None)`` with SB3's signature.
 
-    Accepts one observation ``(27,)`` or a batch ``(n, 27)``; returns float32 actions in
+    Accepts one observation ``(d,)`` or a batch ``(n, d)`` (``d`` = 27, or 67 on an env that
+    observes the wall: the normalisation's size); returns float32 actions in
     ``[-1, 1]`` of shape ``(7,)`` or ``(n, 7)``. Stateless (``reset()`` does nothing).
     ``members``: further networks of the same shape and normalisation; the policy then acts with
     the mean of their actions (a snapshot ensemble, e.g. of the last DAgger iterations).
@@ -227,13 +251,17 @@ class ImitationPolicy:
 
     def __init__(self, model: MLP, obs_norm: Normalizer, act_norm: Normalizer,
                  drop_fields: list[str] | tuple[str, ...] = (), members: list[MLP] | None = None,
-                 compiled: bool = True):
+                 compiled: bool = True, wall_frame: bool = False):
         self.model = model
         self.compiled = compiled
         self.members = list(members or [])
         self.obs_norm, self.act_norm = obs_norm, act_norm
         self.drop_fields = list(drop_fields)
-        self.mask = field_mask(self.drop_fields)
+        self.wall_frame = bool(wall_frame)          # wall_features() before the network
+        self.obs_dim = int(self.obs_norm.mean.size) - (WALL_FEATURES if self.wall_frame else 0)
+        self.mask = field_mask(self.drop_fields, obs_layout(self.obs_dim))
+        if self.wall_frame:
+            self.mask = np.concatenate([self.mask, np.ones(WALL_FEATURES, np.float32)])
         self.refresh()
 
     @property
@@ -279,22 +307,31 @@ class ImitationPolicy:
     def reset(self) -> None:
         """Stateless; present for the policy protocol."""
 
+    def expand(self, obs: np.ndarray) -> np.ndarray:
+        """The observation(s) ``(n, d)`` as the normalisation sees them (with
+        :func:`wall_features` when ``wall_frame``)."""
+        return wall_features(obs) if self.wall_frame else np.asarray(obs, dtype=np.float32)
+
     def features(self, obs: np.ndarray) -> np.ndarray:
         """The network input: standardised, clipped observation with dropped fields zeroed."""
-        return self.obs_norm.normalize(obs) * self.mask
+        return self.obs_norm.normalize(self.expand(obs)) * self.mask
 
     def predict(self, obs: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[np.ndarray, None]:
-        """The action(s) for ``obs`` (27,) or (n, 27); SB3 signature."""
+        """The action(s) for ``obs`` (d,) or (n, d); SB3 signature."""
         o = np.asarray(obs, dtype=np.float32)
         single = o.ndim == 1
-        if o.shape[-1] != OBS_DIM or o.ndim not in (1, 2):
-            raise ValueError(f"obs: expected shape ({OBS_DIM},) or (n, {OBS_DIM}), got {o.shape}")
+        d = self.obs_dim
+        if o.shape[-1] != d or o.ndim not in (1, 2):
+            raise ValueError(f"obs: expected shape ({d},) or (n, {d}), got {o.shape}")
+        if self.wall_frame:
+            o = self.expand(o.reshape(-1, d))
+            o = o[0] if single else o
         if single and self.compiled and self._compiled_forward():
             return self._fast(o), None
         if not np.isfinite(o).all():
             raise ValueError("obs: non-finite values")
-        h = o.reshape(-1, OBS_DIM) * self._scale - self._shift
+        h = o.reshape(-1, o.shape[-1]) * self._scale - self._shift
         if self._clip is not None:
             np.clip(h, -self._clip, self._clip, out=h)
         last = len(self._w) - 1
@@ -489,17 +526,19 @@ def dagger_rollout(env: gym.Env, learner: ImitationPolicy, expert: Any, seed: in
 
 
 # ---------------------------------------------------------------------------------------------
-def _mlp(state_dict: dict[str, Any], hidden: list[int], activation: str) -> MLP:
+def _mlp(state_dict: dict[str, Any], hidden: list[int], activation: str, n_in: int) -> MLP:
     """An MLP of the policy's shape holding ``state_dict`` (eval mode)."""
-    net = MLP(OBS_DIM, ACTION_DIM, [int(h) for h in hidden], activation)
+    net = MLP(n_in, ACTION_DIM, [int(h) for h in hidden], activation)
     net.load_state_dict(state_dict)
     return net.eval()
 
 
 def _new_policy(obs: np.ndarray, act: np.ndarray, network: dict[str, Any]) -> ImitationPolicy:
-    model = MLP(OBS_DIM, ACTION_DIM, list(network["hidden"]), network["activation"])
-    return ImitationPolicy(model, Normalizer.fit(obs, clip=OBS_CLIP), Normalizer.fit(act),
-                           network.get("drop_fields", []))
+    wall = bool(network.get("wall_features", False))
+    x = wall_features(obs) if wall else obs
+    model = MLP(x.shape[1], ACTION_DIM, list(network["hidden"]), network["activation"])
+    return ImitationPolicy(model, Normalizer.fit(x, clip=OBS_CLIP), Normalizer.fit(act),
+                           network.get("drop_fields", []), wall_frame=wall)
 
 
 def _expert_dataset(cfg: dict[str, Any], env: gym.Env, expert: Callable[[], Any], progress: bool
@@ -606,7 +645,7 @@ def _save(kind: str, policy: ImitationPolicy, cfg: dict[str, Any], seed: int, ou
                 "act_std": torch.from_numpy(policy.act_norm.std),
                 "hidden": [int(h) for h in cfg["network"]["hidden"]],
                 "activation": cfg["network"]["activation"],
-                "drop_fields": list(policy.drop_fields)}, path)
+                "drop_fields": list(policy.drop_fields), "wall_frame": policy.wall_frame}, path)
     (out_dir / f"{kind}.json").write_text(json.dumps(
         {"kind": kind, "seed": seed, "config": cfg, "result": result,
          "torch": torch.__version__}, indent=2, default=float))
@@ -751,7 +790,8 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
                    "completed_iterations": it, "seconds": time.perf_counter() - t_start})
         _plot_dagger(rows, data["success_rate"], out_dir / "dagger_success_vs_queries.png")
         if len(snapshots) > 1:            # the policy averages the last `ensemble_last` iterates
-            policy.members = [_mlp(sd, cfg["network"]["hidden"], cfg["network"]["activation"])
+            policy.members = [_mlp(sd, cfg["network"]["hidden"], cfg["network"]["activation"],
+                                   policy.obs_norm.mean.size)
                               for sd in snapshots[:-1]]
             policy.refresh()
             result["ensemble_validation"] = _rates(_evaluate(policy, envs, cfg["eval"]))
@@ -800,16 +840,18 @@ def load(kind: Kind, path: str | Path, env: gym.Env | None = None) -> ImitationP
     if missing:
         raise ValueError(f"--model: {path} is not a BC/DAgger checkpoint (missing {missing})")
     # BC and DAgger checkpoints hold the same network, so either loads as either kind.
+    n_in = int(ck["obs_mean"].numel()) if isinstance(ck["obs_mean"], torch.Tensor) else -1
     try:
-        nets = [_mlp(sd, ck["hidden"], ck["activation"])
+        nets = [_mlp(sd, ck["hidden"], ck["activation"], n_in)
                 for sd in [ck["state_dict"]] + list(ck.get("members", []))]
-    except (RuntimeError, KeyError, TypeError, ValueError) as e:
-        raise ValueError(f"--model: {path}: weights do not fit a {OBS_DIM}->{ACTION_DIM} MLP of "
+    except (RuntimeError, KeyError, TypeError, ValueError, AttributeError) as e:
+        raise ValueError(f"--model: {path}: weights do not fit a {n_in}->{ACTION_DIM} MLP of "
                          f"hidden sizes {ck['hidden']} ({str(e)[:200]})") from None
     policy = ImitationPolicy(nets[0], Normalizer(ck["obs_mean"].numpy(), ck["obs_std"].numpy(),
                                                  clip=OBS_CLIP),
                              Normalizer(ck["act_mean"].numpy(), ck["act_std"].numpy()),
-                             ck.get("drop_fields", []), members=nets[1:])
+                             ck.get("drop_fields", []), members=nets[1:],
+                             wall_frame=bool(ck.get("wall_frame", False)))
     policy._compiled_forward()       # build it now, not inside the first timed predict()
     return policy
 

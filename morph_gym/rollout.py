@@ -130,9 +130,10 @@ class EpisodeResult:
         return cls(**{k: v for k, v in d.items() if k != "compute_hist"})
 
 
-def _tightest_ratio(scenario: Any, vehicle: Any) -> float:
+def _tightest_ratio(scenario: Any, vehicle: Any, limits: Any) -> float:
     """The clearance ratio of a scenario's tightest opening (inf without one)."""
-    return float(min((e.clearance_ratio(vehicle) for e in scenario.entrances), default=math.inf))
+    return float(min((e.clearance_ratio(vehicle, limits) for e in scenario.entrances),
+                     default=math.inf))
 
 
 def rollout(env: gym.Env, policy: Policy, seed: int | None, *,
@@ -149,8 +150,8 @@ def rollout(env: gym.Env, policy: Policy, seed: int | None, *,
     if on_reset is not None:
         on_reset(obs, info)
     base = env.unwrapped
-    passable = base.scenario.passable(base.cfg.vehicle)
-    ratio = _tightest_ratio(base.scenario, base.cfg.vehicle)
+    passable = base.scenario.passable(base.cfg.vehicle, base.cfg.limits)
+    ratio = _tightest_ratio(base.scenario, base.cfg.vehicle, base.cfg.limits)
     dt = base.cfg.sim.dt
     clear = float(info["clearance"])
     failed = bool(info["failed"])
@@ -202,8 +203,9 @@ def rollout_batch(venv: Any, policy: Policy, seeds: list[int]) -> list[EpisodeRe
     obs, info = venv.reset(seed=list(seeds))
     if hasattr(policy, "reset"):
         policy.reset()
-    passable = [venv.sim.scenario(i).passable(venv.cfg.vehicle) for i in range(n)]
-    ratios = [_tightest_ratio(venv.sim.scenario(i), venv.cfg.vehicle) for i in range(n)]
+    passable = [venv.sim.scenario(i).passable(venv.cfg.vehicle, venv.cfg.limits) for i in range(n)]
+    ratios = [_tightest_ratio(venv.sim.scenario(i), venv.cfg.vehicle, venv.cfg.limits)
+              for i in range(n)]
     dt = venv.cfg.sim.dt
     clear = np.asarray(info["clearance"], dtype=np.float64).copy()
     failed = np.asarray(info["failed"], dtype=np.bool_).copy()

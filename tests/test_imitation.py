@@ -282,7 +282,7 @@ def test_broken_checkpoints_are_refused(tmp_path, env, expert):
 def test_all_tier_dagger_pipeline_smoke(tmp_path):
     """DAgger with the NMPC expert on every tier: the rollouts cycle through the tiers, each
     labelled by its own tier's expert, and the validation reports every tier."""
-    tiers = sorted(morph_gym.TIERS)
+    tiers = sorted(set(morph_gym.TIERS) - set(morph_gym.WALL_TIERS))
     cfg = tiny_config(expert="nmpc", tiers=tiers, dataset={"episodes": 1, "seed": 0},
                       eval={"episodes": 1, "seed": 9000},
                       dagger={"iterations": 1, "episodes_per_iteration": len(tiers)})
@@ -297,3 +297,5 @@ def test_all_tier_dagger_pipeline_smoke(tmp_path):
     assert il.load("dagger", ckpt, env).predict(env.reset(seed=1)[0])[0].shape == (7,)
     with pytest.raises(ValueError, match="tiers"):
         il.resolve_config(tiny_config(tiers=["standard", "wide"]))
+    with pytest.raises(ValueError, match="mix observations"):
+        il.resolve_config(tiny_config(tiers=["standard", "irregular"]))

@@ -51,7 +51,9 @@ PAPER_CONFIG = {
               "hold_impassable": True, "hold_gap": 0.1, "multistart": False, "guess_speed": 1.0,
               "axis_approach": True, "noise_margin": 2.0, "noise_room": 0.3,
               "filter": {"gain_position": 0.2, "gain_velocity": 0.5, "gain_attitude": 0.5,
-                         "gain_arms": 0.5, "jump": 0.3}},
+                         "gain_arms": 0.5, "jump": 0.3},
+              "prefer_x_ratio": 1.1, "prefer_level_ratio": 1.05, "wall_corners": 4,
+              "approach_gap": 0.3, "align_tol": 0.12, "wall_iter_budget": 8},
     "solver_options": {
         "ipopt": {"max_iter": 100, "tol": 1e-4, "acceptable_tol": 1e-2, "acceptable_iter": 3,
                   "mu_init": 1e-2, "mu_strategy": "adaptive", "linear_solver": "mumps",

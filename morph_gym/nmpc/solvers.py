@@ -26,7 +26,7 @@ import numpy as np
 from morph_gym.cache import (alpaqa_cache_env, compile_lock, content_key, cpu_model,
                              shared_library)
 from morph_gym.nmpc.config import NMPCConfig, backend_options, check_pair
-from morph_gym.nmpc.model import NMPC_RATE, NPS, NU, NX, OCP
+from morph_gym.nmpc.model import NMPC_RATE, NU, NX, OCP
 
 __all__ = ["SolveResult", "Backend", "MultipleShooting", "PanocBackend", "RTIBackend",
            "make_backend"]
@@ -82,7 +82,7 @@ def _ms_nlp(ocp: OCP):
     N = ocp.N
     X = [ca.SX.sym(f"x{k}", NX) for k in range(N + 1)]
     U = [ca.SX.sym(f"u{k}", NU) for k in range(N)]
-    ps = ca.SX.sym("ps", NPS)
+    ps = ca.SX.sym("ps", ocp.nps)
     w, g, lbg, ubg, eq = [], [], [], [], []
     J = 0
     nG = ocp.G.size1_out(0) if ocp.G is not None else 0
@@ -270,7 +270,7 @@ class PanocBackend(Backend):
                              f"got {o['symbolic']!r}")
         sym = ca.SX if o["symbolic"] == "sx" else ca.MX
         U = sym.sym("U", NU, N)
-        p = sym.sym("p", NX + NPS)
+        p = sym.sym("p", NX + ocp.nps)
         x0, ps = p[:NX], p[NX:]
         if sym is ca.SX:     # unrolled: slower to compile (once, cached), faster to run
             xs = [x0]
@@ -293,7 +293,7 @@ class PanocBackend(Backend):
         npen = g_pen.shape[0]
         u_lb = np.tile(ocp.u_lb, N)
         u_ub = np.tile(ocp.u_ub, N)
-        p0 = np.zeros(NX + NPS)
+        p0 = np.zeros(NX + ocp.nps)
         prob = (alpaqa.minimize(J, ca.vec(U))
                 .subject_to_box((u_lb, u_ub))
                 .subject_to_penalty(g_pen, (np.full(npen, -np.inf), np.zeros(npen)))
@@ -378,6 +378,8 @@ class RTIBackend(Backend):
         self.sqp_iter, self.cold_iter = o["sqp_iter"], o["cold_iter"]
         self.step_tol, self.screen = o["step_tol"], o["screen"]
         self.u0_tol, self.iter_budget = o["u0_tol"], o["iter_budget"]
+        if ocp.walls:       # walls: about twice the rows near a wall, so fewer iterations a step
+            self.iter_budget = int(cfg.exact["wall_iter_budget"])
         # the first input's step is measured in shares of each input's half range (action units)
         self._u_half = 0.5 * (np.asarray(ocp.u_ub, float) - np.asarray(ocp.u_lb, float))
         self.timeout = cfg.timeout
@@ -439,7 +441,7 @@ class RTIBackend(Backend):
         N = ocp.N
         nr = len(ocp.rate_bound)
         x, u, xn = ca.SX.sym("x", NX), ca.SX.sym("u", NU), ca.SX.sym("xn", NX)
-        ps = ca.SX.sym("ps", NPS)
+        ps = ca.SX.sym("ps", ocp.nps)
 
         def quadratic(cost, z):
             """Hessian and gradient of ``cost`` plus the Gauss-Newton penalty terms."""
@@ -464,7 +466,7 @@ class RTIBackend(Backend):
         term = ca.Function("term", [x, ps], [ca.densify(e) for e in (
             Ht, gt, ca.jacobian(gct, x), gct)])
         # MX + map: the generated C loops over one stage function (compiles in seconds)
-        Xs, Us, P = ca.MX.sym("X", NX, N + 1), ca.MX.sym("U", NU, N), ca.MX.sym("ps", NPS)
+        Xs, Us, P = ca.MX.sym("X", NX, N + 1), ca.MX.sym("U", NU, N), ca.MX.sym("ps", ocp.nps)
         outs = stage.map(N)(Xs[:, :N], Us, Xs[:, 1:], ca.repmat(P, 1, N))
         return ca.Function("rti_qp_data", [Xs, Us, P], list(outs) + list(term(Xs[:, N], P)))
 
