@@ -65,6 +65,7 @@ from morph_gym.config import deep_merge
 from morph_gym.layout import (ACTION_DIM, OBS, OBS_WALL, Layout, mirror_action, mirror_obs,
                               obs_layout)
 from morph_gym.rollout import rollout
+from morph_gym_baselines.features import PLAN, WALL_FEATURES, PlanFeatures, wall_features
 from morph_gym_baselines.dataset import (TRAINING_SEED_LIMIT, EpisodeRecorder, create_dataset,
                                          dataset_exists, make_expert, open_dataset, outcomes,
                                          record_episodes, summary, transitions)
@@ -87,7 +88,7 @@ DEFAULTS: dict[str, Any] = {
     # `episodes` expert episodes from `seed` (kept in memory, or written as the dataset `save`)
     "dataset": {"id": None, "root": None, "episodes": 100, "seed": 0, "save": None},
     "network": {"hidden": [256, 256], "activation": "tanh", "drop_fields": [],
-                "wall_features": False},
+                "wall_features": False, "plan_features": False},
     "training": {"lr": 1e-3, "weight_decay": 0.0, "batch_size": 256, "epochs": 200,
                  "val_fraction": 0.1, "patience": 20, "threads": 1, "mirror": False},
     "eval": {"episodes": 50, "seed": 9000},
@@ -154,22 +155,6 @@ def field_mask(drop_fields: list[str] | tuple[str, ...], layout: Layout = OBS) -
     for name in drop_fields:
         mask[layout[name]] = 0.0
     return mask
-
-
-WALL_FEATURES = 9          # the vehicle's position, the goal offset and the velocity, wall frame
-
-
-def wall_features(obs: np.ndarray) -> np.ndarray:
-    """Observations ``(n, 67)`` (:data:`morph_gym.layout.OBS_WALL`) with the vehicle's position
-    relative to the next wall's centre, the goal offset and the velocity appended in the wall's
-    frame (normal n, axes u, v = n x u; zero when no wall is left): ``(n, 76)``."""
-    o = np.asarray(obs, dtype=np.float32)
-    n, u = o[:, OBS_WALL["wall_normal"]], o[:, OBS_WALL["wall_axis"]]
-    v = np.cross(n, u)
-    frame = np.stack([n, u, v], axis=1)                   # (k, 3, 3): rows n, u, v
-    parts = [-o[:, OBS["entrance_offset"]], o[:, OBS["goal_offset"]], o[:, OBS["velocity"]]]
-    local = [np.einsum("kij,kj->ki", frame, q) for q in parts]
-    return np.concatenate([o] + local, axis=1).astype(np.float32)
 
 
 def mirror(obs: np.ndarray, act: np.ndarray | None = None):
@@ -251,17 +236,19 @@ class ImitationPolicy:
 
     def __init__(self, model: MLP, obs_norm: Normalizer, act_norm: Normalizer,
                  drop_fields: list[str] | tuple[str, ...] = (), members: list[MLP] | None = None,
-                 compiled: bool = True, wall_frame: bool = False):
+                 compiled: bool = True, wall_frame: bool = False,
+                 plan: PlanFeatures | None = None):
         self.model = model
         self.compiled = compiled
         self.members = list(members or [])
         self.obs_norm, self.act_norm = obs_norm, act_norm
         self.drop_fields = list(drop_fields)
         self.wall_frame = bool(wall_frame)          # wall_features() before the network
-        self.obs_dim = int(self.obs_norm.mean.size) - (WALL_FEATURES if self.wall_frame else 0)
-        self.mask = field_mask(self.drop_fields, obs_layout(self.obs_dim))
-        if self.wall_frame:
-            self.mask = np.concatenate([self.mask, np.ones(WALL_FEATURES, np.float32)])
+        self.plan = plan                            # and the plan's features after them
+        extra = (WALL_FEATURES if self.wall_frame else 0) + (PLAN.dim if plan is not None else 0)
+        self.obs_dim = int(self.obs_norm.mean.size) - extra
+        self.mask = np.concatenate([field_mask(self.drop_fields, obs_layout(self.obs_dim)),
+                                    np.ones(extra, np.float32)])
         self.refresh()
 
     @property
@@ -309,8 +296,8 @@ class ImitationPolicy:
 
     def expand(self, obs: np.ndarray) -> np.ndarray:
         """The observation(s) ``(n, d)`` as the normalisation sees them (with
-        :func:`wall_features` when ``wall_frame``)."""
-        return wall_features(obs) if self.wall_frame else np.asarray(obs, dtype=np.float32)
+        :func:`wall_features` when ``wall_frame``, then the :class:`PlanFeatures`)."""
+        return expand_features(obs, self.wall_frame, self.plan)
 
     def features(self, obs: np.ndarray) -> np.ndarray:
         """The network input: standardised, clipped observation with dropped fields zeroed."""
@@ -324,7 +311,9 @@ class ImitationPolicy:
         d = self.obs_dim
         if o.shape[-1] != d or o.ndim not in (1, 2):
             raise ValueError(f"obs: expected shape ({d},) or (n, {d}), got {o.shape}")
-        if self.wall_frame:
+        if self.wall_frame or self.plan is not None:
+            if not np.isfinite(o).all():
+                raise ValueError("obs: non-finite values")
             o = self.expand(o.reshape(-1, d))
             o = o[0] if single else o
         if single and self.compiled and self._compiled_forward():
@@ -533,12 +522,21 @@ def _mlp(state_dict: dict[str, Any], hidden: list[int], activation: str, n_in: i
     return net.eval()
 
 
-def _new_policy(obs: np.ndarray, act: np.ndarray, network: dict[str, Any]) -> ImitationPolicy:
+def expand_features(obs: np.ndarray, wall: bool, plan: PlanFeatures | None) -> np.ndarray:
+    """Observations ``(n, d)`` with the features a student computes itself appended."""
+    o = np.asarray(obs, dtype=np.float32)
+    x = wall_features(o) if wall else o
+    return x if plan is None else np.concatenate([x, plan(o)], axis=1)
+
+
+def _new_policy(obs: np.ndarray, act: np.ndarray, network: dict[str, Any],
+                env_cfg: Any = None, exact: dict[str, Any] | None = None) -> ImitationPolicy:
     wall = bool(network.get("wall_features", False))
-    x = wall_features(obs) if wall else obs
+    plan = PlanFeatures(env_cfg, exact) if network.get("plan_features", False) else None
+    x = expand_features(obs, wall, plan)
     model = MLP(x.shape[1], ACTION_DIM, list(network["hidden"]), network["activation"])
     return ImitationPolicy(model, Normalizer.fit(x, clip=OBS_CLIP), Normalizer.fit(act),
-                           network.get("drop_fields", []), wall_frame=wall)
+                           network.get("drop_fields", []), wall_frame=wall, plan=plan)
 
 
 def _expert_dataset(cfg: dict[str, Any], env: gym.Env, expert: Callable[[], Any], progress: bool
@@ -645,7 +643,8 @@ def _save(kind: str, policy: ImitationPolicy, cfg: dict[str, Any], seed: int, ou
                 "act_std": torch.from_numpy(policy.act_norm.std),
                 "hidden": [int(h) for h in cfg["network"]["hidden"]],
                 "activation": cfg["network"]["activation"],
-                "drop_fields": list(policy.drop_fields), "wall_frame": policy.wall_frame}, path)
+                "drop_fields": list(policy.drop_fields), "wall_frame": policy.wall_frame,
+                "plan": None if policy.plan is None else policy.plan.spec()}, path)
     (out_dir / f"{kind}.json").write_text(json.dumps(
         {"kind": kind, "seed": seed, "config": cfg, "result": result,
          "torch": torch.__version__}, indent=2, default=float))
@@ -712,7 +711,8 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
     data = _expert_dataset(cfg, env, get_expert, progress)
     obs, act, ep = data["obs"], data["act"], data["ep"]
     torch.manual_seed(seed)                       # the initial weights follow the seed too
-    policy = _new_policy(obs, act, cfg["network"])
+    policy = _new_policy(obs, act, cfg["network"], env.unwrapped.cfg,
+                         cfg["expert_options"].get("exact"))
     curve: list[dict[str, Any]] = []
     fit = fit_bc(policy, obs, act, ep, cfg["training"], seed, progress=progress,
                  desc=f"{kind} it0" if kind == "dagger" else "bc", curve=curve,
@@ -851,7 +851,8 @@ def load(kind: Kind, path: str | Path, env: gym.Env | None = None) -> ImitationP
                                                  clip=OBS_CLIP),
                              Normalizer(ck["act_mean"].numpy(), ck["act_std"].numpy()),
                              ck.get("drop_fields", []), members=nets[1:],
-                             wall_frame=bool(ck.get("wall_frame", False)))
+                             wall_frame=bool(ck.get("wall_frame", False)),
+                             plan=None if ck.get("plan") is None else PlanFeatures(**ck["plan"]))
     policy._compiled_forward()       # build it now, not inside the first timed predict()
     return policy
 

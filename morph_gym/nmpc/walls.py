@@ -179,16 +179,57 @@ class WallPlanner:
                                                            float(ex["prefer_level_ratio"])))
         return op
 
+    def references(self, o: np.ndarray, op: Opening | None
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """The plan's goal point and servo references for observation ``o`` (vehicle-relative,
+        world axes) and the crossing point of its opening ``op`` (None when there is none or it
+        is impassable): where the expert aims, whatever its solver."""
+        ex, v = self.cfg.exact, self.env_cfg.vehicle
+        goal = np.array(o[OBS["goal_offset"]], dtype=float)
+        arms = np.full(4, math.pi / 4)
+        if op is None:
+            return goal, arms, None
+        centre = o[OBS["entrance_offset"]].astype(float)
+        n = op.frame[:, 0]
+        half_t = 0.5 * op.thickness
+        band = half_t + float(ex["slab_margin"]) + v.reach
+        ahead = float(n @ centre)                    # the wall's mid-plane ahead along n
+        if not op.passable:
+            if ex["hold_impassable"]:
+                goal = centre - (band + float(ex["hold_gap"])) * n
+            return goal, arms, None
+        cross = centre + op.offset[0] * op.frame[:, 1] + op.offset[1] * op.frame[:, 2]
+        d = op.direction
+        dist = float(np.linalg.norm(cross))
+        behind = half_t + v.reach + float(ex["unfold_gap"])
+        if (dist <= float(ex["fold_distance"]) or ahead <= 0.0) and ahead > -behind:
+            arms = op.witness[W_ARMS:W_ARMS + 4].copy()
+        if ahead > -behind:
+            # aim along the crossing line: at a point before the band while the vehicle (at the
+            # origin) is off the line before the band, else where the line leaves the band (a
+            # turned wall otherwise parks the plan at the band's edge: moving onto the line
+            # along the wall costs more goal distance than it saves)
+            along = float(-cross @ d)
+            lateral = float(np.linalg.norm(-cross - along * d))
+            dn = float(d @ n)
+            s_in = -(band + float(ex["approach_gap"])) / dn
+            s_out = (band + float(ex["hold_gap"])) / dn
+            outside = ahead > band                   # the centre not yet in the band
+            s_ref = s_in if lateral > float(ex["align_tol"]) and outside else s_out
+            goal = cross + s_ref * d
+        return goal, arms, cross
+
     def params(self, o: np.ndarray) -> tuple[np.ndarray, Opening | None]:
         """``ps`` of observation ``o`` (already checked) and its opening."""
         cfg, v = self.cfg, self.env_cfg.vehicle
         ex = cfg.exact
         ps = np.zeros(NMPC_WALL_PARAMS.dim)
-        ps[PW_GOAL:PW_GOAL + 3] = o[OBS["goal_offset"]]
-        ps[PW_ARM:PW_ARM + 4] = math.pi / 4
         ps[PW_NORMAL] = 1.0
         planes = _inactive_planes()
         op = self.opening(o)
+        goal, arms, cross = self.references(o, op)
+        ps[PW_GOAL:PW_GOAL + 3] = goal
+        ps[PW_ARM:PW_ARM + 4] = arms
         if op is not None:
             centre = o[OBS["entrance_offset"]].astype(float)
             n = op.frame[:, 0]
@@ -196,45 +237,22 @@ class WallPlanner:
             ps[PW_NORMAL:PW_NORMAL + 3] = n
             ps[PW_CENTRE:PW_CENTRE + 3] = centre
             ps[PW_BAND] = half_t + float(ex["slab_margin"]) + v.reach
-            ahead = float(n @ centre)                    # the wall's mid-plane ahead along n
-            if op.passable:
+            if cross is not None:
                 margin = float(ex["margin"]) + min(float(ex["margin_max"]),
                                                    float(ex["margin_room"]) * op.room)
                 planes = wall_planes(op, centre, margin, v.prop_radius,
                                      int(ex["wall_corners"]))
-                cross = centre + op.offset[0] * op.frame[:, 1] + op.offset[1] * op.frame[:, 2]
-                d = op.direction
                 ps[PW_CROSS:PW_CROSS + 3] = cross
-                ps[PW_DIR:PW_DIR + 3] = d
-                dist = float(np.linalg.norm(cross))
-                ps[PW_QC] = 1.0 if dist <= cfg.weights["centre_radius"] else 0.0
-                behind = half_t + v.reach + float(ex["unfold_gap"])
-                if (dist <= float(ex["fold_distance"]) or ahead <= 0.0) and ahead > -behind:
-                    ps[PW_ARM:PW_ARM + 4] = op.witness[W_ARMS:W_ARMS + 4]
-                if ahead > -behind:
-                    # aim along the crossing line: at a point before the band while the vehicle
-                    # (at the origin) is off the line before the band, else where the line
-                    # leaves the band (a
-                    # turned wall otherwise parks the plan at the band's edge: moving onto the line
-                    # along the wall costs more goal distance than it saves)
-                    along = float(-cross @ d)
-                    lateral = float(np.linalg.norm(-cross - along * d))
-                    dn = float(d @ n)
-                    s_in = -(ps[PW_BAND] + float(ex["approach_gap"])) / dn
-                    s_out = (ps[PW_BAND] + float(ex["hold_gap"])) / dn
-                    outside = ahead > ps[PW_BAND]          # the centre not yet in the band
-                    s_ref = s_in if lateral > float(ex["align_tol"]) and outside else s_out
-                    ps[PW_GOAL:PW_GOAL + 3] = cross + s_ref * d
+                ps[PW_DIR:PW_DIR + 3] = op.direction
+                ps[PW_QC] = 1.0 if float(np.linalg.norm(cross)) <= cfg.weights["centre_radius"] \
+                    else 0.0
             else:
-                # every point stays in front of the wall; the goal is a hold point before it
+                # every point stays in front of the wall (the goal: the hold point before it)
                 base = 0
                 for npts in SET_POINTS:
                     planes[base:base + 3] = n
                     planes[base + 3:base + 3 + npts] = n @ centre - half_t - float(ex["margin"])
                     base += PLANES * (3 + npts)
-                if ex["hold_impassable"]:
-                    stand = half_t + float(ex["slab_margin"]) + v.reach + float(ex["hold_gap"])
-                    ps[PW_GOAL:PW_GOAL + 3] = centre - stand * n
         ps[PW_PLANES:] = planes
         return ps, op
 

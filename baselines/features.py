@@ -1,0 +1,115 @@
+"""Network inputs computed from an observation that observes the wall
+(:data:`morph_gym.layout.OBS_WALL`, 67 entries) before a student's network sees it.
+
+- :func:`wall_features`: the vehicle's position relative to the next wall's centre, the goal
+  offset and the velocity in the wall's frame (normal n, axes u, v = n x u).
+- :class:`PlanFeatures`: the expert's plan for the next opening, from the passability search
+  (:func:`morph_gym.passability.search_opening`) that the student runs itself, once per opening:
+  where the expert aims (its goal point), the crossing point and direction, the servo references
+  and whether the opening is passable, in the wall's frame. The search is geometry, not the
+  expert's solver: a student with these inputs still computes its action with one small network,
+  and the search's cost (a few milliseconds per opening) is amortised over the opening's steps.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import numpy as np
+
+from morph_gym.layout import OBS, OBS_WALL, Layout
+from morph_gym.params import EnvConfig, load_config
+
+__all__ = ["WALL_FEATURES", "PLAN", "wall_features", "PlanFeatures"]
+
+WALL_FEATURES = 9          # the vehicle's position, the goal offset and the velocity, wall frame
+
+PLAN = Layout("plan", (
+    ("aim", 3, "where the expert's plan aims, vehicle-relative, wall frame (n, u, v)"),
+    ("crossing_point", 3, "the opening's crossing point, vehicle-relative, wall frame"),
+    ("crossing_direction", 3, "the crossing direction, wall frame"),
+    ("arm_reference", 4, "the plan's servo references, rad"),
+    ("passable", 1, "1 if the search found a configuration that fits"),
+))
+
+
+# the observation's fields that describe the next opening (its offset excluded): two runs
+_DESCRIBE_A = slice(OBS_WALL.start("entrance_type"), OBS_WALL.field("wall_thickness").stop)
+_DESCRIBE_B = slice(OBS_WALL.start("wall_normal"), OBS_WALL.dim)
+_MISSING = object()
+
+
+def _frames(o: np.ndarray) -> np.ndarray:
+    """``(k, 3, 3)`` rotations whose rows are the next wall's n, u, v (zero without a wall)."""
+    n, u = o[:, OBS_WALL["wall_normal"]], o[:, OBS_WALL["wall_axis"]]
+    return np.stack([n, u, np.cross(n, u)], axis=1)
+
+
+def wall_features(obs: np.ndarray) -> np.ndarray:
+    """Observations ``(n, 67)`` with the vehicle's position relative to the next wall's centre,
+    the goal offset and the velocity appended in the wall's frame: ``(n, 76)``."""
+    o = np.asarray(obs, dtype=np.float32)
+    frame = _frames(o)
+    parts = [-o[:, OBS["entrance_offset"]], o[:, OBS["goal_offset"]], o[:, OBS["velocity"]]]
+    local = [np.einsum("kij,kj->ki", frame, q) for q in parts]
+    return np.concatenate([o] + local, axis=1).astype(np.float32)
+
+
+class PlanFeatures:
+    """``features(obs) -> (n, PLAN.dim)``: the expert's plan for the next opening of each
+    observation ``(n, 67)`` (:meth:`morph_gym.nmpc.walls.WallPlanner.references`), in the wall's
+    frame; zeros where no wall is left.
+
+    ``env``: the vehicle and limits sections of the env's config (the search depends on them);
+    ``exact``: overrides of the NMPC config's ``exact`` section (its approach gaps and preferred
+    ratios). Both are saved with a checkpoint (:meth:`spec`) so that it rebuilds the same inputs.
+    """
+
+    def __init__(self, env: Mapping[str, Any] | EnvConfig | None = None,
+                 exact: Mapping[str, Any] | None = None):
+        from morph_gym.nmpc.config import load_nmpc_config
+        from morph_gym.nmpc.walls import WallPlanner
+
+        if isinstance(env, EnvConfig):
+            env = {"vehicle": env.vehicle.to_dict(), "limits": env.limits.to_dict()}
+        self.env = {k: dict(v) for k, v in (env or {}).items()}
+        unknown = sorted(set(self.env) - {"vehicle", "limits"})
+        if unknown:
+            raise ValueError(f"plan features: env.{unknown[0]}: only 'vehicle' and 'limits' "
+                             f"shape the search")
+        self.exact = dict(exact or {})
+        nmpc = load_nmpc_config(exact=self.exact) if self.exact else load_nmpc_config()
+        self.planner = WallPlanner(load_config(None, self.env or None), nmpc)
+        self._openings: dict[bytes, Any] = {}
+
+    def _opening(self, row: np.ndarray) -> Any:
+        """The planner's opening of ``row``, looked up by the raw bytes of the fields that
+        describe it (the planner's own key rounds them: ten times slower per step)."""
+        key = row[_DESCRIBE_A].tobytes() + row[_DESCRIBE_B].tobytes()
+        op = self._openings.get(key, _MISSING)
+        if op is _MISSING:
+            if len(self._openings) > 256:
+                self._openings.clear()
+            op = self._openings[key] = self.planner.opening(row)
+        return op
+
+    def spec(self) -> dict[str, Any]:
+        """What rebuilds these features (``PlanFeatures(**spec)``)."""
+        return {"env": self.env, "exact": self.exact}
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        o = np.asarray(obs, dtype=np.float64)
+        out = np.zeros((len(o), PLAN.dim), np.float32)
+        for i, row in enumerate(o):
+            op = self._opening(row)
+            if op is None:
+                continue
+            goal, arms, cross = self.planner.references(row, op)
+            rot = op.frame.T                              # world -> (n, u, v)
+            out[i, PLAN["aim"]] = rot @ goal
+            if cross is not None:
+                out[i, PLAN["crossing_point"]] = rot @ cross
+                out[i, PLAN["crossing_direction"]] = rot @ op.direction
+                out[i, PLAN["passable"]] = 1.0
+            out[i, PLAN["arm_reference"]] = arms
+        return out
