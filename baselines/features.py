@@ -6,7 +6,7 @@
 - :class:`PlanFeatures`: the expert's plan for the next opening, from the passability search
   (:func:`morph_gym.passability.search_opening`) that the student runs itself, once per opening:
   where the expert aims (its goal point), the crossing point and direction, the servo references
-  and whether the opening is passable, in the wall's frame. The search is geometry, not the
+  and whether the opening is passable, in world axes. The search is geometry, not the
   expert's solver: a student with these inputs still computes its action with one small network,
   and the search's cost (a few milliseconds per opening) is amortised over the opening's steps.
 """
@@ -25,9 +25,9 @@ __all__ = ["WALL_FEATURES", "PLAN", "wall_features", "PlanFeatures"]
 WALL_FEATURES = 9          # the vehicle's position, the goal offset and the velocity, wall frame
 
 PLAN = Layout("plan", (
-    ("aim", 3, "where the expert's plan aims, vehicle-relative, wall frame (n, u, v)"),
-    ("crossing_point", 3, "the opening's crossing point, vehicle-relative, wall frame"),
-    ("crossing_direction", 3, "the crossing direction, wall frame"),
+    ("aim", 3, "where the expert's plan aims, vehicle-relative, world axes"),
+    ("crossing_point", 3, "the opening's crossing point, vehicle-relative, world axes"),
+    ("crossing_direction", 3, "the crossing direction, world axes"),
     ("arm_reference", 4, "the plan's servo references, rad"),
     ("passable", 1, "1 if the search found a configuration that fits"),
 ))
@@ -57,8 +57,8 @@ def wall_features(obs: np.ndarray) -> np.ndarray:
 
 class PlanFeatures:
     """``features(obs) -> (n, PLAN.dim)``: the expert's plan for the next opening of each
-    observation ``(n, 67)`` (:meth:`morph_gym.nmpc.walls.WallPlanner.references`), in the wall's
-    frame; zeros where no wall is left.
+    observation ``(n, 67)`` (:meth:`morph_gym.nmpc.walls.WallPlanner.references`), in world
+    axes; zeros where no wall is left.
 
     ``env``: the vehicle and limits sections of the env's config (the search depends on them);
     ``exact``: overrides of the NMPC config's ``exact`` section (its approach gaps and preferred
@@ -99,17 +99,23 @@ class PlanFeatures:
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         o = np.asarray(obs, dtype=np.float64)
+        if o.ndim != 2 or o.shape[1] != OBS_WALL.dim:
+            raise ValueError(f"plan features: expected observations of shape (n, {OBS_WALL.dim}) "
+                             f"(an env that observes the wall), got {o.shape}")
+        if not np.isfinite(o).all():
+            raise ValueError("plan features: non-finite observation")
         out = np.zeros((len(o), PLAN.dim), np.float32)
         for i, row in enumerate(o):
             op = self._opening(row)
             if op is None:
                 continue
             goal, arms, cross = self.planner.references(row, op)
-            rot = op.frame.T                              # world -> (n, u, v)
-            out[i, PLAN["aim"]] = rot @ goal
+            # world axes, as the actions (attitude commands) are: an aim in the wall's frame
+            # would leave the network to learn the rotation back
+            out[i, PLAN["aim"]] = goal
             if cross is not None:
-                out[i, PLAN["crossing_point"]] = rot @ cross
-                out[i, PLAN["crossing_direction"]] = rot @ op.direction
+                out[i, PLAN["crossing_point"]] = cross
+                out[i, PLAN["crossing_direction"]] = op.direction
                 out[i, PLAN["passable"]] = 1.0
             out[i, PLAN["arm_reference"]] = arms
         return out

@@ -1,0 +1,95 @@
+"""The inputs a student computes itself from a wall observation (morph_gym_baselines.features):
+the plan features on constructed walls (a wide square opening ahead, an impassable one), their
+checks, and a policy with them surviving a save and load."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+import morph_gym_baselines.imitation as il
+from morph_gym.layout import OBS_DIM, OBS_WALL_DIM
+from morph_gym.nmpc.config import load_nmpc_config
+from morph_gym_baselines.features import PLAN, WALL_FEATURES, PlanFeatures
+
+OBSERVE = {"openings": {"observe": True}}
+CENTRE = (2.2, 0.0, 1.3)
+START = (0.0, 0.3, 1.2)
+
+
+def wall_obs(half: float, thickness: float = 0.1) -> tuple[np.ndarray, gym.Env]:
+    """The first observation before an upright square opening of half-size ``half``."""
+    sq = [[-half, -half], [half, -half], [half, half], [-half, half]]
+    sc = {"start": list(START), "goals": [[4.0, 0.0, 1.3]],
+          "entrances": [{"type": "polygon", "center": list(CENTRE), "thickness": thickness,
+                         "vertices": sq}]}
+    env = gym.make("MorphEntrance-v0", scenario=sc, overrides=OBSERVE)
+    obs, _ = env.reset(seed=0)
+    return obs, env
+
+
+def band(env: gym.Env, thickness: float) -> float:
+    ex = load_nmpc_config().exact
+    return 0.5 * thickness + float(ex["slab_margin"]) + env.unwrapped.cfg.vehicle.reach
+
+
+def test_plan_of_a_wide_opening_ahead():
+    obs, env = wall_obs(0.45)
+    f = PlanFeatures(env.unwrapped.cfg)(obs[None])[0]
+    assert f[PLAN["passable"]][0] == 1.0
+    d = f[PLAN["crossing_direction"]]
+    np.testing.assert_allclose(d, [1.0, 0.0, 0.0], atol=1e-9)   # level along x: room to spare
+    cross = f[PLAN["crossing_point"]]
+    rel = cross - (np.array(CENTRE) - np.array(START))         # crossing point - wall centre
+    assert abs(rel[0]) < 1e-6 and np.all(np.abs(rel[1:]) < 0.45)
+    # 0.3 m off the crossing line and in front of the band: the aim is the approach point on the
+    # line, before the band
+    aim = f[PLAN["aim"]]
+    ex = load_nmpc_config().exact
+    np.testing.assert_allclose(aim, cross - (band(env, 0.1) + float(ex["approach_gap"])) * d,
+                               atol=1e-5)
+    np.testing.assert_allclose(f[PLAN["arm_reference"]], np.pi / 4)  # far from the wall: X
+
+
+def test_plan_of_an_impassable_opening_is_a_hold_point():
+    obs, env = wall_obs(0.08)                  # narrower than the H cross-section
+    f = PlanFeatures(env.unwrapped.cfg)(obs[None])[0]
+    assert f[PLAN["passable"]][0] == 0.0
+    assert np.all(f[PLAN["crossing_point"]] == 0.0) and np.all(f[PLAN["crossing_direction"]] == 0)
+    ex = load_nmpc_config().exact
+    wall = np.array(CENTRE) - np.array(START)
+    hold = wall - (band(env, 0.1) + float(ex["hold_gap"])) * np.array([1.0, 0.0, 0.0])
+    np.testing.assert_allclose(f[PLAN["aim"]], hold, atol=1e-6)
+
+
+def test_plan_features_refuse_bad_input():
+    obs, env = wall_obs(0.45)
+    pf = PlanFeatures(env.unwrapped.cfg)
+    with pytest.raises(ValueError, match="67"):
+        pf(obs[None, :OBS_DIM])
+    bad = obs.copy()
+    bad[0] = np.nan
+    with pytest.raises(ValueError, match="non-finite"):
+        pf(bad[None])
+    with pytest.raises(ValueError, match="sim"):
+        PlanFeatures({"sim": {}})
+
+
+def test_policy_with_plan_features_survives_save_and_load(tmp_path):
+    obs, env = wall_obs(0.45)
+    rng = np.random.default_rng(0)
+    o = obs[None] + rng.normal(0.0, 0.01, (64, OBS_WALL_DIM)).astype(np.float32)
+    a = rng.uniform(-1, 1, (64, 7)).astype(np.float32)
+    network = {"hidden": [8], "activation": "tanh", "wall_features": True, "plan_features": True}
+    torch.manual_seed(0)
+    pol = il._new_policy(o, a, network, env.unwrapped.cfg)
+    assert pol.obs_norm.mean.size == OBS_WALL_DIM + WALL_FEATURES + PLAN.dim
+    cfg = il.resolve_config({"network": network})
+    path = il._save("dagger", pol, cfg, 0, tmp_path, {})
+    back = il.load("dagger", path, env)
+    np.testing.assert_allclose(back.predict(obs)[0], pol.predict(obs)[0], atol=1e-5)
+    np.testing.assert_allclose(back.predict(o)[0], pol.predict(o)[0], atol=1e-5)
+    with pytest.raises(ValueError, match="shape"):
+        back.predict(obs[:OBS_DIM])
