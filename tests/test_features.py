@@ -51,24 +51,52 @@ def test_plan_of_a_wide_opening_ahead():
     np.testing.assert_allclose(aim, cross - (band(env, 0.1) + float(ex["approach_gap"])) * d,
                                atol=1e-5)
     np.testing.assert_allclose(f[PLAN["arm_reference"]], np.pi / 4)  # far from the wall: X
+    # where the vehicle (at the origin) is relative to the crossing line
+    np.testing.assert_allclose(f[PLAN["line_offset"]], [0.0, -cross[1], -cross[2]], atol=1e-6)
+    np.testing.assert_allclose(f[PLAN["line_position"]], -cross[0], atol=1e-6)
+    assert 0.0 < f[PLAN["room"]][0] < 0.45
 
 
 def test_plan_of_an_impassable_opening_is_a_hold_point():
     obs, env = wall_obs(0.08)                  # narrower than the H cross-section
     f = PlanFeatures(env.unwrapped.cfg)(obs[None])[0]
     assert f[PLAN["passable"]][0] == 0.0
-    assert np.all(f[PLAN["crossing_point"]] == 0.0) and np.all(f[PLAN["crossing_direction"]] == 0)
+    for name in ("crossing_point", "crossing_direction", "line_offset", "line_position", "room"):
+        assert np.all(f[PLAN[name]] == 0.0), name
     ex = load_nmpc_config().exact
     wall = np.array(CENTRE) - np.array(START)
     hold = wall - (band(env, 0.1) + float(ex["hold_gap"])) * np.array([1.0, 0.0, 0.0])
     np.testing.assert_allclose(f[PLAN["aim"]], hold, atol=1e-6)
 
 
+@pytest.mark.parametrize("radius", [0.45, 0.1])
+def test_plan_of_a_standard_observation(radius):
+    sc = {"start": list(START), "goals": [[4.0, 0.0, 1.3]],
+          "entrances": [{"type": "cylinder", "center": list(CENTRE), "radius": radius,
+                         "thickness": 0.1}]}
+    env = gym.make("MorphEntrance-v0", scenario=sc)
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (OBS_DIM,)
+    f = PlanFeatures(env.unwrapped.cfg)(obs[None])[0]
+    wall = np.array(CENTRE) - np.array(START)
+    if radius > 0.3:                          # wider than the X configuration
+        assert f[PLAN["passable"]][0] == 1.0
+        np.testing.assert_allclose(f[PLAN["crossing_point"]], wall, atol=1e-6)
+        np.testing.assert_allclose(f[PLAN["crossing_direction"]], [1.0, 0.0, 0.0])
+        np.testing.assert_allclose(f[PLAN["line_offset"]], [0.0, -wall[1], -wall[2]], atol=1e-6)
+    else:                                     # narrower than the H configuration
+        assert f[PLAN["passable"]][0] == 0.0
+        ex, v = load_nmpc_config().exact, env.unwrapped.cfg.vehicle
+        stand = 0.05 + float(ex["slab_margin"]) + v.front_extent + float(ex["hold_gap"])
+        np.testing.assert_allclose(f[PLAN["aim"]], wall - [stand, 0.0, 0.0], atol=1e-6)
+    np.testing.assert_allclose(f[PLAN["arm_reference"]], np.pi / 4)  # 2.2 m away: no fold yet
+
+
 def test_plan_features_refuse_bad_input():
     obs, env = wall_obs(0.45)
     pf = PlanFeatures(env.unwrapped.cfg)
     with pytest.raises(ValueError, match="67"):
-        pf(obs[None, :OBS_DIM])
+        pf(obs[None, :OBS_DIM + 3])
     bad = obs.copy()
     bad[0] = np.nan
     with pytest.raises(ValueError, match="non-finite"):

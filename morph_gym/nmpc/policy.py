@@ -35,7 +35,7 @@ from morph_gym.nmpc.solvers import Backend, SolveResult, make_backend
 from morph_gym.nmpc.walls import WallPlanner
 from morph_gym.params import EnvConfig
 
-__all__ = ["NMPCPolicy", "obs_to_problem", "check_obs", "clear_backend_cache"]
+__all__ = ["NMPCPolicy", "obs_to_problem", "opening_shape", "check_obs", "clear_backend_cache"]
 
 _BACKENDS: dict[str, Backend] = {}
 
@@ -61,6 +61,16 @@ def fold_angle(half_opening: float, env_cfg: EnvConfig, margin: float) -> float:
     c = (2.0 * (half_opening - margin - v.prop_radius) - v.body_width) / (2.0 * v.arm_length)
     lo, hi = env_cfg.limits.arm_range
     return float(np.clip(np.arccos(np.clip(c, 0.0, 1.0)), max(lo, math.pi / 4), hi))
+
+
+def opening_shape(o: np.ndarray, env_cfg: EnvConfig) -> tuple:
+    """The next opening of a standard observation with the vehicle's cross-section, as
+    :func:`morph_gym.entrances.opening_passable` and ``opening_room`` take them (an opening
+    must be ahead: ``entrance_type`` not all zero)."""
+    v = env_cfg.vehicle
+    size = o[OBS["opening_size"]]
+    kind = CYLINDER if o[OBS["entrance_type"]][0] > 0.5 else RECTANGLE
+    return (kind, 0.5 * size[0], 0.5 * size[1], v.half_width, 0.5 * v.body_height, v.prop_radius)
 
 
 def check_obs(obs: Any, layout: Layout = OBS) -> np.ndarray:
@@ -102,9 +112,7 @@ def obs_to_problem(obs: np.ndarray, env_cfg: EnvConfig, cfg: NMPCConfig
         ps[PS_QC] = 1.0 if dist <= cfg.weights["centre_radius"] else 0.0
         sec = cfg.exact if cfg.formulation == "exact" else cfg.paper
         v = env_cfg.vehicle
-        kind = CYLINDER if cylinder else RECTANGLE
-        shape = (kind, 0.5 * size[0], 0.5 * size[1], v.half_width, 0.5 * v.body_height,
-                 v.prop_radius)
+        shape = opening_shape(o, env_cfg)
         passable = opening_passable(*shape)
         if passable and cfg.formulation == "exact":
             # spend part of the spare room on lateral margin (radius / half width; the arms
