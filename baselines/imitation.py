@@ -96,6 +96,7 @@ DEFAULTS: dict[str, Any] = {
                "epochs_per_iteration": 60, "drop_failed_labels": False,
                "save_data": None,                # Minari id for the relabelled DAgger episodes
                "ensemble_last": 1,
+               "keep": "last",                   # last | best (the best validation score)
                "beta": {"schedule": "exponential", "start": 0.5, "decay": 0.5},
                "fallback": {"enabled": True, "max_deviation": 0.6, "min_clearance": 0.03}},
 }
@@ -116,6 +117,10 @@ def resolve_config(config: dict[str, Any] | None) -> dict[str, Any]:
                      ("dataset.episodes", cfg["dataset"]["episodes"])):
         if int(val) < 1:
             raise ValueError(f"{key}: must be >= 1, got {val}")
+    if d["keep"] not in ("last", "best"):
+        raise ValueError(f"dagger.keep: expected 'last' or 'best', got {d['keep']!r}")
+    if d["keep"] == "best" and int(d["ensemble_last"]) != 1:
+        raise ValueError("dagger.keep: 'best' keeps one iterate; set dagger.ensemble_last to 1")
     if d["beta"]["schedule"] not in ("exponential", "linear", "constant"):
         raise ValueError(f"dagger.beta.schedule: expected exponential, linear or constant, got "
                          f"{d['beta']['schedule']!r}")
@@ -740,6 +745,7 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
         if keep < 1:
             raise ValueError(f"dagger.ensemble_last: must be >= 1, got {keep}")
         snapshots: list[dict[str, Any]] = []
+        best = (validation_score(rows[0]), 0, copy.deepcopy(policy.model.state_dict()))
         saved: MinariDataset | None = None
         bar = tqdm(range(1, int(d["iterations"]) + 1), desc="dagger", unit="it",
                    disable=not progress)
@@ -777,6 +783,8 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
                          "expert_ms_per_query": sum(st["expert_ms"] for st in stats)
                          / max(1, sum(st["queries"] for st in stats)),
                          "val_loss": fit["val_loss"], **_rates(ev)})
+            if validation_score(rows[-1]) > best[0]:
+                best = (validation_score(rows[-1]), it, copy.deepcopy(policy.model.state_dict()))
             bar.set_postfix(beta=f"{beta:.2f}", q=queries,
                             succ=f"{rows[-1]['success_rate_passable']:.2f}",
                             coll=f"{rows[-1]['collision_rate']:.2f}")
@@ -789,6 +797,10 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
                   {**result, "expert_queries": queries, "iterations": rows, "fit": fit,
                    "completed_iterations": it, "seconds": time.perf_counter() - t_start})
         _plot_dagger(rows, data["success_rate"], out_dir / "dagger_success_vs_queries.png")
+        if d["keep"] == "best":
+            policy.model.load_state_dict(best[2])
+            policy.refresh()
+            result["kept_iteration"] = best[1]
         if len(snapshots) > 1:            # the policy averages the last `ensemble_last` iterates
             policy.members = [_mlp(sd, cfg["network"]["hidden"], cfg["network"]["activation"],
                                    policy.obs_norm.mean.size)
@@ -810,6 +822,18 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
             pass
     _write_csv(out_dir / "learning_curve.csv", curve)
     return _save(kind, policy, cfg, seed, out_dir, result)
+
+
+def validation_score(rates: dict[str, Any]) -> float:
+    """What ``dagger.keep: best`` maximises over the iterations' validation rollouts: passable
+    success plus safe-stop rate minus collision rate (a rate of a kind the validation did not
+    see counts as 0)."""
+    def rate(key: str) -> float:
+        v = float(rates[key])
+        return 0.0 if math.isnan(v) else v
+
+    return rate("success_rate_passable") + rate("success_rate_impassable") \
+        - rate("collision_rate")
 
 
 def _rates(summary: dict[str, Any]) -> dict[str, Any]:

@@ -99,6 +99,10 @@ def test_config_is_checked():
         il.resolve_config({"training": {"lrr": 1.0}})
     with pytest.raises(ValueError, match="held-out"):
         il.resolve_config({"dataset": {"seed": 9990, "episodes": 20}})
+    with pytest.raises(ValueError, match="dagger.keep"):
+        il.resolve_config({"dagger": {"keep": "first"}})
+    with pytest.raises(ValueError, match="ensemble_last"):
+        il.resolve_config({"dagger": {"keep": "best", "ensemble_last": 2}})
     for name in ("bc", "dagger", "dagger_3x256"):              # the shipped configs are valid
         il.resolve_config(load_training_config(ROOT / f"configs/train/{name}.yaml"))
 
@@ -167,6 +171,21 @@ def test_dagger_snapshot_ensemble_averages_its_members(tmp_path, env, expert):
                      expert=expert, progress=False)
     with pytest.raises(ValueError, match="differs"):
         il.ensemble([ckpt, other], tmp_path / "bad.pt")
+
+
+def test_dagger_keeps_the_best_validated_iterate(tmp_path, env, expert):
+    """``keep: best`` saves the iterate whose validation rollouts score best (a tie: the
+    earliest), and its weights are that iterate's: evaluated again, it scores the same."""
+    cfg = il.resolve_config(tiny_config(dagger={"iterations": 2, "keep": "best"},
+                                        eval={"episodes": 3, "seed": 9000}))
+    ckpt = il.train("dagger", cfg, tmp_path, seed=0, expert=expert, progress=False)
+    result = json.loads((tmp_path / "dagger.json").read_text())["result"]
+    scores = [il.validation_score(r) for r in result["iterations"]]
+    assert result["kept_iteration"] == int(np.argmax(scores))
+    again = il._rates(il._evaluate(il.load("dagger", ckpt, env), {None: env}, cfg["eval"]))
+    assert il.validation_score(again) == pytest.approx(max(scores))
+    assert il.validation_score({"success_rate_passable": 0.5, "success_rate_impassable":
+                                float("nan"), "collision_rate": 0.25}) == 0.25
 
 
 def test_bc_one_epoch_then_load_and_predict(tmp_path, env, expert):

@@ -7,12 +7,18 @@
 # - the initial data is a fresh recording of 250 expert episodes (no committed dataset exists for
 #   this task), seeds 5000..5249;
 # - the network also sees the vehicle's position, the goal offset and the velocity in the next
-#   wall's frame (network.wall_features; imitation.wall_features);
-# - 3 DAgger iterations of 40 episodes (seeds 6000..6119) and 2x256 networks: 6.5 minutes on this
-#   machine's 2 cores (an expert action costs about 2 ms, an episode up to 600 steps);
-# - 40 validation episodes per iteration (seeds 9000..9039) instead of 100, for the same reason.
+#   wall's frame (network.wall_features) and the expert's plan for the next opening, which the
+#   student computes itself with the passability search (network.plan_features:
+#   morph_gym_baselines.features.PlanFeatures): where the plan aims, the crossing line and where
+#   the vehicle is relative to it, the servo references, passable or not, the room;
+# - the labeller keeps its warm start while the learner flies (new_episode_on_command: false: a
+#   cold start per label gives labels the aggregate cannot fit);
+# - 8 DAgger iterations of 60 episodes (seeds 6000..6479), 2x256 networks, 100 validation
+#   episodes per iteration (seeds 9000..9099), and the iterate with the best validation score is
+#   kept (dagger.keep: best; the closed-loop rates swing between iterations).
 # Every training seed is < 10000: the benchmark holds out 10000..10499, validation is 9000.. .
 expert: nmpc
+expert_options: {new_episode_on_command: false}
 env: {config: irregular}
 dataset:
   id: null
@@ -24,6 +30,7 @@ network:
   hidden: [256, 256]
   activation: tanh
   wall_features: true
+  plan_features: true
 training:
   lr: 1.0e-3
   weight_decay: 0.0
@@ -34,14 +41,15 @@ training:
   threads: 1
   mirror: false
 eval:
-  episodes: 40
+  episodes: 100
   seed: 9000
 dagger:
-  iterations: 3
-  episodes_per_iteration: 40
-  seed: 6000                    # iteration i uses seeds 6000 + (i-1)*40 + k
+  iterations: 8
+  episodes_per_iteration: 60
+  seed: 6000                    # iteration i uses seeds 6000 + (i-1)*60 + k
   epochs_per_iteration: 30
   beta: {schedule: exponential, start: 0.5, decay: 0.5}
   fallback: {enabled: true, max_deviation: 0.6, min_clearance: 0.03}
   save_data: null
   ensemble_last: 1
+  keep: best
