@@ -90,7 +90,11 @@ DEFAULTS: dict[str, Any] = {
     "network": {"hidden": [256, 256], "activation": "tanh", "drop_fields": [],
                 "wall_features": False, "plan_features": False},
     "training": {"lr": 1e-3, "weight_decay": 0.0, "batch_size": 256, "epochs": 200,
-                 "val_fraction": 0.1, "patience": 20, "threads": 1, "mirror": False},
+                 "val_fraction": 0.1, "patience": 20, "threads": 1, "mirror": False,
+                 # the action standardisation's std floor: a label dimension the expert hardly
+                 # moves (thrust on the wall task) would otherwise weigh its rare large values
+                 # (a recovery's labels) by 1/floor^2 in the loss
+                 "action_std_floor": 0.01},
     "eval": {"episodes": 50, "seed": 9000},
     "dagger": {"iterations": 5, "episodes_per_iteration": 20, "seed": 1000,
                "epochs_per_iteration": 60, "drop_failed_labels": False,
@@ -111,6 +115,8 @@ def resolve_config(config: dict[str, Any] | None) -> dict[str, Any]:
     # env and expert_options are free-form (gym.make kwargs, NMPC overrides)
     cfg = deep_merge(DEFAULTS, config, open_keys=frozenset({"env", "expert_options"}))
     t, d, e = cfg["training"], cfg["dagger"], cfg["eval"]
+    if not float(t["action_std_floor"]) > 0.0:
+        raise ValueError(f"training.action_std_floor: must be > 0, got {t['action_std_floor']}")
     if not 0.0 <= t["val_fraction"] < 1.0:
         raise ValueError(f"training.val_fraction: must be in [0, 1), got {t['val_fraction']}")
     for key, val in (("training.epochs", t["epochs"]), ("training.batch_size", t["batch_size"]),
@@ -535,12 +541,14 @@ def expand_features(obs: np.ndarray, wall: bool, plan: PlanFeatures | None) -> n
 
 
 def _new_policy(obs: np.ndarray, act: np.ndarray, network: dict[str, Any],
-                env_cfg: Any = None, exact: dict[str, Any] | None = None) -> ImitationPolicy:
+                training: dict[str, Any], env_cfg: Any = None,
+                exact: dict[str, Any] | None = None) -> ImitationPolicy:
     wall = bool(network.get("wall_features", False))
     plan = PlanFeatures(env_cfg, exact) if network.get("plan_features", False) else None
     x = expand_features(obs, wall, plan)
     model = MLP(x.shape[1], ACTION_DIM, list(network["hidden"]), network["activation"])
-    return ImitationPolicy(model, Normalizer.fit(x, clip=OBS_CLIP), Normalizer.fit(act),
+    return ImitationPolicy(model, Normalizer.fit(x, clip=OBS_CLIP),
+                           Normalizer.fit(act, eps=float(training["action_std_floor"])),
                            network.get("drop_fields", []), wall_frame=wall, plan=plan)
 
 
@@ -716,7 +724,7 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
     data = _expert_dataset(cfg, env, get_expert, progress)
     obs, act, ep = data["obs"], data["act"], data["ep"]
     torch.manual_seed(seed)                       # the initial weights follow the seed too
-    policy = _new_policy(obs, act, cfg["network"], env.unwrapped.cfg,
+    policy = _new_policy(obs, act, cfg["network"], cfg["training"], env.unwrapped.cfg,
                          cfg["expert_options"].get("exact"))
     curve: list[dict[str, Any]] = []
     fit = fit_bc(policy, obs, act, ep, cfg["training"], seed, progress=progress,

@@ -112,7 +112,7 @@ def test_policy_with_plan_features_survives_save_and_load(tmp_path):
     a = rng.uniform(-1, 1, (64, 7)).astype(np.float32)
     network = {"hidden": [8], "activation": "tanh", "wall_features": True, "plan_features": True}
     torch.manual_seed(0)
-    pol = il._new_policy(o, a, network, env.unwrapped.cfg)
+    pol = il._new_policy(o, a, network, il.DEFAULTS["training"], env.unwrapped.cfg)
     assert pol.obs_norm.mean.size == OBS_WALL_DIM + WALL_FEATURES + PLAN.dim
     cfg = il.resolve_config({"network": network})
     path = il._save("dagger", pol, cfg, 0, tmp_path, {})

@@ -99,6 +99,8 @@ def test_config_is_checked():
         il.resolve_config({"training": {"lrr": 1.0}})
     with pytest.raises(ValueError, match="held-out"):
         il.resolve_config({"dataset": {"seed": 9990, "episodes": 20}})
+    with pytest.raises(ValueError, match="action_std_floor"):
+        il.resolve_config({"training": {"action_std_floor": 0.0}})
     with pytest.raises(ValueError, match="dagger.keep"):
         il.resolve_config({"dagger": {"keep": "first"}})
     with pytest.raises(ValueError, match="ensemble_last"):
