@@ -13,7 +13,7 @@
 #   the vehicle is relative to it, the servo references, passable or not, the room;
 # - the labeller keeps its warm start while the learner flies (new_episode_on_command: false: a
 #   cold start per label gives labels the aggregate cannot fit);
-# - 8 DAgger iterations of 60 episodes (seeds 6000..6479), 2x256 networks, 100 validation
+# - 4 DAgger iterations of 60 episodes (seeds 6000..6239), 2x256 networks, 100 validation
 #   episodes per iteration (seeds 9000..9099), and the iterate with the best validation score is
 #   kept (dagger.keep: best; the closed-loop rates swing between iterations).
 # Every training seed is < 10000: the benchmark holds out 10000..10499, validation is 9000.. .
@@ -44,7 +44,7 @@ eval:
   episodes: 100
   seed: 9000
 dagger:
-  iterations: 8
+  iterations: 4
   episodes_per_iteration: 60
   seed: 6000                    # iteration i uses seeds 6000 + (i-1)*60 + k
   epochs_per_iteration: 30

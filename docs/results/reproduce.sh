@@ -76,10 +76,7 @@ SPECS=(
   "ppo_seed2 ppo checkpoints/ppo_seed2"
   "ppo_from_dagger ppo checkpoints/ppo_from_dagger"
   "sac sac checkpoints/sac"
-  "sac_seed1 sac checkpoints/sac_seed1"
   "td3 td3 checkpoints/td3"
-  "td3_seed1 td3 checkpoints/td3_seed1"
-  "td3_seed2 td3 checkpoints/td3_seed2"
   "random random -"
 )
 want=" ${*:-} "
