@@ -592,14 +592,9 @@ def _uniform(r, k, u):
 
 
 @njit(cache=True)
-def sample_into(u, r, ents, goals, start):
-    """Write a random scenario drawn from uniforms ``u`` into ``ents``/``goals``/``start``.
-
-    ``r`` is a :func:`randomization_vector`; returns ``(n_entrances, n_goals)``. Difficulty ``d``:
-    the passable openings' lower size bound moves from "X fits" (d = 0) to the configured one
-    (d = 1), the impassable share and the lateral/vertical offsets scale with ``d``.
-    """
-    d = r[R_DIFF]
+def _start_scenario(u, r, ents, start):
+    """A scenario's entrance count (from ``u[0]``) and start (``u[1:3]``), every entrance row
+    cleared; returns the count."""
     span = r[R_NHI] - r[R_NLO] + 1.0
     n = int(r[R_NLO] + min(math.floor(u[0] * span), span - 1.0))
     start[0] = 0.0
@@ -608,6 +603,19 @@ def sample_into(u, r, ents, goals, start):
     for row in range(ents.shape[0]):
         for c in range(ents.shape[1]):
             ents[row, c] = 0.0
+    return n
+
+
+@njit(cache=True)
+def sample_into(u, r, ents, goals, start):
+    """Write a random scenario drawn from uniforms ``u`` into ``ents``/``goals``/``start``.
+
+    ``r`` is a :func:`randomization_vector`; returns ``(n_entrances, n_goals)``. Difficulty ``d``:
+    the passable openings' lower size bound moves from "X fits" (d = 0) to the configured one
+    (d = 1), the impassable share and the lateral/vertical offsets scale with ``d``.
+    """
+    d = r[R_DIFF]
+    n = _start_scenario(u, r, ents, start)
     x_prev = start[0]
     for k in range(n):
         v = u[3 + DRAWS_PER_ENTRANCE * k: 3 + DRAWS_PER_ENTRANCE * (k + 1)]
@@ -805,14 +813,7 @@ def sample_irregular_into(u, r, ro, p, lim, ents, goals, start):
     :func:`sample_into`, moved along x until it is as far behind the slab.
     """
     d = r[R_DIFF]
-    span = r[R_NHI] - r[R_NLO] + 1.0
-    n = int(r[R_NLO] + min(math.floor(u[0] * span), span - 1.0))
-    start[0] = 0.0
-    start[1] = _uniform(r, R_SLAT, u[1])
-    start[2] = _uniform(r, R_SH, u[2])
-    for row in range(ents.shape[0]):
-        for c in range(ents.shape[1]):
-            ents[row, c] = 0.0
+    n = _start_scenario(u, r, ents, start)
     tilted = u[3] < ro[O_TILT] * d
     yaw = d * _uniform(ro, O_YAW, u[4]) if tilted else 0.0
     pitch = d * _uniform(ro, O_PITCH, u[5]) if tilted else 0.0
