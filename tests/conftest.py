@@ -1,10 +1,13 @@
 """Shared fixtures: one default config for the whole test run; the env and the scripted expert the
-dataset and imitation tests share."""
+dataset and imitation tests share; the vehicle state the geometry tests build."""
 
 import gymnasium as gym
+import numpy as np
 import pytest
 
 from morph_gym import load_config
+from morph_gym.arms import X_ANGLE
+from morph_gym.layout import STATE
 
 
 @pytest.fixture(scope="session")
@@ -23,3 +26,14 @@ def expert(env):
     from morph_gym_baselines import dataset as ds
 
     return ds.ScriptedExpert(env)
+
+
+def vehicle_state(x, y=0.0, z=1.0, vx=0.0, arms=X_ANGLE, phi=0.0, theta=0.0) -> np.ndarray:
+    """A simulator state (:data:`morph_gym.layout.STATE`): position, forward speed ``vx``,
+    roll and pitch, servo angles (one for all four, or four)."""
+    s = np.zeros(STATE.dim)
+    s[STATE["position"]] = x, y, z
+    s[STATE.start("velocity")] = vx
+    s[STATE["attitude"]] = phi, theta
+    s[STATE["arms"]] = arms
+    return s

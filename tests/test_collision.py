@@ -16,6 +16,8 @@ from morph_gym.entrances import N_ECOLS, Entrance, Scenario, pack_entrances
 from morph_gym.env import MorphEntranceEnv
 from morph_gym.params import MIN_WALL_THICKNESS
 
+from conftest import vehicle_state
+
 
 def walls(cfg, *entrances):
     sc = Scenario.from_dict({"start": [-5.0, 0.0, 1.0], "goals": [[20.0, 0.0, 1.0]],
@@ -27,15 +29,6 @@ def walls(cfg, *entrances):
 
 def cyl(radius, x=0.0, y=0.0, z=1.0, t=0.1):
     return {"type": "cylinder", "center": [x, y, z], "radius": radius, "thickness": t}
-
-
-def state(x, y=0.0, z=1.0, vx=0.0, arms=X_ANGLE, phi=0.0, theta=0.0):
-    s = np.zeros(12)
-    s[:3] = x, y, z
-    s[3] = vx
-    s[6], s[7] = phi, theta
-    s[8:] = arms
-    return s
 
 
 def sweep(cfg, s0, s1, ents, dt=0.05, p=None):
@@ -54,7 +47,7 @@ def fly_through(cfg, ents, y=0.0, z=1.0, arms=X_ANGLE, speed=1.0, dt=0.05, x0=-1
     best = np.inf
     xs = np.arange(x0, x1 + 1e-9, speed * dt)
     for xa, xb in zip(xs[:-1], xs[1:]):
-        out = sweep(cfg, state(xa, y, z, speed, arms), state(xb, y, z, speed, arms), ents, dt)
+        out = sweep(cfg, vehicle_state(xa, y, z, speed, arms), vehicle_state(xb, y, z, speed, arms), ents, dt)
         best = min(best, out[0])
     return best
 
@@ -108,7 +101,7 @@ def test_fast_thin_wall_crossing_cannot_be_skipped(cfg):
     hole: both sampled end poses are clear of the wall, the sweep still finds the collision."""
     ents = walls(cfg, cyl(0.2, y=2.0, t=0.02))
     p = vehicle_param_vector(cfg.vehicle)
-    s0, s1 = state(-0.4, vx=16.0), state(0.4, vx=16.0)
+    s0, s1 = vehicle_state(-0.4, vx=16.0), vehicle_state(0.4, vx=16.0)
     for s in (s0, s1):
         assert vehicle_clearance(s[:3], 0, 0, s[8:], p, ents) > 0.0
     out = sweep(cfg, s0, s1, ents)

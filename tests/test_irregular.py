@@ -22,6 +22,8 @@ from morph_gym.entrances import (E_GENERAL, E_PASSABLE, E_RATIO, N_ECOLS, Entran
 from morph_gym.params import load_config
 from morph_gym.polygon import wall_frame
 
+from conftest import vehicle_state
+
 L_OPENING = [[-0.16, -0.3], [0.5, -0.3], [0.5, -0.12], [0.16, -0.12], [0.16, 0.5], [-0.16, 0.5]]
 # a square opening with a 2 cm tongue of solid hanging from its top edge down to its centre
 TONGUE = [[-0.3, -0.3], [0.3, -0.3], [0.3, 0.3], [0.01, 0.3], [0.01, 0.0], [-0.01, 0.0],
@@ -50,15 +52,6 @@ def walls(cfg, *entrances):
     return ents[:n].copy()
 
 
-def state(x, y=0.0, z=1.0, vx=0.0, arms=X_ANGLE, phi=0.0, theta=0.0):
-    s = np.zeros(12)
-    s[:3] = x, y, z
-    s[3] = vx
-    s[6], s[7] = phi, theta
-    s[8:] = arms
-    return s
-
-
 def fly_through(cfg, ents, y=0.0, z=1.0, arms=X_ANGLE, speed=1.0, dt=0.05, x0=-1.0, x1=1.0,
                 phi=0.0):
     """Least clearance of a straight constant-speed pass along x, checked with sweeps."""
@@ -68,8 +61,8 @@ def fly_through(cfg, ents, y=0.0, z=1.0, arms=X_ANGLE, speed=1.0, dt=0.05, x0=-1
     best = np.inf
     xs = np.arange(x0, x1 + 1e-9, speed * dt)
     for xa, xb in zip(xs[:-1], xs[1:]):
-        s0 = state(xa, y, z, speed, arms, phi)
-        s1 = state(xb, y, z, speed, arms, phi)
+        s0 = vehicle_state(xa, y, z, speed, arms, phi)
+        s1 = vehicle_state(xb, y, z, speed, arms, phi)
         sweep_clearance(s0, s1, s1[8:].copy(), dt, p, ents, len(ents), cfg.limits.servo_rate,
                         cfg.sim.collision_tolerance, *scratch, out)
         best = min(best, out[0])
