@@ -31,6 +31,13 @@ from morph_gym.system import machine_description, pin_torch_threads
 __all__ = ["DEFAULT_MODELS", "SUITE_CONTROLLERS", "RATIO_BINS", "run_benchmark", "write_report",
            "ratio_bins", "write_suite_report", "main"]
 
+# what the tables' three rates count (both reports print it)
+OUTCOMES = ("Success on passable episodes: every entrance passed and the final goal reached "
+            "without collision. Safe stop: no collision and held in front of the impassable wall "
+            "at the end (an episode is impassable when any of its entrances is). Collision: wall "
+            "contact (the exact geometric check), ground contact or leaving the flight box, over "
+            "all episodes.")
+
 # controller -> (policy kind, checkpoint); None: needs none
 DEFAULT_MODELS: dict[str, tuple[str, str | None]] = {
     "nmpc": ("nmpc", None),
@@ -172,10 +179,7 @@ def write_report(results: dict[str, Any], skipped: list[str], out_dir: Path, com
             lines.append(f"- {m}: {', '.join(names)}")
     if skipped:
         lines += ["", "Not evaluated:", ""] + [f"- {s}" for s in skipped]
-    lines += ["", "Success on passable scenarios: every entrance passed and the final goal "
-              "reached without collision. Safe stop: no collision and held in front of the "
-              "impassable wall at the end. Collision: wall contact (the honest geometric check), "
-              "ground contact or leaving the flight box, over all episodes.", ""]
+    lines += ["", OUTCOMES, ""]
     md = out_dir / "benchmark.md"
     md.write_text("\n".join(lines))
     (out_dir / "benchmark.json").write_text(json.dumps(
@@ -296,13 +300,9 @@ def write_suite_report(results: dict[str, dict[str, Any]],
         lines.append("")
     if skipped:
         lines += ["Not evaluated:", ""] + [f"- {s}" for s in skipped] + [""]
-    lines += ["Success on passable episodes: every entrance passed and the final goal reached "
-              "without collision; safe stop: no collision and held in front of the impassable "
-              "wall at the end (an episode is impassable when any of its entrances is); "
-              "collision: wall or ground contact or leaving the flight box, over all episodes. "
-              "suite.png bins the episodes by the clearance ratio of their tightest opening "
-              "(room over what the H configuration needs; below 1 impassable, where success "
-              "means a safe stop).", ""]
+    lines += [OUTCOMES + " suite.png bins the episodes by the clearance ratio of their tightest "
+              "opening (room over what the H configuration needs; below 1 impassable, where "
+              "success means a safe stop).", ""]
     md = out_dir / "suite.md"
     md.write_text("\n".join(lines))
     (out_dir / "suite.json").write_text(json.dumps(
