@@ -77,6 +77,7 @@ SPECS=(
   "ppo_from_dagger ppo checkpoints/ppo_from_dagger"
   "sac sac checkpoints/sac"
   "td3 td3 checkpoints/td3"
+  "td3_seed1 td3 checkpoints/td3_seed1"
   "random random -"
 )
 want=" ${*:-} "
