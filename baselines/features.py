@@ -40,12 +40,6 @@ PLAN = Layout("plan", (
 ))
 
 
-# the observation's fields that describe the next opening (its offset excluded): two runs
-_DESCRIBE_A = slice(OBS_WALL.start("entrance_type"), OBS_WALL.field("wall_thickness").stop)
-_DESCRIBE_B = slice(OBS_WALL.start("wall_normal"), OBS_WALL.dim)
-_MISSING = object()
-
-
 def _frames(o: np.ndarray) -> np.ndarray:
     """``(k, 3, 3)`` rotations whose rows are the next wall's n, u, v (zero without a wall)."""
     n, u = o[:, OBS_WALL["wall_normal"]], o[:, OBS_WALL["wall_axis"]]
@@ -89,18 +83,6 @@ class PlanFeatures:
         self.nmpc = load_nmpc_config(exact=self.exact) if self.exact else load_nmpc_config()
         self.env_cfg = load_config(None, self.env or None)
         self.planner = WallPlanner(self.env_cfg, self.nmpc)
-        self._openings: dict[bytes, Any] = {}
-
-    def _opening(self, row: np.ndarray) -> Any:
-        """The planner's opening of ``row``, looked up by the raw bytes of the fields that
-        describe it (the planner's own key rounds them: ten times slower per step)."""
-        key = row[_DESCRIBE_A].tobytes() + row[_DESCRIBE_B].tobytes()
-        op = self._openings.get(key, _MISSING)
-        if op is _MISSING:
-            if len(self._openings) > 256:
-                self._openings.clear()
-            op = self._openings[key] = self.planner.opening(row)
-        return op
 
     def spec(self) -> dict[str, Any]:
         """What rebuilds these features (``PlanFeatures(**spec)``)."""
@@ -119,7 +101,7 @@ class PlanFeatures:
                 self._standard(row, out[i])
             return out
         for i, row in enumerate(o):
-            op = self._opening(row)
+            op = self.planner.opening(row)
             if op is None:
                 continue
             goal, arms, cross = self.planner.references(row, op)

@@ -62,8 +62,7 @@ from tqdm.auto import tqdm
 
 import morph_gym  # (also registers the ids)
 from morph_gym.config import deep_merge
-from morph_gym.layout import (ACTION_DIM, OBS, OBS_WALL, Layout, mirror_action, mirror_obs,
-                              obs_layout)
+from morph_gym.layout import ACTION_DIM, OBS, Layout, mirror_action, mirror_obs, obs_layout
 from morph_gym.rollout import rollout
 from morph_gym_baselines.features import PLAN, WALL_FEATURES, PlanFeatures, wall_features
 from morph_gym_baselines.dataset import (TRAINING_SEED_LIMIT, EpisodeRecorder, create_dataset,

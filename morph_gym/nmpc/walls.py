@@ -41,6 +41,10 @@ from morph_gym.polygon import MAX_HALFPLANES, MAX_PIECES, convex_cover
 __all__ = ["WallPlanner", "wall_planes", "Opening"]
 
 _INACTIVE = 1.0e3          # g of an unused half-plane: never binding, screened out of the QP
+# the observation's fields that describe the next opening (its offset excluded): two runs
+_DESCRIBE_A = slice(OBS_WALL.start("entrance_type"), OBS_WALL.field("wall_thickness").stop)
+_DESCRIBE_B = slice(OBS_WALL.start("wall_normal"), OBS_WALL.dim)
+_MISSING = object()
 
 
 class Opening:
@@ -154,7 +158,18 @@ class WallPlanner:
         self._cache: dict[Any, Opening] = {}
 
     def opening(self, o: np.ndarray) -> Opening | None:
-        """The next opening of observation ``o`` (None when none is left)."""
+        """The next opening of observation ``o`` (None when none is left), looked up by the raw
+        values of the fields that describe it (the search runs once per opening)."""
+        key = (np.asarray(o[_DESCRIBE_A], dtype=np.float64).tobytes()
+               + np.asarray(o[_DESCRIBE_B], dtype=np.float64).tobytes())
+        op = self._cache.get(key, _MISSING)
+        if op is _MISSING:
+            if len(self._cache) > 256:
+                self._cache.clear()
+            op = self._cache[key] = self._new_opening(o)
+        return op
+
+    def _new_opening(self, o: np.ndarray) -> Opening | None:
         kind1h = o[OBS["entrance_type"]]
         poly = o[OBS_WALL["opening_polygon"]][0] > 0.5
         if kind1h.sum() < 0.5 and not poly:
@@ -166,18 +181,15 @@ class WallPlanner:
         half = tuple(0.5 * o[OBS["opening_size"]])
         thick = float(o[OBS["wall_thickness"]][0])
         normal, axis = o[OBS_WALL["wall_normal"]], o[OBS_WALL["wall_axis"]]
-        key = (kind, np.round(half, 6).tobytes(), np.round(verts, 6).tobytes(), round(thick, 6),
-               np.round(normal, 6).tobytes(), np.round(axis, 6).tobytes())
-        op = self._cache.get(key)
-        if op is None:
-            if len(self._cache) > 256:
-                self._cache.clear()
-            ex = self.cfg.exact
-            op = self._cache[key] = Opening(kind, half, verts.astype(float), thick,
-                                            normal.astype(float), axis.astype(float),
-                                            self.env_cfg, (float(ex["prefer_x_ratio"]),
-                                                           float(ex["prefer_level_ratio"])))
-        return op
+        ex = self.cfg.exact
+        return Opening(kind, half, verts.astype(float), thick, normal.astype(float),
+                       axis.astype(float), self.env_cfg,
+                       (float(ex["prefer_x_ratio"]), float(ex["prefer_level_ratio"])))
+
+    def band(self, op: Opening) -> float:
+        """Half-width of the band about the wall's mid-plane where the wall rows act."""
+        return (0.5 * op.thickness + float(self.cfg.exact["slab_margin"])
+                + self.env_cfg.vehicle.reach)
 
     def references(self, o: np.ndarray, op: Opening | None
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
@@ -192,7 +204,7 @@ class WallPlanner:
         centre = o[OBS["entrance_offset"]].astype(float)
         n = op.frame[:, 0]
         half_t = 0.5 * op.thickness
-        band = half_t + float(ex["slab_margin"]) + v.reach
+        band = self.band(op)
         ahead = float(n @ centre)                    # the wall's mid-plane ahead along n
         if not op.passable:
             if ex["hold_impassable"]:
@@ -236,7 +248,7 @@ class WallPlanner:
             half_t = 0.5 * op.thickness
             ps[PW_NORMAL:PW_NORMAL + 3] = n
             ps[PW_CENTRE:PW_CENTRE + 3] = centre
-            ps[PW_BAND] = half_t + float(ex["slab_margin"]) + v.reach
+            ps[PW_BAND] = self.band(op)
             if cross is not None:
                 margin = float(ex["margin"]) + min(float(ex["margin_max"]),
                                                    float(ex["margin_room"]) * op.room)
