@@ -53,9 +53,11 @@ def load_policy(kind: str, path: str | Path, env: Any = None):
 
 
 # Sections whose keys a base file need not list: the trainers check the top level against their
-# own key sets, SB3 its hyperparameters, gym.make its kwargs, the NMPC its overrides.
+# own key sets, SB3 its hyperparameters, gym.make its kwargs, the NMPC its overrides, and the
+# imitation trainer its sections against its DEFAULTS (so a child file may set a default the base
+# file leaves out).
 _OPEN_KEYS = frozenset({"", "hyperparams", "policy_kwargs", "env", "eval", "eval.env",
-                        "expert_options"})
+                        "expert_options", "training", "network", "dataset", "dagger"})
 
 
 def load_training_config(path: str | Path) -> dict[str, Any]:

@@ -70,7 +70,7 @@ from morph_gym_baselines.dataset import (TRAINING_SEED_LIMIT, EpisodeRecorder, c
                                          record_episodes, summary, transitions)
 
 __all__ = ["Normalizer", "MLP", "mirror", "field_mask", "wall_features", "ImitationPolicy",
-           "fit_bc",
+           "fit_bc", "elementwise_loss", "LOSSES",
            "beta_schedule", "dagger_rollout", "train", "load", "ensemble", "DEFAULTS",
            "TRAINING_SEED_LIMIT"]
 
@@ -93,7 +93,11 @@ DEFAULTS: dict[str, Any] = {
                  # the action standardisation's std floor: a label dimension the expert hardly
                  # moves (thrust on the wall task) would otherwise weigh its rare large values
                  # (a recovery's labels) by 1/floor^2 in the loss
-                 "action_std_floor": 0.01},
+                 "action_std_floor": 0.01,
+                 # mse | huber: the Huber loss is quadratic within `huber_delta` standardised
+                 # units of the label and linear beyond, so a few recovery labels far from the
+                 # expert's usual actions pull no harder than their distance
+                 "loss": "mse", "huber_delta": 1.0},
     "eval": {"episodes": 50, "seed": 9000},
     "dagger": {"iterations": 5, "episodes_per_iteration": 20, "seed": 1000,
                "epochs_per_iteration": 60, "drop_failed_labels": False,
@@ -103,6 +107,20 @@ DEFAULTS: dict[str, Any] = {
                "beta": {"schedule": "exponential", "start": 0.5, "decay": 0.5},
                "fallback": {"enabled": True, "max_deviation": 0.6, "min_clearance": 0.03}},
 }
+
+
+LOSSES = ("mse", "huber")
+
+
+def elementwise_loss(training: dict[str, Any]) -> Callable[[torch.Tensor, torch.Tensor],
+                                                           torch.Tensor]:
+    """The per-element BC loss of ``training`` (``loss``, ``huber_delta``) on standardised
+    actions."""
+    if training["loss"] == "huber":
+        delta = float(training["huber_delta"])
+        return lambda pred, target: torch.nn.functional.huber_loss(pred, target, reduction="none",
+                                                                   delta=delta)
+    return lambda pred, target: (pred - target) ** 2
 
 
 def resolve_config(config: dict[str, Any] | None) -> dict[str, Any]:
@@ -116,6 +134,10 @@ def resolve_config(config: dict[str, Any] | None) -> dict[str, Any]:
     t, d, e = cfg["training"], cfg["dagger"], cfg["eval"]
     if not float(t["action_std_floor"]) > 0.0:
         raise ValueError(f"training.action_std_floor: must be > 0, got {t['action_std_floor']}")
+    if t["loss"] not in LOSSES:
+        raise ValueError(f"training.loss: expected one of {sorted(LOSSES)}, got {t['loss']!r}")
+    if not float(t["huber_delta"]) > 0.0:
+        raise ValueError(f"training.huber_delta: must be > 0, got {t['huber_delta']}")
     if not 0.0 <= t["val_fraction"] < 1.0:
         raise ValueError(f"training.val_fraction: must be in [0, 1), got {t['val_fraction']}")
     for key, val in (("training.epochs", t["epochs"]), ("training.batch_size", t["batch_size"]),
@@ -363,7 +385,7 @@ def fit_bc(policy: ImitationPolicy, obs: np.ndarray, act: np.ndarray, ep_ids: np
            extra: dict[str, Any] | None = None) -> dict[str, float]:
     """Behaviour cloning of ``policy`` on ``(obs, act)``, validation split by episode id.
 
-    MSE in standardised action units, Adam, early stopping after ``patience`` epochs without a
+    ``training.loss`` (MSE or Huber) in standardised action units, Adam, early stopping after ``patience`` epochs without a
     better validation loss (the best weights are restored). Appends one row per epoch to
     ``curve``. Returns ``{"train_loss", "val_loss", "epochs", "best_epoch"}``.
     """
@@ -385,11 +407,12 @@ def fit_bc(policy: ImitationPolicy, obs: np.ndarray, act: np.ndarray, ep_ids: np
     patience = int(t["patience"])
     best, best_state, best_epoch, since = math.inf, None, 0, 0
     tr_loss = va_loss = math.nan
+    loss_fn = elementwise_loss(t)
 
     def loss_on(idx: np.ndarray) -> float:
         model.eval()
         with torch.no_grad():
-            out = sum(float(((model(x[j]) - y[j]) ** 2).sum())
+            out = sum(float(loss_fn(model(x[j]), y[j]).sum())
                       for j in np.array_split(idx, max(1, len(idx) // 8192)))
         return out / (len(idx) * ACTION_DIM)
 
@@ -401,7 +424,7 @@ def fit_bc(policy: ImitationPolicy, obs: np.ndarray, act: np.ndarray, ep_ids: np
         total = 0.0
         for s in range(0, len(perm), bs):
             j = torch.from_numpy(perm[s:s + bs])
-            loss = ((model(x[j]) - y[j]) ** 2).mean()
+            loss = loss_fn(model(x[j]), y[j]).mean()
             opt.zero_grad()
             loss.backward()
             opt.step()

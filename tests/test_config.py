@@ -148,3 +148,20 @@ def test_training_configs_state_only_their_differences():
     assert {k: v for k, v in resets.items() if k != "start_states"} == base
     assert load_training_config(root / "dagger_3x256.yaml")["network"]["hidden"] == [256] * 3
     assert "extends" in (root / "ppo_penalty50.yaml").read_text()
+
+
+def test_imitation_child_config_may_set_a_default_its_base_leaves_out(tmp_path):
+    from pathlib import Path
+
+    from morph_gym_baselines import imitation as il
+    from morph_gym_baselines import load_training_config
+
+    base = Path(__file__).resolve().parents[1] / "configs" / "train" / "dagger.yaml"
+    assert "loss" not in load_training_config(base)["training"]
+    (tmp_path / "huber.yaml").write_text(f"extends: {base}\ntraining: {{loss: huber}}\n")
+    cfg = il.resolve_config(load_training_config(tmp_path / "huber.yaml"))
+    assert cfg["training"]["loss"] == "huber"
+    assert cfg["training"]["lr"] == load_training_config(base)["training"]["lr"]
+    (tmp_path / "typo.yaml").write_text(f"extends: {base}\ntraining: {{los: huber}}\n")
+    with pytest.raises(ValueError, match="training.los"):
+        il.resolve_config(load_training_config(tmp_path / "typo.yaml"))

@@ -94,6 +94,15 @@ def test_beta_schedule():
     assert [il.beta_schedule(i, b, 3) for i in (1, 2, 3)] == [1.0, 0.5, 0.0]
 
 
+def test_huber_loss_is_quadratic_near_and_linear_far():
+    t = il.resolve_config({"training": {"loss": "huber", "huber_delta": 1.0}})["training"]
+    pred, target = torch.tensor([0.5, 3.0, -4.0]), torch.zeros(3)
+    # 0.5 * 0.5^2 inside delta; delta * (|e| - delta / 2) outside
+    assert torch.allclose(il.elementwise_loss(t)(pred, target), torch.tensor([0.125, 2.5, 3.5]))
+    mse = il.resolve_config(None)["training"]
+    assert torch.allclose(il.elementwise_loss(mse)(pred, target), torch.tensor([0.25, 9.0, 16.0]))
+
+
 def test_config_is_checked():
     with pytest.raises(ValueError, match="training.lrr"):
         il.resolve_config({"training": {"lrr": 1.0}})
@@ -103,6 +112,10 @@ def test_config_is_checked():
         il.resolve_config({"training": {"action_std_floor": 0.0}})
     with pytest.raises(ValueError, match="dagger.keep"):
         il.resolve_config({"dagger": {"keep": "first"}})
+    with pytest.raises(ValueError, match="training.loss"):
+        il.resolve_config({"training": {"loss": "l1"}})
+    with pytest.raises(ValueError, match="training.huber_delta"):
+        il.resolve_config({"training": {"loss": "huber", "huber_delta": 0.0}})
     with pytest.raises(ValueError, match="ensemble_last"):
         il.resolve_config({"dagger": {"keep": "best", "ensemble_last": 2}})
     for name in ("bc", "dagger", "dagger_3x256"):              # the shipped configs are valid
