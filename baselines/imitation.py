@@ -70,7 +70,7 @@ from morph_gym_baselines.dataset import (TRAINING_SEED_LIMIT, EpisodeRecorder, c
                                          record_episodes, summary, transitions)
 
 __all__ = ["Normalizer", "MLP", "mirror", "field_mask", "wall_features", "ImitationPolicy",
-           "fit_bc", "elementwise_loss", "LOSSES",
+           "fit_bc", "elementwise_loss", "LOSSES", "tier_cycle",
            "beta_schedule", "dagger_rollout", "train", "load", "ensemble", "DEFAULTS",
            "TRAINING_SEED_LIMIT"]
 
@@ -103,6 +103,9 @@ DEFAULTS: dict[str, Any] = {
                "epochs_per_iteration": 60, "drop_failed_labels": False,
                "save_data": None,                # Minari id for the relabelled DAgger episodes
                "ensemble_last": 1,
+               # {tier: n}: with tiers, a tier's share of the rollouts (n episodes of it per
+               # cycle through the tiers; default 1 each)
+               "tier_weights": None,
                "keep": "last",                   # last | best (the best validation score)
                "beta": {"schedule": "exponential", "start": 0.5, "decay": 0.5},
                "fallback": {"enabled": True, "max_deviation": 0.6, "min_clearance": 0.03}},
@@ -121,6 +124,12 @@ def elementwise_loss(training: dict[str, Any]) -> Callable[[torch.Tensor, torch.
         return lambda pred, target: torch.nn.functional.huber_loss(pred, target, reduction="none",
                                                                    delta=delta)
     return lambda pred, target: (pred - target) ** 2
+
+
+def tier_cycle(tiers: list[Any], weights: dict[str, int] | None) -> list[Any]:
+    """The tiers DAgger's rollouts cycle through: each of ``tiers`` in order, repeated its
+    ``weights`` count (1 when absent), e.g. ``[a, b, b, c]`` for ``{b: 2}``."""
+    return [t for t in tiers for _ in range((weights or {}).get(t, 1))]
 
 
 def resolve_config(config: dict[str, Any] | None) -> dict[str, Any]:
@@ -168,6 +177,14 @@ def resolve_config(config: dict[str, Any] | None) -> dict[str, Any]:
             raise ValueError(f"tiers: {tiers!r} mix observations of different sizes (the wall "
                              f"tiers {list(morph_gym.WALL_TIERS)} observe 67 entries, the others 27)")
         cfg["tiers"] = list(tiers)
+    weights = d["tier_weights"]
+    if weights is not None:
+        if (not isinstance(weights, dict) or not weights
+                or any(t not in (tiers or ()) for t in weights)
+                or any(not isinstance(n, int) or isinstance(n, bool) or n < 1
+                       for n in weights.values())):
+            raise ValueError(f"dagger.tier_weights: expected a mapping of names listed in tiers "
+                             f"({tiers!r}) to integers >= 1, got {weights!r}")
     field_mask(cfg["network"]["drop_fields"])
     if cfg["network"]["activation"] not in _ACTIVATIONS:
         raise ValueError(f"network.activation: expected one of {sorted(_ACTIVATIONS)}, got "
@@ -777,6 +794,7 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
         snapshots: list[dict[str, Any]] = []
         best = (validation_score(rows[0]), 0, copy.deepcopy(policy.model.state_dict()))
         saved: MinariDataset | None = None
+        rollout_tiers = tier_cycle(tiers, d["tier_weights"])
         bar = tqdm(range(1, int(d["iterations"]) + 1), desc="dagger", unit="it",
                    disable=not progress)
         for it in bar:
@@ -787,7 +805,7 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
             recorded: list[EpisodeBuffer] = []
             for k in eps_bar:
                 s = int(d["seed"]) + (it - 1) * int(d["episodes_per_iteration"]) + k
-                tier = tiers[k % len(tiers)]
+                tier = rollout_tiers[k % len(rollout_tiers)]
                 o, a, st = dagger_rollout(envs[tier], policy, get_expert(tier), s, beta, rng,
                                           d["fallback"], bool(d["drop_failed_labels"]),
                                           episodes=recorded if save_data else None)

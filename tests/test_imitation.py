@@ -103,6 +103,12 @@ def test_huber_loss_is_quadratic_near_and_linear_far():
     assert torch.allclose(il.elementwise_loss(mse)(pred, target), torch.tensor([0.25, 9.0, 16.0]))
 
 
+def test_tier_weights_repeat_a_tier_in_the_rollout_cycle():
+    assert il.tier_cycle(["standard", "tight", "noisy"], {"tight": 2}) == [
+        "standard", "tight", "tight", "noisy"]
+    assert il.tier_cycle([None], None) == [None]
+
+
 def test_config_is_checked():
     with pytest.raises(ValueError, match="training.lrr"):
         il.resolve_config({"training": {"lrr": 1.0}})
@@ -112,6 +118,12 @@ def test_config_is_checked():
         il.resolve_config({"training": {"action_std_floor": 0.0}})
     with pytest.raises(ValueError, match="dagger.keep"):
         il.resolve_config({"dagger": {"keep": "first"}})
+    with pytest.raises(ValueError, match="dagger.tier_weights"):
+        il.resolve_config({"tiers": ["standard", "tight"], "dagger": {"tier_weights": {"noisy": 2}}})
+    with pytest.raises(ValueError, match="dagger.tier_weights"):
+        il.resolve_config({"tiers": ["standard", "tight"], "dagger": {"tier_weights": {"tight": 0}}})
+    with pytest.raises(ValueError, match="dagger.tier_weights"):
+        il.resolve_config({"dagger": {"tier_weights": {"tight": 2}}})      # no tiers
     with pytest.raises(ValueError, match="training.loss"):
         il.resolve_config({"training": {"loss": "l1"}})
     with pytest.raises(ValueError, match="training.huber_delta"):
