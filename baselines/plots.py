@@ -64,12 +64,13 @@ def plot_learning_curves(runs: dict[str, str | Path], output: str | Path) -> Pat
     import numpy as np
 
     fig, axes = plt.subplots(2, len(CURVE_METRICS), figsize=(15, 7.2), squeeze=False)
-    colors = plt.cm.tab10(np.linspace(0, 1, 10))
+    palette = plt.cm.tab10 if len(runs) <= 10 else plt.cm.tab20
+    colors = palette(np.linspace(0, 1, palette.N))
     for k, (name, run) in enumerate(runs.items()):
         v = validation_curve(run)
         for col, key in enumerate(CURVE_METRICS):
             for row, x in enumerate((np.array(v["timesteps"]), np.array(v["wall_s"]) / 60.0)):
-                axes[row, col].plot(x, v[key], label=name, color=colors[k % 10], lw=1.3,
+                axes[row, col].plot(x, v[key], label=name, color=colors[k % len(colors)], lw=1.3,
                                     marker="o", ms=2)
     for col, title in enumerate(CURVE_METRICS.values()):
         for row, xlabel in enumerate(("environment steps", "wall-clock (min)")):

@@ -78,6 +78,9 @@ SPECS=(
   "sac sac checkpoints/sac"
   "td3 td3 checkpoints/td3"
   "td3_seed1 td3 checkpoints/td3_seed1"
+  "td3_seed2 td3 checkpoints/td3_seed2"
+  "sac_seed1 sac checkpoints/sac_seed1"
+  "sac_seed2 sac checkpoints/sac_seed2"
   "random random -"
 )
 want=" ${*:-} "
