@@ -70,7 +70,7 @@ from morph_gym_baselines.dataset import (TRAINING_SEED_LIMIT, EpisodeRecorder, c
                                          record_episodes, summary, transitions)
 
 __all__ = ["Normalizer", "MLP", "mirror", "field_mask", "wall_features", "ImitationPolicy",
-           "fit_bc", "elementwise_loss", "LOSSES", "tier_cycle",
+           "fit_bc", "elementwise_loss", "label_weights", "LOSSES", "tier_cycle",
            "beta_schedule", "dagger_rollout", "train", "load", "ensemble", "DEFAULTS",
            "TRAINING_SEED_LIMIT"]
 
@@ -97,7 +97,10 @@ DEFAULTS: dict[str, Any] = {
                  # mse | huber: the Huber loss is quadratic within `huber_delta` standardised
                  # units of the label and linear beyond, so a few recovery labels far from the
                  # expert's usual actions pull no harder than their distance
-                 "loss": "mse", "huber_delta": 1.0},
+                 "loss": "mse", "huber_delta": 1.0,
+                 # labels within about `length` m of the next entrance's centre weigh up to
+                 # 1 + gain times more (1 + gain * exp(-distance / length)); 0: all alike
+                 "near_entrance": {"gain": 0.0, "length": 0.5}},
     "eval": {"episodes": 50, "seed": 9000},
     "dagger": {"iterations": 5, "episodes_per_iteration": 20, "seed": 1000,
                "epochs_per_iteration": 60, "drop_failed_labels": False,
@@ -132,6 +135,15 @@ def tier_cycle(tiers: list[Any], weights: dict[str, int] | None) -> list[Any]:
     return [t for t in tiers for _ in range((weights or {}).get(t, 1))]
 
 
+def label_weights(obs: np.ndarray, near_entrance: dict[str, Any]) -> np.ndarray:
+    """Per-label loss weights ``1 + gain * exp(-d / length)``, ``d`` the distance to the next
+    entrance's centre (weight 1 once no entrance is left: its offset is then 0)."""
+    off = np.asarray(obs, dtype=np.float64)[:, OBS["entrance_offset"]]
+    d = np.linalg.norm(off, axis=1)
+    w = 1.0 + float(near_entrance["gain"]) * np.exp(-d / float(near_entrance["length"]))
+    return np.where(np.any(off != 0.0, axis=1), w, 1.0)
+
+
 def resolve_config(config: dict[str, Any] | None) -> dict[str, Any]:
     """The config merged over :data:`DEFAULTS`; unknown keys and bad values raise naming the key."""
     if "path" in ((config or {}).get("dataset") or {}):
@@ -147,6 +159,9 @@ def resolve_config(config: dict[str, Any] | None) -> dict[str, Any]:
         raise ValueError(f"training.loss: expected one of {sorted(LOSSES)}, got {t['loss']!r}")
     if not float(t["huber_delta"]) > 0.0:
         raise ValueError(f"training.huber_delta: must be > 0, got {t['huber_delta']}")
+    if not (float(t["near_entrance"]["gain"]) >= 0.0 and float(t["near_entrance"]["length"]) > 0.0):
+        raise ValueError(f"training.near_entrance: gain must be >= 0 and length > 0, got "
+                         f"{t['near_entrance']}")
     if not 0.0 <= t["val_fraction"] < 1.0:
         raise ValueError(f"training.val_fraction: must be in [0, 1), got {t['val_fraction']}")
     for key, val in (("training.epochs", t["epochs"]), ("training.batch_size", t["batch_size"]),
@@ -406,7 +421,7 @@ def fit_bc(policy: ImitationPolicy, obs: np.ndarray, act: np.ndarray, ep_ids: np
     better validation loss (the best weights are restored). Appends one row per epoch to
     ``curve``. Returns ``{"train_loss", "val_loss", "epochs", "best_epoch"}``.
     """
-    t = training
+    t = {**DEFAULTS["training"], **training}           # keys it lacks take the defaults
     rng = np.random.default_rng(seed)
     torch.manual_seed(seed)
     tr, va = _split_by_episode(np.asarray(ep_ids), float(t["val_fraction"]), rng)
@@ -416,6 +431,7 @@ def fit_bc(policy: ImitationPolicy, obs: np.ndarray, act: np.ndarray, ep_ids: np
         tr, va = np.concatenate([tr, tr + len(mo)]), np.concatenate([va, va + len(mo)])
     x = torch.from_numpy(policy.features(obs))
     y = torch.from_numpy(policy.act_norm.normalize(act))
+    w = torch.from_numpy(label_weights(obs, t["near_entrance"]).astype(np.float32))[:, None]
     model = policy.model
     opt = torch.optim.Adam(model.parameters(), lr=float(t["lr"]),
                            weight_decay=float(t["weight_decay"]))
@@ -429,9 +445,9 @@ def fit_bc(policy: ImitationPolicy, obs: np.ndarray, act: np.ndarray, ep_ids: np
     def loss_on(idx: np.ndarray) -> float:
         model.eval()
         with torch.no_grad():
-            out = sum(float(loss_fn(model(x[j]), y[j]).sum())
+            out = sum(float((w[j] * loss_fn(model(x[j]), y[j])).sum())
                       for j in np.array_split(idx, max(1, len(idx) // 8192)))
-        return out / (len(idx) * ACTION_DIM)
+        return out / (float(w[idx].sum()) * ACTION_DIM)
 
     bar = tqdm(range(1, n_epochs + 1), desc=desc, unit="epoch", disable=not progress,
                leave=False)
@@ -441,7 +457,7 @@ def fit_bc(policy: ImitationPolicy, obs: np.ndarray, act: np.ndarray, ep_ids: np
         total = 0.0
         for s in range(0, len(perm), bs):
             j = torch.from_numpy(perm[s:s + bs])
-            loss = loss_fn(model(x[j]), y[j]).mean()
+            loss = (w[j] * loss_fn(model(x[j]), y[j])).sum() / (w[j].sum() * ACTION_DIM)
             opt.zero_grad()
             loss.backward()
             opt.step()

@@ -109,6 +109,17 @@ def test_tier_weights_repeat_a_tier_in_the_rollout_cycle():
     assert il.tier_cycle([None], None) == [None]
 
 
+def test_near_entrance_weights_follow_the_distance_to_the_next_entrance():
+    from morph_gym.layout import OBS, OBS_DIM
+
+    obs = np.zeros((3, OBS_DIM))
+    obs[0, OBS["entrance_offset"]] = [0.3, 0.4, 0.0]      # 0.5 m from the centre
+    obs[1, OBS["entrance_offset"]] = [5.0, 0.0, 0.0]
+    w = il.label_weights(obs, {"gain": 4.0, "length": 0.5})  # row 2: no entrance left
+    assert np.allclose(w, [1.0 + 4.0 * np.exp(-1.0), 1.0 + 4.0 * np.exp(-10.0), 1.0])
+    assert np.allclose(il.label_weights(obs, {"gain": 0.0, "length": 0.5}), 1.0)
+
+
 def test_config_is_checked():
     with pytest.raises(ValueError, match="training.lrr"):
         il.resolve_config({"training": {"lrr": 1.0}})
@@ -124,6 +135,8 @@ def test_config_is_checked():
         il.resolve_config({"tiers": ["standard", "tight"], "dagger": {"tier_weights": {"tight": 0}}})
     with pytest.raises(ValueError, match="dagger.tier_weights"):
         il.resolve_config({"dagger": {"tier_weights": {"tight": 2}}})      # no tiers
+    with pytest.raises(ValueError, match="training.near_entrance"):
+        il.resolve_config({"training": {"near_entrance": {"gain": -1.0}}})
     with pytest.raises(ValueError, match="training.loss"):
         il.resolve_config({"training": {"loss": "l1"}})
     with pytest.raises(ValueError, match="training.huber_delta"):
