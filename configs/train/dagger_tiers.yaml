@@ -11,8 +11,11 @@
 #   Tight with --noise 0.02 (at 0.05 the noise alone crashes 70 % of the tight episodes early);
 # - the labeller keeps its warm start while another policy flies (new_episode_on_command: false:
 #   one QP per label instead of a cold start per label, ~3x cheaper);
-# - DAgger seeds from 5000 (the tier datasets use 4000..4059); dagger.yaml's 10 iterations of 80
-#   episodes (20 of each tier), 30 epochs each (6 x 60 episodes with 20 epochs: docs/imitation.md).
+# - DAgger seeds from 5000 (the tier datasets use 4000..4059); 25 iterations of 80 episodes, 30
+#   epochs each, the tight tier twice in the cycle (standard, sequence, tight, tight, noisy: 32
+#   tight episodes per iteration, 16 of each other tier), and the iterate with the best pooled
+#   validation score is kept (validation kept improving to about iteration 22; with 10 iterations
+#   and equal shares the tight tier stayed near 40 % passable: docs/imitation.md).
 # Every training seed is < 10000: the benchmark holds out 10000.. .
 extends: dagger.yaml
 tiers: [standard, sequence, tight, noisy]
@@ -27,3 +30,6 @@ eval:
   seed: 9000
 dagger:
   seed: 5000
+  iterations: 25
+  tier_weights: {tight: 2}
+  keep: best
