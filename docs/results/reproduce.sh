@@ -70,6 +70,7 @@ SPECS=(
   "dagger_seed2 dagger checkpoints/dagger_seed2"
   "dagger_12net dagger checkpoints/dagger_12net"
   "dagger_3net dagger checkpoints/dagger_3net"
+  "dagger_tiers dagger checkpoints/dagger_tiers"
   "bc bc checkpoints/bc"
   "ppo ppo checkpoints/ppo"
   "ppo_seed1 ppo checkpoints/ppo_seed1"
