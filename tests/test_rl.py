@@ -181,7 +181,7 @@ def test_ppo_starts_as_the_dagger_student(tmp_path):
     train("ppo", cfg, tmp_path, seed=0, progress=False)
     first = next(r for r in csv.DictReader(open(tmp_path / "progress.csv"))
                  if r.get("eval/success"))
-    student = load_policy("dagger", ROOT / "checkpoints/dagger")
+    student = load_policy("dagger", ROOT / cfg["init"]["student"])
     venv = MorphEntranceVectorEnv(16, autoreset_mode=AutoresetMode.SAME_STEP)
     s = summarize(rollout_batch(venv, student, list(range(9000, 9016))))
     assert float(first["eval/success_passable"]) == pytest.approx(s["success_rate_passable"])

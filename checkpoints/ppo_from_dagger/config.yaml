@@ -5,7 +5,7 @@ n_envs: 1024
 total_timesteps: 10000000
 policy: MlpPolicy
 init:
-  student: checkpoints/dagger
+  student: /work/main/checkpoints/dagger_tiers
   log_std_init: -3.5
   critic:
   - 128
@@ -33,7 +33,7 @@ normalize:
 eval:
   freq: 1000000
   episodes: 500
-  seed: 5000
+  seed: 8000
   difficulty: 1.0
   env: {}
 env:
