@@ -53,6 +53,7 @@ DEFAULT_MODELS: dict[str, tuple[str, str | None]] = {
     "ppo_from_dagger": ("ppo", "checkpoints/ppo_from_dagger"),
     "sac": ("sac", "checkpoints/sac"),
     "sac_seed1": ("sac", "checkpoints/sac_seed1"),
+    "sac_seed2": ("sac", "checkpoints/sac_seed2"),
     "td3": ("td3", "checkpoints/td3"),
     "td3_seed1": ("td3", "checkpoints/td3_seed1"),
     "td3_seed2": ("td3", "checkpoints/td3_seed2"),

@@ -80,7 +80,8 @@ def plot_learning_curves(runs: dict[str, str | Path], output: str | Path) -> Pat
             ax.set_ylim(-0.02, 1.02)
             ax.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=7, loc="lower right")
-    fig.suptitle("validation episodes (seeds 5000-5499, difficulty 1) during training", fontsize=11)
+    fig.suptitle("validation episodes (difficulty 1) during training; each run's seeds are in its "
+                 "config's eval section", fontsize=11)
     fig.tight_layout()
     output = Path(output)
     output.parent.mkdir(parents=True, exist_ok=True)
