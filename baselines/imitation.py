@@ -417,11 +417,13 @@ def fit_bc(policy: ImitationPolicy, obs: np.ndarray, act: np.ndarray, ep_ids: np
            extra: dict[str, Any] | None = None) -> dict[str, float]:
     """Behaviour cloning of ``policy`` on ``(obs, act)``, validation split by episode id.
 
-    ``training.loss`` (MSE or Huber) in standardised action units, Adam, early stopping after ``patience`` epochs without a
-    better validation loss (the best weights are restored). Appends one row per epoch to
-    ``curve``. Returns ``{"train_loss", "val_loss", "epochs", "best_epoch"}``.
+    ``training.loss`` (MSE or Huber) in standardised action units, each label weighted by
+    ``training.near_entrance``, Adam, early stopping after ``patience`` epochs without a better
+    validation loss (the best weights are restored). Appends one row per epoch to ``curve``.
+    Returns ``{"train_loss", "val_loss", "epochs", "best_epoch"}``. Keys ``training`` lacks take
+    their :data:`DEFAULTS`.
     """
-    t = {**DEFAULTS["training"], **training}           # keys it lacks take the defaults
+    t = {**DEFAULTS["training"], **training}
     rng = np.random.default_rng(seed)
     torch.manual_seed(seed)
     tr, va = _split_by_episode(np.asarray(ep_ids), float(t["val_fraction"]), rng)
