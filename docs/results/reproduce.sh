@@ -18,17 +18,23 @@
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 MG=${MG:-.venv/bin/morph-gym}
+PY=${PY:-.venv/bin/python}
 OUT=docs/results/evaluations
+# "name kind model" for each named controller (default: the suite's), from the benchmark's
+# DEFAULT_MODELS ("-": no checkpoint)
+specs() {
+  "$PY" -c 'import sys
+from morph_gym_baselines.benchmark import DEFAULT_MODELS as M, SUITE_CONTROLLERS as S
+for n in sys.argv[1:] or S:
+    print(n, M[n][0], M[n][1] or "-")' "$@"
+}
 mkdir -p "$OUT"
 if [[ "${1:-}" == suite ]]; then
   shift
   SOUT=docs/results/suite
   mkdir -p "$SOUT"
-  # name kind model
-  SUITE=("nmpc nmpc -" "dagger dagger checkpoints/dagger" "dagger_tiers dagger checkpoints/dagger_tiers"
-         "bc bc checkpoints/bc" "bc_tiers bc checkpoints/bc_tiers" "ppo ppo checkpoints/ppo"
-         "ppo_from_dagger ppo checkpoints/ppo_from_dagger"
-         "sac sac checkpoints/sac" "td3 td3 checkpoints/td3" "random random -")
+  listed=$(specs)                               # the suite's controllers (SUITE_CONTROLLERS)
+  mapfile -t SUITE <<< "$listed"
   TIER_IDS=("standard MorphEntrance-v0" "sequence MorphEntranceSequence-v0"
             "tight MorphEntranceTight-v0" "noisy MorphEntranceNoisy-v0")
   want=" ${*:-} "
@@ -62,28 +68,10 @@ if [[ "${1:-}" == suite ]]; then
   echo "wrote docs/results/suite.md" >&2
   exit 0
 fi
-# name kind model
-SPECS=(
-  "nmpc nmpc -"
-  "dagger dagger checkpoints/dagger"
-  "dagger_seed1 dagger checkpoints/dagger_seed1"
-  "dagger_seed2 dagger checkpoints/dagger_seed2"
-  "dagger_12net dagger checkpoints/dagger_12net"
-  "dagger_3net dagger checkpoints/dagger_3net"
-  "dagger_tiers dagger checkpoints/dagger_tiers"
-  "bc bc checkpoints/bc"
-  "ppo ppo checkpoints/ppo"
-  "ppo_seed1 ppo checkpoints/ppo_seed1"
-  "ppo_seed2 ppo checkpoints/ppo_seed2"
-  "ppo_from_dagger ppo checkpoints/ppo_from_dagger"
-  "sac sac checkpoints/sac"
-  "td3 td3 checkpoints/td3"
-  "td3_seed1 td3 checkpoints/td3_seed1"
-  "td3_seed2 td3 checkpoints/td3_seed2"
-  "sac_seed1 sac checkpoints/sac_seed1"
-  "sac_seed2 sac checkpoints/sac_seed2"
-  "random random -"
-)
+# the table's rows, in order
+listed=$(specs nmpc dagger dagger_seed1 dagger_seed2 dagger_12net dagger_3net dagger_tiers bc ppo \
+  ppo_seed1 ppo_seed2 ppo_from_dagger sac td3 td3_seed1 td3_seed2 sac_seed1 sac_seed2 random)
+mapfile -t SPECS <<< "$listed"
 want=" ${*:-} "
 results=()
 for spec in "${SPECS[@]}"; do
