@@ -19,11 +19,17 @@ from __future__ import annotations
 from typing import Any, Mapping
 
 import numpy as np
+from numba import njit
 
 from morph_gym.layout import OBS, OBS_DIM, OBS_WALL, Layout
+from morph_gym.entrances import opening_passable, opening_room
+from morph_gym.nmpc.config import load_nmpc_config
+from morph_gym.nmpc.model import NMPC_PARAMS, PS_ARM
+from morph_gym.nmpc.policy import obs_to_problem, opening_shape
+from morph_gym.nmpc.walls import RECORD, WallPlanner, plan_references
 from morph_gym.params import EnvConfig, load_config
 
-__all__ = ["WALL_FEATURES", "PLAN", "wall_features", "PlanFeatures"]
+__all__ = ["WALL_FEATURES", "PLAN", "wall_features", "PlanFeatures", "expand_wall_row"]
 
 WALL_FEATURES = 9          # the vehicle's position, the goal offset and the velocity, wall frame
 
@@ -40,20 +46,48 @@ PLAN = Layout("plan", (
 ))
 
 
-def _frames(o: np.ndarray) -> np.ndarray:
-    """``(k, 3, 3)`` rotations whose rows are the next wall's n, u, v (zero without a wall)."""
-    n, u = o[:, OBS_WALL["wall_normal"]], o[:, OBS_WALL["wall_axis"]]
-    return np.stack([n, u, np.cross(n, u)], axis=1)
+# offsets the kernels read as compile-time constants
+_N, _U = OBS_WALL.start("wall_normal"), OBS_WALL.start("wall_axis")
+_E, _G, _V = OBS.start("entrance_offset"), OBS.start("goal_offset"), OBS.start("velocity")
+_P_AIM, _P_CP, _P_CD = PLAN.start("aim"), PLAN.start("crossing_point"), \
+    PLAN.start("crossing_direction")
+_P_ARMS, _P_PASS, _P_LO = PLAN.start("arm_reference"), PLAN.start("passable"), \
+    PLAN.start("line_offset")
+_P_LP, _P_ROOM = PLAN.start("line_position"), PLAN.start("room")
+
+
+@njit(cache=True)
+def _wall_kernel(o: np.ndarray, out: np.ndarray) -> None:
+    """``out[k]`` (9): observation ``o[k]``'s ``-entrance_offset``, ``goal_offset`` and
+    ``velocity`` in the next wall's frame (rows n, u, v = n x u; zero without a wall)."""
+    frame = np.empty((3, 3), o.dtype)           # float32 arithmetic, as the network's inputs
+    for k in range(o.shape[0]):
+        for i in range(3):
+            frame[0, i] = o[k, _N + i]
+            frame[1, i] = o[k, _U + i]
+        for i in range(3):
+            j, m = (i + 1) % 3, (i + 2) % 3
+            frame[2, i] = frame[0, j] * frame[1, m] - frame[0, m] * frame[1, j]
+        for q, (start, sign) in enumerate(((_E, o.dtype.type(-1.0)), (_G, o.dtype.type(1.0)),
+                                           (_V, o.dtype.type(1.0)))):
+            for r in range(3):
+                acc = frame[r, 0] * (sign * o[k, start])
+                for i in range(1, 3):
+                    acc += frame[r, i] * (sign * o[k, start + i])
+                out[k, 3 * q + r] = acc
 
 
 def wall_features(obs: np.ndarray) -> np.ndarray:
     """Observations ``(n, 67)`` with the vehicle's position relative to the next wall's centre,
     the goal offset and the velocity appended in the wall's frame: ``(n, 76)``."""
     o = np.asarray(obs, dtype=np.float32)
-    frame = _frames(o)
-    parts = [-o[:, OBS["entrance_offset"]], o[:, OBS["goal_offset"]], o[:, OBS["velocity"]]]
-    local = [np.einsum("kij,kj->ki", frame, q) for q in parts]
-    return np.concatenate([o] + local, axis=1).astype(np.float32)
+    out = np.empty((len(o), o.shape[1] + WALL_FEATURES), np.float32)
+    out[:, :o.shape[1]] = o
+    _wall_kernel(o, out[:, o.shape[1]:])
+    return out
+
+
+_RD, _RROOM = RECORD.start("direction"), RECORD.start("room")
 
 
 class PlanFeatures:
@@ -69,9 +103,6 @@ class PlanFeatures:
 
     def __init__(self, env: Mapping[str, Any] | EnvConfig | None = None,
                  exact: Mapping[str, Any] | None = None):
-        from morph_gym.nmpc.config import load_nmpc_config
-        from morph_gym.nmpc.walls import WallPlanner
-
         if isinstance(env, EnvConfig):
             env = {"vehicle": env.vehicle.to_dict(), "limits": env.limits.to_dict()}
         self.env = {k: dict(v) for k, v in (env or {}).items()}
@@ -100,46 +131,103 @@ class PlanFeatures:
             for i, row in enumerate(o):
                 self._standard(row, out[i])
             return out
+        k = self.planner.constants
         for i, row in enumerate(o):
             op = self.planner.opening(row)
-            if op is None:
-                continue
-            goal, arms, cross = self.planner.references(row, op)
-            # world axes, as the actions (attitude commands) are: an aim in the wall's frame
-            # would leave the network to learn the rotation back
-            out[i, PLAN["aim"]] = goal
-            if cross is not None:
-                _crossing(out[i], cross, op.direction, op.room)
-            out[i, PLAN["arm_reference"]] = arms
+            if op is not None:
+                _plan_row(row, op.record, k, out[i])
         return out
 
     def _standard(self, row: np.ndarray, out: np.ndarray) -> None:
         """The plan of a standard observation into ``out``: the expert's staged goal and arm
         reference, and where it crosses (the opening's centre, along x) if it fits."""
-        from morph_gym.entrances import opening_passable, opening_room
-        from morph_gym.nmpc.model import NMPC_PARAMS, PS_ARM
-        from morph_gym.nmpc.policy import obs_to_problem, opening_shape
-
         _, ps = obs_to_problem(row, self.env_cfg, self.nmpc)
         out[PLAN["aim"]] = ps[NMPC_PARAMS["goal"]]
         out[PLAN["arm_reference"]] = ps[PS_ARM]
         if row[OBS["entrance_type"]].sum() > 0.5:
             shape = opening_shape(row, self.env_cfg)
             if opening_passable(*shape):
-                _crossing(out, row[OBS["entrance_offset"]], _X, opening_room(*shape))
+                _crossing(out, row[OBS["entrance_offset"]].astype(np.float64), _X,
+                          opening_room(*shape))
 
 
 _X = np.array([1.0, 0.0, 0.0])
 
 
+@njit(cache=True)
 def _crossing(out: np.ndarray, cross: np.ndarray, d: np.ndarray, room: float) -> None:
     """The crossing features of a passable opening into one feature row ``out``: crossing point
     ``cross`` (vehicle-relative), unit direction ``d``, where the vehicle is relative to that
     line (it is at the origin), the room."""
-    along = float(-cross @ d)
-    out[PLAN["crossing_point"]] = cross
-    out[PLAN["crossing_direction"]] = d
-    out[PLAN["passable"]] = 1.0
-    out[PLAN["line_offset"]] = -cross - along * d
-    out[PLAN["line_position"]] = along
-    out[PLAN["room"]] = room
+    along = 0.0
+    for i in range(3):
+        along -= cross[i] * d[i]
+    for i in range(3):
+        out[_P_CP + i] = cross[i]
+        out[_P_CD + i] = d[i]
+        out[_P_LO + i] = -cross[i] - along * d[i]
+    out[_P_PASS] = 1.0
+    out[_P_LP] = along
+    out[_P_ROOM] = room
+
+
+@njit(cache=True)
+def _plan_row(o: np.ndarray, rec: np.ndarray, k: np.ndarray, out: np.ndarray) -> None:
+    """The plan features of wall observation ``o`` (its opening ``rec``:
+    :data:`morph_gym.nmpc.walls.RECORD`; the planner's constants ``k``) into ``out``, in world
+    axes, as the actions (attitude commands) are: an aim in the wall's frame would leave the
+    network to learn the rotation back."""
+    goal, arms, cross = np.empty(3), np.empty(4), np.empty(3)
+    if plan_references(o[_G:_G + 3].astype(np.float64), o[_E:_E + 3].astype(np.float64), rec, k,
+                       goal, arms, cross):
+        _crossing(out, cross, rec[_RD:_RD + 3], rec[_RROOM])
+    for i in range(3):
+        out[_P_AIM + i] = goal[i]
+    for i in range(4):
+        out[_P_ARMS + i] = arms[i]
+
+
+
+@njit(cache=True)
+def _finite(o: np.ndarray) -> bool:
+    for i in range(o.shape[0]):
+        if not np.isfinite(o[i]):
+            return False
+    return True
+
+
+@njit(cache=True)
+def _expand_row(o: np.ndarray, rec: np.ndarray, k: np.ndarray, has_opening: bool,
+                out: np.ndarray) -> bool:
+    """``out`` = wall observation ``o``, its :func:`wall_features` and its plan features
+    (opening ``rec``, planner constants ``k``); False if ``o`` is not finite."""
+    if not _finite(o):
+        return False
+    n = o.shape[0]
+    for i in range(n):
+        out[i] = o[i]
+    _wall_kernel(o.reshape(1, n), out[n:n + WALL_FEATURES].reshape(1, WALL_FEATURES))
+    plan = out[n + WALL_FEATURES:]
+    plan[:] = 0.0
+    if has_opening:
+        _plan_row(o, rec, k, plan)
+    return True
+
+
+_NO_OPENING = np.zeros(RECORD.dim)
+
+
+def expand_wall_row(obs: np.ndarray, plan: PlanFeatures, out: np.ndarray) -> bool:
+    """One wall observation ``(67,)`` (float32) with its wall-frame and plan features into
+    ``out`` ``(67 + WALL_FEATURES + PLAN.dim,)`` (float32), as
+    ``concatenate([wall_features(obs[None]), plan(obs[None])], axis=1)[0]`` gives them, in one
+    compiled call (a student's per-step cost); False if ``obs`` is not finite."""
+    if obs.shape != (OBS_WALL.dim,) or out.shape != (OBS_WALL.dim + WALL_FEATURES + PLAN.dim,):
+        raise ValueError(f"expand_wall_row: expected shapes ({OBS_WALL.dim},) and "
+                         f"({OBS_WALL.dim + WALL_FEATURES + PLAN.dim},), got {obs.shape}, "
+                         f"{out.shape}")
+    if not _finite(obs):               # before the opening's search reads it
+        return False
+    op = plan.planner.opening(obs)
+    return _expand_row(obs, _NO_OPENING if op is None else op.record, plan.planner.constants,
+                       op is not None, out)

@@ -62,9 +62,11 @@ from tqdm.auto import tqdm
 
 import morph_gym  # (also registers the ids)
 from morph_gym.config import deep_merge
-from morph_gym.layout import ACTION_DIM, OBS, Layout, mirror_action, mirror_obs, obs_layout
+from morph_gym.layout import (ACTION_DIM, OBS, OBS_WALL, Layout, mirror_action, mirror_obs,
+                             obs_layout)
 from morph_gym.rollout import rollout
-from morph_gym_baselines.features import PLAN, WALL_FEATURES, PlanFeatures, wall_features
+from morph_gym_baselines.features import (PLAN, WALL_FEATURES, PlanFeatures, expand_wall_row,
+                                          wall_features)
 from morph_gym_baselines.dataset import (TRAINING_SEED_LIMIT, EpisodeRecorder, create_dataset,
                                          dataset_exists, make_expert, open_dataset, outcomes,
                                          record_episodes, summary, transitions)
@@ -313,6 +315,8 @@ class ImitationPolicy:
         self.obs_dim = int(self.obs_norm.mean.size) - extra
         self.mask = np.concatenate([field_mask(self.drop_fields, obs_layout(self.obs_dim)),
                                     np.ones(extra, np.float32)])
+        # a wall observation with both feature sets: one compiled call computes them
+        self._fused = self.wall_frame and plan is not None and self.obs_dim == OBS_WALL.dim
         self.refresh()
 
     @property
@@ -375,6 +379,11 @@ class ImitationPolicy:
         d = self.obs_dim
         if o.shape[-1] != d or o.ndim not in (1, 2):
             raise ValueError(f"obs: expected shape ({d},) or (n, {d}), got {o.shape}")
+        if single and self._fused and self.compiled and self._compiled_forward():
+            # the whole per-step cost in two compiled calls: features, then the network
+            if not expand_wall_row(o, self.plan, self._fast.input):
+                raise ValueError("obs: non-finite values")
+            return self._fast.run(), None
         if self.wall_frame or self.plan is not None:
             if not np.isfinite(o).all():
                 raise ValueError("obs: non-finite values")

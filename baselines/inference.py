@@ -103,8 +103,17 @@ class CompiledForward:
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         self._x[:] = obs
+        return self.run()
+
+    @property
+    def input(self) -> np.ndarray:
+        """The pass's input buffer ``(n_in,)`` float32: fill it, then :meth:`run`."""
+        return self._x
+
+    def run(self) -> np.ndarray:
+        """The action for what :attr:`input` holds."""
         if self._forward(self._handle, self._px, self._py):   # the C checks finiteness
-            raise ValueError(f"obs: non-finite values {np.asarray(obs).tolist()}")
+            raise ValueError(f"obs: non-finite values {self._x.tolist()}")
         return self._y.copy()
 
     def __del__(self) -> None:

@@ -22,11 +22,12 @@ import math
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from morph_gym.arms import vehicle_points
 from morph_gym.dynamics import vehicle_param_vector
 from morph_gym.entrances import CIRCLE_SIDES, CYLINDER, MAX_VERTICES, POLYGON, RECTANGLE
-from morph_gym.layout import OBS, OBS_DIM, OBS_WALL
+from morph_gym.layout import OBS, OBS_DIM, OBS_WALL, Layout
 from morph_gym.nmpc.config import NMPCConfig
 from morph_gym.nmpc.model import (NMPC_WALL_PARAMS, PLANES, PW_ARM, PW_BAND, PW_CENTRE,
                                   PW_CROSS, PW_DIR, PW_GOAL, PW_NORMAL, PW_PLANES, PW_QC,
@@ -38,13 +39,41 @@ from morph_gym.passability import (N_DIRECTIONS, N_WITNESS, W_A, W_ARM_PIECES, W
                                    search_opening, witness_room)
 from morph_gym.polygon import MAX_HALFPLANES, MAX_PIECES, convex_cover
 
-__all__ = ["WallPlanner", "wall_planes", "Opening"]
+__all__ = ["WallPlanner", "wall_planes", "Opening", "RECORD", "PLANNER", "plan_references"]
 
 _INACTIVE = 1.0e3          # g of an unused half-plane: never binding, screened out of the QP
 # the observation's fields that describe the next opening (its offset excluded): two runs
 _DESCRIBE_A = slice(OBS_WALL.start("entrance_type"), OBS_WALL.field("wall_thickness").stop)
 _DESCRIBE_B = slice(OBS_WALL.start("wall_normal"), OBS_WALL.dim)
 _MISSING = object()
+
+# an opening as the per-step kernels read it (Opening.record)
+RECORD = Layout("opening record", (
+    ("frame", 9, "the wall's frame, row-major 3x3 with columns n, u, v (world)"),
+    ("offset", 2, "the crossing point's offset from the opening's centre along u, v, m"),
+    ("direction", 3, "the unit crossing direction d (world)"),
+    ("arms", 4, "the crossing configuration's servo angles, rad"),
+    ("passable", 1, "1 if some reachable configuration fits"),
+    ("thickness", 1, "the wall's thickness, m"),
+    ("room", 1, "the room the crossing configuration leaves, m (-1 if impassable)"),
+))
+# the planner's constants as the per-step kernels read them (WallPlanner.constants)
+PLANNER = Layout("planner constants", (
+    ("band_extra", 1, "the band's half-width beyond half the thickness: slab_margin + reach, m"),
+    ("reach", 1, "the vehicle's reach from its centre, m"),
+    ("hold_impassable", 1, "1: before an impassable opening the goal is a hold point"),
+    ("hold_gap", 1, "m"), ("fold_distance", 1, "m"), ("unfold_gap", 1, "m"),
+    ("approach_gap", 1, "m"), ("align_tol", 1, "m"),
+))
+_RF, _RO, _RD = RECORD.start("frame"), RECORD.start("offset"), RECORD.start("direction")
+_RA, _RP, _RT = RECORD.start("arms"), RECORD.start("passable"), RECORD.start("thickness")
+_KB, _KR, _KH = PLANNER.start("band_extra"), PLANNER.start("reach"), \
+    PLANNER.start("hold_impassable")
+_KHG, _KF, _KU = PLANNER.start("hold_gap"), PLANNER.start("fold_distance"), \
+    PLANNER.start("unfold_gap")
+_KAG, _KAT = PLANNER.start("approach_gap"), PLANNER.start("align_tol")
+_A0, _A1 = _DESCRIBE_A.start, _DESCRIBE_A.stop
+_B0, _B1 = _DESCRIBE_B.start, _DESCRIBE_B.stop
 
 
 class Opening:
@@ -69,12 +98,11 @@ class Opening:
         p = vehicle_param_vector(env_cfg.vehicle)
         lim = env_cfg.limits
         ys, zs = self.poly[:, 0].copy(), self.poly[:, 1].copy()
-        self.witness = np.zeros(N_WITNESS)
-        search_opening(ys, zs, k, self.thickness, self.frame, p, lim.roll_max, lim.pitch_max,
-                       lim.arm_range[0], lim.arm_range[1], self.witness)
-        self.passable = bool(self.witness[W_RATIO] > 1.0)
         # fly what is easiest where it leaves enough room: level along x, then level in any
-        # searched direction, then the best configuration
+        # searched direction, then the best configuration. The narrower searches run first
+        # (0.6 and 2.4 ms against 3.6 ms here): the full search covers theirs, so a preferred
+        # fit (ratio >= 1.05 > 1) already settles passability and the full one is not needed.
+        self.witness = np.zeros(N_WITNESS)
         for ratio, dirs in ((prefer[0], 1 << (N_DIRECTIONS - 1)), (prefer[1], None)):
             w = np.zeros(N_WITNESS)
             if dirs is None:
@@ -83,9 +111,13 @@ class Opening:
             else:
                 search_opening(ys, zs, k, self.thickness, self.frame, p, 0.0, 0.0,
                                lim.arm_range[0], lim.arm_range[1], w, 1, dirs)
-            if w[W_RATIO] >= ratio:
+            if w[W_RATIO] >= ratio and w[W_RATIO] > 1.0:
                 self.witness = w
                 break
+        else:
+            search_opening(ys, zs, k, self.thickness, self.frame, p, lim.roll_max,
+                           lim.pitch_max, lim.arm_range[0], lim.arm_range[1], self.witness)
+        self.passable = bool(self.witness[W_RATIO] > 1.0)
         self.hp = np.zeros((MAX_PIECES, MAX_HALFPLANES, 3))
         self.nhp = np.zeros(MAX_PIECES, dtype=np.int64)
         convex_cover(ys, zs, k, self.hp, self.nhp)
@@ -98,6 +130,14 @@ class Opening:
         self.offset = np.zeros(2)
         self.room = witness_room(ys, zs, k, self.thickness, self.frame, p, self.witness,
                                  self.offset) if self.passable else -1.0
+        self.record = np.zeros(RECORD.dim)
+        self.record[RECORD["frame"]] = self.frame.ravel()
+        self.record[RECORD["offset"]] = self.offset
+        self.record[RECORD["direction"]] = self.direction
+        self.record[RECORD["arms"]] = self.witness[W_ARMS:W_ARMS + 4]
+        self.record[RECORD["passable"]] = float(self.passable)
+        self.record[RECORD["thickness"]] = self.thickness
+        self.record[RECORD["room"]] = self.room
 
     @property
     def direction(self) -> np.ndarray:
@@ -149,6 +189,75 @@ def wall_planes(op: Opening, centre: np.ndarray, margin: float, prop: float,
     return np.concatenate(out)
 
 
+@njit(cache=True)
+def plan_references(goal_offset: np.ndarray, centre: np.ndarray, rec: np.ndarray,
+                    k: np.ndarray, goal: np.ndarray, arms: np.ndarray,
+                    cross: np.ndarray) -> bool:
+    """The plan's goal point and servo references (vehicle-relative, world axes) into ``goal``
+    and ``arms``, and the crossing point into ``cross``, for the vehicle at ``goal_offset`` from
+    its goal and ``centre`` from the opening's centre, the opening ``rec`` (:data:`RECORD`) and
+    the planner's constants ``k`` (:data:`PLANNER`). True if the opening is passable (``cross``
+    then holds the crossing point). Where the expert aims, whatever its solver."""
+    for i in range(3):
+        goal[i] = goal_offset[i]
+    for i in range(4):
+        arms[i] = 0.25 * math.pi
+    half_t = 0.5 * rec[_RT]
+    band = half_t + k[_KB]
+    ahead = 0.0                                  # the wall's mid-plane ahead along n
+    for i in range(3):
+        ahead += rec[_RF + 3 * i] * centre[i]
+    if rec[_RP] < 0.5:
+        if k[_KH] > 0.5:
+            for i in range(3):
+                goal[i] = centre[i] - (band + k[_KHG]) * rec[_RF + 3 * i]
+        return False
+    dist2 = 0.0
+    for i in range(3):
+        cross[i] = centre[i] + rec[_RO] * rec[_RF + 3 * i + 1] + rec[_RO + 1] * rec[_RF + 3 * i + 2]
+        dist2 += cross[i] * cross[i]
+    behind = half_t + k[_KR] + k[_KU]
+    if (math.sqrt(dist2) <= k[_KF] or ahead <= 0.0) and ahead > -behind:
+        for i in range(4):
+            arms[i] = rec[_RA + i]
+    if ahead > -behind:
+        # aim along the crossing line: at a point before the band while the vehicle (at the
+        # origin) is off the line before the band, else where the line leaves the band (a
+        # turned wall otherwise parks the plan at the band's edge: moving onto the line along
+        # the wall costs more goal distance than it saves)
+        along, dn = 0.0, 0.0
+        for i in range(3):
+            along -= cross[i] * rec[_RD + i]
+            dn += rec[_RD + i] * rec[_RF + 3 * i]
+        lateral2 = 0.0
+        for i in range(3):
+            e = -cross[i] - along * rec[_RD + i]
+            lateral2 += e * e
+        outside = ahead > band                   # the centre not yet in the band
+        if math.sqrt(lateral2) > k[_KAT] and outside:
+            s_ref = -(band + k[_KAG]) / dn
+        else:
+            s_ref = (band + k[_KHG]) / dn
+        for i in range(3):
+            goal[i] = cross[i] + s_ref * rec[_RD + i]
+    return True
+
+
+@njit(cache=True)
+def _same_opening(o: np.ndarray, desc: np.ndarray) -> bool:
+    """Whether observation ``o`` describes the opening ``desc`` (its describing fields)."""
+    j = 0
+    for i in range(_A0, _A1):
+        if o[i] != desc[j]:
+            return False
+        j += 1
+    for i in range(_B0, _B1):
+        if o[i] != desc[j]:
+            return False
+        j += 1
+    return True
+
+
 class WallPlanner:
     """Stage parameters :data:`~morph_gym.nmpc.model.NMPC_WALL_PARAMS` from an
     :data:`~morph_gym.layout.OBS_WALL` observation (the openings' searches cached)."""
@@ -156,17 +265,30 @@ class WallPlanner:
     def __init__(self, env_cfg: EnvConfig, cfg: NMPCConfig):
         self.env_cfg, self.cfg = env_cfg, cfg
         self._cache: dict[Any, Opening] = {}
+        self._last: tuple[np.ndarray, Opening | None] | None = None
+        ex, v = cfg.exact, env_cfg.vehicle
+        self.constants = np.zeros(PLANNER.dim)
+        for name, value in (("band_extra", float(ex["slab_margin"]) + v.reach),
+                            ("reach", v.reach),
+                            ("hold_impassable", float(bool(ex["hold_impassable"])))):
+            self.constants[PLANNER[name]] = value
+        for name in ("hold_gap", "fold_distance", "unfold_gap", "approach_gap", "align_tol"):
+            self.constants[PLANNER[name]] = float(ex[name])
 
     def opening(self, o: np.ndarray) -> Opening | None:
         """The next opening of observation ``o`` (None when none is left), looked up by the raw
         values of the fields that describe it (the search runs once per opening)."""
-        key = (np.asarray(o[_DESCRIBE_A], dtype=np.float64).tobytes()
-               + np.asarray(o[_DESCRIBE_B], dtype=np.float64).tobytes())
+        if self._last is not None and _same_opening(o, self._last[0]):
+            return self._last[1]            # the common case: the opening of the last call
+        desc = np.concatenate([np.asarray(o[_DESCRIBE_A], dtype=np.float64),
+                               np.asarray(o[_DESCRIBE_B], dtype=np.float64)])
+        key = desc.tobytes()
         op = self._cache.get(key, _MISSING)
         if op is _MISSING:
             if len(self._cache) > 256:
                 self._cache.clear()
             op = self._cache[key] = self._new_opening(o)
+        self._last = (desc, op)
         return op
 
     def _new_opening(self, o: np.ndarray) -> Opening | None:
@@ -188,48 +310,21 @@ class WallPlanner:
 
     def band(self, op: Opening) -> float:
         """Half-width of the band about the wall's mid-plane where the wall rows act."""
-        return (0.5 * op.thickness + float(self.cfg.exact["slab_margin"])
-                + self.env_cfg.vehicle.reach)
+        return 0.5 * op.thickness + float(self.constants[PLANNER["band_extra"]][0])
 
     def references(self, o: np.ndarray, op: Opening | None
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """The plan's goal point and servo references for observation ``o`` (vehicle-relative,
         world axes) and the crossing point of its opening ``op`` (None when there is none or it
-        is impassable): where the expert aims, whatever its solver."""
-        ex, v = self.cfg.exact, self.env_cfg.vehicle
+        is impassable): :func:`plan_references`."""
         goal = np.array(o[OBS["goal_offset"]], dtype=float)
         arms = np.full(4, math.pi / 4)
         if op is None:
             return goal, arms, None
-        centre = o[OBS["entrance_offset"]].astype(float)
-        n = op.frame[:, 0]
-        half_t = 0.5 * op.thickness
-        band = self.band(op)
-        ahead = float(n @ centre)                    # the wall's mid-plane ahead along n
-        if not op.passable:
-            if ex["hold_impassable"]:
-                goal = centre - (band + float(ex["hold_gap"])) * n
-            return goal, arms, None
-        cross = centre + op.offset[0] * op.frame[:, 1] + op.offset[1] * op.frame[:, 2]
-        d = op.direction
-        dist = float(np.linalg.norm(cross))
-        behind = half_t + v.reach + float(ex["unfold_gap"])
-        if (dist <= float(ex["fold_distance"]) or ahead <= 0.0) and ahead > -behind:
-            arms = op.witness[W_ARMS:W_ARMS + 4].copy()
-        if ahead > -behind:
-            # aim along the crossing line: at a point before the band while the vehicle (at the
-            # origin) is off the line before the band, else where the line leaves the band (a
-            # turned wall otherwise parks the plan at the band's edge: moving onto the line
-            # along the wall costs more goal distance than it saves)
-            along = float(-cross @ d)
-            lateral = float(np.linalg.norm(-cross - along * d))
-            dn = float(d @ n)
-            s_in = -(band + float(ex["approach_gap"])) / dn
-            s_out = (band + float(ex["hold_gap"])) / dn
-            outside = ahead > band                   # the centre not yet in the band
-            s_ref = s_in if lateral > float(ex["align_tol"]) and outside else s_out
-            goal = cross + s_ref * d
-        return goal, arms, cross
+        cross = np.zeros(3)
+        passable = plan_references(goal.copy(), o[OBS["entrance_offset"]].astype(float),
+                                   op.record, self.constants, goal, arms, cross)
+        return goal, arms, (cross if passable else None)
 
     def params(self, o: np.ndarray) -> tuple[np.ndarray, Opening | None]:
         """``ps`` of observation ``o`` (already checked) and its opening."""
