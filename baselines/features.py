@@ -22,11 +22,12 @@ import numpy as np
 from numba import njit
 
 from morph_gym.layout import OBS, OBS_DIM, OBS_WALL, Layout
-from morph_gym.entrances import opening_passable, opening_room
+from morph_gym.entrances import POLYGON, opening_passable, opening_room
 from morph_gym.nmpc.config import load_nmpc_config
 from morph_gym.nmpc.model import NMPC_PARAMS, PS_ARM
 from morph_gym.nmpc.policy import obs_to_problem, opening_shape
-from morph_gym.nmpc.walls import RECORD, WallPlanner, plan_references
+from morph_gym.nmpc.walls import (DESCRIBED, RECORD, Opening, WallPlanner, plan_references,
+                                  same_opening)
 from morph_gym.params import EnvConfig, load_config
 
 __all__ = ["WALL_FEATURES", "PLAN", "wall_features", "PlanFeatures", "expand_wall_row"]
@@ -115,6 +116,25 @@ class PlanFeatures:
         self.env_cfg = load_config(None, self.env or None)
         self.planner = WallPlanner(self.env_cfg, self.nmpc)
 
+    def warm(self) -> None:
+        """Load every compiled kernel the features use (numba's on-disk cache: tens of ms) now,
+        not inside the first timed step: the search on a small impassable opening (all three
+        searches), one row of the per-step kernels."""
+        half = 0.05
+        sq = np.array([[-half, -half], [half, -half], [half, half], [-half, half]])
+        ex = self.nmpc.exact
+        Opening(POLYGON, (0.0, 0.0), sq, 0.1, np.array([1.0, 0.0, 0.0]),
+                np.array([0.0, 1.0, 0.0]), self.env_cfg,
+                (float(ex["prefer_x_ratio"]), float(ex["prefer_level_ratio"])))
+        rec = np.zeros(RECORD.dim)
+        rec[RECORD["frame"]] = np.eye(3).ravel()
+        rec[RECORD["direction"]] = (1.0, 0.0, 0.0)
+        rec[RECORD["passable"]] = 1.0
+        obs = np.zeros(OBS_WALL.dim, np.float32)
+        out = np.zeros(OBS_WALL.dim + WALL_FEATURES + PLAN.dim, np.float32)
+        _finite(obs)
+        _expand_row(obs, np.zeros(DESCRIBED), rec, self.planner.constants, True, out)
+
     def spec(self) -> dict[str, Any]:
         """What rebuilds these features (``PlanFeatures(**spec)``)."""
         return {"env": self.env, "exact": self.exact}
@@ -197,12 +217,15 @@ def _finite(o: np.ndarray) -> bool:
 
 
 @njit(cache=True)
-def _expand_row(o: np.ndarray, rec: np.ndarray, k: np.ndarray, has_opening: bool,
-                out: np.ndarray) -> bool:
+def _expand_row(o: np.ndarray, desc: np.ndarray, rec: np.ndarray, k: np.ndarray,
+                has_opening: bool, out: np.ndarray) -> int:
     """``out`` = wall observation ``o``, its :func:`wall_features` and its plan features
-    (opening ``rec``, planner constants ``k``); False if ``o`` is not finite."""
+    (opening ``rec``, described by ``desc``; planner constants ``k``): 0. Nothing written: 1 if
+    ``o`` is not finite, 2 if it describes another opening than ``desc``."""
     if not _finite(o):
-        return False
+        return 1
+    if not same_opening(o, desc):
+        return 2
     n = o.shape[0]
     for i in range(n):
         out[i] = o[i]
@@ -211,7 +234,7 @@ def _expand_row(o: np.ndarray, rec: np.ndarray, k: np.ndarray, has_opening: bool
     plan[:] = 0.0
     if has_opening:
         _plan_row(o, rec, k, plan)
-    return True
+    return 0
 
 
 _NO_OPENING = np.zeros(RECORD.dim)
@@ -221,13 +244,23 @@ def expand_wall_row(obs: np.ndarray, plan: PlanFeatures, out: np.ndarray) -> boo
     """One wall observation ``(67,)`` (float32) with its wall-frame and plan features into
     ``out`` ``(67 + WALL_FEATURES + PLAN.dim,)`` (float32), as
     ``concatenate([wall_features(obs[None]), plan(obs[None])], axis=1)[0]`` gives them, in one
-    compiled call (a student's per-step cost); False if ``obs`` is not finite."""
+    compiled call while the opening is the last call's (a student's per-step cost); False if
+    ``obs`` is not finite."""
     if obs.shape != (OBS_WALL.dim,) or out.shape != (OBS_WALL.dim + WALL_FEATURES + PLAN.dim,):
         raise ValueError(f"expand_wall_row: expected shapes ({OBS_WALL.dim},) and "
                          f"({OBS_WALL.dim + WALL_FEATURES + PLAN.dim},), got {obs.shape}, "
                          f"{out.shape}")
-    if not _finite(obs):               # before the opening's search reads it
-        return False
-    op = plan.planner.opening(obs)
-    return _expand_row(obs, _NO_OPENING if op is None else op.record, plan.planner.constants,
+    planner = plan.planner
+    code = 2 if planner.last is None else _expand_last(obs, planner, out)
+    if code == 2:                      # a new opening (or the first call)
+        if not _finite(obs):           # before the opening's search reads it
+            return False
+        planner.opening(obs)           # searched once; then it is the planner's last opening
+        code = _expand_last(obs, planner, out)
+    return code == 0
+
+
+def _expand_last(obs: np.ndarray, planner: WallPlanner, out: np.ndarray) -> int:
+    desc, op = planner.last
+    return _expand_row(obs, desc, _NO_OPENING if op is None else op.record, planner.constants,
                        op is not None, out)

@@ -953,6 +953,8 @@ def load(kind: Kind, path: str | Path, env: gym.Env | None = None) -> ImitationP
                              wall_frame=bool(ck.get("wall_frame", False)),
                              plan=None if ck.get("plan") is None else PlanFeatures(**ck["plan"]))
     policy._compiled_forward()       # build it now, not inside the first timed predict()
+    if policy.plan is not None:
+        policy.plan.warm()           # likewise the features' kernels
     return policy
 
 

@@ -90,10 +90,14 @@ def opening_polygon(kind, half_a, half_b, vy, vz, nv, out_y, out_z):
 def clip_polygon(py, pz, m, a, b, c, qy, qz):
     """Clip the convex polygon ``py, pz`` (m vertices) by ``a y + b z <= c`` into ``qy, qz``."""
     k = 0
+    if m == 0:
+        return 0
+    f0 = a * py[0] + b * pz[0] - c
+    fj = f0
     for i in range(m):
-        j = (i + 1) % m
-        fi = a * py[i] + b * pz[i] - c
-        fj = a * py[j] + b * pz[j] - c
+        j = i + 1 if i + 1 < m else 0
+        fi = fj                                   # each vertex's value once
+        fj = f0 if j == 0 else a * py[j] + b * pz[j] - c
         if fi <= 0.0:
             qy[k], qz[k] = py[i], pz[i]
             k += 1
@@ -118,8 +122,7 @@ def _feasible(rows, nrows, lam, work, out_t):
         m = clip_polygon(py, pz, m, rows[r, 0], rows[r, 1], rows[r, 2] - lam * rows[r, 3], qy, qz)
         if m == 0:
             return False
-        for i in range(m):
-            py[i], pz[i] = qy[i], qz[i]
+        py, pz, qy, qz = qy, qz, py, pz           # the clipped polygon is the next input
     sy = 0.0
     sz = 0.0
     for i in range(m):

@@ -39,12 +39,14 @@ from morph_gym.passability import (N_DIRECTIONS, N_WITNESS, W_A, W_ARM_PIECES, W
                                    search_opening, witness_room)
 from morph_gym.polygon import MAX_HALFPLANES, MAX_PIECES, convex_cover
 
-__all__ = ["WallPlanner", "wall_planes", "Opening", "RECORD", "PLANNER", "plan_references"]
+__all__ = ["WallPlanner", "wall_planes", "Opening", "RECORD", "PLANNER", "plan_references",
+           "same_opening", "DESCRIBED"]
 
 _INACTIVE = 1.0e3          # g of an unused half-plane: never binding, screened out of the QP
 # the observation's fields that describe the next opening (its offset excluded): two runs
 _DESCRIBE_A = slice(OBS_WALL.start("entrance_type"), OBS_WALL.field("wall_thickness").stop)
 _DESCRIBE_B = slice(OBS_WALL.start("wall_normal"), OBS_WALL.dim)
+DESCRIBED = (_DESCRIBE_A.stop - _DESCRIBE_A.start) + (_DESCRIBE_B.stop - _DESCRIBE_B.start)
 _MISSING = object()
 
 # an opening as the per-step kernels read it (Opening.record)
@@ -244,7 +246,7 @@ def plan_references(goal_offset: np.ndarray, centre: np.ndarray, rec: np.ndarray
 
 
 @njit(cache=True)
-def _same_opening(o: np.ndarray, desc: np.ndarray) -> bool:
+def same_opening(o: np.ndarray, desc: np.ndarray) -> bool:
     """Whether observation ``o`` describes the opening ``desc`` (its describing fields)."""
     j = 0
     for i in range(_A0, _A1):
@@ -265,6 +267,7 @@ class WallPlanner:
     def __init__(self, env_cfg: EnvConfig, cfg: NMPCConfig):
         self.env_cfg, self.cfg = env_cfg, cfg
         self._cache: dict[Any, Opening] = {}
+        # the describing fields of the last call's opening, and the opening
         self._last: tuple[np.ndarray, Opening | None] | None = None
         ex, v = cfg.exact, env_cfg.vehicle
         self.constants = np.zeros(PLANNER.dim)
@@ -278,7 +281,7 @@ class WallPlanner:
     def opening(self, o: np.ndarray) -> Opening | None:
         """The next opening of observation ``o`` (None when none is left), looked up by the raw
         values of the fields that describe it (the search runs once per opening)."""
-        if self._last is not None and _same_opening(o, self._last[0]):
+        if self._last is not None and same_opening(o, self._last[0]):
             return self._last[1]            # the common case: the opening of the last call
         desc = np.concatenate([np.asarray(o[_DESCRIBE_A], dtype=np.float64),
                                np.asarray(o[_DESCRIBE_B], dtype=np.float64)])
@@ -290,6 +293,12 @@ class WallPlanner:
             op = self._cache[key] = self._new_opening(o)
         self._last = (desc, op)
         return op
+
+    @property
+    def last(self) -> tuple[np.ndarray, Opening | None] | None:
+        """The last :meth:`opening` call's describing fields (for :func:`same_opening`) and
+        opening."""
+        return self._last
 
     def _new_opening(self, o: np.ndarray) -> Opening | None:
         kind1h = o[OBS["entrance_type"]]
