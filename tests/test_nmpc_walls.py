@@ -1,6 +1,6 @@
 """The exact NMPC on turned walls and polygon openings (morph_gym.nmpc.walls, docs/nmpc.md
 "Walls"): constructed L, T and cross openings in turned walls, an impassable polygon, the opening
-only asymmetric arms pass, and the wall rows against the geometry."""
+only asymmetric arms pass, the wall rows against the geometry, and the opening's search order."""
 
 from __future__ import annotations
 
@@ -125,3 +125,41 @@ def test_expert_passes_the_asymmetric_only_opening():
     info, low, arms, _ = fly(sc)
     assert info["is_success"] and not info["collision"] and low > 0.0
     assert np.ptp(arms, axis=1).max() > 1.0              # one arm spread, another folded
+
+
+def test_the_opening_search_order_gives_the_full_searchs_label():
+    """An opening runs the preferred narrower searches first and the full one only when neither
+    fits: on random irregular openings its label is still the full search's, and its witness the
+    first preferred configuration that leaves its ratio (else the full search's)."""
+    from morph_gym.dynamics import vehicle_param_vector
+    from morph_gym.nmpc.config import load_nmpc_config
+    from morph_gym.nmpc.walls import WallPlanner
+    from morph_gym.passability import N_DIRECTIONS, N_WITNESS, W_RATIO, search_opening
+
+    env = gym.make("MorphEntranceIrregular-v0")
+    cfg, nmpc = env.unwrapped.cfg, load_nmpc_config()
+    planner = WallPlanner(cfg, nmpc)
+    p, lim = vehicle_param_vector(cfg.vehicle), cfg.limits
+    prefer = (float(nmpc.exact["prefer_x_ratio"]), float(nmpc.exact["prefer_level_ratio"]))
+    kinds = set()
+    for seed in range(40):
+        obs, _ = env.reset(seed=seed)
+        op = planner.opening(obs)
+        if op is None:
+            continue
+        ys, zs = op.poly[:, 0].copy(), op.poly[:, 1].copy()
+        args = (ys, zs, len(ys), op.thickness, op.frame, p)
+        full, level_x, level = (np.zeros(N_WITNESS) for _ in range(3))
+        search_opening(*args, lim.roll_max, lim.pitch_max, *lim.arm_range, full)
+        search_opening(*args, 0.0, 0.0, *lim.arm_range, level_x, 1, 1 << (N_DIRECTIONS - 1))
+        search_opening(*args, 0.0, 0.0, *lim.arm_range, level, 1)
+        assert op.passable == (full[W_RATIO] > 1.0)
+        if level_x[W_RATIO] >= prefer[0]:
+            expect, kind = level_x, "x"
+        elif level[W_RATIO] >= prefer[1]:
+            expect, kind = level, "level"
+        else:
+            expect, kind = full, "full"
+        np.testing.assert_array_equal(op.witness, expect)
+        kinds.add(kind)
+    assert kinds == {"x", "level", "full"}        # every branch met
