@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import json
+import math
 import time
 from pathlib import Path
 from typing import Any
@@ -119,6 +120,13 @@ def validate(venv: MorphEntranceVectorEnv, policy: Any, seeds: list[int]) -> dic
     return s
 
 
+def validation_rank(summary: dict[str, Any]) -> tuple[float, float]:
+    """How a :func:`validate` summary ranks when a run keeps its best model: the success over
+    all episodes, a tie broken by fewer collisions (a policy that stops before every wall ties
+    on success whatever it hits)."""
+    return (float(summary["success"]), -float(summary["collision_rate"]))
+
+
 def check_obs_batch(obs: Any) -> np.ndarray:
     """``obs`` as float32 of shape ``(OBS_DIM,)`` or ``(n, OBS_DIM)``; ``ValueError`` on another
     shape or a non-finite value (a trained policy's input check)."""
@@ -163,8 +171,9 @@ class ValidationCallback(BaseCallback):
     native vector env (:func:`morph_gym.rollout.rollout_batch`, the evaluation's outcome
     definitions). Logs ``eval/success_passable``, ``eval/safe_stop``, ``eval/collision``,
     ``eval/success`` (all episodes) and ``eval/wall_s`` into ``progress.csv``, and saves the model
-    with its ``VecNormalize`` statistics to ``best_dir`` whenever ``eval/success`` beats every
-    earlier evaluation: the published checkpoint is chosen on these seeds only."""
+    with its ``VecNormalize`` statistics to ``best_dir`` whenever it ranks above every earlier
+    evaluation (:func:`validation_rank`: ``eval/success``, then fewer collisions): the published
+    checkpoint is chosen on these seeds only."""
 
     def __init__(self, freq: int, episodes: int, seed: int, env_kwargs: dict[str, Any],
                  best_dir: Path):
@@ -175,7 +184,7 @@ class ValidationCallback(BaseCallback):
         self.venv = MorphEntranceVectorEnv(len(self.seeds), autoreset_mode=AutoresetMode.SAME_STEP,
                                            **env_kwargs)
         self.best_dir = Path(best_dir)
-        self.best = -1.0
+        self.best = (-math.inf, -math.inf)
         self._next = 0
         self._t0 = time.time()
 
@@ -193,8 +202,9 @@ class ValidationCallback(BaseCallback):
                            ("wall_s", time.time() - self._t0)):
             self.logger.record(f"eval/{key}", float(value))
         self.logger.record("eval/timesteps", self.num_timesteps)
-        if success > self.best:
-            self.best = success
+        rank = validation_rank({**s, "success": success})
+        if rank > self.best:
+            self.best = rank
             self.best_dir.mkdir(parents=True, exist_ok=True)
             self.model.save(self.best_dir / "model.zip")
             venv = self.model.get_vec_normalize_env()

@@ -43,7 +43,7 @@ from morph_gym.layout import ACTION_DIM, OBS_DIM
 from morph_gym.system import machine_description
 from morph_gym.vector_env import MorphEntranceVectorEnv
 from morph_gym_baselines.rl import (check_obs_batch, curriculum_difficulty, validate,
-                                    validation_env_kwargs)
+                                    validation_env_kwargs, validation_rank)
 
 __all__ = ["MorphRslVecEnv", "RslPolicy", "OBS_GROUP", "default_runner_cfg", "runner_cfg",
            "make_runner", "train_rsl", "load"]
@@ -212,7 +212,7 @@ def train_rsl(config: dict[str, Any], out_dir: str | Path, seed: int,
     apply: ``n_envs``, ``total_timesteps``, ``torch_threads``, ``curriculum``, ``eval``, ``env``;
     ``normalize_reward``, default on; ``rsl``, merged over :func:`default_runner_cfg`); returns
     the saved model (``out_dir/model.pt``). The run directory holds ``model.pt``, ``best/`` (the
-    checkpoint with the best validation success), ``config.yaml``, ``run.json``,
+    checkpoint that ranks best on validation: ``rl.validation_rank``), ``config.yaml``, ``run.json``,
     ``progress.csv``, rsl-rl's TensorBoard events and console log (``rsl_rl.log``) and its
     periodic ``model_<iteration>.pt`` snapshots."""
     cfg = dict(config)
@@ -267,7 +267,7 @@ def train_rsl(config: dict[str, Any], out_dir: str | Path, seed: int,
     fh = open(out_dir / "progress.csv", "w", newline="")
     writer = csv.DictWriter(fh, fieldnames=_PROGRESS)
     writer.writeheader()
-    state = {"best": -math.inf, "next": 0, "t0": time.time()}
+    state = {"best": (-math.inf, -math.inf), "next": 0, "t0": time.time()}
     bar = None
     if progress:
         from morph_gym.system import progress as progress_bar
@@ -285,8 +285,8 @@ def train_rsl(config: dict[str, Any], out_dir: str | Path, seed: int,
         if runner.logger.writer is not None:
             for key in ("success_passable", "safe_stop", "collision", "success"):
                 runner.logger.writer.add_scalar(f"Eval/{key}", row[f"eval/{key}"], steps)
-        if s["success"] > state["best"]:
-            state["best"] = s["success"]
+        if validation_rank(s) > state["best"]:
+            state["best"] = validation_rank(s)
             best = out_dir / "best"
             best.mkdir(parents=True, exist_ok=True)
             runner.save(str(best / "model.pt"))

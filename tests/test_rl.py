@@ -204,3 +204,12 @@ def test_validation_measures_the_task_not_the_training_overrides():
     assert kw == {"overrides": {"randomization": {"difficulty": 1.0}}}
     tier = validation_env_kwargs({"config": "tight"}, {"difficulty": 0.5})
     assert tier == {"config": "tight", "overrides": {"randomization": {"difficulty": 0.5}}}
+
+
+def test_validation_rank_breaks_a_success_tie_by_collisions():
+    from morph_gym_baselines.rl import validation_rank
+
+    stops_hitting = {"success": 0.2, "collision_rate": 0.106}
+    stops_clean = {"success": 0.2, "collision_rate": 0.0}
+    assert validation_rank(stops_clean) > validation_rank(stops_hitting)
+    assert validation_rank({"success": 0.21, "collision_rate": 0.5}) > validation_rank(stops_clean)
