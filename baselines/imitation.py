@@ -89,7 +89,10 @@ DEFAULTS: dict[str, Any] = {
     # `episodes` expert episodes from `seed` (kept in memory, or written as the dataset `save`)
     "dataset": {"id": None, "root": None, "episodes": 100, "seed": 0, "save": None},
     "network": {"hidden": [256, 256], "activation": "tanh", "drop_fields": [],
-                "wall_features": False, "plan_features": False},
+                "wall_features": False, "plan_features": False,
+                # networks the policy averages, trained alike on the same data; network k
+                # initialised and fitted with seed + k
+                "members": 1},
     "training": {"lr": 1e-3, "weight_decay": 0.0, "batch_size": 256, "epochs": 200,
                  "val_fraction": 0.1, "patience": 20, "threads": 1, "mirror": False,
                  # the action standardisation's std floor: a label dimension the expert hardly
@@ -174,6 +177,12 @@ def resolve_config(config: dict[str, Any] | None) -> dict[str, Any]:
         raise ValueError(f"dagger.keep: expected 'last' or 'best', got {d['keep']!r}")
     if d["keep"] == "best" and int(d["ensemble_last"]) != 1:
         raise ValueError("dagger.keep: 'best' keeps one iterate; set dagger.ensemble_last to 1")
+    members = cfg["network"]["members"]
+    if not isinstance(members, int) or isinstance(members, bool) or members < 1:
+        raise ValueError(f"network.members: expected an integer >= 1, got {members!r}")
+    if members > 1 and int(d["ensemble_last"]) != 1:
+        raise ValueError("network.members: an ensemble of members keeps one iterate; set "
+                         "dagger.ensemble_last to 1")
     if d["beta"]["schedule"] not in ("exponential", "linear", "constant"):
         raise ValueError(f"dagger.beta.schedule: expected exponential, linear or constant, got "
                          f"{d['beta']['schedule']!r}")
@@ -358,6 +367,15 @@ class ImitationPolicy:
                                self._clip, self.model.activation)
             self._fast = fast if fast is not None else False
         return self._fast
+
+    def sibling(self) -> "ImitationPolicy":
+        """A policy with a freshly initialised network of this one's shape (torch's current
+        seed) and this one's normalisation and input features."""
+        net = MLP(self.model.net[0].in_features, ACTION_DIM,
+                  [m.out_features for m in self.model.net if isinstance(m, nn.Linear)][:-1],
+                  self.model.activation)
+        return ImitationPolicy(net, self.obs_norm, self.act_norm, self.drop_fields,
+                               compiled=self.compiled, wall_frame=self.wall_frame, plan=self.plan)
 
     def reset(self) -> None:
         """Stateless; present for the policy protocol."""
@@ -792,10 +810,27 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
     torch.manual_seed(seed)                       # the initial weights follow the seed too
     policy = _new_policy(obs, act, cfg["network"], cfg["training"], env.unwrapped.cfg,
                          cfg["expert_options"].get("exact"))
+    learners = [policy]                           # one per network the policy averages
+    for k in range(1, int(cfg["network"]["members"])):
+        torch.manual_seed(seed + k)
+        learners.append(policy.sibling())
     curve: list[dict[str, Any]] = []
-    fit = fit_bc(policy, obs, act, ep, cfg["training"], seed, progress=progress,
-                 desc=f"{kind} it0" if kind == "dagger" else "bc", curve=curve,
-                 extra={"iteration": 0} if kind == "dagger" else None)
+
+    def fit_all(o: np.ndarray, a: np.ndarray, e: np.ndarray, fit_seed: int, desc: str,
+                **kw: Any) -> dict[str, float]:
+        """Fit every network (network k with fit_seed + k); the first one's fit summary."""
+        fits = [fit_bc(p, o, a, e, cfg["training"], fit_seed + k, progress=progress,
+                       desc=desc if len(learners) == 1 else f"{desc} net{k}",
+                       curve=curve if k == 0 else None, **kw)
+                for k, p in enumerate(learners)]
+        policy.members = [p.model for p in learners[1:]]
+        policy.refresh()
+        return fits[0] if len(fits) == 1 else {
+            **fits[0], "val_loss": float(np.mean([f["val_loss"] for f in fits])),
+            "members_val_loss": [f["val_loss"] for f in fits]}
+
+    fit = fit_all(obs, act, ep, seed, f"{kind} it0" if kind == "dagger" else "bc",
+                  extra={"iteration": 0} if kind == "dagger" else None)
     queries = len(act)
     result: dict[str, Any] = {"dataset_episodes": data["episodes"],
                               "dataset_transitions": int(len(act)),
@@ -819,7 +854,10 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
         if keep < 1:
             raise ValueError(f"dagger.ensemble_last: must be >= 1, got {keep}")
         snapshots: list[dict[str, Any]] = []
-        best = (validation_score(rows[0]), 0, copy.deepcopy(policy.model.state_dict()))
+        def states() -> list[dict[str, Any]]:
+            return [copy.deepcopy(p.model.state_dict()) for p in learners]
+
+        best = (validation_score(rows[0]), 0, states())
         saved: MinariDataset | None = None
         rollout_tiers = tier_cycle(tiers, d["tier_weights"])
         bar = tqdm(range(1, int(d["iterations"]) + 1), desc="dagger", unit="it",
@@ -843,9 +881,8 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
                 stats.append(st)
             queries += sum(st["queries"] for st in stats)
             all_o, all_a, all_e = np.concatenate(O), np.concatenate(A), np.concatenate(E)
-            fit = fit_bc(policy, all_o, all_a, all_e, cfg["training"], seed + it,
-                         epochs=int(d["epochs_per_iteration"]), progress=progress,
-                         desc=f"dagger it{it}", curve=curve, extra={"iteration": it})
+            fit = fit_all(all_o, all_a, all_e, seed + it, f"dagger it{it}",
+                          epochs=int(d["epochs_per_iteration"]), extra={"iteration": it})
             ev = _evaluate(policy, envs, cfg["eval"])
             snapshots = (snapshots + [copy.deepcopy(policy.model.state_dict())])[-keep:]
             rows.append({"iteration": it, "beta": beta, "expert_queries": queries,
@@ -859,7 +896,7 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
                          / max(1, sum(st["queries"] for st in stats)),
                          "val_loss": fit["val_loss"], **_rates(ev)})
             if validation_score(rows[-1]) > best[0]:
-                best = (validation_score(rows[-1]), it, copy.deepcopy(policy.model.state_dict()))
+                best = (validation_score(rows[-1]), it, states())
             bar.set_postfix(beta=f"{beta:.2f}", q=queries,
                             succ=f"{rows[-1]['success_rate_passable']:.2f}",
                             coll=f"{rows[-1]['collision_rate']:.2f}")
@@ -873,7 +910,8 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
                    "completed_iterations": it, "seconds": time.perf_counter() - t_start})
         _plot_dagger(rows, data["success_rate"], out_dir / "dagger_success_vs_queries.png")
         if d["keep"] == "best":
-            policy.model.load_state_dict(best[2])
+            for p, state in zip(learners, best[2]):
+                p.model.load_state_dict(state)
             policy.refresh()
             result["kept_iteration"] = best[1]
         if len(snapshots) > 1:            # the policy averages the last `ensemble_last` iterates

@@ -143,6 +143,11 @@ def test_config_is_checked():
         il.resolve_config({"training": {"loss": "huber", "huber_delta": 0.0}})
     with pytest.raises(ValueError, match="ensemble_last"):
         il.resolve_config({"dagger": {"keep": "best", "ensemble_last": 2}})
+    for bad in (0, 2.0, True, "3"):
+        with pytest.raises(ValueError, match="network.members"):
+            il.resolve_config({"network": {"members": bad}})
+    with pytest.raises(ValueError, match="network.members"):
+        il.resolve_config({"network": {"members": 2}, "dagger": {"ensemble_last": 2}})
     for name in ("bc", "dagger", "dagger_3x256"):              # the shipped configs are valid
         il.resolve_config(load_training_config(ROOT / f"configs/train/{name}.yaml"))
 
@@ -211,6 +216,30 @@ def test_dagger_snapshot_ensemble_averages_its_members(tmp_path, env, expert):
                      expert=expert, progress=False)
     with pytest.raises(ValueError, match="differs"):
         il.ensemble([ckpt, other], tmp_path / "bad.pt")
+
+
+def test_members_are_the_networks_of_seed_seed_plus_one(tmp_path, env, expert):
+    """``network.members: 2`` with seed 3 trains the networks that single-network runs with seeds
+    3 and 4 train (same data and normalisation), and the policy averages them; with DAgger the
+    kept iterate keeps both."""
+    ck = torch.load(il.train("bc", tiny_config(network={"members": 2}), tmp_path / "two", seed=3,
+                             expert=expert, progress=False), weights_only=True)
+    singles = [torch.load(il.train("bc", tiny_config(), tmp_path / str(s), seed=s,
+                                   expert=expert, progress=False), weights_only=True)
+               for s in (3, 4)]
+    assert len(ck["members"]) == 1
+    for got, want in ((ck["state_dict"], singles[0]["state_dict"]),
+                      (ck["members"][0], singles[1]["state_dict"])):
+        assert all(torch.equal(got[k], want[k]) for k in want)
+    pol = il.load("bc", tmp_path / "two", env)
+    obs = np.stack([env.reset(seed=s)[0] for s in range(3)])
+    each = [il.ImitationPolicy(n, pol.obs_norm, pol.act_norm).predict(obs)[0]
+            for n in pol.networks]
+    np.testing.assert_allclose(pol.predict(obs)[0], np.clip(np.mean(each, axis=0), -1, 1),
+                               atol=1e-6)
+    cfg = tiny_config(network={"members": 2}, dagger={"iterations": 1, "keep": "best"})
+    assert len(il.load("dagger", il.train("dagger", cfg, tmp_path / "dag", seed=0,
+                                          expert=expert, progress=False), env).networks) == 2
 
 
 def test_dagger_keeps_the_best_validated_iterate(tmp_path, env, expert):
