@@ -58,13 +58,14 @@ DEFAULT_MODELS: dict[str, tuple[str, str | None]] = {
     "td3_seed1": ("td3", "checkpoints/td3_seed1"),
     "td3_seed2": ("td3", "checkpoints/td3_seed2"),
     "dagger_tiers": ("dagger", "checkpoints/dagger_tiers"),
+    "dagger_tiers_single": ("dagger", "checkpoints/dagger_tiers_single"),
     "bc_tiers": ("bc", "checkpoints/bc_tiers"),
     "random": ("random", None),
 }
 
 # the suite's default controllers: the tracked checkpoints (missing ones are listed as skipped)
-SUITE_CONTROLLERS = ("nmpc", "dagger", "dagger_tiers", "bc", "bc_tiers", "ppo", "ppo_from_dagger",
-                     "sac", "td3", "random")
+SUITE_CONTROLLERS = ("nmpc", "dagger", "dagger_tiers", "dagger_tiers_single", "bc", "bc_tiers",
+                     "ppo", "ppo_from_dagger", "sac", "td3", "random")
 
 # clearance-ratio bin edges of the suite's figure: below 1 is impassable (success = safe stop)
 RATIO_BINS = (0.0, 1.0, 1.1, 1.2, 1.35, 1.6, 2.0, 2.5, math.inf)

@@ -29,7 +29,9 @@ too. The policy that is evaluated and saved never uses the expert.
 **Data**: Minari datasets (:mod:`morph_gym_baselines.dataset`), named by ``dataset.id`` (ids under
 ``dataset.root``, or local dataset folders); the learner imitates ``infos["expert_action"]``.
 The DAgger aggregate stays in memory; ``dagger.save_data: morph/NAME-v0`` also writes every
-iteration's relabelled episodes as a Minari dataset (under ``dataset.root``).
+iteration's relabelled episodes as a Minari dataset (under ``dataset.root``), and
+``dagger.save_iterates: true`` every iteration's policy (``iterates/dagger_NNN.pt``, for
+:func:`ensemble`). ``network.members: K`` trains K networks the policy averages.
 
 **Tiers**: ``tiers: [standard, sequence, tight, noisy]`` (names of :data:`morph_gym.TIERS`) trains
 on several task tiers at once: DAgger's rollouts cycle through them (episode ``k`` of an iteration
@@ -48,6 +50,7 @@ import copy
 import csv
 import json
 import math
+import shutil
 import time
 from pathlib import Path
 from typing import Any, Callable, Literal
@@ -115,6 +118,8 @@ DEFAULTS: dict[str, Any] = {
                # cycle through the tiers; default 1 each)
                "tier_weights": None,
                "keep": "last",                   # last | best (the best validation score)
+               # also keep every iterate as iterates/<kind>_<iteration>.pt (for `ensemble`)
+               "save_iterates": False,
                "beta": {"schedule": "exponential", "start": 0.5, "decay": 0.5},
                "fallback": {"enabled": True, "max_deviation": 0.6, "min_clearance": 0.03}},
 }
@@ -905,9 +910,12 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
             if save_data:                      # this iteration's relabelled episodes
                 saved = _save_dagger_data(save_data, saved, recorded, env, it, beta, cfg)
             # a usable checkpoint after every iteration (long runs may be stopped early)
-            _save(kind, policy, cfg, seed, out_dir,
-                  {**result, "expert_queries": queries, "iterations": rows, "fit": fit,
-                   "completed_iterations": it, "seconds": time.perf_counter() - t_start})
+            last = _save(kind, policy, cfg, seed, out_dir,
+                         {**result, "expert_queries": queries, "iterations": rows, "fit": fit,
+                          "completed_iterations": it, "seconds": time.perf_counter() - t_start})
+            if d["save_iterates"]:
+                (out_dir / "iterates").mkdir(exist_ok=True)
+                shutil.copyfile(last, out_dir / "iterates" / f"{kind}_{it:03d}.pt")
         _plot_dagger(rows, data["success_rate"], out_dir / "dagger_success_vs_queries.png")
         if d["keep"] == "best":
             for p, state in zip(learners, best[2]):

@@ -237,9 +237,14 @@ def test_members_are_the_networks_of_seed_seed_plus_one(tmp_path, env, expert):
             for n in pol.networks]
     np.testing.assert_allclose(pol.predict(obs)[0], np.clip(np.mean(each, axis=0), -1, 1),
                                atol=1e-6)
-    cfg = tiny_config(network={"members": 2}, dagger={"iterations": 1, "keep": "best"})
+    cfg = tiny_config(network={"members": 2}, dagger={"iterations": 1, "keep": "best",
+                                                      "save_iterates": True})
     assert len(il.load("dagger", il.train("dagger", cfg, tmp_path / "dag", seed=0,
                                           expert=expert, progress=False), env).networks) == 2
+    # save_iterates keeps each iteration's policy (iteration 1 here), loadable and joinable
+    it1 = tmp_path / "dag" / "iterates" / "dagger_001.pt"
+    assert len(il.load("dagger", it1, env).networks) == 2
+    assert len(il.load("dagger", il.ensemble([it1, it1], tmp_path / "j.pt"), env).networks) == 4
 
 
 def test_dagger_keeps_the_best_validated_iterate(tmp_path, env, expert):

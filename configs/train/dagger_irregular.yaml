@@ -13,9 +13,13 @@
 #   the vehicle is relative to it, the servo references, passable or not, the room;
 # - the labeller keeps its warm start while the learner flies (new_episode_on_command: false: a
 #   cold start per label gives labels the aggregate cannot fit);
-# - 4 DAgger iterations of 60 episodes (seeds 6000..6239), 2x256 networks, 100 validation
-#   episodes per iteration (seeds 9000..9099), and the iterate with the best validation score is
-#   kept (dagger.keep: best; the closed-loop rates swing between iterations).
+# - the learner averages 6 networks of 2x128 (network.members; network k initialised and fitted
+#   with seed + k): single networks of this task differ from seed to seed by 64-86 % passable and
+#   10-16 % collisions on validation, and their mean collides about half as often as one 2x256
+#   network (docs/imitation.md); 6 x 2x128 costs about twice one 2x256 network's multiply-adds;
+# - 4 DAgger iterations of 60 episodes (seeds 6000..6239), 100 validation episodes per iteration
+#   (seeds 9000..9099), and the iterate with the best validation score is kept (dagger.keep: best;
+#   the closed-loop rates swing between iterations).
 # Every training seed is < 10000: the benchmark holds out 10000..10499, validation is 9000.. .
 expert: nmpc
 expert_options: {new_episode_on_command: false}
@@ -27,7 +31,8 @@ dataset:
   seed: 5000
   save: null
 network:
-  hidden: [256, 256]
+  hidden: [128, 128]
+  members: 6
   activation: tanh
   wall_features: true
   plan_features: true

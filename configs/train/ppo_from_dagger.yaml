@@ -1,8 +1,9 @@
 # PPO started from the DAgger student: `morph-gym train ppo --config
 # configs/train/ppo_from_dagger.yaml --seed 0 --out runs/ppo_from_dagger/seed_0` (docs/rl.md);
 # checkpoints/ppo_from_dagger is that run's best/ with its config.yaml, progress.csv, run.json.
-# The actor is the all-tier DAgger student's network (checkpoints/dagger_tiers, the best student
-# on the standard tier: docs/imitation.md; its fixed input standardisation as the features
+# The actor is the single-network all-tier DAgger student's network (checkpoints/
+# dagger_tiers_single: docs/imitation.md; PPO starts from one network, not from the ensemble
+# checkpoints/dagger_tiers; its fixed input standardisation as the features
 # layer, the action de-standardisation folded into the last layer) with a small exploration
 # noise; for the first 1M env-steps only the critic learns, and each later update is followed by
 # behaviour-cloning steps toward the student with a weight falling to zero at the end of the run.
@@ -22,7 +23,7 @@ n_envs: 1024
 total_timesteps: 10000000
 policy: MlpPolicy
 init:
-  student: checkpoints/dagger_tiers
+  student: checkpoints/dagger_tiers_single
   log_std_init: -3.5            # std 0.03 in normalised action units
   critic: [128, 128]
   critic_warmup: 1000000

@@ -69,7 +69,7 @@ if [[ "${1:-}" == suite ]]; then
   exit 0
 fi
 # the table's rows, in order
-listed=$(specs nmpc dagger dagger_seed1 dagger_seed2 dagger_12net dagger_3net dagger_tiers bc ppo \
+listed=$(specs nmpc dagger dagger_seed1 dagger_seed2 dagger_12net dagger_3net dagger_tiers dagger_tiers_single bc ppo \
   ppo_seed1 ppo_seed2 ppo_from_dagger sac td3 td3_seed1 td3_seed2 sac_seed1 sac_seed2 random)
 mapfile -t SPECS <<< "$listed"
 want=" ${*:-} "

@@ -5,7 +5,7 @@ n_envs: 1024
 total_timesteps: 10000000
 policy: MlpPolicy
 init:
-  student: /work/main/checkpoints/dagger_tiers
+  student: checkpoints/dagger_tiers_single
   log_std_init: -3.5
   critic:
   - 128
