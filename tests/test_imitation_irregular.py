@@ -22,7 +22,8 @@ def test_irregular_dagger_pipeline(tmp_path):
     shipped = load_file(ROOT / "configs" / "train" / "dagger_irregular.yaml")
     cfg = il.resolve_config({**shipped,
                              "dataset": {**shipped["dataset"], "episodes": 2},
-                             "network": {"hidden": [16, 16]},
+                             "network": {**shipped["network"], "hidden": [16, 16],
+                                         "members": 2},
                              "training": {**shipped["training"], "epochs": 1, "patience": 1},
                              "eval": {"episodes": 1, "seed": 9000},
                              "dagger": {**shipped["dagger"], "iterations": 1,
@@ -30,6 +31,7 @@ def test_irregular_dagger_pipeline(tmp_path):
     ckpt = il.train("dagger", cfg, tmp_path, seed=0, progress=False)
     saved = json.loads((tmp_path / "dagger.json").read_text())
     assert [r["iteration"] for r in saved["result"]["iterations"]] == [0, 1]
+    assert saved["config"]["network"]["plan_features"] and saved["config"]["network"]["members"] == 2
     env = gym.make("MorphEntranceIrregular-v0")
     from morph_gym.evaluate import evaluate, make_policy
 
