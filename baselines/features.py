@@ -122,10 +122,8 @@ class PlanFeatures:
         searches), one row of the per-step kernels."""
         half = 0.05
         sq = np.array([[-half, -half], [half, -half], [half, half], [-half, half]])
-        ex = self.nmpc.exact
         Opening(POLYGON, (0.0, 0.0), sq, 0.1, np.array([1.0, 0.0, 0.0]),
-                np.array([0.0, 1.0, 0.0]), self.env_cfg,
-                (float(ex["prefer_x_ratio"]), float(ex["prefer_level_ratio"])))
+                np.array([0.0, 1.0, 0.0]), self.env_cfg, self.planner.prefer)
         rec = np.zeros(RECORD.dim)
         rec[RECORD["frame"]] = np.eye(3).ravel()
         rec[RECORD["direction"]] = (1.0, 0.0, 0.0)
@@ -205,7 +203,6 @@ def _plan_row(o: np.ndarray, rec: np.ndarray, k: np.ndarray, out: np.ndarray) ->
         out[_P_AIM + i] = goal[i]
     for i in range(4):
         out[_P_ARMS + i] = arms[i]
-
 
 
 @njit(cache=True)

@@ -270,6 +270,8 @@ class WallPlanner:
         # the describing fields of the last call's opening, and the opening
         self._last: tuple[np.ndarray, Opening | None] | None = None
         ex, v = cfg.exact, env_cfg.vehicle
+        # Opening's preferred ratios: level along x, then level in any searched direction
+        self.prefer = (float(ex["prefer_x_ratio"]), float(ex["prefer_level_ratio"]))
         self.constants = np.zeros(PLANNER.dim)
         for name, value in (("band_extra", float(ex["slab_margin"]) + v.reach),
                             ("reach", v.reach),
@@ -312,10 +314,8 @@ class WallPlanner:
         half = tuple(0.5 * o[OBS["opening_size"]])
         thick = float(o[OBS["wall_thickness"]][0])
         normal, axis = o[OBS_WALL["wall_normal"]], o[OBS_WALL["wall_axis"]]
-        ex = self.cfg.exact
         return Opening(kind, half, verts.astype(float), thick, normal.astype(float),
-                       axis.astype(float), self.env_cfg,
-                       (float(ex["prefer_x_ratio"]), float(ex["prefer_level_ratio"])))
+                       axis.astype(float), self.env_cfg, self.prefer)
 
     def band(self, op: Opening) -> float:
         """Half-width of the band about the wall's mid-plane where the wall rows act."""
