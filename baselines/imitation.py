@@ -70,13 +70,15 @@ from morph_gym.layout import (ACTION_DIM, OBS, OBS_WALL, Layout, mirror_action, 
 from morph_gym.rollout import rollout
 from morph_gym_baselines.features import (PLAN, WALL_FEATURES, PlanFeatures, expand_wall_row,
                                           wall_features)
+from morph_gym_baselines.inference import WEIGHT_FORMATS, Int8Weights, quantize_int8
 from morph_gym_baselines.dataset import (TRAINING_SEED_LIMIT, EpisodeRecorder, create_dataset,
                                          dataset_exists, make_expert, open_dataset, outcomes,
                                          record_episodes, summary, transitions)
 
 __all__ = ["Normalizer", "MLP", "mirror", "field_mask", "wall_features", "ImitationPolicy",
            "fit_bc", "elementwise_loss", "label_weights", "LOSSES", "tier_cycle",
-           "beta_schedule", "dagger_rollout", "train", "load", "ensemble", "DEFAULTS",
+           "beta_schedule", "dagger_rollout", "train", "load", "ensemble", "with_weights",
+           "DEFAULTS",
            "TRAINING_SEED_LIMIT"]
 
 OBS_CLIP = 10.0                     # standardised observations are clipped to +-10
@@ -120,6 +122,9 @@ DEFAULTS: dict[str, Any] = {
                "keep": "last",                   # last | best (the best validation score)
                # also keep every iterate as iterates/<kind>_<iteration>.pt (for `ensemble`)
                "save_iterates": False,
+               # a DAgger checkpoint to continue from: its networks (every member) and its
+               # normalisation start the learner, and iteration 0 fits nothing
+               "init": None,
                "beta": {"schedule": "exponential", "start": 0.5, "decay": 0.5},
                "fallback": {"enabled": True, "max_deviation": 0.6, "min_clearance": 0.03}},
 }
@@ -312,12 +317,18 @@ class ImitationPolicy:
     the mean of their actions (a snapshot ensemble, e.g. of the last DAgger iterations).
     A single observation goes through the compiled forward pass of :mod:`morph_gym_baselines.inference`
     (``compiled=False``, or no C compiler: the numpy pass, which batches always use).
+    ``weights="int8"``: the hidden layers act with int8 weights (:func:`quantize_int8`: one scale
+    per output, within half a step of the float weights) in both passes; the trained float
+    weights stay what is saved.
     """
 
     def __init__(self, model: MLP, obs_norm: Normalizer, act_norm: Normalizer,
                  drop_fields: list[str] | tuple[str, ...] = (), members: list[MLP] | None = None,
                  compiled: bool = True, wall_frame: bool = False,
-                 plan: PlanFeatures | None = None):
+                 plan: PlanFeatures | None = None, weights: str = "float32"):
+        if weights not in WEIGHT_FORMATS:
+            raise ValueError(f"weights: expected one of {WEIGHT_FORMATS}, got {weights!r}")
+        self.weights = weights
         self.model = model
         self.compiled = compiled
         self.members = list(members or [])
@@ -358,6 +369,8 @@ class ImitationPolicy:
         std, mean = self.act_norm.std, self.act_norm.mean
         self._w[-1] = self._w[-1] * std
         self._b[-1] = self._b[-1] * std + mean
+        if self.weights == "int8":        # the hidden layers; the small output layer stays float
+            self._w[:-1] = [quantize_int8(w) for w in self._w[:-1]]
         self._scale = (self.mask / self.obs_norm.std).astype(np.float32)
         self._shift = (self.obs_norm.mean * self._scale).astype(np.float32)
         self._clip = self.obs_norm.clip
@@ -373,14 +386,16 @@ class ImitationPolicy:
             self._fast = fast if fast is not None else False
         return self._fast
 
-    def sibling(self) -> "ImitationPolicy":
-        """A policy with a freshly initialised network of this one's shape (torch's current
-        seed) and this one's normalisation and input features."""
-        net = MLP(self.model.net[0].in_features, ACTION_DIM,
-                  [m.out_features for m in self.model.net if isinstance(m, nn.Linear)][:-1],
-                  self.model.activation)
+    def sibling(self, net: MLP | None = None) -> "ImitationPolicy":
+        """A policy with this one's normalisation and input features and the network ``net``
+        (default: a freshly initialised one of this one's shape, torch's current seed)."""
+        if net is None:
+            net = MLP(self.model.net[0].in_features, ACTION_DIM,
+                      [m.out_features for m in self.model.net if isinstance(m, nn.Linear)][:-1],
+                      self.model.activation)
         return ImitationPolicy(net, self.obs_norm, self.act_norm, self.drop_fields,
-                               compiled=self.compiled, wall_frame=self.wall_frame, plan=self.plan)
+                               compiled=self.compiled, wall_frame=self.wall_frame, plan=self.plan,
+                               weights=self.weights)
 
     def reset(self) -> None:
         """Stateless; present for the policy protocol."""
@@ -421,7 +436,7 @@ class ImitationPolicy:
             np.clip(h, -self._clip, self._clip, out=h)
         last = len(self._w) - 1
         for i, (w, b) in enumerate(zip(self._w, self._b)):
-            h = np.matmul(h, w) + b          # (members, n, width)
+            h = (w.matmul(h) if isinstance(w, Int8Weights) else np.matmul(h, w)) + b
             if i < last:
                 h = self._act(h)
         a = h[0] if len(h) == 1 else h.mean(axis=0)
@@ -641,6 +656,32 @@ def _new_policy(obs: np.ndarray, act: np.ndarray, network: dict[str, Any],
                            network.get("drop_fields", []), wall_frame=wall, plan=plan)
 
 
+def _continued_policy(path: str | Path, network: dict[str, Any], n_in: int) -> ImitationPolicy:
+    """The checkpoint ``dagger.init`` names, checked against the config's network and data."""
+    policy = load("dagger", path)
+    hidden = [m.out_features for m in policy.model.net if isinstance(m, nn.Linear)][:-1]
+    found = {"hidden": hidden, "activation": policy.model.activation,
+             "members": len(policy.networks), "wall_features": policy.wall_frame,
+             "plan_features": policy.plan is not None}
+    want = {"hidden": [int(h) for h in network["hidden"]], "activation": network["activation"],
+            "members": int(network["members"]),
+            "wall_features": bool(network.get("wall_features", False)),
+            "plan_features": bool(network.get("plan_features", False))}
+    wrong = {k: v for k, v in found.items() if v != want[k]}
+    if wrong:
+        raise ValueError(f"dagger.init: {path} holds {wrong}; the config's network has "
+                         f"{ {k: want[k] for k in wrong} }")
+    if list(policy.drop_fields) != list(network.get("drop_fields", [])):
+        raise ValueError(f"dagger.init: {path} drops {policy.drop_fields}, the config "
+                         f"{network.get('drop_fields', [])}")
+    if policy.obs_dim != n_in:
+        raise ValueError(f"dagger.init: {path} reads observations of {policy.obs_dim} entries, "
+                         f"the data holds {n_in}")
+    for net in policy.networks:
+        net.train()
+    return policy
+
+
 def _expert_dataset(cfg: dict[str, Any], env: gym.Env, expert: Callable[[], Any], progress: bool
                     ) -> dict[str, Any]:
     """The data the learner starts from: the Minari dataset(s) ``dataset.id`` (their first
@@ -746,7 +787,8 @@ def _save(kind: str, policy: ImitationPolicy, cfg: dict[str, Any], seed: int, ou
                 "hidden": [int(h) for h in cfg["network"]["hidden"]],
                 "activation": cfg["network"]["activation"],
                 "drop_fields": list(policy.drop_fields), "wall_frame": policy.wall_frame,
-                "plan": None if policy.plan is None else policy.plan.spec()}, path)
+                "plan": None if policy.plan is None else policy.plan.spec(),
+                "weights": policy.weights}, path)
     (out_dir / f"{kind}.json").write_text(json.dumps(
         {"kind": kind, "seed": seed, "config": cfg, "result": result,
          "torch": torch.__version__}, indent=2, default=float))
@@ -812,13 +854,18 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
         raise ValueError(f"dagger.save_data: the dataset {save_data} exists already")
     data = _expert_dataset(cfg, env, get_expert, progress)
     obs, act, ep = data["obs"], data["act"], data["ep"]
-    torch.manual_seed(seed)                       # the initial weights follow the seed too
-    policy = _new_policy(obs, act, cfg["network"], cfg["training"], env.unwrapped.cfg,
-                         cfg["expert_options"].get("exact"))
-    learners = [policy]                           # one per network the policy averages
-    for k in range(1, int(cfg["network"]["members"])):
-        torch.manual_seed(seed + k)
-        learners.append(policy.sibling())
+    init = cfg["dagger"]["init"] if kind == "dagger" else None
+    if init:
+        policy = _continued_policy(init, cfg["network"], obs.shape[1])
+        learners = [policy] + [policy.sibling(net) for net in policy.members]
+    else:
+        torch.manual_seed(seed)                   # the initial weights follow the seed too
+        policy = _new_policy(obs, act, cfg["network"], cfg["training"], env.unwrapped.cfg,
+                             cfg["expert_options"].get("exact"))
+        learners = [policy]                       # one per network the policy averages
+        for k in range(1, int(cfg["network"]["members"])):
+            torch.manual_seed(seed + k)
+            learners.append(policy.sibling())
     curve: list[dict[str, Any]] = []
 
     def fit_all(o: np.ndarray, a: np.ndarray, e: np.ndarray, fit_seed: int, desc: str,
@@ -834,8 +881,11 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
             **fits[0], "val_loss": float(np.mean([f["val_loss"] for f in fits])),
             "members_val_loss": [f["val_loss"] for f in fits]}
 
-    fit = fit_all(obs, act, ep, seed, f"{kind} it0" if kind == "dagger" else "bc",
-                  extra={"iteration": 0} if kind == "dagger" else None)
+    if init:
+        fit = {"val_loss": math.nan, "init": str(init)}
+    else:
+        fit = fit_all(obs, act, ep, seed, f"{kind} it0" if kind == "dagger" else "bc",
+                      extra={"iteration": 0} if kind == "dagger" else None)
     queries = len(act)
     result: dict[str, Any] = {"dataset_episodes": data["episodes"],
                               "dataset_transitions": int(len(act)),
@@ -997,7 +1047,8 @@ def load(kind: Kind, path: str | Path, env: gym.Env | None = None) -> ImitationP
                              Normalizer(ck["act_mean"].numpy(), ck["act_std"].numpy()),
                              ck.get("drop_fields", []), members=nets[1:],
                              wall_frame=bool(ck.get("wall_frame", False)),
-                             plan=None if ck.get("plan") is None else PlanFeatures(**ck["plan"]))
+                             plan=None if ck.get("plan") is None else PlanFeatures(**ck["plan"]),
+                             weights=ck.get("weights", "float32"))
     policy._compiled_forward()       # build it now, not inside the first timed predict()
     if policy.plan is not None:
         policy.plan.warm()           # likewise the features' kernels
@@ -1025,6 +1076,18 @@ def ensemble(paths: list[str | Path], out: str | Path, kind: Kind = "dagger") ->
     return out
 
 
+def with_weights(path: str | Path, out: str | Path, weights: str) -> Path:
+    """The checkpoint at ``path`` saved at ``out`` to act with ``weights`` (``"int8"``: the
+    hidden layers' int8 forms; the float weights are kept, so ``"float32"`` undoes it)."""
+    if weights not in WEIGHT_FORMATS:
+        raise ValueError(f"weights: expected one of {WEIGHT_FORMATS}, got {weights!r}")
+    ck = torch.load(Path(path), map_location="cpu", weights_only=True)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    torch.save({**ck, "weights": weights}, out)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     """``python -m morph_gym_baselines.imitation bc|dagger --config FILE --output DIR --seed S``."""
     import argparse
@@ -1043,9 +1106,20 @@ def main(argv: list[str] | None = None) -> int:
         a = ep.parse_args(argv[1:])
         print(f"saved {ensemble(a.checkpoints, a.output, a.kind)}")
         return 0
+    if argv and argv[0] == "weights":
+        wp = argparse.ArgumentParser(prog="python -m morph_gym_baselines.imitation weights",
+                                     description="Save a checkpoint that acts with int8 (or "
+                                                 "float32) hidden-layer weights.")
+        wp.add_argument("checkpoint", type=Path)
+        wp.add_argument("format", choices=WEIGHT_FORMATS)
+        wp.add_argument("--output", type=Path, required=True, help="the .pt file to write")
+        a = wp.parse_args(argv[1:])
+        print(f"saved {with_weights(a.checkpoint, a.output, a.format)}")
+        return 0
     ap = argparse.ArgumentParser(prog="python -m morph_gym_baselines.imitation",
                                  description="Train a BC or DAgger policy on the NMPC expert "
-                                             "(or `ensemble CKPT... --output FILE`).")
+                                             "(or `ensemble CKPT... --output FILE`, `weights "
+                                             "CKPT int8 --output FILE`).")
     ap.add_argument("kind", choices=["bc", "dagger"])
     ap.add_argument("--config", type=Path, help="YAML (default configs/train/<kind>.yaml)")
     ap.add_argument("--output", type=Path, help="checkpoint directory (default checkpoints/<kind>)")

@@ -16,12 +16,39 @@ import functools
 import shutil
 import warnings
 from importlib import resources
+from typing import NamedTuple
 
 import numpy as np
 
 from morph_gym.cache import content_key, cpu_model, shared_library
 
-__all__ = ["ACTIVATION_CODES", "CompiledForward", "compiler_available"]
+__all__ = ["ACTIVATION_CODES", "CompiledForward", "Int8Weights", "WEIGHT_FORMATS",
+           "compiler_available", "quantize_int8"]
+
+WEIGHT_FORMATS = ("float32", "int8")
+
+
+class Int8Weights(NamedTuple):
+    """A layer's weights as int8 with one float32 scale per member and output: ``W ~ q * scale``
+    (``q``: ``(members, n_in, n_out)`` int8, ``scale``: ``(members, n_out)``)."""
+    q: np.ndarray
+    scale: np.ndarray
+
+    def matmul(self, h: np.ndarray) -> np.ndarray:
+        """``h @ W`` as the compiled pass computes it: ``(h @ q) * scale``; ``h``:
+        ``(members, n, n_in)``."""
+        return np.matmul(h, self.q.astype(np.float32)) * self.scale[:, None, :]
+
+
+def quantize_int8(w: np.ndarray) -> Int8Weights:
+    """Symmetric per-output quantisation of ``(members, n_in, n_out)`` weights: each column's
+    largest magnitude maps to 127, so every weight is within half a step (``scale / 2``) of its
+    int8 value times the scale."""
+    w = np.asarray(w, np.float32)
+    top = np.abs(w).max(axis=1)
+    scale = np.where(top > 0.0, top / 127.0, 1.0).astype(np.float32)
+    q = np.clip(np.rint(w / scale[:, None, :]), -127, 127).astype(np.int8)
+    return Int8Weights(q, scale)
 
 ACTIVATION_CODES = {"tanh": 0, "relu": 1, "elu": 2}
 _FLAGS = ["-O3", "-march=native"]
@@ -47,8 +74,9 @@ def _library() -> ctypes.CDLL:
     lib = ctypes.CDLL(str(so))
     fp, ip = ctypes.POINTER(ctypes.c_float), ctypes.POINTER(ctypes.c_int)
     lib.morph_mlp_create.restype = ctypes.c_void_p
-    lib.morph_mlp_create.argtypes = [ctypes.c_int, ctypes.c_int, ip, fp, ctypes.c_longlong, fp,
-                                     fp, ctypes.c_float, ctypes.c_int]
+    lib.morph_mlp_create.argtypes = [ctypes.c_int, ctypes.c_int, ip, fp, ctypes.c_longlong,
+                                     ctypes.c_void_p, ctypes.c_longlong, ip, fp, fp,
+                                     ctypes.c_float, ctypes.c_int]
     lib.morph_mlp_forward.restype = ctypes.c_int
     lib.morph_mlp_forward.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
     lib.morph_mlp_free.argtypes = [ctypes.c_void_p]
@@ -58,10 +86,10 @@ def _library() -> ctypes.CDLL:
 class CompiledForward:
     """``f(obs) -> action``: one observation ``(n_in,)`` through an (ensemble of) MLP(s).
 
-    ``weights[l]``: ``(members, n_in_l, n_out_l)``; ``biases[l]``: ``(members, n_out_l)``, the
-    network already holding any folded output scaling. The input is ``obs * scale - shift``,
-    clipped to ``+-clip`` (``None``: no clipping); the output is the members' mean clipped to
-    [-1, 1]. Raises ``RuntimeError`` if the code cannot be compiled.
+    ``weights[l]``: ``(members, n_in_l, n_out_l)`` float, or :class:`Int8Weights` of that shape;
+    ``biases[l]``: ``(members, n_out_l)``, the network already holding any folded output scaling.
+    The input is ``obs * scale - shift``, clipped to ``+-clip`` (``None``: no clipping); the
+    output is the members' mean clipped to [-1, 1]. Raises ``RuntimeError`` if the code cannot be compiled.
     """
 
     def __init__(self, weights: list[np.ndarray], biases: list[np.ndarray], scale: np.ndarray,
@@ -69,18 +97,30 @@ class CompiledForward:
         if activation not in ACTIVATION_CODES:
             raise ValueError(f"activation: expected one of {sorted(ACTIVATION_CODES)}, "
                              f"got {activation!r}")
-        members = weights[0].shape[0]
-        sizes = [weights[0].shape[1]] + [w.shape[2] for w in weights]
-        for i, (w, b) in enumerate(zip(weights, biases)):
-            if w.shape != (members, sizes[i], sizes[i + 1]) or b.reshape(members, -1).shape != (
+        shapes = [w.q.shape if isinstance(w, Int8Weights) else w.shape for w in weights]
+        members = shapes[0][0]
+        sizes = [shapes[0][1]] + [sh[2] for sh in shapes]
+        for i, (w, sh, b) in enumerate(zip(weights, shapes, biases)):
+            if sh != (members, sizes[i], sizes[i + 1]) or b.reshape(members, -1).shape != (
                     members, sizes[i + 1]):
-                raise ValueError(f"layer {i}: inconsistent shapes {w.shape}, {b.shape}")
-        blocks = []
+                raise ValueError(f"layer {i}: inconsistent shapes {sh}, {b.shape}")
+            if isinstance(w, Int8Weights) and (w.q.dtype != np.int8
+                                               or w.scale.shape != (members, sizes[i + 1])):
+                raise ValueError(f"layer {i}: int8 weights need q int8 {sh} and scale "
+                                 f"{(members, sizes[i + 1])}, got {w.q.dtype}, {w.scale.shape}")
+        blocks, qblocks = [], []
         for k in range(members):
             for w, b in zip(weights, biases):
-                blocks += [np.ascontiguousarray(w[k], np.float32).ravel(),
-                           np.asarray(b, np.float32).reshape(members, -1)[k]]
+                bias = np.asarray(b, np.float32).reshape(members, -1)[k]
+                if isinstance(w, Int8Weights):
+                    blocks += [np.asarray(w.scale[k], np.float32), bias]
+                    qblocks.append(np.ascontiguousarray(w.q[k]).ravel())
+                else:
+                    blocks += [np.ascontiguousarray(w[k], np.float32).ravel(), bias]
         params = np.ascontiguousarray(np.concatenate(blocks), np.float32)
+        qparams = np.ascontiguousarray(np.concatenate(qblocks) if qblocks else np.zeros(0),
+                                       np.int8)
+        quant = (ctypes.c_int * len(weights))(*[isinstance(w, Int8Weights) for w in weights])
         self.n_in, self.n_out = sizes[0], sizes[-1]
         lib = _library()
         fp = ctypes.POINTER(ctypes.c_float)
@@ -90,7 +130,8 @@ class CompiledForward:
         if sc.shape != (self.n_in,) or sh.shape != (self.n_in,):
             raise ValueError(f"scale/shift: expected shape ({self.n_in},)")
         handle = lib.morph_mlp_create(members, len(weights), c_sizes, params.ctypes.data_as(fp),
-                                      params.size, sc.ctypes.data_as(fp), sh.ctypes.data_as(fp),
+                                      params.size, qparams.ctypes.data, qparams.size, quant,
+                                      sc.ctypes.data_as(fp), sh.ctypes.data_as(fp),
                                       float(clip) if clip is not None else 0.0,
                                       ACTIVATION_CODES[activation])
         if not handle:

@@ -305,6 +305,13 @@ def search_opening(poly_y, poly_z, nv, thickness, frame, p, roll_max, pitch_max,
                                             top = sc
                                             best_angle[m] = g
                                             best_piece[m] = j
+                            # the same assignment re-solved would give lam again: stop
+                            same = True
+                            for m in range(4):
+                                same = same and best_angle[m] == arm_angle[m] \
+                                    and best_piece[m] == arm_piece[m]
+                            if same:
+                                break
                             nr = _rows(hp, nhp, body, arm_pts, best_angle, jb, best_piece, prop,
                                        a, b, rows)
                             lam_new = _best_scale(rows, nr, work, t_new)

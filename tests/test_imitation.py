@@ -247,6 +247,29 @@ def test_members_are_the_networks_of_seed_seed_plus_one(tmp_path, env, expert):
     assert len(il.load("dagger", il.ensemble([it1, it1], tmp_path / "j.pt"), env).networks) == 4
 
 
+def test_dagger_continues_from_a_checkpoint(tmp_path, env, expert):
+    """``dagger.init`` starts the learner from a saved policy (every member, its normalisation):
+    iteration 0 fits nothing and validates that policy; the iterations then train its networks
+    further. A checkpoint of another network shape is refused, naming the key."""
+    cfg = tiny_config(network={"members": 2})
+    first = il.train("bc", cfg, tmp_path / "first", seed=3, expert=expert, progress=False)
+    start = torch.load(first, weights_only=True)
+    cont = tiny_config(network={"members": 2}, dataset={"episodes": 3},
+                       dagger={"init": str(first), "iterations": 1, "save_iterates": True})
+    ckpt = il.train("dagger", cont, tmp_path / "cont", seed=0, expert=expert, progress=False)
+    result = json.loads((tmp_path / "cont" / "dagger.json").read_text())["result"]
+    assert result["iterations"][0]["val_loss"] != result["iterations"][0]["val_loss"]   # NaN
+    again = il._rates(il._evaluate(il.load("bc", first, env), {None: env}, cont["eval"]))
+    assert result["iterations"][0]["collision_rate"] == again["collision_rate"]
+    end = torch.load(ckpt, weights_only=True)
+    assert torch.equal(end["obs_mean"], start["obs_mean"])      # the checkpoint's normalisation
+    assert len(end["members"]) == 1
+    assert not torch.equal(end["state_dict"]["net.0.weight"], start["state_dict"]["net.0.weight"])
+    with pytest.raises(ValueError, match="dagger.init"):
+        il.train("dagger", tiny_config(network={"hidden": [16]}, dagger={"init": str(first)}),
+                 tmp_path / "bad", seed=0, expert=expert, progress=False)
+
+
 def test_dagger_keeps_the_best_validated_iterate(tmp_path, env, expert):
     """``keep: best`` saves the iterate whose validation rollouts score best (a tie: the
     earliest), and its weights are that iterate's: evaluated again, it scores the same."""

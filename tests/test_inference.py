@@ -18,14 +18,18 @@ def test_numpy_forward_matches_torch():
     np.testing.assert_allclose(pol.predict(x)[0], ref, atol=1e-5)
 
 
-@pytest.mark.parametrize("activation", ["tanh", "relu", "elu"])
-def test_compiled_forward_matches_numpy_and_torch(activation):
+# widths that are no multiple of the vector width take the reference loop; 128, 48 and 144 the
+# register-blocked one (blocks of 8, 2 + 1, and 8 + 1 vectors of 16 or 8 floats)
+@pytest.mark.parametrize("activation,hidden", [("tanh", [40, 24]), ("relu", [40, 24]),
+                                               ("elu", [40, 24]), ("tanh", [128, 48]),
+                                               ("tanh", [144, 16])])
+def test_compiled_forward_matches_numpy_and_torch(activation, hidden):
     from morph_gym_baselines.inference import compiler_available
 
     if not compiler_available():
         pytest.skip("no C compiler")
     torch.manual_seed(0)
-    nets = [il.MLP(27, 7, [40, 24], activation) for _ in range(3)]
+    nets = [il.MLP(27, 7, hidden, activation) for _ in range(3)]
     rng = np.random.default_rng(2)
     obs_norm = il.Normalizer(rng.normal(size=27), rng.uniform(0.5, 2.0, 27), clip=2.0)
     act_norm = il.Normalizer(np.full(7, 0.1), np.full(7, 4.0))
@@ -65,3 +69,33 @@ def test_compiled_tanh_is_accurate():
     with pytest.raises(ValueError, match="activation"):
         CompiledForward([np.ones((1, 1, 1))], [np.zeros((1, 1))], np.ones(1), np.zeros(1),
                         None, "sigmoid")
+
+
+@pytest.mark.parametrize("hidden", [[40, 24], [128, 48]])
+def test_int8_weights_agree_between_passes_and_stay_near_the_float_policy(hidden):
+    """``weights="int8"``: every weight within half a quantisation step of the float one; the
+    compiled and the numpy pass compute the same int8 network; its actions stay close to the
+    float policy's."""
+    from morph_gym_baselines.inference import compiler_available, quantize_int8
+
+    if not compiler_available():
+        pytest.skip("no C compiler")
+    torch.manual_seed(0)
+    nets = [il.MLP(27, 7, hidden, "tanh") for _ in range(2)]
+    rng = np.random.default_rng(3)
+    norms = (il.Normalizer(rng.normal(size=27), rng.uniform(0.5, 2.0, 27), clip=3.0),
+             il.Normalizer(np.zeros(7), np.full(7, 0.5)))
+    ref = il.ImitationPolicy(nets[0], *norms, members=nets[1:])
+    pol = il.ImitationPolicy(nets[0], *norms, members=nets[1:], weights="int8")
+    w = np.stack([n.net[0].weight.detach().numpy().T for n in nets])
+    q = quantize_int8(w)
+    assert q.q.dtype == np.int8 and np.abs(q.q).max() == 127
+    assert np.all(np.abs(q.q * q.scale[:, None, :] - w) <= q.scale[:, None, :] / 2 + 1e-7)
+    x = rng.normal(0.0, 2.0, size=(100, 27)).astype(np.float32)
+    one = np.stack([pol.predict(o)[0] for o in x])
+    assert pol._fast, "the compiled forward pass was not used"
+    np.testing.assert_allclose(one, pol.predict(x)[0], atol=2e-6)
+    diff = np.abs(one - ref.predict(x)[0])
+    assert 0.0 < diff.max() < 0.02
+    with pytest.raises(ValueError, match="weights"):
+        il.ImitationPolicy(nets[0], *norms, weights="int4")
