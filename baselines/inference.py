@@ -176,40 +176,64 @@ def try_compile(*args, **kwargs) -> CompiledForward | None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m morph_gym_baselines.inference CKPT...``: time one observation through each
-    checkpoint's compiled and numpy forward pass (microseconds per ``predict``, one thread)."""
+    """``python -m morph_gym_baselines.inference CKPT...``: microseconds per ``predict`` of each
+    checkpoint (one thread), compiled and numpy: along the observations of one episode the policy
+    flies (its env: the standard tier, or the irregular one for a wall observation; the student's
+    own passability search at each new opening included), and on one observation repeated (the
+    forward pass alone, caches hot)."""
     import argparse
     import time
     from pathlib import Path
 
+    import gymnasium as gym
+
+    import morph_gym
+    from morph_gym.layout import OBS_WALL
     from morph_gym.system import machine_description, pin_torch_threads
     from morph_gym_baselines import load_policy
 
     ap = argparse.ArgumentParser(prog="python -m morph_gym_baselines.inference",
                                  description=main.__doc__)
     ap.add_argument("checkpoints", nargs="+", type=Path, help="BC/DAgger .pt files or run dirs")
-    ap.add_argument("--calls", type=int, default=20_000)
+    ap.add_argument("--calls", type=int, default=20_000, help="predicts per timing")
+    ap.add_argument("--seed", type=int, default=9000, help="the episode's reset seed")
     args = ap.parse_args(argv)
     pin_torch_threads(1)
-    obs = np.random.default_rng(0).normal(size=(256, 27)).astype(np.float32)
     print(f"machine: {machine_description()}; {args.calls} calls each")
-    print("| checkpoint | networks | hidden | compiled us / predict | numpy us / predict |")
-    print("|---|---:|---|---:|---:|")
+    print("| checkpoint | networks | hidden | compiled us / predict, along an episode | "
+          "compiled, one observation | numpy, along an episode |")
+    print("|---|---:|---|---:|---:|---:|")
     for ck in args.checkpoints:
         policy = load_policy("bc" if (ck / "bc.pt").is_file() else "dagger", ck)
-        row = []
-        for compiled in (True, False):
+        wall = policy.obs_dim == OBS_WALL.dim
+        env = gym.make(morph_gym.TIERS["irregular" if wall else "standard"])
+        obs, _ = env.reset(seed=args.seed)
+        episode, done = [], False
+        while not done:
+            episode.append(np.asarray(obs, np.float32))
+            obs, _, term, trunc, _ = env.step(policy.predict(obs)[0])
+            done = term or trunc
+
+        def per_call(compiled: bool, one: bool) -> float:
             policy.compiled = compiled
-            for k in range(500):                          # warm caches and the allocator
-                policy.predict(obs[k % 256])
             n = args.calls if compiled else max(1, args.calls // 4)
-            t0 = time.perf_counter()
-            for k in range(n):
-                policy.predict(obs[k % 256])
-            row.append((time.perf_counter() - t0) / n * 1e6)
+            seq = [episode[0]] * len(episode) if one else episode
+            for o in seq[:200]:                          # warm caches and the allocator
+                policy.predict(o)
+            done, t0 = 0, time.perf_counter()
+            while done < n:
+                if policy.plan is not None and not one:  # every pass searches as a flight does
+                    policy.plan.planner.forget()
+                for o in seq[:n - done]:
+                    policy.predict(o)
+                done += min(len(seq), n - done)
+            return (time.perf_counter() - t0) / n * 1e6
+
+        row = [per_call(True, False), per_call(True, True), per_call(False, False)]
         widths = [m.out_features for m in policy.model.net if hasattr(m, "out_features")]
         hidden = "x".join(str(w) for w in widths[:-1])     # the last layer is the action
-        print(f"| {ck} | {len(policy.networks)} | {hidden} | {row[0]:.1f} | {row[1]:.1f} |")
+        print(f"| {ck} | {len(policy.networks)} | {hidden} | {row[0]:.1f} | {row[1]:.1f} | "
+              f"{row[2]:.1f} |")
     return 0
 
 

@@ -99,3 +99,38 @@ def test_int8_weights_agree_between_passes_and_stay_near_the_float_policy(hidden
     assert 0.0 < diff.max() < 0.02
     with pytest.raises(ValueError, match="weights"):
         il.ImitationPolicy(nets[0], *norms, weights="int4")
+
+
+def test_inference_bench_times_a_checkpoint_along_an_episode(tmp_path, capsys):
+    """``python -m morph_gym_baselines.inference CKPT``: one table row per checkpoint with the
+    three timings (along an episode, one observation, numpy)."""
+    from morph_gym_baselines import inference
+
+    cfg = {"expert": "scripted", "dataset": {"episodes": 2, "seed": 0},
+           "network": {"hidden": [16]}, "training": {"epochs": 1, "batch_size": 64},
+           "eval": {"episodes": 1, "seed": 9000}}
+    il.train("bc", cfg, tmp_path, seed=0, progress=False)
+    assert inference.main([str(tmp_path), "--calls", "40"]) == 0
+    row = [line for line in capsys.readouterr().out.splitlines() if line.startswith(f"| {tmp_path}")]
+    assert len(row) == 1
+    cells = [c.strip() for c in row[0].strip("|").split("|")]
+    assert cells[1:3] == ["1", "16"] and all(float(c) > 0 for c in cells[3:])
+
+
+def test_int8_checkpoint_round_trip(tmp_path):
+    """``imitation weights CKPT int8 --output F`` saves a checkpoint that loads acting with int8
+    weights (its float weights kept: ``float32`` gives the original policy back)."""
+    cfg = {"expert": "scripted", "dataset": {"episodes": 2, "seed": 0},
+           "network": {"hidden": [32]}, "training": {"epochs": 1, "batch_size": 64},
+           "eval": {"episodes": 1, "seed": 9000}}
+    ck = il.train("bc", cfg, tmp_path / "f", seed=0, progress=False)
+    assert il.main(["weights", str(ck), "int8", "--output", str(tmp_path / "q.pt")]) == 0
+    q = il.load("bc", tmp_path / "q.pt")
+    back = il.load("bc", il.with_weights(tmp_path / "q.pt", tmp_path / "b.pt", "float32"))
+    f = il.load("bc", ck)
+    assert (q.weights, back.weights, f.weights) == ("int8", "float32", "float32")
+    x = np.random.default_rng(0).normal(size=(30, 27)).astype(np.float32)
+    assert np.array_equal(back.predict(x)[0], f.predict(x)[0])
+    assert 0.0 < np.abs(q.predict(x)[0] - f.predict(x)[0]).max() < 0.05
+    with pytest.raises(ValueError, match="weights"):
+        il.with_weights(ck, tmp_path / "x.pt", "fp8")

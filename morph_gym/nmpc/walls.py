@@ -296,6 +296,11 @@ class WallPlanner:
         self._last = (desc, op)
         return op
 
+    def forget(self) -> None:
+        """Drop every searched opening (the next call of each searches again)."""
+        self._cache.clear()
+        self._last = None
+
     @property
     def last(self) -> tuple[np.ndarray, Opening | None] | None:
         """The last :meth:`opening` call's describing fields (for :func:`same_opening`) and
