@@ -317,8 +317,9 @@ class ImitationPolicy:
     the mean of their actions (a snapshot ensemble, e.g. of the last DAgger iterations).
     A single observation goes through the compiled forward pass of :mod:`morph_gym_baselines.inference`
     (``compiled=False``, or no C compiler: the numpy pass, which batches always use).
-    ``weights="int8"``: the hidden layers act with int8 weights (:func:`quantize_int8`: one scale
-    per output, within half a step of the float weights) in both passes; the trained float
+    ``weights="int8"``: the hidden layers act as integer layers in both passes
+    (:class:`~morph_gym_baselines.inference.Int8Weights`: int8 weights, one scale per output,
+    within half a step of the float weights; the layer input in int16 steps); the trained float
     weights stay what is saved.
     """
 
@@ -370,7 +371,12 @@ class ImitationPolicy:
         self._w[-1] = self._w[-1] * std
         self._b[-1] = self._b[-1] * std + mean
         if self.weights == "int8":        # the hidden layers; the small output layer stays float
-            self._w[:-1] = [quantize_int8(w) for w in self._w[:-1]]
+            if self.model.activation != "tanh" or self.obs_norm.clip is None:
+                raise ValueError("weights: int8 needs bounded layer inputs (tanh activations and "
+                                 f"clipped observations), got {self.model.activation!r}, clip "
+                                 f"{self.obs_norm.clip}")
+            self._w[:-1] = [quantize_int8(w, self.obs_norm.clip if i == 0 else 1.0)
+                            for i, w in enumerate(self._w[:-1])]
         self._scale = (self.mask / self.obs_norm.std).astype(np.float32)
         self._shift = (self.obs_norm.mean * self._scale).astype(np.float32)
         self._clip = self.obs_norm.clip

@@ -28,27 +28,50 @@ __all__ = ["ACTIVATION_CODES", "CompiledForward", "Int8Weights", "WEIGHT_FORMATS
 WEIGHT_FORMATS = ("float32", "int8")
 
 
+X_STEPS = 32767          # an integer layer's input: int16 steps of bound / X_STEPS
+
+
 class Int8Weights(NamedTuple):
-    """A layer's weights as int8 with one float32 scale per member and output: ``W ~ q * scale``
-    (``q``: ``(members, n_in, n_out)`` int8, ``scale``: ``(members, n_out)``)."""
+    """A layer as integers: int8-valued weights ``q`` ``(members, n_in, n_out)`` with one float32
+    ``scale`` per member and output (``W ~ q * scale``), applied to its input quantised to int16
+    steps of ``bound / X_STEPS`` (``|input| <= bound``: the clipped standardised observation, or
+    a tanh layer's output). The sums are exact integers, so the compiled and numpy passes agree
+    to the rounding of the input's quantisation."""
     q: np.ndarray
     scale: np.ndarray
+    bound: float
+
+    @property
+    def inverse_step(self) -> np.float32:
+        """What the input is multiplied by before rounding."""
+        return np.float32(X_STEPS / self.bound)
+
+    @property
+    def out_scale(self) -> np.ndarray:
+        """``(members, n_out)``: the integer sums' scale to the layer's output."""
+        return (self.scale * np.float32(self.bound / X_STEPS)).astype(np.float32)
 
     def matmul(self, h: np.ndarray) -> np.ndarray:
-        """``h @ W`` as the compiled pass computes it: ``(h @ q) * scale``; ``h``:
-        ``(members, n, n_in)``."""
-        return np.matmul(h, self.q.astype(np.float32)) * self.scale[:, None, :]
+        """``h @ W`` as the compiled pass computes it; ``h``: ``(members, n, n_in)``."""
+        xq = np.rint(np.clip(h * self.inverse_step, -X_STEPS, X_STEPS)).astype(np.int64)
+        acc = np.matmul(xq, self.q.astype(np.int64))
+        return acc.astype(np.float32) * self.out_scale[:, None, :]
 
 
-def quantize_int8(w: np.ndarray) -> Int8Weights:
-    """Symmetric per-output quantisation of ``(members, n_in, n_out)`` weights: each column's
-    largest magnitude maps to 127, so every weight is within half a step (``scale / 2``) of its
-    int8 value times the scale."""
+def quantize_int8(w: np.ndarray, bound: float) -> Int8Weights:
+    """Symmetric per-output quantisation of ``(members, n_in, n_out)`` weights for inputs within
+    ``+-bound``: each column's largest magnitude maps to 127, so every weight is within half a
+    step (``scale / 2``) of its int8 value times the scale."""
     w = np.asarray(w, np.float32)
+    if not (np.isfinite(bound) and bound > 0):
+        raise ValueError(f"bound: expected a finite input bound > 0, got {bound}")
+    if w.shape[1] * X_STEPS * 127 >= 2**31:
+        raise ValueError(f"w: {w.shape[1]} inputs could overflow the int32 sums (at most 516)")
     top = np.abs(w).max(axis=1)
     scale = np.where(top > 0.0, top / 127.0, 1.0).astype(np.float32)
     q = np.clip(np.rint(w / scale[:, None, :]), -127, 127).astype(np.int8)
-    return Int8Weights(q, scale)
+    return Int8Weights(q, scale, float(bound))
+
 
 ACTIVATION_CODES = {"tanh": 0, "relu": 1, "elu": 2}
 _FLAGS = ["-O3", "-march=native"]
@@ -106,20 +129,23 @@ class CompiledForward:
                 raise ValueError(f"layer {i}: inconsistent shapes {sh}, {b.shape}")
             if isinstance(w, Int8Weights) and (w.q.dtype != np.int8
                                                or w.scale.shape != (members, sizes[i + 1])):
-                raise ValueError(f"layer {i}: int8 weights need q int8 {sh} and scale "
+                raise ValueError(f"layer {i}: integer weights need q int8 {sh} and scale "
                                  f"{(members, sizes[i + 1])}, got {w.q.dtype}, {w.scale.shape}")
         blocks, qblocks = [], []
         for k in range(members):
             for w, b in zip(weights, biases):
                 bias = np.asarray(b, np.float32).reshape(members, -1)[k]
                 if isinstance(w, Int8Weights):
-                    blocks += [np.asarray(w.scale[k], np.float32), bias]
-                    qblocks.append(np.ascontiguousarray(w.q[k]).ravel())
+                    blocks += [np.array([w.inverse_step], np.float32), w.out_scale[k], bias]
+                    qk = w.q[k].astype(np.int16)
+                    if len(qk) % 2:                       # pairs of inputs: pad an odd width
+                        qk = np.concatenate([qk, np.zeros((1, qk.shape[1]), np.int16)])
+                    qblocks.append(qk.reshape(-1, 2, qk.shape[1]).transpose(0, 2, 1).ravel())
                 else:
                     blocks += [np.ascontiguousarray(w[k], np.float32).ravel(), bias]
         params = np.ascontiguousarray(np.concatenate(blocks), np.float32)
         qparams = np.ascontiguousarray(np.concatenate(qblocks) if qblocks else np.zeros(0),
-                                       np.int8)
+                                       np.int16)
         quant = (ctypes.c_int * len(weights))(*[isinstance(w, Int8Weights) for w in weights])
         self.n_in, self.n_out = sizes[0], sizes[-1]
         lib = _library()

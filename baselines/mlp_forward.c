@@ -5,14 +5,17 @@
  *
  * Layout (written by baselines.inference.CompiledForward), per member, per layer l:
  *   a float32 layer: W_l as [n_in][n_out] (row i = the weights of input i), then b_l;
- *   an int8 layer (quant[l] != 0): its column scales s_l [n_out], then b_l, in the float
- *   parameters, and Q_l [n_in][n_out] in the int8 ones; the layer is y = s_l * (x @ Q_l) + b_l.
- *   Int8 weights are a quarter of the bytes: in a control loop the weights come back from the
- *   last-level cache at every call, and reading them is most of the pass.
+ *   an integer layer (quant[l] != 0): in the float parameters inv_l (the input's quantisation:
+ *   x_q = round(x * inv_l), |x_q| <= 32767), the output scales s_l [n_out], then b_l; in the
+ *   int16 parameters Q_l as [ceil(n_in / 2)][n_out][2] (inputs 2k and 2k + 1 of output j side
+ *   by side, a zero row padding an odd n_in), int8-valued. The layer is
+ *   y = s_l * (x_q @ Q_l) + b_l with the sums in exact int32 arithmetic, so every path (AVX-512
+ *   VNNI, the plain loop, numpy) gives the same sums; its weights are half the float bytes and
+ *   one instruction multiplies and adds 32 of them.
  * The input is standardised (x * scale - shift), clipped to +-clip when clip > 0; the hidden
  * layers apply the activation; the members' outputs are averaged, then clipped to [-1, 1].
- * The matrix-vector products add the inputs' rows in input order (no -ffast-math: the sums keep
- * their order, results are reproducible), vectorised over the outputs.
+ * The float matrix-vector products add the inputs' rows in input order (no -ffast-math: the sums
+ * keep their order, results are reproducible), vectorised over the outputs.
  */
 #include <math.h>
 #include <stdlib.h>
@@ -23,11 +26,16 @@ enum { ACT_TANH = 0, ACT_RELU = 1, ACT_ELU = 2 };
 typedef struct {
     int n_members, n_layers, act, max_width;
     int *sizes;          /* n_layers + 1 widths: input, hidden..., output */
-    int *quant;          /* per layer: 1 if its weights are int8 */
+    int *quant;          /* per layer: 1 for an integer layer */
     float *params;       /* all members' float weights, scales and biases */
-    signed char *qparams;/* all members' int8 weights */
+    short *qparams;      /* all members' integer weights */
     float *scale, *shift, clip;
-    float *h0, *h1, *acc;
+    float *x0, *h0, *h1, *acc;
+    float *hid;          /* every member's last hidden layer [n_members][max_width] */
+    float *out;          /* every member's output [n_members][n_out] */
+    long long member_floats, member_shorts;   /* one member's parameters */
+    short *xq;           /* an integer layer's quantised input (an odd width padded by 0) */
+    int *iacc;
 } mlp_t;
 
 /* tanh as Eigen's rational approximation (generic_fast_tanh_float): a few ulp from tanhf,
@@ -51,8 +59,10 @@ static inline float fast_tanh(float x) {
     return p / q;
 }
 
+void morph_mlp_free(void *handle);
+
 void *morph_mlp_create(int n_members, int n_layers, const int *sizes, const float *params,
-                       long long n_params, const signed char *qparams, long long n_qparams,
+                       long long n_params, const short *qparams, long long n_qparams,
                        const int *quant, const float *scale, const float *shift, float clip,
                        int act) {
     mlp_t *m = calloc(1, sizeof(mlp_t));
@@ -64,7 +74,7 @@ void *morph_mlp_create(int n_members, int n_layers, const int *sizes, const floa
     m->sizes = malloc(sizeof(int) * (n_layers + 1));
     m->quant = malloc(sizeof(int) * n_layers);
     m->params = malloc(sizeof(float) * n_params);
-    m->qparams = malloc(n_qparams > 0 ? n_qparams : 1);
+    m->qparams = malloc(sizeof(short) * (n_qparams > 0 ? n_qparams : 1));
     m->scale = malloc(sizeof(float) * sizes[0]);
     m->shift = malloc(sizeof(float) * sizes[0]);
     int w = 0;
@@ -73,18 +83,28 @@ void *morph_mlp_create(int n_members, int n_layers, const int *sizes, const floa
         if (sizes[i] > w) w = sizes[i];
     }
     m->max_width = w;
+    m->x0 = malloc(sizeof(float) * w);
+    m->xq = malloc(sizeof(short) * 2 * (w + 2));   /* the input's, then a hidden layer's */
+    m->iacc = malloc(sizeof(int) * w);
+    m->hid = malloc(sizeof(float) * w * n_members);
+    m->out = malloc(sizeof(float) * sizes[n_layers] * n_members);
     m->h0 = malloc(sizeof(float) * w);
     m->h1 = malloc(sizeof(float) * w);
     m->acc = malloc(sizeof(float) * sizes[n_layers]);
-    if (!m->sizes || !m->quant || !m->params || !m->qparams || !m->scale || !m->shift || !m->h0
-            || !m->h1 || !m->acc) {
-        free(m->sizes); free(m->quant); free(m->params); free(m->qparams); free(m->scale);
-        free(m->shift); free(m->h0); free(m->h1); free(m->acc); free(m);
+    if (!m->sizes || !m->quant || !m->params || !m->qparams || !m->scale || !m->shift || !m->x0
+            || !m->xq || !m->iacc || !m->hid || !m->out || !m->h0 || !m->h1 || !m->acc) {
+        morph_mlp_free(m);
         return NULL;
     }
-    for (int l = 0; l < n_layers; ++l) m->quant[l] = quant[l];
+    m->member_floats = m->member_shorts = 0;
+    for (int l = 0; l < n_layers; ++l) {
+        const long long a = sizes[l], b = sizes[l + 1];
+        m->quant[l] = quant[l];
+        m->member_floats += quant[l] ? 1 + 2 * b : a * b + b;
+        m->member_shorts += quant[l] ? 2 * ((a + 1) / 2) * b : 0;
+    }
     memcpy(m->params, params, sizeof(float) * n_params);
-    if (n_qparams > 0) memcpy(m->qparams, qparams, n_qparams);
+    if (n_qparams > 0) memcpy(m->qparams, qparams, sizeof(short) * n_qparams);
     memcpy(m->scale, scale, sizeof(float) * sizes[0]);
     memcpy(m->shift, shift, sizeof(float) * sizes[0]);
     return m;
@@ -94,7 +114,8 @@ void morph_mlp_free(void *handle) {
     mlp_t *m = handle;
     if (!m) return;
     free(m->sizes); free(m->quant); free(m->params); free(m->qparams); free(m->scale);
-    free(m->shift); free(m->h0); free(m->h1); free(m->acc); free(m);
+    free(m->shift); free(m->x0); free(m->xq); free(m->iacc); free(m->hid); free(m->out);
+    free(m->h0); free(m->h1); free(m->acc); free(m);
 }
 
 /* y[0..n_out) = b + x[0..n_in) @ W, W stored [n_in][n_out]: the reference loop, for any width. */
@@ -108,17 +129,29 @@ static void affine_any(const float *restrict W, const float *restrict b, const f
     }
 }
 
-/* y = s * (x @ Q) + b for int8 Q [n_in][n_out]: the reference loop. */
-static void affine_q_any(const signed char *restrict Q, const float *restrict s,
-                         const float *restrict b, const float *restrict x, float *restrict y,
-                         int n_in, int n_out) {
-    for (int j = 0; j < n_out; ++j) y[j] = 0.f;
+/* The integer layer (header): x quantised into xq, y = s * (xq @ Q) + b; the plain loop. */
+static void quantise(const float *restrict x, float inv, short *restrict xq, int n_in) {
+    /* to nearest, ties to even, as numpy's rint: adding and subtracting 1.5 * 2^23 rounds any
+     * |v| < 2^22 so under the default rounding mode, and the loop stays vectorisable */
+    const float magic = 12582912.f;
     for (int i = 0; i < n_in; ++i) {
-        const float xi = x[i];
-        const signed char *restrict row = Q + (long)i * n_out;
-        for (int j = 0; j < n_out; ++j) y[j] += xi * (float)row[j];
+        float v = x[i] * inv;
+        v = v < -32767.f ? -32767.f : (v > 32767.f ? 32767.f : v);
+        xq[i] = (short)(int)((v + magic) - magic);
     }
-    for (int j = 0; j < n_out; ++j) y[j] = y[j] * s[j] + b[j];
+    xq[n_in] = 0;
+}
+
+static void affine_int_any(const short *restrict Q, const float *restrict s,
+                           const float *restrict b, const short *restrict xq,
+                           int *restrict acc, float *restrict y, int n_in, int n_out) {
+    for (int j = 0; j < n_out; ++j) acc[j] = 0;
+    for (int k = 0; k < (n_in + 1) / 2; ++k) {
+        const int x0 = xq[2 * k], x1 = xq[2 * k + 1];
+        const short *restrict row = Q + 2L * k * n_out;
+        for (int j = 0; j < n_out; ++j) acc[j] += x0 * row[2 * j] + x1 * row[2 * j + 1];
+    }
+    for (int j = 0; j < n_out; ++j) y[j] = (float)acc[j] * s[j] + b[j];
 }
 
 /* The same sums with up to 8 vectors of outputs held in registers through the loop over the
@@ -133,7 +166,6 @@ typedef __m512 vec_t;
 #define VSTORE _mm512_storeu_ps
 #define VSET1 _mm512_set1_ps
 #define VFMA _mm512_fmadd_ps
-#define VLOAD_Q(q) _mm512_cvtepi32_ps(_mm512_cvtepi8_epi32(_mm_loadu_si128((const __m128i *)(q))))
 #elif defined(__AVX2__) && defined(__FMA__)
 #include <immintrin.h>
 enum { LANES = 8 };
@@ -142,7 +174,6 @@ typedef __m256 vec_t;
 #define VSTORE _mm256_storeu_ps
 #define VSET1 _mm256_set1_ps
 #define VFMA _mm256_fmadd_ps
-#define VLOAD_Q(q) _mm256_cvtepi32_ps(_mm256_cvtepi8_epi32(_mm_loadl_epi64((const __m128i *)(q))))
 #endif
 
 #ifdef VFMA
@@ -159,22 +190,46 @@ static inline __attribute__((always_inline)) void affine_block(
     for (int k = 0; k < k_vec; ++k) VSTORE(y + j0 + LANES * k, acc[k]);
 }
 
-static inline __attribute__((always_inline)) void affine_q_block(
-        const signed char *restrict Q, const float *restrict s, const float *restrict b,
-        const float *restrict x, float *restrict y, int n_in, int n_out, int j0,
+#endif
+
+#if defined(__AVX512F__) && defined(__AVX512VNNI__)
+/* 8 vectors of 16 int32 sums at most; one vpdpwssd adds 2 inputs' products to 16 outputs. */
+static inline __attribute__((always_inline)) void affine_int_block(
+        const short *restrict Q, const float *restrict s, const float *restrict b,
+        const short *restrict xq, float *restrict y, int n_in, int n_out, int j0,
         const int k_vec) {
-    vec_t acc[8];
-    for (int k = 0; k < k_vec; ++k) acc[k] = VSET1(0.f);
-    const signed char *row = Q + j0;
-    for (int i = 0; i < n_in; ++i, row += n_out) {
-        const vec_t xi = VSET1(x[i]);
-        for (int k = 0; k < k_vec; ++k) acc[k] = VFMA(xi, VLOAD_Q(row + LANES * k), acc[k]);
+    __m512i acc[8];
+    for (int k = 0; k < k_vec; ++k) acc[k] = _mm512_setzero_si512();
+    const short *row = Q + 2L * j0;
+    for (int i = 0; i < (n_in + 1) / 2; ++i, row += 2L * n_out) {
+        int pair;
+        memcpy(&pair, xq + 2 * i, sizeof(pair));
+        const __m512i xi = _mm512_set1_epi32(pair);
+        for (int k = 0; k < k_vec; ++k)
+            acc[k] = _mm512_dpwssd_epi32(acc[k], xi, _mm512_loadu_si512(row + 32 * k));
     }
     for (int k = 0; k < k_vec; ++k)
-        VSTORE(y + j0 + LANES * k, VFMA(acc[k], VLOAD(s + j0 + LANES * k),
-                                         VLOAD(b + j0 + LANES * k)));
+        _mm512_storeu_ps(y + j0 + 16 * k,
+                         _mm512_fmadd_ps(_mm512_cvtepi32_ps(acc[k]), _mm512_loadu_ps(s + j0 + 16 * k),
+                                         _mm512_loadu_ps(b + j0 + 16 * k)));
 }
 #endif
+
+static void affine_int(const short *restrict Q, const float *restrict s, const float *restrict b,
+                       const short *restrict xq, int *restrict iacc, float *restrict y,
+                       int n_in, int n_out) {
+#if defined(__AVX512F__) && defined(__AVX512VNNI__)
+    if (n_out % 16 == 0) {
+        int j = 0;
+        for (; n_out - j >= 128; j += 128) affine_int_block(Q, s, b, xq, y, n_in, n_out, j, 8);
+        if (n_out - j >= 64) { affine_int_block(Q, s, b, xq, y, n_in, n_out, j, 4); j += 64; }
+        if (n_out - j >= 32) { affine_int_block(Q, s, b, xq, y, n_in, n_out, j, 2); j += 32; }
+        if (n_out - j >= 16) affine_int_block(Q, s, b, xq, y, n_in, n_out, j, 1);
+        return;
+    }
+#endif
+    affine_int_any(Q, s, b, xq, iacc, y, n_in, n_out);
+}
 
 static void affine(const float *restrict W, const float *restrict b, const float *restrict x,
                    float *restrict y, int n_in, int n_out) {
@@ -191,23 +246,6 @@ static void affine(const float *restrict W, const float *restrict b, const float
     affine_any(W, b, x, y, n_in, n_out);
 }
 
-static void affine_q(const signed char *restrict Q, const float *restrict s,
-                     const float *restrict b, const float *restrict x, float *restrict y,
-                     int n_in, int n_out) {
-#ifdef VFMA
-    if (n_out % LANES == 0) {
-        int j = 0;
-        for (; n_out - j >= 8 * LANES; j += 8 * LANES)
-            affine_q_block(Q, s, b, x, y, n_in, n_out, j, 8);
-        if (n_out - j >= 4 * LANES) { affine_q_block(Q, s, b, x, y, n_in, n_out, j, 4); j += 4 * LANES; }
-        if (n_out - j >= 2 * LANES) { affine_q_block(Q, s, b, x, y, n_in, n_out, j, 2); j += 2 * LANES; }
-        if (n_out - j >= LANES) affine_q_block(Q, s, b, x, y, n_in, n_out, j, 1);
-        return;
-    }
-#endif
-    affine_q_any(Q, s, b, x, y, n_in, n_out);
-}
-
 static void activate(float *restrict h, int n, int act) {
     if (act == ACT_RELU) {
         for (int j = 0; j < n; ++j) h[j] = h[j] > 0.f ? h[j] : 0.f;
@@ -218,40 +256,98 @@ static void activate(float *restrict h, int n, int act) {
     }
 }
 
+/* One layer l of one member: its parameters at p (float) and q (integer), input h, output g. */
+static void layer(mlp_t *m, int l, const float *p, const short *q, const float *h, float *g,
+                  float *inv0) {
+    const int a = m->sizes[l], b = m->sizes[l + 1];
+    if (m->quant[l]) {
+        const float inv = p[0];
+        short *xq = m->xq + (l == 0 ? 0 : m->max_width + 2);
+        if (l > 0 || inv != *inv0) quantise(h, inv, xq, a);
+        if (l == 0) *inv0 = inv;              /* the next members reuse the quantised input */
+        affine_int(q, p + 1, p + 1 + b, xq, m->iacc, g, a, b);
+    } else {
+        affine(p, p + (long)a * b, h, g, a, b);
+    }
+}
+
+#if defined(__AVX512F__)
+/* A narrow float output layer of up to 8 members at once, member k's weights at Ws[k]: each
+ * output still adds its inputs in order (bit-identical to affine), but the members' chains of
+ * fused multiply-adds are independent, so they overlap instead of waiting on each other. */
+static void narrow_members(const float *const *Ws, const float *const *hs, float *const *ys,
+                           int n_k, int n_in, int n_out) {
+    const __mmask16 mask = (__mmask16)((1u << n_out) - 1u);
+    __m512 acc[8];
+    for (int k = 0; k < n_k; ++k) acc[k] = _mm512_maskz_loadu_ps(mask, Ws[k] + (long)n_in * n_out);
+    for (int i = 0; i < n_in; ++i)
+        for (int k = 0; k < n_k; ++k)
+            acc[k] = _mm512_fmadd_ps(_mm512_set1_ps(hs[k][i]),
+                                     _mm512_maskz_loadu_ps(mask, Ws[k] + (long)i * n_out), acc[k]);
+    for (int k = 0; k < n_k; ++k) _mm512_mask_storeu_ps(ys[k], mask, acc[k]);
+}
+#endif
+
 /* out[n_out] = the policy's action for one observation x[n_in]; returns 1 (out untouched) if x
  * holds a NaN or an infinity, 0 otherwise. */
 int morph_mlp_forward(void *handle, const float *x, float *out) {
     mlp_t *m = handle;
-    const int n_in = m->sizes[0], n_out = m->sizes[m->n_layers];
-    const float *p = m->params;
-    const signed char *q = m->qparams;
+    const int n_in = m->sizes[0], L = m->n_layers, n_out = m->sizes[L], w = m->max_width;
     for (int i = 0; i < n_in; ++i)
         if (!isfinite(x[i])) return 1;
-    for (int j = 0; j < n_out; ++j) m->acc[j] = 0.f;
-    for (int k = 0; k < m->n_members; ++k) {
-        float *h = m->h0, *g = m->h1;
-        for (int i = 0; i < n_in; ++i) {
-            float z = x[i] * m->scale[i] - m->shift[i];
-            if (m->clip > 0.f) z = z < -m->clip ? -m->clip : (z > m->clip ? m->clip : z);
-            h[i] = z;
-        }
-        for (int l = 0; l < m->n_layers; ++l) {
-            const int a = m->sizes[l], b = m->sizes[l + 1];
-            if (m->quant[l]) {
-                affine_q(q, p, p + b, h, g, a, b);
-                q += (long)a * b;
-                p += 2L * b;
-            } else {
-                affine(p, p + (long)a * b, h, g, a, b);
-                p += (long)a * b + b;
-            }
-            if (l < m->n_layers - 1) activate(g, b, m->act);
-            float *t = h; h = g; g = t;
-        }
-        for (int j = 0; j < n_out; ++j) m->acc[j] += h[j];
+    for (int i = 0; i < n_in; ++i) {                    /* the members share the input */
+        float z = x[i] * m->scale[i] - m->shift[i];
+        if (m->clip > 0.f) z = z < -m->clip ? -m->clip : (z > m->clip ? m->clip : z);
+        m->x0[i] = z;
     }
+    float inv0 = 0.f;                    /* the scale of the quantised input (0: none yet) */
+    /* every member's hidden layers, the last one kept per member */
+    long long out_float = 0, out_short = 0;             /* the output layer within a member */
+    for (int l = 0; l < L - 1; ++l) {
+        const long long a = m->sizes[l], b = m->sizes[l + 1];
+        out_float += m->quant[l] ? 1 + 2 * b : a * b + b;
+        out_short += m->quant[l] ? 2 * ((a + 1) / 2) * b : 0;
+    }
+    for (int k = 0; k < m->n_members; ++k) {
+        const float *p = m->params + k * m->member_floats;
+        const short *q = m->qparams + k * m->member_shorts;
+        const float *h = m->x0;
+        for (int l = 0; l < L - 1; ++l) {
+            const int a = m->sizes[l], b = m->sizes[l + 1];
+            float *g = l == L - 2 ? m->hid + (long)k * w : (l % 2 == 0 ? m->h0 : m->h1);
+            layer(m, l, p, q, h, g, &inv0);
+            activate(g, b, m->act);
+            p += m->quant[l] ? 1 + 2L * b : (long)a * b + b;
+            q += m->quant[l] ? 2L * ((a + 1) / 2) * b : 0;
+            h = g;
+        }
+    }
+    /* the output layer of every member */
+    int k = 0;
+#if defined(__AVX512F__)
+    if (!m->quant[L - 1] && n_out < 16) {
+        const int a = m->sizes[L - 1];
+        for (; k < m->n_members; k += 8) {
+            const int n_k = m->n_members - k < 8 ? m->n_members - k : 8;
+            const float *Ws[8], *hs[8];
+            float *ys[8];
+            for (int r = 0; r < n_k; ++r) {
+                Ws[r] = m->params + (k + r) * m->member_floats + out_float;
+                hs[r] = L == 1 ? m->x0 : m->hid + (long)(k + r) * w;
+                ys[r] = m->out + (long)(k + r) * n_out;
+            }
+            narrow_members(Ws, hs, ys, n_k, a, n_out);
+        }
+    }
+#endif
+    for (; k < m->n_members; ++k)
+        layer(m, L - 1, m->params + k * m->member_floats + out_float,
+              m->qparams + k * m->member_shorts + out_short,
+              L == 1 ? m->x0 : m->hid + (long)k * w, m->out + (long)k * n_out, &inv0);
     for (int j = 0; j < n_out; ++j) {
-        const float v = m->acc[j] / (float)m->n_members;
+        float v = 0.f;
+        for (int r = 0; r < m->n_members; ++r) v += m->out[(long)r * n_out + j];
+        v /= (float)m->n_members;
         out[j] = v < -1.f ? -1.f : (v > 1.f ? 1.f : v);
     }
     return 0;

@@ -74,8 +74,8 @@ def test_compiled_tanh_is_accurate():
 @pytest.mark.parametrize("hidden", [[40, 24], [128, 48]])
 def test_int8_weights_agree_between_passes_and_stay_near_the_float_policy(hidden):
     """``weights="int8"``: every weight within half a quantisation step of the float one; the
-    compiled and the numpy pass compute the same int8 network; its actions stay close to the
-    float policy's."""
+    compiled and the numpy pass compute the same integer network; its actions stay close to the
+    float policy's; unbounded layer inputs are refused."""
     from morph_gym_baselines.inference import compiler_available, quantize_int8
 
     if not compiler_available():
@@ -88,17 +88,21 @@ def test_int8_weights_agree_between_passes_and_stay_near_the_float_policy(hidden
     ref = il.ImitationPolicy(nets[0], *norms, members=nets[1:])
     pol = il.ImitationPolicy(nets[0], *norms, members=nets[1:], weights="int8")
     w = np.stack([n.net[0].weight.detach().numpy().T for n in nets])
-    q = quantize_int8(w)
+    q = quantize_int8(w, 3.0)
     assert q.q.dtype == np.int8 and np.abs(q.q).max() == 127
     assert np.all(np.abs(q.q * q.scale[:, None, :] - w) <= q.scale[:, None, :] / 2 + 1e-7)
     x = rng.normal(0.0, 2.0, size=(100, 27)).astype(np.float32)
     one = np.stack([pol.predict(o)[0] for o in x])
     assert pol._fast, "the compiled forward pass was not used"
-    np.testing.assert_allclose(one, pol.predict(x)[0], atol=2e-6)
+    # the integer sums are exact; an input may round to the neighbouring int16 step when the
+    # two passes' tanh differ in the last bit
+    np.testing.assert_allclose(one, pol.predict(x)[0], atol=2e-5)
     diff = np.abs(one - ref.predict(x)[0])
     assert 0.0 < diff.max() < 0.02
     with pytest.raises(ValueError, match="weights"):
         il.ImitationPolicy(nets[0], *norms, weights="int4")
+    with pytest.raises(ValueError, match="bounded"):
+        il.ImitationPolicy(il.MLP(27, 7, hidden, "relu"), *norms, weights="int8")
 
 
 def test_inference_bench_times_a_checkpoint_along_an_episode(tmp_path, capsys):
