@@ -137,15 +137,15 @@ class CompiledForward:
                 bias = np.asarray(b, np.float32).reshape(members, -1)[k]
                 if isinstance(w, Int8Weights):
                     blocks += [np.array([w.inverse_step], np.float32), w.out_scale[k], bias]
-                    qk = w.q[k].astype(np.int16)
+                    qk = w.q[k]
                     if len(qk) % 2:                       # pairs of inputs: pad an odd width
-                        qk = np.concatenate([qk, np.zeros((1, qk.shape[1]), np.int16)])
+                        qk = np.concatenate([qk, np.zeros((1, qk.shape[1]), np.int8)])
                     qblocks.append(qk.reshape(-1, 2, qk.shape[1]).transpose(0, 2, 1).ravel())
                 else:
                     blocks += [np.ascontiguousarray(w[k], np.float32).ravel(), bias]
         params = np.ascontiguousarray(np.concatenate(blocks), np.float32)
         qparams = np.ascontiguousarray(np.concatenate(qblocks) if qblocks else np.zeros(0),
-                                       np.int16)
+                                       np.int8)
         quant = (ctypes.c_int * len(weights))(*[isinstance(w, Int8Weights) for w in weights])
         self.n_in, self.n_out = sizes[0], sizes[-1]
         lib = _library()

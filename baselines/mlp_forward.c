@@ -7,11 +7,11 @@
  *   a float32 layer: W_l as [n_in][n_out] (row i = the weights of input i), then b_l;
  *   an integer layer (quant[l] != 0): in the float parameters inv_l (the input's quantisation:
  *   x_q = round(x * inv_l), |x_q| <= 32767), the output scales s_l [n_out], then b_l; in the
- *   int16 parameters Q_l as [ceil(n_in / 2)][n_out][2] (inputs 2k and 2k + 1 of output j side
- *   by side, a zero row padding an odd n_in), int8-valued. The layer is
- *   y = s_l * (x_q @ Q_l) + b_l with the sums in exact int32 arithmetic, so every path (AVX-512
- *   VNNI, the plain loop, numpy) gives the same sums; its weights are half the float bytes and
- *   one instruction multiplies and adds 32 of them.
+ *   int8 parameters Q_l as [ceil(n_in / 2)][n_out][2] (inputs 2k and 2k + 1 of output j side
+ *   by side, a zero row padding an odd n_in). The layer is y = s_l * (x_q @ Q_l) + b_l with the
+ *   sums in exact int32 arithmetic, so every path (AVX-512 VNNI, the plain loop, numpy) gives
+ *   the same sums; its weights are a quarter of the float bytes (reading them bounds the pass)
+ *   and one instruction multiplies and adds 32 of them.
  * The input is standardised (x * scale - shift), clipped to +-clip when clip > 0; the hidden
  * layers apply the activation; the members' outputs are averaged, then clipped to [-1, 1].
  * The float matrix-vector products add the inputs' rows in input order (no -ffast-math: the sums
@@ -28,12 +28,13 @@ typedef struct {
     int *sizes;          /* n_layers + 1 widths: input, hidden..., output */
     int *quant;          /* per layer: 1 for an integer layer */
     float *params;       /* all members' float weights, scales and biases */
-    short *qparams;      /* all members' integer weights */
+    signed char *qparams;/* all members' integer weights */
     float *scale, *shift, clip;
     float *x0, *h0, *h1, *acc;
     float *hid;          /* every member's last hidden layer [n_members][max_width] */
     float *out;          /* every member's output [n_members][n_out] */
-    long long member_floats, member_shorts;   /* one member's parameters */
+    float *spare;        /* an output nobody reads */
+    long long member_floats, member_bytes;   /* one member's parameters */
     short *xq;           /* an integer layer's quantised input (an odd width padded by 0) */
     int *iacc;
 } mlp_t;
@@ -62,7 +63,7 @@ static inline float fast_tanh(float x) {
 void morph_mlp_free(void *handle);
 
 void *morph_mlp_create(int n_members, int n_layers, const int *sizes, const float *params,
-                       long long n_params, const short *qparams, long long n_qparams,
+                       long long n_params, const signed char *qparams, long long n_qparams,
                        const int *quant, const float *scale, const float *shift, float clip,
                        int act) {
     mlp_t *m = calloc(1, sizeof(mlp_t));
@@ -74,7 +75,7 @@ void *morph_mlp_create(int n_members, int n_layers, const int *sizes, const floa
     m->sizes = malloc(sizeof(int) * (n_layers + 1));
     m->quant = malloc(sizeof(int) * n_layers);
     m->params = malloc(sizeof(float) * n_params);
-    m->qparams = malloc(sizeof(short) * (n_qparams > 0 ? n_qparams : 1));
+    m->qparams = malloc(n_qparams > 0 ? n_qparams : 1);
     m->scale = malloc(sizeof(float) * sizes[0]);
     m->shift = malloc(sizeof(float) * sizes[0]);
     int w = 0;
@@ -88,23 +89,25 @@ void *morph_mlp_create(int n_members, int n_layers, const int *sizes, const floa
     m->iacc = malloc(sizeof(int) * w);
     m->hid = malloc(sizeof(float) * w * n_members);
     m->out = malloc(sizeof(float) * sizes[n_layers] * n_members);
+    m->spare = malloc(sizeof(float) * (sizes[n_layers] > 16 ? sizes[n_layers] : 16));
     m->h0 = malloc(sizeof(float) * w);
     m->h1 = malloc(sizeof(float) * w);
     m->acc = malloc(sizeof(float) * sizes[n_layers]);
     if (!m->sizes || !m->quant || !m->params || !m->qparams || !m->scale || !m->shift || !m->x0
-            || !m->xq || !m->iacc || !m->hid || !m->out || !m->h0 || !m->h1 || !m->acc) {
+            || !m->xq || !m->iacc || !m->hid || !m->out || !m->spare || !m->h0 || !m->h1
+            || !m->acc) {
         morph_mlp_free(m);
         return NULL;
     }
-    m->member_floats = m->member_shorts = 0;
+    m->member_floats = m->member_bytes = 0;
     for (int l = 0; l < n_layers; ++l) {
         const long long a = sizes[l], b = sizes[l + 1];
         m->quant[l] = quant[l];
         m->member_floats += quant[l] ? 1 + 2 * b : a * b + b;
-        m->member_shorts += quant[l] ? 2 * ((a + 1) / 2) * b : 0;
+        m->member_bytes += quant[l] ? 2 * ((a + 1) / 2) * b : 0;
     }
     memcpy(m->params, params, sizeof(float) * n_params);
-    if (n_qparams > 0) memcpy(m->qparams, qparams, sizeof(short) * n_qparams);
+    if (n_qparams > 0) memcpy(m->qparams, qparams, n_qparams);
     memcpy(m->scale, scale, sizeof(float) * sizes[0]);
     memcpy(m->shift, shift, sizeof(float) * sizes[0]);
     return m;
@@ -115,6 +118,7 @@ void morph_mlp_free(void *handle) {
     if (!m) return;
     free(m->sizes); free(m->quant); free(m->params); free(m->qparams); free(m->scale);
     free(m->shift); free(m->x0); free(m->xq); free(m->iacc); free(m->hid); free(m->out);
+    free(m->spare);
     free(m->h0); free(m->h1); free(m->acc); free(m);
 }
 
@@ -142,13 +146,13 @@ static void quantise(const float *restrict x, float inv, short *restrict xq, int
     xq[n_in] = 0;
 }
 
-static void affine_int_any(const short *restrict Q, const float *restrict s,
+static void affine_int_any(const signed char *restrict Q, const float *restrict s,
                            const float *restrict b, const short *restrict xq,
                            int *restrict acc, float *restrict y, int n_in, int n_out) {
     for (int j = 0; j < n_out; ++j) acc[j] = 0;
     for (int k = 0; k < (n_in + 1) / 2; ++k) {
         const int x0 = xq[2 * k], x1 = xq[2 * k + 1];
-        const short *restrict row = Q + 2L * k * n_out;
+        const signed char *restrict row = Q + 2L * k * n_out;
         for (int j = 0; j < n_out; ++j) acc[j] += x0 * row[2 * j] + x1 * row[2 * j + 1];
     }
     for (int j = 0; j < n_out; ++j) y[j] = (float)acc[j] * s[j] + b[j];
@@ -195,18 +199,19 @@ static inline __attribute__((always_inline)) void affine_block(
 #if defined(__AVX512F__) && defined(__AVX512VNNI__)
 /* 8 vectors of 16 int32 sums at most; one vpdpwssd adds 2 inputs' products to 16 outputs. */
 static inline __attribute__((always_inline)) void affine_int_block(
-        const short *restrict Q, const float *restrict s, const float *restrict b,
+        const signed char *restrict Q, const float *restrict s, const float *restrict b,
         const short *restrict xq, float *restrict y, int n_in, int n_out, int j0,
         const int k_vec) {
     __m512i acc[8];
     for (int k = 0; k < k_vec; ++k) acc[k] = _mm512_setzero_si512();
-    const short *row = Q + 2L * j0;
+    const signed char *row = Q + 2L * j0;
     for (int i = 0; i < (n_in + 1) / 2; ++i, row += 2L * n_out) {
         int pair;
         memcpy(&pair, xq + 2 * i, sizeof(pair));
         const __m512i xi = _mm512_set1_epi32(pair);
         for (int k = 0; k < k_vec; ++k)
-            acc[k] = _mm512_dpwssd_epi32(acc[k], xi, _mm512_loadu_si512(row + 32 * k));
+            acc[k] = _mm512_dpwssd_epi32(acc[k], xi, _mm512_cvtepi8_epi16(
+                _mm256_loadu_si256((const __m256i *)(row + 32 * k))));
     }
     for (int k = 0; k < k_vec; ++k)
         _mm512_storeu_ps(y + j0 + 16 * k,
@@ -215,7 +220,7 @@ static inline __attribute__((always_inline)) void affine_int_block(
 }
 #endif
 
-static void affine_int(const short *restrict Q, const float *restrict s, const float *restrict b,
+static void affine_int(const signed char *restrict Q, const float *restrict s, const float *restrict b,
                        const short *restrict xq, int *restrict iacc, float *restrict y,
                        int n_in, int n_out) {
 #if defined(__AVX512F__) && defined(__AVX512VNNI__)
@@ -257,7 +262,8 @@ static void activate(float *restrict h, int n, int act) {
 }
 
 /* One layer l of one member: its parameters at p (float) and q (integer), input h, output g. */
-static void layer(mlp_t *m, int l, const float *p, const short *q, const float *h, float *g,
+static void layer(mlp_t *m, int l, const float *p, const signed char *q, const float *h,
+                  float *g,
                   float *inv0) {
     const int a = m->sizes[l], b = m->sizes[l + 1];
     if (m->quant[l]) {
@@ -272,19 +278,19 @@ static void layer(mlp_t *m, int l, const float *p, const short *q, const float *
 }
 
 #if defined(__AVX512F__)
-/* A narrow float output layer of up to 8 members at once, member k's weights at Ws[k]: each
+/* A narrow float output layer of 8 members at once, member k's weights at Ws[k]: each
  * output still adds its inputs in order (bit-identical to affine), but the members' chains of
  * fused multiply-adds are independent, so they overlap instead of waiting on each other. */
 static void narrow_members(const float *const *Ws, const float *const *hs, float *const *ys,
-                           int n_k, int n_in, int n_out) {
+                           int n_in, int n_out) {
     const __mmask16 mask = (__mmask16)((1u << n_out) - 1u);
     __m512 acc[8];
-    for (int k = 0; k < n_k; ++k) acc[k] = _mm512_maskz_loadu_ps(mask, Ws[k] + (long)n_in * n_out);
+    for (int k = 0; k < 8; ++k) acc[k] = _mm512_maskz_loadu_ps(mask, Ws[k] + (long)n_in * n_out);
     for (int i = 0; i < n_in; ++i)
-        for (int k = 0; k < n_k; ++k)
+        for (int k = 0; k < 8; ++k)
             acc[k] = _mm512_fmadd_ps(_mm512_set1_ps(hs[k][i]),
                                      _mm512_maskz_loadu_ps(mask, Ws[k] + (long)i * n_out), acc[k]);
-    for (int k = 0; k < n_k; ++k) _mm512_mask_storeu_ps(ys[k], mask, acc[k]);
+    for (int k = 0; k < 8; ++k) _mm512_mask_storeu_ps(ys[k], mask, acc[k]);
 }
 #endif
 
@@ -302,15 +308,15 @@ int morph_mlp_forward(void *handle, const float *x, float *out) {
     }
     float inv0 = 0.f;                    /* the scale of the quantised input (0: none yet) */
     /* every member's hidden layers, the last one kept per member */
-    long long out_float = 0, out_short = 0;             /* the output layer within a member */
+    long long out_float = 0, out_byte = 0;             /* the output layer within a member */
     for (int l = 0; l < L - 1; ++l) {
         const long long a = m->sizes[l], b = m->sizes[l + 1];
         out_float += m->quant[l] ? 1 + 2 * b : a * b + b;
-        out_short += m->quant[l] ? 2 * ((a + 1) / 2) * b : 0;
+        out_byte += m->quant[l] ? 2 * ((a + 1) / 2) * b : 0;
     }
     for (int k = 0; k < m->n_members; ++k) {
         const float *p = m->params + k * m->member_floats;
-        const short *q = m->qparams + k * m->member_shorts;
+        const signed char *q = m->qparams + k * m->member_bytes;
         const float *h = m->x0;
         for (int l = 0; l < L - 1; ++l) {
             const int a = m->sizes[l], b = m->sizes[l + 1];
@@ -328,21 +334,21 @@ int morph_mlp_forward(void *handle, const float *x, float *out) {
     if (!m->quant[L - 1] && n_out < 16) {
         const int a = m->sizes[L - 1];
         for (; k < m->n_members; k += 8) {
-            const int n_k = m->n_members - k < 8 ? m->n_members - k : 8;
             const float *Ws[8], *hs[8];
             float *ys[8];
-            for (int r = 0; r < n_k; ++r) {
-                Ws[r] = m->params + (k + r) * m->member_floats + out_float;
-                hs[r] = L == 1 ? m->x0 : m->hid + (long)(k + r) * w;
-                ys[r] = m->out + (long)(k + r) * n_out;
+            for (int r = 0; r < 8; ++r) {       /* short of 8: the last member again, unused */
+                const int kr = k + r < m->n_members ? k + r : m->n_members - 1;
+                Ws[r] = m->params + kr * m->member_floats + out_float;
+                hs[r] = L == 1 ? m->x0 : m->hid + (long)kr * w;
+                ys[r] = k + r < m->n_members ? m->out + (long)kr * n_out : m->spare;
             }
-            narrow_members(Ws, hs, ys, n_k, a, n_out);
+            narrow_members(Ws, hs, ys, a, n_out);
         }
     }
 #endif
     for (; k < m->n_members; ++k)
         layer(m, L - 1, m->params + k * m->member_floats + out_float,
-              m->qparams + k * m->member_shorts + out_short,
+              m->qparams + k * m->member_bytes + out_byte,
               L == 1 ? m->x0 : m->hid + (long)k * w, m->out + (long)k * n_out, &inv0);
     for (int j = 0; j < n_out; ++j) {
         float v = 0.f;
