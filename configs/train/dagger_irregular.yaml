@@ -1,7 +1,10 @@
 # DAgger on the NMPC expert on MorphEntranceIrregular-v0 (turned walls, polygon openings; the
 # observation holds the wall's frame and polygon: 67 entries): `morph-gym train dagger --config
-# configs/train/dagger_irregular.yaml --seed 0 --out checkpoints/dagger_irregular` reproduces
-# checkpoints/dagger_irregular (docs/imitation.md, "The irregular task").
+# configs/train/dagger_irregular.yaml --seed 0 --out checkpoints/dagger_irregular`, then
+# `python -m morph_gym_baselines.imitation weights checkpoints/dagger_irregular/dagger.pt int8
+# --output checkpoints/dagger_irregular/dagger.pt` (act with int8 layers: a quarter of the
+# weights' bytes, the same held-out outcomes) reproduces checkpoints/dagger_irregular
+# (docs/imitation.md, "The irregular task").
 # Differences from dagger.yaml, and why:
 # - the env: `config: irregular` (the id MorphEntranceIrregular-v0 is the same env);
 # - the initial data is a fresh recording of 250 expert episodes (no committed dataset exists for
