@@ -2,11 +2,12 @@
 # configs/train/dagger.yaml --seed 0` reproduces checkpoints/dagger (docs/imitation.md).
 # Iteration 0 is BC on the expert data; iterations 1.. roll out the beta-mixture, the expert
 # labels every visited state, the learner is trained on the aggregate. A single observation costs
-# one call of the compiled forward pass (morph_gym_baselines.inference), about 10 us.
+# one call of the compiled forward pass (morph_gym_baselines.inference), 3-10 us.
 # Differences from dagger_3x256.yaml (the 3x256 networks of checkpoints/dagger_3net and
 # dagger_12net), and why:
-# - network 3x128: 8 us per compiled pass; the 3x256 network's weights (560 kB) do not fit this
-#   CPU's 512 kB L2 cache (~20 us per pass); 2x256 was tried too (docs/imitation.md);
+# - network 3x128: 8 us per compiled pass where it was chosen (AMD EPYC, whose 512 kB L2 cache
+#   the 3x256 network's 560 kB of weights did not fit: ~20 us); 2x256 was tried too
+#   (docs/imitation.md);
 # - the initial data adds the states the 12-network DAgger ensemble visits, labelled by the
 #   expert (`MINARI_DATASETS_PATH=data/minari morph-gym dataset --episodes 400 --seed 2000
 #   --behaviour dagger:checkpoints/dagger_12net --dataset-id morph/rti-ens12-2000-v0`);
