@@ -1,10 +1,13 @@
 # DAgger on every task tier, 3x128 networks (docs/imitation.md, "Students on every tier"):
 # `morph-gym train dagger --config configs/train/dagger_tiers.yaml --out runs/dagger_tiers
-# --seed 0` (60 min here), then checkpoints/dagger_tiers is the mean of three of its iterates:
-# `python -m morph_gym_baselines.imitation ensemble runs/dagger_tiers/iterates/dagger_032.pt
-# runs/dagger_tiers/iterates/dagger_030.pt runs/dagger_tiers/iterates/dagger_038.pt --output
-# checkpoints/dagger_tiers/dagger.pt` (the best, second and fourth best on the run's validation;
-# chosen among snapshot ensembles on validation seeds 9050..9199: docs/imitation.md).
+# --seed 0` (60 min here), then checkpoints/dagger_tiers is the mean of three of its iterates
+# and the network of checkpoints/dagger_tiers_single (configs/train/dagger_tiers_single.yaml, the
+# same data and normalisation): `python -m morph_gym_baselines.imitation ensemble
+# runs/dagger_tiers/iterates/dagger_032.pt runs/dagger_tiers/iterates/dagger_030.pt
+# runs/dagger_tiers/iterates/dagger_038.pt checkpoints/dagger_tiers_single/dagger.pt --output
+# checkpoints/dagger_tiers/dagger.pt` (the iterates: the best, second and fourth best on the
+# run's validation; the ensemble chosen among ensembles on validation seeds 9000..9199:
+# docs/imitation.md).
 # Differences from dagger.yaml, and why:
 # - tiers: the DAgger rollouts cycle through standard, sequence, tight and noisy (episode k of an
 #   iteration flies tier k mod 4, labelled by that tier's expert), so that the learner visits and
