@@ -74,7 +74,7 @@ def quantize_int8(w: np.ndarray, bound: float) -> Int8Weights:
 
 
 ACTIVATION_CODES = {"tanh": 0, "relu": 1, "elu": 2}
-_FLAGS = ["-O3", "-march=native"]
+_FLAGS = ("-O3", "-march=native")
 _warned: list[bool] = []
 
 
@@ -84,15 +84,15 @@ def compiler_available() -> bool:
 
 
 @functools.cache
-def _library() -> ctypes.CDLL:
+def _library(flags: tuple[str, ...] = _FLAGS) -> ctypes.CDLL:
     src = resources.files("morph_gym_baselines").joinpath("mlp_forward.c").read_text()
 
     def generate(name: str) -> None:
         with open(name, "w") as fh:
             fh.write(src)
 
-    so, _ = shared_library(f"mlp_{content_key(src, _FLAGS, cpu_model())}", generate,
-                           "imitation policy forward pass", verbose=False, flags=_FLAGS,
+    so, _ = shared_library(f"mlp_{content_key(src, list(flags), cpu_model())}", generate,
+                           "imitation policy forward pass", verbose=False, flags=list(flags),
                            kind="inference")
     lib = ctypes.CDLL(str(so))
     fp, ip = ctypes.POINTER(ctypes.c_float), ctypes.POINTER(ctypes.c_int)
@@ -112,11 +112,14 @@ class CompiledForward:
     ``weights[l]``: ``(members, n_in_l, n_out_l)`` float, or :class:`Int8Weights` of that shape;
     ``biases[l]``: ``(members, n_out_l)``, the network already holding any folded output scaling.
     The input is ``obs * scale - shift``, clipped to ``+-clip`` (``None``: no clipping); the
-    output is the members' mean clipped to [-1, 1]. Raises ``RuntimeError`` if the code cannot be compiled.
+    output is the members' mean clipped to [-1, 1]. ``flags``: gcc's flags for the pass (default
+    ``-O3 -march=native``; every build with fused multiply-adds gives the same actions). Raises
+    ``RuntimeError`` if the code cannot be compiled.
     """
 
     def __init__(self, weights: list[np.ndarray], biases: list[np.ndarray], scale: np.ndarray,
-                 shift: np.ndarray, clip: float | None, activation: str):
+                 shift: np.ndarray, clip: float | None, activation: str,
+                 flags: tuple[str, ...] = _FLAGS):
         if activation not in ACTIVATION_CODES:
             raise ValueError(f"activation: expected one of {sorted(ACTIVATION_CODES)}, "
                              f"got {activation!r}")
@@ -148,7 +151,7 @@ class CompiledForward:
                                        np.int8)
         quant = (ctypes.c_int * len(weights))(*[isinstance(w, Int8Weights) for w in weights])
         self.n_in, self.n_out = sizes[0], sizes[-1]
-        lib = _library()
+        lib = _library(tuple(flags))
         fp = ctypes.POINTER(ctypes.c_float)
         c_sizes = (ctypes.c_int * len(sizes))(*sizes)
         sc = np.ascontiguousarray(scale, np.float32)

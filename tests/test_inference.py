@@ -138,3 +138,28 @@ def test_int8_checkpoint_round_trip(tmp_path):
     assert 0.0 < np.abs(q.predict(x)[0] - f.predict(x)[0]).max() < 0.05
     with pytest.raises(ValueError, match="weights"):
         il.with_weights(ck, tmp_path / "x.pt", "fp8")
+
+
+@pytest.mark.parametrize("weights", ["float32", "int8"])
+def test_builds_for_other_vector_widths_give_the_same_actions(weights):
+    """The pass built for AVX2 (8 floats a vector, no VNNI) acts exactly as the native build (on
+    this machine AVX-512 where it has it): the same sums in the same order, the integer ones
+    exact."""
+    from pathlib import Path
+
+    from morph_gym_baselines.inference import CompiledForward, compiler_available
+
+    cpu = Path("/proc/cpuinfo").read_text() if Path("/proc/cpuinfo").exists() else ""
+    if not compiler_available() or not {"avx2", "fma"} <= set(cpu.split()):
+        pytest.skip("needs gcc and an AVX2 + FMA CPU")
+    torch.manual_seed(1)
+    nets = [il.MLP(27, 7, [128, 48], "tanh") for _ in range(3)]   # 27: an odd integer input
+    rng = np.random.default_rng(4)
+    pol = il.ImitationPolicy(nets[0], il.Normalizer(rng.normal(size=27), np.ones(27), clip=10.0),
+                             il.Normalizer(np.zeros(7), np.full(7, 0.5)), members=nets[1:],
+                             weights=weights)
+    args = (pol._w, [b[:, 0, :] for b in pol._b], pol._scale, pol._shift, pol._clip, "tanh")
+    native = CompiledForward(*args)
+    avx2 = CompiledForward(*args, flags=("-O3", "-mavx2", "-mfma"))
+    x = rng.normal(0.0, 2.0, size=(50, 27)).astype(np.float32)
+    assert np.array_equal(np.stack([native(o) for o in x]), np.stack([avx2(o) for o in x]))
