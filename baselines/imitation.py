@@ -302,6 +302,7 @@ class MLP(nn.Module):
         layers.append(nn.Linear(last, n_out))
         self.net = nn.Sequential(*layers)
         self.activation = activation
+        self.hidden = [int(h) for h in hidden]
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.net(x)
@@ -396,8 +397,7 @@ class ImitationPolicy:
         """A policy with this one's normalisation and input features and the network ``net``
         (default: a freshly initialised one of this one's shape, torch's current seed)."""
         if net is None:
-            net = MLP(self.model.net[0].in_features, ACTION_DIM,
-                      [m.out_features for m in self.model.net if isinstance(m, nn.Linear)][:-1],
+            net = MLP(self.model.net[0].in_features, ACTION_DIM, self.model.hidden,
                       self.model.activation)
         return ImitationPolicy(net, self.obs_norm, self.act_norm, self.drop_fields,
                                compiled=self.compiled, wall_frame=self.wall_frame, plan=self.plan,
@@ -665,8 +665,7 @@ def _new_policy(obs: np.ndarray, act: np.ndarray, network: dict[str, Any],
 def _continued_policy(path: str | Path, network: dict[str, Any], n_in: int) -> ImitationPolicy:
     """The checkpoint ``dagger.init`` names, checked against the config's network and data."""
     policy = load("dagger", path)
-    hidden = [m.out_features for m in policy.model.net if isinstance(m, nn.Linear)][:-1]
-    found = {"hidden": hidden, "activation": policy.model.activation,
+    found = {"hidden": policy.model.hidden, "activation": policy.model.activation,
              "members": len(policy.networks), "wall_features": policy.wall_frame,
              "plan_features": policy.plan is not None}
     want = {"hidden": [int(h) for h in network["hidden"]], "activation": network["activation"],

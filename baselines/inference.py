@@ -259,8 +259,7 @@ def main(argv: list[str] | None = None) -> int:
             return (time.perf_counter() - t0) / n * 1e6
 
         row = [per_call(True, False), per_call(True, True), per_call(False, False)]
-        widths = [m.out_features for m in policy.model.net if hasattr(m, "out_features")]
-        hidden = "x".join(str(w) for w in widths[:-1])     # the last layer is the action
+        hidden = "x".join(str(w) for w in policy.model.hidden)
         print(f"| {ck} | {len(policy.networks)} | {hidden} | {row[0]:.1f} | {row[1]:.1f} | "
               f"{row[2]:.1f} |")
     return 0
