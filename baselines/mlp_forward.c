@@ -34,7 +34,9 @@ typedef struct {
     float *hid;          /* every member's last hidden layer [n_members][max_width] */
     float *out;          /* every member's output [n_members][n_out] */
     float *spare;        /* an output nobody reads */
-    long long member_floats, member_bytes;   /* one member's parameters */
+    /* layer l's parameters within a member: float_off[l].., byte_off[l]..; [n_layers]: a
+     * member's size (members follow each other) */
+    long long *float_off, *byte_off;
     short *xq;           /* an integer layer's quantised input (an odd width padded by 0) */
     int *iacc;
 } mlp_t;
@@ -74,6 +76,8 @@ void *morph_mlp_create(int n_members, int n_layers, const int *sizes, const floa
     m->clip = clip;
     m->sizes = malloc(sizeof(int) * (n_layers + 1));
     m->quant = malloc(sizeof(int) * n_layers);
+    m->float_off = malloc(sizeof(long long) * (n_layers + 1));
+    m->byte_off = malloc(sizeof(long long) * (n_layers + 1));
     m->params = malloc(sizeof(float) * n_params);
     m->qparams = malloc(n_qparams > 0 ? n_qparams : 1);
     m->scale = malloc(sizeof(float) * sizes[0]);
@@ -93,18 +97,18 @@ void *morph_mlp_create(int n_members, int n_layers, const int *sizes, const floa
     m->h0 = malloc(sizeof(float) * w);
     m->h1 = malloc(sizeof(float) * w);
     m->acc = malloc(sizeof(float) * sizes[n_layers]);
-    if (!m->sizes || !m->quant || !m->params || !m->qparams || !m->scale || !m->shift || !m->x0
+    if (!m->sizes || !m->quant || !m->float_off || !m->byte_off || !m->params || !m->qparams || !m->scale || !m->shift || !m->x0
             || !m->xq || !m->iacc || !m->hid || !m->out || !m->spare || !m->h0 || !m->h1
             || !m->acc) {
         morph_mlp_free(m);
         return NULL;
     }
-    m->member_floats = m->member_bytes = 0;
+    m->float_off[0] = m->byte_off[0] = 0;
     for (int l = 0; l < n_layers; ++l) {
         const long long a = sizes[l], b = sizes[l + 1];
         m->quant[l] = quant[l];
-        m->member_floats += quant[l] ? 1 + 2 * b : a * b + b;
-        m->member_bytes += quant[l] ? 2 * ((a + 1) / 2) * b : 0;
+        m->float_off[l + 1] = m->float_off[l] + (quant[l] ? 1 + 2 * b : a * b + b);
+        m->byte_off[l + 1] = m->byte_off[l] + (quant[l] ? 2 * ((a + 1) / 2) * b : 0);
     }
     memcpy(m->params, params, sizeof(float) * n_params);
     if (n_qparams > 0) memcpy(m->qparams, qparams, n_qparams);
@@ -116,7 +120,7 @@ void *morph_mlp_create(int n_members, int n_layers, const int *sizes, const floa
 void morph_mlp_free(void *handle) {
     mlp_t *m = handle;
     if (!m) return;
-    free(m->sizes); free(m->quant); free(m->params); free(m->qparams); free(m->scale);
+    free(m->sizes); free(m->quant); free(m->float_off); free(m->byte_off); free(m->params); free(m->qparams); free(m->scale);
     free(m->shift); free(m->x0); free(m->xq); free(m->iacc); free(m->hid); free(m->out);
     free(m->spare);
     free(m->h0); free(m->h1); free(m->acc); free(m);
@@ -263,8 +267,7 @@ static void activate(float *restrict h, int n, int act) {
 
 /* One layer l of one member: its parameters at p (float) and q (integer), input h, output g. */
 static void layer(mlp_t *m, int l, const float *p, const signed char *q, const float *h,
-                  float *g,
-                  float *inv0) {
+                  float *g, float *inv0) {
     const int a = m->sizes[l], b = m->sizes[l + 1];
     if (m->quant[l]) {
         const float inv = p[0];
@@ -307,24 +310,17 @@ int morph_mlp_forward(void *handle, const float *x, float *out) {
         m->x0[i] = z;
     }
     float inv0 = 0.f;                    /* the scale of the quantised input (0: none yet) */
+    const long long member_floats = m->float_off[L], member_bytes = m->byte_off[L];
+    const long long out_float = m->float_off[L - 1], out_byte = m->byte_off[L - 1];
     /* every member's hidden layers, the last one kept per member */
-    long long out_float = 0, out_byte = 0;             /* the output layer within a member */
-    for (int l = 0; l < L - 1; ++l) {
-        const long long a = m->sizes[l], b = m->sizes[l + 1];
-        out_float += m->quant[l] ? 1 + 2 * b : a * b + b;
-        out_byte += m->quant[l] ? 2 * ((a + 1) / 2) * b : 0;
-    }
     for (int k = 0; k < m->n_members; ++k) {
-        const float *p = m->params + k * m->member_floats;
-        const signed char *q = m->qparams + k * m->member_bytes;
+        const float *p = m->params + k * member_floats;
+        const signed char *q = m->qparams + k * member_bytes;
         const float *h = m->x0;
         for (int l = 0; l < L - 1; ++l) {
-            const int a = m->sizes[l], b = m->sizes[l + 1];
             float *g = l == L - 2 ? m->hid + (long)k * w : (l % 2 == 0 ? m->h0 : m->h1);
-            layer(m, l, p, q, h, g, &inv0);
-            activate(g, b, m->act);
-            p += m->quant[l] ? 1 + 2L * b : (long)a * b + b;
-            q += m->quant[l] ? 2L * ((a + 1) / 2) * b : 0;
+            layer(m, l, p + m->float_off[l], q + m->byte_off[l], h, g, &inv0);
+            activate(g, m->sizes[l + 1], m->act);
             h = g;
         }
     }
@@ -338,7 +334,7 @@ int morph_mlp_forward(void *handle, const float *x, float *out) {
             float *ys[8];
             for (int r = 0; r < 8; ++r) {       /* short of 8: the last member again, unused */
                 const int kr = k + r < m->n_members ? k + r : m->n_members - 1;
-                Ws[r] = m->params + kr * m->member_floats + out_float;
+                Ws[r] = m->params + kr * member_floats + out_float;
                 hs[r] = L == 1 ? m->x0 : m->hid + (long)kr * w;
                 ys[r] = k + r < m->n_members ? m->out + (long)kr * n_out : m->spare;
             }
@@ -347,8 +343,8 @@ int morph_mlp_forward(void *handle, const float *x, float *out) {
     }
 #endif
     for (; k < m->n_members; ++k)
-        layer(m, L - 1, m->params + k * m->member_floats + out_float,
-              m->qparams + k * m->member_bytes + out_byte,
+        layer(m, L - 1, m->params + k * member_floats + out_float,
+              m->qparams + k * member_bytes + out_byte,
               L == 1 ? m->x0 : m->hid + (long)k * w, m->out + (long)k * n_out, &inv0);
     for (int j = 0; j < n_out; ++j) {
         float v = 0.f;
