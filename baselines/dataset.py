@@ -76,7 +76,8 @@ from morph_gym_baselines.minari_storage import FORMAT as COMPACT_FORMAT
 # this package (5x smaller on disk).
 FORMAT = "hdf5"
 
-__all__ = ["LABELLER_OPTIONS", "EpisodeRecorder", "record_episodes_ray", "ScriptedExpert", "make_expert",
+__all__ = ["LABELLER_OPTIONS", "EpisodeRecorder", "expert_view", "stack_observations",
+           "record_episodes_ray", "ScriptedExpert", "make_expert",
            "record_episodes", "episode_buffer", "create_dataset",
            "generate_dataset", "dataset_exists", "open_dataset", "summary", "episode_seeds",
            "transitions", "outcomes", "episode_outcome", "convert", "main", "FORMAT", "COMPACT_FORMAT",
@@ -188,6 +189,24 @@ def make_expert(name: str, env: gym.Env, **options: Any) -> Any:
 
 
 # --- recording ---------------------------------------------------------------------------------
+def expert_view(obs: Any) -> np.ndarray:
+    """What an expert acts on: the observation itself, or in a sensor observation mode (a Dict)
+    its ``"privileged"`` vector (the env needs ``observation.privileged: true``)."""
+    if not isinstance(obs, dict):
+        return obs
+    if "privileged" not in obs:
+        raise ValueError("observation: the expert labels from the privileged view; make the env "
+                         "with overrides {'observation': {'privileged': true}}")
+    return obs["privileged"]
+
+
+def stack_observations(obs: Sequence[Any]) -> np.ndarray | dict[str, np.ndarray]:
+    """Observations as one float32 array, or (Dict observations) one array per key."""
+    if obs and isinstance(obs[0], dict):
+        return {k: np.asarray([o[k] for o in obs], np.float32) for k in obs[0]}
+    return np.asarray(obs, np.float32)
+
+
 def _final_row(rows: list[np.ndarray], width: int) -> np.ndarray:
     """``rows`` stacked, plus a NaN row for the final observation (no decision there)."""
     return np.concatenate([np.asarray(rows, np.float32).reshape(-1, width),
@@ -202,7 +221,7 @@ def episode_buffer(eid: int | None, seed: int, obs: list[np.ndarray], actions: l
     info = {k: np.asarray(v) for k, v in infos.items()}
     info["expert_action"] = _final_row(labels, len(labels[0]) if labels else 7)
     info.update(extra or {})
-    return EpisodeBuffer(id=eid, seed=int(seed), observations=np.asarray(obs, np.float32),
+    return EpisodeBuffer(id=eid, seed=int(seed), observations=stack_observations(obs),
                          actions=np.asarray(actions, np.float32).reshape(len(actions), -1),
                          rewards=np.asarray(rewards, np.float64).tolist(),
                          terminations=np.asarray(terms, bool).tolist(),
@@ -283,7 +302,7 @@ class _LabelledPilot:
         if self.snap is not None:
             self.snap.take(self.env)
         t0 = time.perf_counter()
-        label, _ = self.expert.predict(obs, deterministic=True)
+        label, _ = self.expert.predict(expert_view(obs), deterministic=True)
         self.ms.append((time.perf_counter() - t0) * 1e3)
         label = np.asarray(label, dtype=np.float32).reshape(-1)
         self.labels.append(label)
@@ -619,22 +638,29 @@ def transitions(source: Any, episodes: int | None = None
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(observations, labels, episode_ids, seeds)`` of the first ``episodes`` episodes (all by
     default) of ``source`` (a Minari dataset, several in order, or ``EpisodeBuffer`` s): every
-    observation an action was taken at, the expert's label there (``infos["expert_action"]``, else
-    the executed action), its episode's position and, per episode, the reset seed (-1: none)."""
+    observation an action was taken at (Dict observations: one array per key), the expert's label
+    there (``infos["expert_action"]``, else the executed action), its episode's position and, per
+    episode, the reset seed (-1: none)."""
     O, A, E, seeds = [], [], [], []
     for ep, s in _episodes_with_seeds(source):
         if episodes is not None and len(seeds) >= episodes:
             break
         infos = ep.infos or {}
-        labels = infos["expert_action"][:-1] if "expert_action" in infos else ep.actions
-        O.append(np.asarray(ep.observations[:-1], np.float32)
-                 .reshape(-1, np.shape(ep.observations)[-1]))
-        A.append(np.asarray(labels, np.float32))
-        E.append(np.full(len(O[-1]), len(seeds), np.int64))
+        labels = np.asarray(infos["expert_action"][:-1] if "expert_action" in infos
+                            else ep.actions, np.float32)
+        if isinstance(ep.observations, dict):
+            O.append({k: np.asarray(v[:-1], np.float32) for k, v in ep.observations.items()})
+        else:
+            O.append(np.asarray(ep.observations[:-1], np.float32)
+                     .reshape(-1, np.shape(ep.observations)[-1]))
+        A.append(labels)
+        E.append(np.full(len(labels), len(seeds), np.int64))
         seeds.append(-1 if s is None else int(s))
     if not seeds:
         raise ValueError("dataset: no episodes")
-    return np.concatenate(O), np.concatenate(A), np.concatenate(E), np.asarray(seeds, np.int64)
+    obs = ({k: np.concatenate([o[k] for o in O]) for k in O[0]} if isinstance(O[0], dict)
+           else np.concatenate(O))
+    return obs, np.concatenate(A), np.concatenate(E), np.asarray(seeds, np.int64)
 
 
 def outcomes(source: Any, episodes: int | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -765,6 +791,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--policy", "--expert", dest="policy", choices=["nmpc", "scripted"],
                     default="nmpc", help="the expert that labels every state")
     ap.add_argument("--env-id", default="MorphEntrance-v0")
+    ap.add_argument("--overrides", type=json.loads, default=None, metavar="JSON",
+                    help="env config overrides, e.g. '{\"observation\": {\"mode\": \"depth\", "
+                         "\"privileged\": true}}' (depth episodes; the expert reads the "
+                         "privileged view)")
     ap.add_argument("--expert-options", type=json.loads, default=None, metavar="JSON",
                     help="NMPC config overrides for the labelling expert, e.g. "
                          "'{\"new_episode_on_command\": false}'")
@@ -793,10 +823,15 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--episodes must be >= 1 and --seed >= 0")
     if args.ray and args.expert_options:
         ap.error("--expert-options: not with --ray")
+    if args.ray and args.overrides:
+        ap.error("--overrides: not with --ray (name a registered id with --env-id)")
     if args.ray and args.noise > 0:
         ap.error("--ray: DART noise (--noise) is one random stream over the whole run; record "
                  "it in one process")
-    env = gym.make(args.env_id)
+    try:
+        env = gym.make(args.env_id, **({"overrides": args.overrides} if args.overrides else {}))
+    except ValueError as e:
+        ap.error(f"--overrides: {e}")
     try:
         behaviour = _behaviour(args.behaviour, env)
     except ValueError as e:

@@ -11,7 +11,9 @@ Importing the package registers the environment ids:
   ``MorphEntranceNoisy-v0`` (observation noise, attitude-lag and servo-rate spread) and
   ``MorphEntranceIrregular-v0`` (slots, L, T, cross, U and random polygons in turned walls, with
   the walls' frame and polygon in the observation); ``TIERS`` maps tier names to ids
-  (``standard`` is ``MorphEntrance-v0``).
+  (``standard`` is ``MorphEntrance-v0``);
+- ``MorphEntranceDepth-v0``: the standard tier observed through the onboard depth camera
+  (``observation.mode: depth``; every tier takes that mode, or ``tof``, by an override).
 
 Both have a native batched ``vector_entry_point``. The time limit is the config's
 ``sim.episode_seconds`` over ``sim.dt``, applied by the envs themselves (so no ``TimeLimit``
@@ -21,6 +23,11 @@ wrapper is registered and a changed ``dt`` keeps the episode's duration).
 from gymnasium.envs.registration import register, registry
 
 from morph_gym.params import EnvConfig, load_config
+from morph_gym.system import apply_thread_defaults
+
+# Before anything launches numba's threads: OMP_WAIT_POLICY=passive unless the user set it
+# (morph_gym.system.THREAD_DEFAULTS says why).
+apply_thread_defaults()
 
 __version__ = "0.1.0"
 __all__ = ["EnvConfig", "load_config", "__version__", "TIERS", "WALL_TIERS"]
@@ -34,6 +41,7 @@ _IDS = {
     "MorphEntranceTight-v0": {"config": "tight"},
     "MorphEntranceNoisy-v0": {"config": "noisy"},
     "MorphEntranceIrregular-v0": {"config": "irregular"},
+    "MorphEntranceDepth-v0": {"config": "depth"},
 }
 TIERS = {"standard": "MorphEntrance-v0", "sequence": "MorphEntranceSequence-v0",
          "tight": "MorphEntranceTight-v0", "noisy": "MorphEntranceNoisy-v0",

@@ -16,7 +16,7 @@ from numba import njit
 from morph_gym.dynamics import P_ARM, P_H, P_L, P_PROP, P_W
 from morph_gym.params import VehicleParams
 
-__all__ = ["X_ANGLE", "H_ANGLE", "arm_tips", "lateral_widths",
+__all__ = ["X_ANGLE", "H_ANGLE", "arm_tips", "lateral_widths", "body_to_world",
            "vehicle_points", "vehicle_reach", "max_reach", "vehicle_widths", "SEGMENTS",
            "N_POINTS", "N_SEGMENTS", "N_BOX_EDGES", "ARM_POINT0"]
 
@@ -63,13 +63,20 @@ _tips = njit(cache=True)(arm_tips)
 
 
 @njit(cache=True)
-def _to_world(bx, by, bz, px, py, pz, sphi, cphi, sth, cth):
-    # drawing (bx, by, bz) -> world-aligned (by, -bx, bz) -> R = Ry(theta) Rx(phi) -> + position
-    X, Y, Z = by, -bx, bz
+def body_to_world(X, Y, Z, px, py, pz, sphi, cphi, sth, cth):
+    """World point of body-frame coordinates ``(X, Y, Z)`` (x forward along the direction of
+    travel, y left, z up): ``R = Ry(theta) Rx(phi)``, then the position ``(px, py, pz)``; the
+    rotation of the collision geometry and of the onboard sensors."""
     wx = cth * X + sth * sphi * Y + sth * cphi * Z
     wy = cphi * Y - sphi * Z
     wz = -sth * X + cth * sphi * Y + cth * cphi * Z
     return px + wx, py + wy, pz + wz
+
+
+@njit(cache=True)
+def _to_world(bx, by, bz, px, py, pz, sphi, cphi, sth, cth):
+    # drawing (bx, by, bz) -> body frame (by, -bx, bz) -> world
+    return body_to_world(by, -bx, bz, px, py, pz, sphi, cphi, sth, cth)
 
 
 def _segment_table() -> np.ndarray:

@@ -53,11 +53,14 @@ from gymnasium import spaces
 
 from morph_gym.core import EPISODE_SCALES, Simulator
 from morph_gym.entrances import Scenario, resolve_scenario
-from morph_gym.layout import ACTION_DIM, OBS_WALL_HIGH, OBS_WALL_LOW, STATE
+from morph_gym.layout import (ACTION_DIM, OBS_STATE_HIGH, OBS_STATE_INDEX, OBS_STATE_LOW,
+                              OBS_WALL_HIGH, OBS_WALL_LOW, STATE)
 from morph_gym.params import EnvConfig, Noise, load_config
+from morph_gym.sensors import SENSOR_KEYS, SensorRig, frame_shape
 
 __all__ = ["MorphEntranceEnv", "resolve_config", "check_action", "check_seed", "positive_int",
-           "start_episode", "episode_draws"]
+           "start_episode", "episode_draws", "observation_space", "sensor_observation",
+           "sensor_view"]
 
 
 def resolve_config(config: EnvConfig | str | Path | Mapping[str, Any] | None,
@@ -138,6 +141,45 @@ def start_episode(sim: Simulator, i: int, rng: np.random.Generator, cfg: EnvConf
         sim.reset_random(np.array([i]), u[None, :], scales[None, :])
 
 
+def observation_space(cfg: EnvConfig, obs_dim: int) -> spaces.Space:
+    """One env's observation space: the privileged ``Box`` of ``obs_dim`` entries, or in a
+    sensor mode the ``Dict`` of the sensor's frame (``(1, H, W)`` depth or ``(1, Z, Z)`` ToF, in
+    ``[0, max_range]``), ``"state"`` (:data:`morph_gym.layout.OBS_STATE`) and, with
+    ``observation.privileged``, ``"privileged"``."""
+    low, high = OBS_WALL_LOW[:obs_dim], OBS_WALL_HIGH[:obs_dim]
+    privileged = spaces.Box(low, high, dtype=np.float32)
+    mode = cfg.observation.mode
+    if mode not in SENSOR_KEYS:
+        return privileged
+    sensor = cfg.sensors.depth if mode == "depth" else cfg.sensors.tof
+    shape = frame_shape(cfg)
+    parts: dict[str, spaces.Space] = {
+        SENSOR_KEYS[mode]: spaces.Box(0.0, float(sensor.max_range), shape, np.float32),
+        "state": spaces.Box(OBS_STATE_LOW, OBS_STATE_HIGH, dtype=np.float32)}
+    if cfg.observation.privileged:
+        parts["privileged"] = privileged
+    return spaces.Dict(parts)
+
+
+def sensor_observation(privileged: np.ndarray, frames: np.ndarray, key: str, with_privileged: bool
+                       ) -> dict[str, np.ndarray]:
+    """A sensor mode's observation (one env's rows or a batch's): the ``frames`` under ``key``,
+    the state taken from the ``privileged`` vector(s), and those too when asked."""
+    out = {key: frames, "state": privileged[..., OBS_STATE_INDEX]}
+    if with_privileged:
+        out["privileged"] = privileged
+    return out
+
+
+def sensor_view(rig: SensorRig | None, i: int) -> tuple[str, np.ndarray, float] | None:
+    """What the renderer shows of env ``i``'s sensor (``None`` without one): a title, the
+    observed frame and its range."""
+    if rig is None:
+        return None
+    title = f"DEPTH {rig.w}X{rig.h}" if rig.key == "depth" else f"TOF {rig.w}X{rig.h} ZONES"
+    return title, rig.out[i], rig.high
+
+
 class MorphEntranceEnv(gym.Env):
     """Single morphing-quadrotor env; see the module docstring for the full contract.
 
@@ -171,7 +213,9 @@ class MorphEntranceEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, (ACTION_DIM,), np.float32)
         self._low = OBS_WALL_LOW[:self.sim.obs_dim]
         self._high = OBS_WALL_HIGH[:self.sim.obs_dim]
-        self.observation_space = spaces.Box(self._low, self._high, dtype=np.float32)
+        self.observation_space = observation_space(self.cfg, self.sim.obs_dim)
+        self.sensor = SensorRig(self.cfg, 1) if self.cfg.observation.mode in SENSOR_KEYS else None
+        self._one = np.ones(1, dtype=np.bool_)
         self.max_episode_steps = self.cfg.sim.max_episode_steps
         self._action = np.zeros((1, ACTION_DIM))
         self._obs_std = self.cfg.noise.observation_std
@@ -202,27 +246,41 @@ class MorphEntranceEnv(gym.Env):
     def snapshot(self) -> dict[str, Any]:
         """The complete episode state (simulator arrays, step count, random generator), for
         :meth:`restore`: the restored env continues exactly as this one would."""
-        return {"sim": self.sim.snapshot(0), "steps": self._steps,
+        snap = {"sim": self.sim.snapshot(0), "steps": self._steps,
                 "needs_reset": self._needs_reset, "path": [p.copy() for p in self._path],
                 "rng": self.np_random.bit_generator.state}
+        if self.sensor is not None:
+            snap["sensor"] = self.sensor.snapshot(0)
+        return snap
 
     def restore(self, snap: Mapping[str, Any]) -> None:
         """Put the env in the state :meth:`snapshot` recorded."""
-        missing = {"sim", "steps", "needs_reset", "path", "rng"} - set(snap)
+        missing = ({"sim", "steps", "needs_reset", "path", "rng"}
+                   | ({"sensor"} if self.sensor is not None else set())) - set(snap)
         if missing:
             raise ValueError(f"snapshot: missing {sorted(missing)}")
+        if self.sensor is not None:
+            self.sensor.restore(0, snap["sensor"])
         self.sim.restore(0, snap["sim"])
         self._steps = int(snap["steps"])
         self._needs_reset = bool(snap["needs_reset"])
         self._path = [np.asarray(p).copy() for p in snap["path"]]
         self.np_random.bit_generator.state = snap["rng"]
 
-    def _observation(self) -> np.ndarray:
+    def _observation(self) -> np.ndarray | dict[str, np.ndarray]:
         obs = self.sim.obs[0].copy()
         if self._obs_std > 0.0:
             obs += self.np_random.normal(0.0, self._obs_std, obs.shape).astype(np.float32)
             np.clip(obs, self._low, self._high, out=obs)
-        return obs
+        if self.sensor is None:
+            return obs
+        return sensor_observation(obs, self.sensor.out[0].copy(), self.sensor.key,
+                                  self.cfg.observation.privileged)
+
+    def _capture(self, fresh: bool) -> None:
+        if self.sensor is not None:
+            self.sensor.capture(self.sim, np.array([self._steps]), self._one,
+                                self._one if fresh else None)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         seed = check_seed(seed)
@@ -236,6 +294,9 @@ class MorphEntranceEnv(gym.Env):
         start_episode(self.sim, 0, self.np_random, self.cfg, fixed)
         self._needs_reset = False
         self._steps = 0
+        if self.sensor is not None:
+            self.sensor.new_key(0, self.np_random)
+        self._capture(fresh=True)
         self._path = [self.position]
         if self.render_mode == "human":
             self.render()
@@ -248,6 +309,7 @@ class MorphEntranceEnv(gym.Env):
         self._action[0] = check_action(action, (ACTION_DIM,))
         self.sim.step(self._action)
         self._steps += 1
+        self._capture(fresh=False)
         terminated = bool(self.sim.terminated[0])
         truncated = not terminated and self._steps >= self.max_episode_steps
         self._needs_reset = terminated or truncated
@@ -272,7 +334,7 @@ class MorphEntranceEnv(gym.Env):
         if self._renderer is None:
             self._renderer = Renderer(self.cfg, human=self.render_mode == "human")
         frame = self._renderer.draw(self.scenario, self.sim.S[0], np.asarray(self._path),
-                                    self.sim.info_dict(0))
+                                    self.sim.info_dict(0), sensor_view(self.sensor, 0))
         return frame if self.render_mode == "rgb_array" else None
 
     def close(self):

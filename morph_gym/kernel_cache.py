@@ -15,11 +15,11 @@ import os
 
 from morph_gym.polygon import wall_frame
 
-__all__ = ["drop_stale_kernel_cache", "KERNEL_SOURCES"]
+__all__ = ["drop_stale_kernel_cache", "KERNEL_SOURCES", "cold_kernels"]
 
 # The modules whose code or module-level constants the kernels compile in.
 KERNEL_SOURCES = ("arms", "collision", "core", "dynamics", "entrances", "layout", "passability",
-                  "polygon")
+                  "polygon", "sensors/raycast", "sensors/noise", "sensors/rig")
 _checked = False
 
 
@@ -45,10 +45,27 @@ def drop_stale_kernel_cache() -> None:
         pass
     try:
         os.makedirs(stamp_dir, exist_ok=True)
-        for f in os.listdir(stamp_dir):
-            if f.endswith((".nbi", ".nbc")) and f.split(".")[0] in KERNEL_SOURCES:
-                os.remove(os.path.join(stamp_dir, f))
+        for name in KERNEL_SOURCES:
+            folder, _, module = name.rpartition("/")
+            cache = os.path.join(here, folder, "__pycache__") if folder else stamp_dir
+            if not os.path.isdir(cache):
+                continue
+            for f in os.listdir(cache):
+                if f.endswith((".nbi", ".nbc")) and f.split(".")[0] == module:
+                    os.remove(os.path.join(cache, f))
         with open(stamp, "w") as fh:
             fh.write(digest.hexdigest())
     except OSError:                       # a read-only install: numba then caches elsewhere
         pass
+
+
+def cold_kernels(kernels) -> list:
+    """The kernels among ``kernels`` (numba dispatchers with ``cache=True``) that numba's disk
+    cache does not hold yet: they compile on their first call."""
+    cold = []
+    for k in kernels:
+        cache = getattr(k, "_cache", None)
+        path = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
+        if path is not None and not os.path.exists(path):
+            cold.append(k)
+    return cold

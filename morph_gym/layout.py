@@ -18,6 +18,7 @@ from typing import Iterator
 import numpy as np
 
 __all__ = ["Field", "Layout", "OBS", "ACTION", "STATE", "START", "INFO", "INFO_KERNEL", "INFO_TYPES",
+           "OBS_STATE", "OBS_STATE_INDEX", "OBS_STATE_DIM", "OBS_STATE_LOW", "OBS_STATE_HIGH",
            "OBS_LOW", "OBS_HIGH", "OBS_WALL", "OBS_WALL_DIM", "OBS_WALL_LOW", "OBS_WALL_HIGH",
            "POLYGON_VERTICES", "obs_layout", "mirror_obs", "mirror_action"]
 
@@ -168,6 +169,16 @@ OBS_LOW = OBS_WALL_LOW[:OBS_DIM].copy()
 OBS_HIGH = OBS_WALL_HIGH[:OBS_DIM].copy()
 
 
+# The proprioceptive state of the sensor observation modes (observation.mode depth / tof, key
+# "state"): the fields of OBS that hold nothing about the opening, in OBS's order, the same on
+# every tier. OBS_STATE_INDEX picks them out of a privileged vector (OBS or OBS_WALL).
+OBS_STATE = Layout("state", tuple((f.name, f.size, f.meaning) for f in OBS if f.name in (
+    "goal_offset", "velocity", "attitude", "arms", "last_command")))
+OBS_STATE_INDEX = np.concatenate([np.arange(OBS.field(f.name).start, OBS.field(f.name).stop)
+                                  for f in OBS_STATE])
+OBS_STATE_DIM = OBS_STATE.dim
+
+
 def obs_layout(dim: int) -> Layout:
     """The observation layout with ``dim`` entries (:data:`OBS` or :data:`OBS_WALL`)."""
     for lay in (OBS, OBS_WALL):
@@ -175,6 +186,10 @@ def obs_layout(dim: int) -> Layout:
             return lay
     raise ValueError(f"observation: {dim} entries match no layout (expected {OBS.dim} or "
                      f"{OBS_WALL.dim})")
+
+
+OBS_STATE_LOW = OBS_LOW[OBS_STATE_INDEX]
+OBS_STATE_HIGH = OBS_HIGH[OBS_STATE_INDEX]
 
 
 # Info: the columns the compiled kernel writes per env (their order is the kernel's), then the

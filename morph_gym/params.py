@@ -24,6 +24,13 @@ __all__ = [
     "Randomization",
     "Noise",
     "Openings",
+    "ObservationParams",
+    "DepthNoise",
+    "DepthCamera",
+    "TofNoise",
+    "TofSensor",
+    "Sensors",
+    "OBSERVATION_MODES",
     "SHAPES",
     "EnvConfig",
     "load_config",
@@ -92,7 +99,8 @@ class _Section:
         return self
 
     def to_dict(self) -> dict[str, Any]:
-        return {f.name: (list(v) if isinstance(v := getattr(self, f.name), tuple) else v)
+        return {f.name: (list(v) if isinstance(v := getattr(self, f.name), tuple)
+                         else v.to_dict() if isinstance(v, _Section) else v)
                 for f in fields(self)}
 
 
@@ -102,6 +110,13 @@ def _positive(prefix: str, obj: Any, *names: str, allow_zero: bool = False) -> N
         if v < 0 or (v == 0 and not allow_zero):
             raise ValueError(f"{prefix}{n}: must be {'>= 0' if allow_zero else '> 0'}, got {v}")
         object.__setattr__(obj, n, v)
+
+
+def _flag(prefix: str, obj: Any, *names: str) -> None:
+    for n in names:
+        if not isinstance(getattr(obj, n), (bool, np.bool_)):
+            raise ValueError(f"{prefix}{n}: expected true or false, got {getattr(obj, n)!r}")
+        object.__setattr__(obj, n, bool(getattr(obj, n)))
 
 
 @dataclass(frozen=True)
@@ -207,10 +222,7 @@ class SimParams(_Section):
         if self.goal_sequencing not in GOAL_SEQUENCING:
             raise ValueError(f"{prefix}goal_sequencing: expected one of {list(GOAL_SEQUENCING)}, "
                              f"got {self.goal_sequencing!r}")
-        if not isinstance(self.terminate_on_collision, (bool, np.bool_)):
-            raise ValueError(f"{prefix}terminate_on_collision: expected true or false, got "
-                             f"{self.terminate_on_collision!r}")
-        object.__setattr__(self, "terminate_on_collision", bool(self.terminate_on_collision))
+        _flag(prefix, self, "terminate_on_collision")
         _positive(prefix, self, "dt", "episode_seconds", "goal_tolerance", "stop_speed",
                   "hold_distance", "hold_range", "collision_tolerance")
         if self.collision_tolerance > 0.5 * MIN_WALL_THICKNESS:
@@ -355,10 +367,7 @@ class Openings(_Section):
     max_half_size: float
 
     def _validated(self, prefix: str) -> "Openings":
-        for n in ("enabled", "observe"):
-            if not isinstance(getattr(self, n), (bool, np.bool_)):
-                raise ValueError(f"{prefix}{n}: expected true or false, got {getattr(self, n)!r}")
-            object.__setattr__(self, n, bool(getattr(self, n)))
+        _flag(prefix, self, "enabled", "observe")
         if not isinstance(self.shapes, Mapping):
             raise ValueError(f"{prefix}shapes: expected a mapping of {list(SHAPES)} to weights")
         unknown = sorted(set(self.shapes) - set(SHAPES))
@@ -401,6 +410,159 @@ class Openings(_Section):
         return self
 
 
+# observation.mode: "privileged" is the flat vector with the opening's exact geometry (27 entries,
+# 67 with openings.observe); "depth" and "tof" replace the geometry by an onboard sensor's frame
+# (morph_gym.sensors) beside the proprioceptive state (layout.OBS_STATE).
+OBSERVATION_MODES = ("privileged", "depth", "tof")
+
+
+def _count(prefix: str, obj: Any, name: str, low: int) -> None:
+    v = getattr(obj, name)
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)) or v < low:
+        raise ValueError(f"{prefix}{name}: expected an integer >= {low}, got {v!r}")
+    object.__setattr__(obj, name, int(v))
+
+
+def _probability(prefix: str, obj: Any, *names: str) -> None:
+    for n in names:
+        v = finite_number(prefix + n, getattr(obj, n))
+        if not 0.0 <= v <= 1.0:
+            raise ValueError(f"{prefix}{n}: must be in [0, 1], got {v}")
+        object.__setattr__(obj, n, v)
+
+
+@dataclass(frozen=True)
+class ObservationParams(_Section):
+    """What the agent observes: ``mode`` (:data:`OBSERVATION_MODES`) and, with a sensor mode,
+    whether the privileged vector is added under the key ``"privileged"`` (for teachers and
+    critics; without it no key holds the opening's geometry)."""
+
+    mode: str
+    privileged: bool
+
+    def _validated(self, prefix: str) -> "ObservationParams":
+        if self.mode not in OBSERVATION_MODES:
+            raise ValueError(f"{prefix}mode: expected one of {list(OBSERVATION_MODES)}, got "
+                             f"{self.mode!r}")
+        _flag(prefix, self, "privileged")
+        return self
+
+
+def _sensor_common(prefix: str, obj: Any, fov_name: str) -> None:
+    """The fields every ray-cast sensor has: field of view, mount, ranges, rate, latency."""
+    fov = finite_number(prefix + fov_name, getattr(obj, fov_name))
+    if not 0.0 < fov < 180.0:
+        raise ValueError(f"{prefix}{fov_name}: must lie in (0, 180) degrees, got {fov}")
+    object.__setattr__(obj, fov_name, fov)
+    object.__setattr__(obj, "position", _vector(prefix + "position", obj.position, 3))
+    _positive(prefix, obj, "min_range", allow_zero=True)
+    _positive(prefix, obj, "max_range", "rate_hz")
+    if obj.min_range >= obj.max_range:
+        raise ValueError(f"{prefix}min_range: {obj.min_range} must be below max_range "
+                         f"{obj.max_range}")
+    _count(prefix, obj, "latency_steps", 0)
+
+
+@dataclass(frozen=True)
+class DepthNoise(_Section):
+    """Noise of a stereo depth camera (``sensors.depth.noise``; docs/sensors.md has the sources
+    of the defaults): depth error ``std_coeff * z^2``, invalid pixels at depth discontinuities
+    (a relative jump above ``edge_threshold`` to a 4-neighbour, invalid with probability
+    ``edge_dropout``), random ``dropout``, quantisation to ``quantization`` metres (0: none)."""
+
+    enabled: bool
+    std_coeff: float
+    edge_threshold: float
+    edge_dropout: float
+    dropout: float
+    quantization: float
+
+    def _validated(self, prefix: str) -> "DepthNoise":
+        _flag(prefix, self, "enabled")
+        _positive(prefix, self, "std_coeff", "edge_threshold", "quantization", allow_zero=True)
+        _probability(prefix, self, "edge_dropout", "dropout")
+        return self
+
+
+@dataclass(frozen=True)
+class DepthCamera(_Section):
+    """A pinhole depth camera fixed to the body (``sensors.depth``; morph_gym.sensors.depth)."""
+
+    width: int
+    height: int
+    hfov_deg: float
+    position: tuple[float, float, float]
+    min_range: float
+    max_range: float
+    rate_hz: float
+    latency_steps: int
+    noise: DepthNoise
+
+    def _validated(self, prefix: str) -> "DepthCamera":
+        _count(prefix, self, "width", 1)
+        _count(prefix, self, "height", 1)
+        _sensor_common(prefix, self, "hfov_deg")
+        object.__setattr__(self, "noise", _sub(DepthNoise, self.noise, prefix + "noise"))
+        return self
+
+
+@dataclass(frozen=True)
+class TofNoise(_Section):
+    """Noise of a multi-zone time-of-flight sensor (``sensors.tof.noise``): range error
+    ``range_std * range``, random ``dropout`` of a zone, quantisation to ``quantization`` m."""
+
+    enabled: bool
+    range_std: float
+    dropout: float
+    quantization: float
+
+    def _validated(self, prefix: str) -> "TofNoise":
+        _flag(prefix, self, "enabled")
+        _positive(prefix, self, "range_std", "quantization", allow_zero=True)
+        _probability(prefix, self, "dropout")
+        return self
+
+
+@dataclass(frozen=True)
+class TofSensor(_Section):
+    """A multi-zone time-of-flight sensor, ``zones x zones`` zones over a square field of view,
+    each the nearest return of ``rays_per_zone^2`` rays (``sensors.tof``; morph_gym.sensors.tof)."""
+
+    zones: int
+    fov_deg: float
+    rays_per_zone: int
+    position: tuple[float, float, float]
+    min_range: float
+    max_range: float
+    rate_hz: float
+    latency_steps: int
+    noise: TofNoise
+
+    def _validated(self, prefix: str) -> "TofSensor":
+        _count(prefix, self, "zones", 1)
+        _count(prefix, self, "rays_per_zone", 1)
+        _sensor_common(prefix, self, "fov_deg")
+        object.__setattr__(self, "noise", _sub(TofNoise, self.noise, prefix + "noise"))
+        return self
+
+
+def _sub(cls: type[_Section], value: Any, where: str) -> _Section:
+    return value if isinstance(value, cls) else cls.from_dict(value, where=where)
+
+
+@dataclass(frozen=True)
+class Sensors(_Section):
+    """The onboard sensors the ``depth`` and ``tof`` observation modes read."""
+
+    depth: DepthCamera
+    tof: TofSensor
+
+    def _validated(self, prefix: str) -> "Sensors":
+        object.__setattr__(self, "depth", _sub(DepthCamera, self.depth, prefix + "depth"))
+        object.__setattr__(self, "tof", _sub(TofSensor, self.tof, prefix + "tof"))
+        return self
+
+
 _SECTIONS: dict[str, type[_Section]] = {
     "vehicle": VehicleParams,
     "limits": Limits,
@@ -409,6 +571,8 @@ _SECTIONS: dict[str, type[_Section]] = {
     "randomization": Randomization,
     "noise": Noise,
     "openings": Openings,
+    "observation": ObservationParams,
+    "sensors": Sensors,
 }
 
 
@@ -423,6 +587,8 @@ class EnvConfig:
     randomization: Randomization
     noise: Noise
     openings: Openings
+    observation: ObservationParams
+    sensors: Sensors
     source: str = field(default="", compare=False)
 
     @classmethod

@@ -9,7 +9,9 @@ against the next opening's width, green when they fit) above a front view (y-z, 
 of the next wall with its circular or rectangular opening and the vehicle projected onto it. The
 border turns red on a collision, ground contact or leaving the flight box, and green on success.
 An episode's background (walls, openings, goals, axes) is drawn once and cached; each frame copies
-it and draws the path, the vehicle and the status.
+it and draws the path, the vehicle and the status. In the sensor observation modes a panel on the
+right shows what the agent sees: the depth image or the ToF zones (:func:`sensor_panel`), near
+in warm colours, far in cool ones, invalid pixels black.
 
 :func:`plot_scenario` draws the walls, goals, path and vehicle on given matplotlib axes (figures);
 matplotlib is needed only there and for ``human`` mode's window (imported on first use).
@@ -29,7 +31,7 @@ from morph_gym.entrances import Entrance, Scenario
 from morph_gym.params import EnvConfig
 
 __all__ = ["Renderer", "save_animation", "plot_scenario", "record_episode", "COLORS", "in_opening",
-           "wall_solid", "front_hole"]
+           "wall_solid", "front_hole", "colorize_range", "sensor_panel"]
 
 _WALL = "#555555"
 _BODY = "#1f77b4"
@@ -292,6 +294,47 @@ def _outcome(info: dict[str, Any]) -> tuple[str, str | None]:
     return "FLYING", None
 
 
+# the colour map of ranges, near -> far (a perceptually ordered ramp; invalid is black)
+_RAMP = np.array([(252, 255, 164), (249, 142, 9), (188, 55, 84), (87, 16, 110), (20, 11, 53)],
+                 dtype=float)
+
+
+def colorize_range(values: np.ndarray, max_range: float) -> np.ndarray:
+    """RGB ``(..., 3)`` uint8 of ranges in ``[0, max_range]`` (0.0, invalid, is black)."""
+    v = np.asarray(values, dtype=float)
+    t = np.clip(v / max_range, 0.0, 1.0) * (len(_RAMP) - 1)
+    lo = np.minimum(t.astype(int), len(_RAMP) - 2)
+    frac = (t - lo)[..., None]
+    rgb = _RAMP[lo] * (1.0 - frac) + _RAMP[lo + 1] * frac
+    rgb[v <= 0.0] = 0.0
+    return rgb.astype(np.uint8)
+
+
+def sensor_panel(values: np.ndarray, title: str, max_range: float, height: int,
+                 width: int = 272) -> np.ndarray:
+    """A ``(height, width, 3)`` panel showing a sensor frame ``values`` (``(1, h, w)`` or
+    ``(h, w)``) scaled up by a whole factor, titled, with its nearest valid value."""
+    img = np.empty((height, width, 3), np.uint8)
+    img[:] = COLORS["background"]
+    v = np.asarray(values, dtype=float).reshape(np.shape(values)[-2:])
+    h, w = v.shape
+    k = max(1, min((width - 16) // w, (height - 4 * CHAR_H - 24) // h))
+    big = np.repeat(np.repeat(colorize_range(v, max_range), k, axis=0), k, axis=1)
+    r0, c0 = 2 * CHAR_H + 12, (width - w * k) // 2
+    img[r0:r0 + h * k, c0:c0 + w * k] = big
+    _text(img, c0, 8, title, COLORS["text"])
+    valid = v[v > 0]
+    near = f"NEAREST {valid.min():.2f} M" if valid.size else "NO RETURN"
+    _text(img, c0, r0 + h * k + 8, near, COLORS["text"])
+    # the colour ramp, 0 .. max_range
+    bar = colorize_range(np.linspace(1e-6, max_range, w * k)[None, :].repeat(CHAR_H, 0), max_range)
+    rb = r0 + h * k + CHAR_H + 16
+    if rb + 2 * CHAR_H + 4 <= height:
+        img[rb:rb + CHAR_H, c0:c0 + w * k] = bar
+        _text(img, c0, rb + CHAR_H + 4, f"0 .. {max_range:g} M", COLORS["text"])
+    return img
+
+
 class Renderer:
     """Numpy renderer of ``(H, W, 3)`` uint8 frames (``size=(H, W)``, default 480 x 640); ``human``
     also shows each frame in a matplotlib window. Picklable: the cached background and the window
@@ -496,14 +539,23 @@ class Renderer:
         return np.asarray(self._trail)
 
     def draw(self, sc: Scenario | None, state: np.ndarray, path: np.ndarray,
-             info: dict[str, Any] | None = None) -> np.ndarray:
-        """Draw one frame and return it as an ``(H, W, 3)`` uint8 array."""
-        info = info or {}
+             info: dict[str, Any] | None = None,
+             sensor: tuple[str, np.ndarray, float] | None = None) -> np.ndarray:
+        """Draw one frame and return it as an ``(H, W, 3)`` uint8 array; with ``sensor``
+        (``(title, values, max_range)``) the sensor's panel is appended on the right."""
+        frame = self._compose(sc, state, path, info or {})
+        if sensor is not None:
+            panel = sensor_panel(sensor[1], sensor[0], sensor[2], self.size[0])
+            frame = np.concatenate([frame, panel], axis=1)
+        return self._show(frame)
+
+    def _compose(self, sc: Scenario | None, state: np.ndarray, path: np.ndarray,
+                 info: dict[str, Any]) -> np.ndarray:
         if sc is None:
             frame = np.empty(self.size + (3,), np.uint8)
             frame[:] = COLORS["background"]
             _text(frame, 8, 8, "NO SCENARIO: CALL RESET()", COLORS["text"])
-            return self._show(frame)
+            return frame
         n = len(sc.entrances)
         k = min(int(info.get("entrances_passed", 0)), n - 1) if n else -1
         frame = self._background(sc, k).copy()
@@ -525,7 +577,7 @@ class Renderer:
                 _lines(frame, ra, ca, rb, cb, COLORS[color], width, view.clip)
         if info:
             self._status(frame, info, k)
-        return self._show(frame)
+        return frame
 
     def _status(self, img: np.ndarray, info: dict[str, Any], k: int) -> None:
         """Outcome, progress, clearance, distances, and the spans as bars against the opening."""

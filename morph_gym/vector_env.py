@@ -20,8 +20,10 @@ from gymnasium.vector.utils import batch_space
 
 from morph_gym.core import Simulator
 from morph_gym.entrances import resolve_scenario
-from morph_gym.env import check_action, check_seed, episode_draws, positive_int, resolve_config
+from morph_gym.env import (check_action, check_seed, episode_draws, observation_space,
+                           positive_int, resolve_config, sensor_observation, sensor_view)
 from morph_gym.layout import ACTION_DIM, OBS_WALL_HIGH, OBS_WALL_LOW
+from morph_gym.sensors import SENSOR_KEYS, SensorRig
 
 __all__ = ["MorphEntranceVectorEnv"]
 
@@ -49,6 +51,9 @@ class MorphEntranceVectorEnv(VectorEnv):
         self.fixed_scenario = None if scenario is None else resolve_scenario(scenario)
         self.max_episode_steps = (self.cfg.sim.max_episode_steps if max_episode_steps is None
                                   else positive_int("max_episode_steps", max_episode_steps))
+        # the sensor first: it refuses frames that would not fit before anything is allocated
+        self.sensor = (SensorRig(self.cfg, self.num_envs)
+                       if self.cfg.observation.mode in SENSOR_KEYS else None)
         self.sim = Simulator(self.cfg, self.num_envs, positive_int("max_entrances", max_entrances),
                              positive_int("max_goals", max_goals))
         if self.fixed_scenario is not None:
@@ -57,7 +62,7 @@ class MorphEntranceVectorEnv(VectorEnv):
         self.single_action_space = spaces.Box(-1.0, 1.0, (ACTION_DIM,), np.float32)
         self._low = OBS_WALL_LOW[:self.sim.obs_dim]
         self._high = OBS_WALL_HIGH[:self.sim.obs_dim]
-        self.single_observation_space = spaces.Box(self._low, self._high, dtype=np.float32)
+        self.single_observation_space = observation_space(self.cfg, self.sim.obs_dim)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self._rngs: list[np.random.Generator] = [seeding.np_random()[0]
@@ -121,6 +126,9 @@ class MorphEntranceVectorEnv(VectorEnv):
                                   np.stack([scales for _, scales in draws]))
         self._steps[idx] = 0
         self._done[idx] = False
+        if self.sensor is not None:
+            for i in idx:
+                self.sensor.new_key(int(i), self._rngs[i])
         pool = self._start_states
         if pool is not None:
             # drawn after the scenario, from the env's own generator: seeded runs reproduce
@@ -130,14 +138,22 @@ class MorphEntranceVectorEnv(VectorEnv):
                     j = int(rng.integers(len(pool["steps"])))
                     self.sim.restore(int(i), {k: v[j] for k, v in pool.items()})
                     self._steps[i] = int(pool["steps"][j])
+        if self.sensor is not None:
+            # a new episode's ring holds its first frame (a restored state's too)
+            fresh = np.zeros(self.num_envs, dtype=np.bool_)
+            fresh[idx] = True
+            self.sensor.capture(self.sim, self._steps, fresh, fresh)
 
-    def _observations(self) -> np.ndarray:
+    def _observations(self) -> np.ndarray | dict[str, np.ndarray]:
         obs = self.sim.obs.copy()
         if self._obs_std > 0.0:
             for i in range(self.num_envs):
                 obs[i] += self._rngs[i].normal(0.0, self._obs_std, obs.shape[1]).astype(np.float32)
             np.clip(obs, self._low, self._high, out=obs)
-        return obs
+        if self.sensor is None:
+            return obs
+        return sensor_observation(obs, self.sensor.out.copy(), self.sensor.key,
+                                  self.cfg.observation.privileged)
 
     def _infos(self) -> dict[str, Any]:
         info: dict[str, Any] = self.sim.info_arrays()
@@ -187,6 +203,10 @@ class MorphEntranceVectorEnv(VectorEnv):
         if reset_now is not None:
             self.sim.active[reset_now] = True
         self._steps += 1
+        if self.sensor is not None:
+            # envs reset before this step already hold their first frame
+            self.sensor.capture(self.sim, self._steps,
+                                self._all if reset_now is None else ~reset_now)
         terminated = self.sim.terminated.copy()
         reward = self.sim.reward.copy()
         truncated = (self._steps >= self.max_episode_steps) & ~terminated
@@ -200,9 +220,10 @@ class MorphEntranceVectorEnv(VectorEnv):
         obs = self._observations()
         infos = self._infos()
         if mode == AutoresetMode.SAME_STEP and done.any():
-            final_obs = np.empty(self.num_envs, dtype=object)   # rows of float32 where done
+            final_obs = np.empty(self.num_envs, dtype=object)   # each done env's observation
             for i in np.flatnonzero(done):
-                final_obs[i] = obs[i]
+                final_obs[i] = (obs[i] if self.sensor is None
+                                else {k: v[i] for k, v in obs.items()})
             final_info = infos
             self._reset_envs(np.flatnonzero(done), self.fixed_scenario)
             obs = self._observations()
@@ -227,7 +248,8 @@ class MorphEntranceVectorEnv(VectorEnv):
             self._renderer = Renderer(self.cfg, human=False)
         sc = self.sim.scenario(0)
         path = self._renderer.trail(sc, self.sim.S[0, :3], int(self._steps[0]))
-        return self._renderer.draw(sc, self.sim.S[0], path, self.sim.info_dict(0))
+        return self._renderer.draw(sc, self.sim.S[0], path, self.sim.info_dict(0),
+                                   sensor_view(self.sensor, 0))
 
     def close_extras(self, **kwargs):
         if self._renderer is not None:

@@ -99,3 +99,43 @@ openings:                       # irregular and tilted openings (MorphEntranceIr
   easy_ratio: 2.2               # at difficulty 0 the passable ratios start here (not below)
   polygon_vertices: [5, 10]     # vertex count of the random (star-shaped) polygons
   max_half_size: 1.2            # m, a shape this large (half extent) is drawn as a slot instead
+
+observation:
+  mode: privileged              # privileged: the flat vector holding the next opening's exact geometry
+                                # (27 entries; 67 with openings.observe); depth / tof: a Dict of an
+                                # onboard sensor's frame and "state" (layout.OBS_STATE), no geometry
+  privileged: false             # true (depth / tof): also the key "privileged", the privileged vector,
+                                # for teachers and asymmetric critics
+
+sensors:                        # onboard sensors, ray-cast exactly against every wall and the ground
+  depth:                        # pinhole depth camera fixed to the body (docs/sensors.md)
+    width: 64                   # pixels
+    height: 48
+    hfov_deg: 87.0              # horizontal field of view (a RealSense D435's depth FOV is 87 x 58 deg)
+    position: [0.13, 0.0, 0.0]  # m, body frame (x forward, y left, z up): the front of the body
+    min_range: 0.2              # m; depth (along the optical axis) outside [min, max] reads 0.0
+    max_range: 10.0
+    rate_hz: 30.0               # frames per second; at or above the control rate every step is a frame
+    latency_steps: 0            # the observation holds the frame captured this many steps ago
+    noise:
+      enabled: false
+      std_coeff: 0.01           # 1/m: depth error std = std_coeff z^2 (stereo; 2 % at 2 m, a D435's
+                                # stated bound)
+      edge_threshold: 0.05      # a relative depth jump above this to a 4-neighbour is a discontinuity
+      edge_dropout: 0.5         # probability that a pixel at a discontinuity is invalid
+      dropout: 0.01             # probability that any pixel is invalid
+      quantization: 0.001       # m (depth units of 1 mm)
+  tof:                          # multi-zone time-of-flight sensor, like a VL53L5CX (8 x 8 zones)
+    zones: 8                    # zones per side
+    fov_deg: 45.0               # square field of view
+    rays_per_zone: 4            # each zone is the nearest return of rays_per_zone^2 rays
+    position: [0.13, 0.0, 0.0]  # m, body frame
+    min_range: 0.02             # m; range (along each ray) outside [min, max] reads 0.0
+    max_range: 4.0
+    rate_hz: 15.0               # the VL53L5CX's 8 x 8 rate
+    latency_steps: 0
+    noise:
+      enabled: false
+      range_std: 0.02           # range error std as a fraction of the range
+      dropout: 0.01             # probability that a zone is invalid
+      quantization: 0.001       # m

@@ -8,3 +8,13 @@ noise:
   observation_std: 0.01
   tau_spread: 0.3
   servo_rate_spread: 0.2
+
+# in the sensor observation modes the sensors are noisy too (off in privileged mode: nothing reads
+# them there)
+sensors:
+  depth:
+    noise:
+      enabled: true
+  tof:
+    noise:
+      enabled: true
