@@ -8,11 +8,14 @@ reset as they end, resets included in the time):
 - the native vector env through ``gym.make_vec(..., vectorization_mode="vector_entry_point")`` at
   1, 64 and 1024 envs (autoreset included), and at 64 and 1024 envs flying forward into the walls
   (the collision sweep's busy case);
+- the native vector env at the largest size again on one numba thread, and then both beside a
+  busy neighbour (a process this bench starts, spinning one core, ended after the rows);
 
 and milliseconds per ``render()`` frame (``rgb_array``, a frame after every random step, episodes
 reset as they end, only ``render()`` timed) of ``MorphEntrance-v0`` and of ``CartPole-v1`` (the
 yardstick; it needs pygame, ``pip install "gymnasium[classic-control]"``) and their ratio.
-``--only sim`` or ``--only render`` runs one part.
+``--only sim`` or ``--only render`` runs one part. The first lines name the machine and numba's
+threading layer, thread count and OpenMP wait policy the run used.
 
 Actions are drawn before timing so that the sampler is not measured.
 """
@@ -21,7 +24,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import subprocess
+import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -30,9 +36,10 @@ import numpy as np
 
 import morph_gym  # noqa: F401  (registers the ids)
 from morph_gym.layout import A_ARMS, A_PITCH, A_ROLL, A_THRUST
-from morph_gym.system import machine_description
+from morph_gym.system import TorchThreadGuard, machine_description, thread_description
 
-__all__ = ["bench_single", "bench_vector", "bench_render", "main"]
+__all__ = ["bench_single", "bench_vector", "bench_render", "busy_neighbour", "one_numba_thread",
+           "main"]
 
 RENDER_TARGET = 5.0     # MorphEntrance-v0's frame at most this many times CartPole-v1's
 
@@ -86,6 +93,40 @@ def bench_vector(num_envs: int, steps: int, seed: int = 0, workload: str = "rand
     rate = calls * num_envs / (time.perf_counter() - t0)
     vec.close()
     return rate
+
+
+# The neighbour's loop: spins one core until its deadline (it ends itself if the bench dies).
+_SPIN = "import time\nend = time.monotonic() + {seconds}\nwhile time.monotonic() < end:\n    pass\n"
+
+
+@contextmanager
+def busy_neighbour(seconds: float = 300.0):
+    """A Python process spinning one core for at most ``seconds``, terminated on leaving."""
+    proc = subprocess.Popen([sys.executable, "-c", _SPIN.format(seconds=float(seconds))])
+    try:
+        time.sleep(0.2)                   # let it start spinning
+        yield proc
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+@contextmanager
+def one_numba_thread():
+    """numba's parallel kernels on one thread inside the block (``numba.set_num_threads(1)``)."""
+    import numba
+
+    with TorchThreadGuard():
+        n = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(n)
 
 
 def bench_render(env_id: str, frames: int, seed: int = 0) -> float:
@@ -157,7 +198,8 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--render-frames: must be >= 1, got {args.render_frames}")
 
     print(f"machine: {machine_description()}")
-    result: dict[str, Any] = {"machine": machine_description()}
+    print(f"threads: {thread_description()}")
+    result: dict[str, Any] = {"machine": machine_description(), "threads": thread_description()}
     if args.only != "render":
         result["results"] = _sim_section(args)
     if args.only != "sim":
@@ -180,6 +222,7 @@ def _sim_section(args: argparse.Namespace) -> list[dict]:
     for n in [n for n in args.sizes if n >= 64]:
         rows.append(("  the same, flying into the walls", n,
                      bench_vector(n, args.vector_steps, workload="forward")))
+    rows += _thread_rows(args)
     print(f"{'env':40s} {'envs':>6s} {'steps/s':>12s} {'x Pendulum':>11s}")
     for name, n, rate in rows:
         print(f"{name:40s} {n:6d} {rate:12,.0f} {rate / pend:11.2f}")
@@ -190,7 +233,40 @@ def _sim_section(args: argparse.Namespace) -> list[dict]:
     if big:
         print(f"target vector@1024 >= 25x Pendulum: "
               f"{'met' if big[0][2] >= 25 * pend else 'MISSED'} ({big[0][2] / pend:.1f}x)")
+    _thread_targets(rows)
     return [{"env": name, "num_envs": n, "steps_per_s": rate} for name, n, rate in rows]
+
+
+_ONE, _BUSY, _BUSY_ONE = ("  the same, one numba thread", "  the same, beside a busy process",
+                          "  beside it, one numba thread")
+
+
+def _thread_rows(args: argparse.Namespace) -> list[tuple[str, int, float]]:
+    """The largest vector size (64 envs or more) on one numba thread, then with the defaults and
+    on one thread beside a busy neighbour."""
+    big = [n for n in args.sizes if n >= 64]
+    if not big:
+        return []
+    n, steps = max(big), args.vector_steps
+    with one_numba_thread():
+        rows = [(_ONE, n, bench_vector(n, steps))]
+    with busy_neighbour():
+        rows.append((_BUSY, n, bench_vector(n, steps)))
+        with one_numba_thread():
+            rows.append((_BUSY_ONE, n, bench_vector(n, steps)))
+    return rows
+
+
+def _thread_targets(rows: list[tuple[str, int, float]]) -> None:
+    """Print whether the defaults were at least as fast as one numba thread, idle and busy."""
+    rate = {(name, n): r for name, n, r in rows}
+    n = next((n for name, n, _ in rows if name == _ONE), None)
+    for label, ours, one in (
+            ("idle", rate.get(("MorphEntrance-v0 vector_entry_point", n)), rate.get((_ONE, n))),
+            ("beside a busy process", rate.get((_BUSY, n)), rate.get((_BUSY_ONE, n)))):
+        if ours is not None and one is not None:
+            print(f"target defaults >= one numba thread, {label}: "
+                  f"{'met' if ours >= one else 'MISSED'} ({ours / one:.2f}x)")
 
 
 if __name__ == "__main__":

@@ -41,7 +41,7 @@ from morph_gym.layout import (A_ARMS, A_PITCH, A_ROLL, A_THRUST, ACTION_DIM, I_C
                               S_ARMS, S_ATT, S_POS, S_VEL, ST_ARMS, ST_POS, ST_VEL, START,
                               STATE_DIM)
 from morph_gym.params import GOAL_SEQUENCING, EnvConfig
-from morph_gym.system import TorchThreadGuard
+from morph_gym.system import ThreadChoice, TorchThreadGuard
 
 __all__ = ["Simulator", "OBS_FIELDS", "OBS_DIM", "OBS_LOW", "OBS_HIGH", "ACTION_DIM",
            "action_to_command", "command_to_action", "config_vector"]
@@ -57,9 +57,13 @@ _INFO_CAST = tuple((c, f.name, _NP_TYPES[INFO_TYPES[f.name]]) for c, f in enumer
  W_HOLD, N_CONFIG) = range(31)
 
 _QUARTER = math.pi / 4
-# Batches at least this large are stepped on all of numba's threads (numba.set_num_threads, or the
-# NUMBA_NUM_THREADS environment variable, bounds them); smaller ones on one.
+# Batches at least this large may be stepped on all of numba's threads (numba.set_num_threads, or
+# the NUMBA_NUM_THREADS environment variable, bounds them); smaller ones on one. Each simulator
+# times its serial and parallel calls and runs the faster (system.ThreadChoice): on a busy machine,
+# or a batch too small to share, one thread wins. After PROBE_EVERY calls it runs the other once
+# (the wait doubles while the other loses).
 PARALLEL_MIN_ENVS = 64
+PROBE_EVERY = 50
 
 
 def config_vector(cfg: EnvConfig) -> np.ndarray:
@@ -697,10 +701,18 @@ class Simulator:
             return
         with TorchThreadGuard():      # numba.get_num_threads() launches the pool too
             threads = numba.get_num_threads()
-            if threads > 1:
+            if threads == 1:
+                _step_serial(*args)
+                return
+            choice = getattr(self, "_threads", None)   # this simulator's serial/parallel times
+            if choice is None:
+                choice = self._threads = ThreadChoice(PROBE_EVERY)
+            t0 = time.perf_counter()
+            if choice.parallel():
                 _step_parallel(*args, 4 * threads)
             else:
                 _step_serial(*args)
+            choice.done(t0)
 
     def info_dict(self, i: int) -> dict[str, Any]:
         """The info of env ``i``: every key of :data:`morph_gym.layout.INFO`, numpy-typed
