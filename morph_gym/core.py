@@ -10,13 +10,11 @@ The array layouts (observation, action, state, info) are named once in :mod:`mor
 from __future__ import annotations
 
 import math
-import os
 import sys
 import time
 from typing import Any, Mapping
 
 import numpy as np
-import numba
 from numba import njit, prange
 
 from morph_gym.arms import N_POINTS, max_reach
@@ -29,7 +27,7 @@ from morph_gym.entrances import (E_A, E_B, E_FRAME, E_GENERAL, E_NV, E_PASSABLE,
                                  openings_vector, pack_entrances, pack_goals, randomization_vector,
                                  sample_into, sample_irregular_into, scenario_from_arrays,
                                  start_speed)
-from morph_gym.kernel_cache import drop_stale_kernel_cache
+from morph_gym.kernel_cache import cold_kernels, drop_stale_kernel_cache
 from morph_gym.layout import (A_ARMS, A_PITCH, A_ROLL, A_THRUST, ACTION_DIM, I_CLEARANCE,
                               I_COLLISION, I_DENT, I_DGOAL, I_GOAL, I_GROUND, I_HELD, I_OUT,
                               I_PASSABLE, I_PASSED, I_R_COLLISION, I_R_EFFORT, I_R_GOAL, I_R_HOLD,
@@ -515,13 +513,7 @@ def ensure_compiled(cfg: EnvConfig) -> None:
         return
     _compiled = True
     drop_stale_kernel_cache()
-    cold = []
-    for name in _KERNELS:
-        cache = getattr(globals()[name], "_cache", None)
-        path = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
-        if path is not None and not os.path.exists(path):
-            cold.append(name)
-    if not cold:
+    if not cold_kernels([globals()[name] for name in _KERNELS]):
         return
     print("morph-gym: compiling the simulator kernels (first run only, cached on disk; "
           "about a minute) ...", file=sys.stderr, flush=True)
@@ -699,20 +691,10 @@ class Simulator:
         if self.num_envs < PARALLEL_MIN_ENVS:
             _step_serial(*args)
             return
-        with TorchThreadGuard():      # numba.get_num_threads() launches the pool too
-            threads = numba.get_num_threads()
-            if threads == 1:
-                _step_serial(*args)
-                return
-            choice = getattr(self, "_threads", None)   # this simulator's serial/parallel times
-            if choice is None:
-                choice = self._threads = ThreadChoice(PROBE_EVERY)
-            t0 = time.perf_counter()
-            if choice.parallel():
-                _step_parallel(*args, 4 * threads)
-            else:
-                _step_serial(*args)
-            choice.done(t0)
+        choice = getattr(self, "_threads", None)   # this simulator's serial/parallel times
+        if choice is None:
+            choice = self._threads = ThreadChoice(PROBE_EVERY)
+        choice.run(_step_serial, _step_parallel, args)
 
     def info_dict(self, i: int) -> dict[str, Any]:
         """The info of env ``i``: every key of :data:`morph_gym.layout.INFO`, numpy-typed

@@ -205,6 +205,24 @@ class ThreadChoice:
             if self._best() != best:     # the running one became the slower: switch now
                 self._every = self._left = self.probe_every
 
+    def run(self, serial, parallel, args: tuple) -> None:
+        """Run a batched kernel pair as chosen: ``serial(*args)``, or ``parallel(*args,
+        chunks)`` on numba's threads (4 chunks a thread); one thread always runs ``serial``.
+        torch's thread count is kept (:class:`TorchThreadGuard`)."""
+        import numba
+
+        with TorchThreadGuard():      # numba.get_num_threads() launches the pool too
+            threads = numba.get_num_threads()
+            if threads == 1:
+                serial(*args)
+                return
+            t0 = time.perf_counter()
+            if self.parallel():
+                parallel(*args, 4 * threads)
+            else:
+                serial(*args)
+            self.done(t0)
+
     @property
     def estimates(self) -> tuple[float, float]:
         """Recent seconds per call of the serial and the parallel kernel (0 until timed)."""

@@ -152,6 +152,7 @@ def test_serial_and_parallel_steps_are_bit_identical(monkeypatch):
 
     import morph_gym  # noqa: F401
     from morph_gym import core
+    from morph_gym.system import ThreadChoice
 
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("one numba thread here")
@@ -159,8 +160,9 @@ def test_serial_and_parallel_steps_are_bit_identical(monkeypatch):
     acts = np.random.default_rng(1).uniform(-1, 1, (steps, n, 7)).astype(np.float32)
     acts[:, :, 0] = 0.2 * acts[:, :, 0] + 0.05
 
-    class Alternate:                           # the serial and the parallel kernel in turn
+    class Alternate(ThreadChoice):             # the serial and the parallel kernel in turn
         def __init__(self, probe_every):
+            super().__init__(probe_every)
             self.runs = [0, 0]
 
         def parallel(self):

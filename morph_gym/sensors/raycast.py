@@ -21,7 +21,7 @@ from numba import njit
 
 from morph_gym.arms import body_to_world
 from morph_gym.entrances import (CYLINDER, E_A, E_B, E_FRAME, E_GENERAL, E_NV, E_T, E_TYPE, E_VY,
-                                 E_VZ, E_X, RECTANGLE)
+                                 E_VZ, E_X, MAX_VERTICES, RECTANGLE)
 from morph_gym.layout import S_ATT, S_POS
 
 __all__ = ["pinhole_rays", "camera_pose", "cast_rays", "focal_length"]
@@ -117,44 +117,109 @@ def _box_exit(u0, du, a):
 
 
 @njit(cache=True)
-def _in_polygon(y, z, e, nv):
-    inside = False
-    j = nv - 1
-    for i in range(nv):
-        yi, zi = e[E_VY + i], e[E_VZ + i]
-        yj, zj = e[E_VY + j], e[E_VZ + j]
-        if (zi > z) != (zj > z):
-            if y < yi + (z - zi) * (yj - yi) / (zj - zi):
-                inside = not inside
-        j = i
-    return inside
-
-
-@njit(cache=True)
-def _polygon_exit(u0, v0, du, dv, s_from, e, nv):
-    """Smallest ``s > s_from`` at which ``(u0 + s du, v0 + s dv)`` crosses an edge of polygon
-    ``e`` (``inf`` if none)."""
-    best = np.inf
+def _polygon_edges(e, nv, u0, v0, edges):
+    """Per vertex ``i`` of polygon ``e``, what every ray of a frame shares: the vertex relative
+    to the camera's in-plane position ``(wy, wz)``, and for the edge from vertex ``i - 1`` to
+    ``i`` its vector ``(ey, ez)`` and ``wy ez - wz ey`` (with the edge's start)."""
     j = nv - 1
     for i in range(nv):
         ay, az = e[E_VY + j], e[E_VZ + j]
         ey, ez = e[E_VY + i] - ay, e[E_VZ + i] - az
-        den = du * ez - dv * ey
-        if den != 0.0:
-            wy, wz = ay - u0, az - v0
-            s = (wy * ez - wz * ey) / den
-            t = (wy * dv - wz * du) / den
-            if s > s_from and 0.0 <= t <= 1.0 and s < best:
-                best = s
+        edges[i, 0], edges[i, 1] = e[E_VY + i] - u0, e[E_VZ + i] - v0
+        edges[i, 2], edges[i, 3] = ey, ez
+        edges[i, 4] = (ay - u0) * ez - (az - v0) * ey
         j = i
-    return best
 
 
 @njit(cache=True)
-def cast_rays(origin, axes, ry, rz, ents, n_ent, best):
+def _polygon_crossings(du, dv, s_from, edges, nv):
+    """``(inside, s_exit)`` for the ray's in-plane line ``(u0, v0) + s (du, dv)`` at
+    ``s_from``: the crossing number of the half-line beyond ``s_from`` (odd: the point is inside;
+    an edge counts when its ends lie on opposite sides, half-open, so a vertex on the line counts
+    once) and the nearest crossing beyond it. A ray along the wall's normal (no in-plane motion)
+    never leaves: its point is tested along +u instead."""
+    if abs(du) + abs(dv) < _PARALLEL:
+        return _polygon_crossings(1.0, 0.0, s_from * 0.0, edges, nv)[0], np.inf
+    inside = False
+    best = np.inf
+    prev = du * edges[nv - 1, 1] - dv * edges[nv - 1, 0] > 0.0
+    for i in range(nv):
+        side = du * edges[i, 1] - dv * edges[i, 0] > 0.0
+        if side != prev:
+            s = edges[i, 4] / (du * edges[i, 3] - dv * edges[i, 2])
+            if s > s_from:
+                inside = not inside
+                if s < best:
+                    best = s
+        prev = side
+    return inside, best
+
+
+@njit(cache=True, fastmath={"contract", "nsz", "arcp"})
+def _enter(n, a, b, c, xi0, u0, v0, half, ha, hb, round_, ry, rz, best, flag):
+    """Pass 1 over every ray of one wall, branch-free (it vectorises): where the ray enters the
+    slab before its current hit, the front face if the entry point is outside the opening's
+    bounding shape (``round_``: the circle of radius ``ha``; else the box ``ha x hb``), else a
+    flag for :func:`_exit`. ``a, b, c``: the direction's components along n, u, v per unit of
+    (forward, ry, rz)."""
+    for p in range(n):
+        dxi = a[0] + ry[p] * a[1] + rz[p] * a[2]
+        dxi = dxi if abs(dxi) > _PARALLEL else _PARALLEL
+        inv = 1.0 / dxi
+        t1 = (-half - xi0) * inv
+        t2 = (half - xi0) * inv
+        s_in = max(min(t1, t2), 0.0)
+        s_out = max(t1, t2)
+        u = u0 + s_in * (b[0] + ry[p] * b[1] + rz[p] * b[2])
+        v = v0 + s_in * (c[0] + ry[p] * c[1] + rz[p] * c[2])
+        if round_:
+            inside = u * u + v * v < ha * ha
+        else:
+            inside = (abs(u) < ha) & (abs(v) < hb)
+        live = (s_out >= s_in) & (s_in < best[p])
+        best[p] = s_in if live & (~inside) else best[p]
+        flag[p] = live & inside
+
+
+@njit(cache=True)
+def _exit(n, a, b, c, xi0, u0, v0, half, e, kind, ry, rz, best, flag, todo, edges):
+    """Pass 2 over the flagged rays of one wall (entering inside the opening's bounding shape),
+    gathered into ``todo`` first: a polygon's front face where the entry point is outside the
+    polygon itself, else the inner face where the ray leaves the opening's prism before it leaves
+    the slab."""
+    m = 0
+    for p in range(n):
+        todo[m] = p
+        m += flag[p]
+    ha, hb, nv = e[E_A], e[E_B], int(e[E_NV])
+    if kind != CYLINDER and kind != RECTANGLE and m > 0:
+        _polygon_edges(e, nv, u0, v0, edges)
+    for q in range(m):
+        p = todo[q]
+        dxi = a[0] + ry[p] * a[1] + rz[p] * a[2]
+        s_in, s_out = _slab(xi0, dxi, half)
+        s_in = max(s_in, 0.0)
+        du = b[0] + ry[p] * b[1] + rz[p] * b[2]
+        dv = c[0] + ry[p] * c[1] + rz[p] * c[2]
+        if kind == CYLINDER:
+            s_exit = _circle_exit(u0, v0, du, dv, ha)
+        elif kind == RECTANGLE:
+            s_exit = min(_box_exit(u0, du, ha), _box_exit(v0, dv, hb))
+        else:
+            inside, s_exit = _polygon_crossings(du, dv, s_in, edges, nv)
+            if not inside:
+                best[p] = min(best[p], s_in)        # the front face, inside the bounding box
+                continue
+        if s_exit <= s_out and s_exit < best[p]:
+            best[p] = s_exit
+
+
+@njit(cache=True)
+def cast_rays(origin, axes, ry, rz, ents, n_ent, best, flag, todo):
     """``best[p]`` = the depth ``s`` of ray ``p``'s first hit (``inf`` if it hits nothing) for
     the camera ``origin``/``axes`` (:func:`camera_pose`), rays ``ry, rz`` (:func:`pinhole_rays`),
-    the packed walls ``ents[:n_ent]`` and the ground ``z = 0``."""
+    the packed walls ``ents[:n_ent]`` and the ground ``z = 0``; ``flag`` (uint8) and ``todo``
+    (int64), one per ray, are scratch. A camera inside a solid sees it at depth 0."""
     n = ry.shape[0]
     oz = origin[2]
     f2, l2, u2 = axes[0, 2], axes[1, 2], axes[2, 2]
@@ -162,8 +227,9 @@ def cast_rays(origin, axes, ry, rz, ents, n_ent, best):
         dz = f2 + ry[p] * l2 + rz[p] * u2
         best[p] = -oz / dz if (dz < 0.0 and oz > 0.0) else (0.0 if oz <= 0.0 else np.inf)
     frame = np.empty((3, 3))
-    coef = np.empty((3, 3))          # direction along n, u, v = coef[., 0] + ry coef[., 1] + ...
+    coef = np.empty((3, 3))          # direction along n, u, v = coef[r, 0] + ry coef[r, 1] + ...
     rel = np.empty(3)
+    edges = np.empty((MAX_VERTICES, 8))
     for k in range(n_ent):
         e = ents[k]
         _wall_frame(e, frame)
@@ -173,33 +239,12 @@ def cast_rays(origin, axes, ry, rz, ents, n_ent, best):
         u0 = frame[1, 0] * rel[0] + frame[1, 1] * rel[1] + frame[1, 2] * rel[2]
         v0 = frame[2, 0] * rel[0] + frame[2, 1] * rel[1] + frame[2, 2] * rel[2]
         for r in range(3):
-            for a in range(3):
-                coef[r, a] = (frame[r, 0] * axes[a, 0] + frame[r, 1] * axes[a, 1]
-                              + frame[r, 2] * axes[a, 2])
+            for q in range(3):
+                coef[r, q] = (frame[r, 0] * axes[q, 0] + frame[r, 1] * axes[q, 1]
+                              + frame[r, 2] * axes[q, 2])
         half = 0.5 * e[E_T]
         kind = e[E_TYPE]
-        ha, hb = e[E_A], e[E_B]
-        nv = int(e[E_NV])
-        for p in range(n):
-            dxi = coef[0, 0] + ry[p] * coef[0, 1] + rz[p] * coef[0, 2]
-            s_in, s_out = _slab(xi0, dxi, half)
-            s_in = max(s_in, 0.0)
-            if s_out < s_in or s_in >= best[p]:
-                continue
-            du = coef[1, 0] + ry[p] * coef[1, 1] + rz[p] * coef[1, 2]
-            dv = coef[2, 0] + ry[p] * coef[2, 1] + rz[p] * coef[2, 2]
-            u_in = u0 + s_in * du
-            v_in = v0 + s_in * dv
-            if kind == CYLINDER:
-                inside = u_in * u_in + v_in * v_in < ha * ha
-                s_exit = _circle_exit(u0, v0, du, dv, ha) if inside else 0.0
-            elif kind == RECTANGLE:
-                inside = abs(u_in) < ha and abs(v_in) < hb
-                s_exit = min(_box_exit(u0, du, ha), _box_exit(v0, dv, hb)) if inside else 0.0
-            else:
-                inside = abs(u_in) < ha and abs(v_in) < hb and _in_polygon(u_in, v_in, e, nv)
-                s_exit = _polygon_exit(u0, v0, du, dv, s_in, e, nv) if inside else 0.0
-            if not inside:
-                best[p] = s_in                      # the front face (or the camera is in it)
-            elif s_exit <= s_out and s_exit < best[p]:
-                best[p] = s_exit                    # the opening's inner face
+        _enter(n, coef[0], coef[1], coef[2], xi0, u0, v0, half, e[E_A], e[E_B],
+               kind == CYLINDER, ry, rz, best, flag)
+        _exit(n, coef[0], coef[1], coef[2], xi0, u0, v0, half, e, kind, ry, rz, best, flag, todo,
+              edges)

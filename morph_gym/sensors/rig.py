@@ -14,7 +14,6 @@ import os
 import sys
 from typing import Any, Mapping
 
-import numba
 import numpy as np
 from numba import njit, prange
 
@@ -25,15 +24,14 @@ from morph_gym.sensors.noise import (DEPTH_NOISE_FIELDS, TOF_NOISE_FIELDS, depth
                                      draw_key, noise_vector, tof_noise)
 from morph_gym.sensors.raycast import camera_pose, cast_rays
 from morph_gym.sensors.tof import tof_rays, tof_shape
-from morph_gym.system import TorchThreadGuard
+from morph_gym.core import PARALLEL_MIN_ENVS, PROBE_EVERY
+from morph_gym.system import ThreadChoice
 
 __all__ = ["SensorRig", "SENSOR_KEYS", "frame_bytes", "frame_shape"]
 
 # observation.mode -> the Dict key of its frame
 SENSOR_KEYS = {"depth": "depth", "tof": "tof"}
 _DEPTH, _TOF = 0, 1
-# batches at least this large are captured on all of numba's threads (as the simulator's step)
-PARALLEL_MIN_ENVS = 64
 # the frames may take at most this share of the memory available when the env is made
 _MEMORY_SHARE = 0.5
 
@@ -82,10 +80,10 @@ def _captures(k, per_step):
 
 @njit(cache=True)
 def _render(kind, state, ents, n_ent, mount, ry, rz, rng_scale, group, lo, hi, noisy, prm, key,
-            step, h, w, best, clean, origin, axes, dst):
+            step, h, w, best, flag, todo, clean, origin, axes, dst):
     """One frame of one env into ``dst`` (flat): cast, then the sensor's values, then noise."""
     camera_pose(state, mount, origin, axes)
-    cast_rays(origin, axes, ry, rz, ents, n_ent, best)
+    cast_rays(origin, axes, ry, rz, ents, n_ent, best, flag, todo)
     if kind == _DEPTH:
         for p in range(best.shape[0]):
             s = best[p]
@@ -112,6 +110,8 @@ def _render(kind, state, ents, n_ent, mount, ry, rz, rng_scale, group, lo, hi, n
 def _capture_range(a, b, kind, S, ents, n_ent, touch, fresh, steps, keys, per_step, mount, ry,
                    rz, rng_scale, group, lo, hi, noisy, prm, h, w, ring, out):
     best = np.empty(ry.shape[0])
+    flag = np.empty(ry.shape[0], dtype=np.uint8)
+    todo = np.empty(ry.shape[0], dtype=np.int64)
     clean = np.empty(ry.shape[0])
     origin = np.empty(3)
     axes = np.empty((3, 3))
@@ -123,7 +123,8 @@ def _capture_range(a, b, kind, S, ents, n_ent, touch, fresh, steps, keys, per_st
         slot = k % slots
         if fresh[i] or _captures(k, per_step):
             _render(kind, S[i], ents[i], n_ent[i], mount, ry, rz, rng_scale, group, lo, hi,
-                    noisy, prm, keys[i], k, h, w, best, clean, origin, axes, ring[i, slot])
+                    noisy, prm, keys[i], k, h, w, best, flag, todo, clean,
+                    origin, axes, ring[i, slot])
             if fresh[i]:
                 for s in range(slots):
                     if s != slot:
@@ -199,6 +200,7 @@ class SensorRig:
         self.out = self.flat.reshape((num_envs,) + self.shape)
         self.keys = np.zeros(num_envs, dtype=np.uint64)
         self._none = np.zeros(num_envs, dtype=np.bool_)
+        self._threads = ThreadChoice(PROBE_EVERY)      # serial or parallel capture, by time
 
     def new_key(self, i: int, rng: np.random.Generator) -> None:
         """Draw env ``i``'s noise key for a new episode (nothing without noise, so the
@@ -219,12 +221,7 @@ class SensorRig:
         if self.num_envs < PARALLEL_MIN_ENVS:
             _capture_serial(*args)
             return
-        with TorchThreadGuard():
-            threads = numba.get_num_threads()
-            if threads > 1:
-                _capture_parallel(*args, 4 * threads)
-            else:
-                _capture_serial(*args)
+        self._threads.run(_capture_serial, _capture_parallel, args)
 
     def snapshot(self, i: int) -> dict[str, np.ndarray]:
         """Env ``i``'s sensor state (copies): its frame ring and noise key."""
