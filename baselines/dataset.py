@@ -67,6 +67,7 @@ from tqdm.auto import tqdm
 
 import morph_gym
 from morph_gym.core import command_to_action
+from morph_gym.env import privileged_view
 from morph_gym.layout import INFO, OBS
 from morph_gym.rollout import rollout
 from morph_gym_baselines.minari_storage import FORMAT as COMPACT_FORMAT
@@ -189,15 +190,8 @@ def make_expert(name: str, env: gym.Env, **options: Any) -> Any:
 
 
 # --- recording ---------------------------------------------------------------------------------
-def expert_view(obs: Any) -> np.ndarray:
-    """What an expert acts on: the observation itself, or in a sensor observation mode (a Dict)
-    its ``"privileged"`` vector (the env needs ``observation.privileged: true``)."""
-    if not isinstance(obs, dict):
-        return obs
-    if "privileged" not in obs:
-        raise ValueError("observation: the expert labels from the privileged view; make the env "
-                         "with overrides {'observation': {'privileged': true}}")
-    return obs["privileged"]
+# what an expert acts on: the observation, or a sensor mode's "privileged" vector
+expert_view = privileged_view
 
 
 def stack_observations(obs: Sequence[Any]) -> np.ndarray | dict[str, np.ndarray]:

@@ -11,11 +11,14 @@ reset as they end, resets included in the time):
 - the native vector env at the largest size again on one numba thread, and then both beside a
   busy neighbour (a process this bench starts, spinning one core, ended after the rows);
 
-and milliseconds per ``render()`` frame (``rgb_array``, a frame after every random step, episodes
-reset as they end, only ``render()`` timed) of ``MorphEntrance-v0`` and of ``CartPole-v1`` (the
-yardstick; it needs pygame, ``pip install "gymnasium[classic-control]"``) and their ratio.
-``--only sim`` or ``--only render`` runs one part. The first lines name the machine and numba's
-threading layer, thread count and OpenMP wait policy the run used.
+the sensor observation modes (a single env's privileged, depth and ToF step; the vector env at
+the largest size with the 64 x 48 depth camera and the ToF sensor, on the standard and the
+irregular tier, both workloads); and milliseconds per ``render()`` frame (``rgb_array``, a frame
+after every random step, episodes reset as they end, only ``render()`` timed) of
+``MorphEntrance-v0`` and of ``CartPole-v1`` (the yardstick; it needs pygame, ``pip install
+"gymnasium[classic-control]"``) and their ratio. ``--only sim``, ``--only sensors`` or ``--only
+render`` runs one part. The first lines name the machine and numba's threading layer, thread
+count and OpenMP wait policy the run used.
 
 Actions are drawn before timing so that the sampler is not measured.
 """
@@ -39,14 +42,15 @@ from morph_gym.layout import A_ARMS, A_PITCH, A_ROLL, A_THRUST
 from morph_gym.system import TorchThreadGuard, machine_description, thread_description
 
 __all__ = ["bench_single", "bench_vector", "bench_render", "busy_neighbour", "one_numba_thread",
-           "main"]
+           "sensor_markdown", "main"]
 
 RENDER_TARGET = 5.0     # MorphEntrance-v0's frame at most this many times CartPole-v1's
 
 
-def bench_single(env_id: str, steps: int, seed: int = 0) -> float:
+def bench_single(env_id: str, steps: int, seed: int = 0,
+                 overrides: dict[str, Any] | None = None) -> float:
     """Steps per second of one env made with ``gym.make`` under random actions."""
-    env = gym.make(env_id)
+    env = gym.make(env_id, **({"overrides": overrides} if overrides else {}))
     env.reset(seed=seed)
     space = env.action_space
     acts = np.random.default_rng(seed).uniform(space.low, space.high,
@@ -65,15 +69,17 @@ def bench_single(env_id: str, steps: int, seed: int = 0) -> float:
     return rate
 
 
-def bench_vector(num_envs: int, steps: int, seed: int = 0, workload: str = "random") -> float:
+def bench_vector(num_envs: int, steps: int, seed: int = 0, workload: str = "random",
+                 env_id: str = "MorphEntrance-v0", overrides: dict[str, Any] | None = None
+                 ) -> float:
     """Env-steps per second of the native vector env (``num_envs`` per call).
 
     ``workload="random"``: uniform random actions (the vehicles jitter near their starts, far
     from the walls); ``"forward"``: fold to H and pitch forward at a random rate, so the vehicles
     reach the walls and the collision sweep works hard, as it does under a policy in training.
     """
-    vec = gym.make_vec("MorphEntrance-v0", num_envs=num_envs,
-                       vectorization_mode="vector_entry_point")
+    vec = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point",
+                       **({"overrides": overrides} if overrides else {}))
     vec.reset(seed=seed)
     calls = max(steps // num_envs, 20)
     rng = np.random.default_rng(seed)
@@ -190,8 +196,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sizes", type=int, nargs="+", default=[1, 64, 1024])
     ap.add_argument("--render-frames", type=int, default=1000,
                     help="frames per render run (MorphEntrance-v0 and CartPole-v1)")
-    ap.add_argument("--only", choices=("sim", "render"),
-                    help="run only the step-throughput part or only the render part")
+    ap.add_argument("--only", choices=("sim", "sensors", "render"),
+                    help="run only the step-throughput part, the sensor part or the render part")
     ap.add_argument("--output", type=Path, help="write the results as JSON here")
     args = ap.parse_args(argv)
     if args.render_frames < 1:
@@ -200,9 +206,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"machine: {machine_description()}")
     print(f"threads: {thread_description()}")
     result: dict[str, Any] = {"machine": machine_description(), "threads": thread_description()}
-    if args.only != "render":
+    if args.only in (None, "sim"):
         result["results"] = _sim_section(args)
-    if args.only != "sim":
+    if args.only in (None, "sensors"):
+        result["sensors"] = _sensor_section(args)
+    if args.only in (None, "render"):
         result["render_ms_per_frame"] = _render_section(args.render_frames)
     if args.output:
         args.output.parent.mkdir(parents=True, exist_ok=True)
@@ -267,6 +275,77 @@ def _thread_targets(rows: list[tuple[str, int, float]]) -> None:
         if ours is not None and one is not None:
             print(f"target defaults >= one numba thread, {label}: "
                   f"{'met' if ours >= one else 'MISSED'} ({ours / one:.2f}x)")
+
+
+DEPTH_TARGETS = {"MorphEntrance-v0": 100_000, "MorphEntranceIrregular-v0": 25_000}
+SINGLE_DEPTH_TARGET = 3.0     # a single env's depth step at most this many privileged steps
+
+
+def _sensor_section(args: argparse.Namespace) -> list[dict]:
+    """The sensor observation modes: a single env's step in each mode (standard tier, against
+    Pendulum-v1 in the same run), and the vector env at the largest size in each mode (the
+    default 64 x 48 depth camera, the 8 x 8 ToF sensor) on the standard and the irregular tier,
+    both workloads, ``--vector-steps / 8`` env-steps each; a frame is rendered at every step (the
+    camera's 30 Hz is above the control rate). Resets are in the time: an irregular scenario's
+    passability searches cost milliseconds, so that tier's privileged rows are the ceiling of its
+    sensor rows."""
+    pend = bench_single("Pendulum-v1", args.steps)
+    rows: list[tuple[str, str, int, str, float]] = []
+    single = {}
+    for mode in ("privileged", "depth", "tof"):
+        single[mode] = bench_single("MorphEntrance-v0", args.steps,
+                                    overrides={"observation": {"mode": mode}})
+        rows.append(("MorphEntrance-v0 (gym.make)", mode, 1, "random", single[mode]))
+    n = max(args.sizes)
+    for env_id in DEPTH_TARGETS:
+        for mode in ("privileged", "depth", "tof"):
+            for workload in ("random", "forward"):
+                rows.append((env_id, mode, n, workload,
+                             bench_vector(n, args.vector_steps // 8, workload=workload,
+                                          env_id=env_id,
+                                          overrides={"observation": {"mode": mode}})))
+    print("sensors (the default 64 x 48 depth camera, the 8 x 8 ToF sensor):")
+    print(f"{'env':28s} {'mode':>10s} {'envs':>6s} {'workload':>9s} {'steps/s':>12s} "
+          f"{'x Pendulum':>11s}")
+    for env_id, mode, k, workload, rate in rows:
+        print(f"{env_id:28s} {mode:>10s} {k:6d} {workload:>9s} {rate:12,.0f} {rate / pend:11.2f}")
+    ratio = single["privileged"] / single["depth"]
+    print(f"target single depth step <= {SINGLE_DEPTH_TARGET:g}x the privileged step: "
+          f"{'met' if ratio <= SINGLE_DEPTH_TARGET else 'MISSED'} ({ratio:.2f}x)")
+    for env_id, target in DEPTH_TARGETS.items():
+        for workload in ("random", "forward"):
+            rate = next(r[4] for r in rows if r[0] == env_id and r[1] == "depth"
+                        and r[3] == workload and r[2] == n)
+            print(f"target {env_id} depth vector@{n} >= {target:,} env-steps/s ({workload}): "
+                  f"{'met' if rate >= target else 'MISSED'} ({rate:,.0f})")
+    return [{"env": e, "mode": m, "num_envs": k, "workload": w, "steps_per_s": r,
+             "pendulum_steps_per_s": pend} for e, m, k, w, r in rows]
+
+
+def sensor_markdown(result: dict[str, Any]) -> str:
+    """The sensor rows of a saved bench result (``--output`` JSON) as a Markdown table, with the
+    machine line and the targets' verdicts."""
+    rows = result["sensors"]
+    pend = rows[0]["pendulum_steps_per_s"]
+    out = [f"Machine: {result['machine']}; {result['threads']}. Pendulum-v1 in the same run: "
+           f"{pend:,.0f} steps/s.", "",
+           "| env | observation | envs | workload | env-steps/s | x Pendulum-v1 |",
+           "|---|---|---:|---|---:|---:|"]
+    for r in rows:
+        out.append(f"| {r['env']} | {r['mode']} | {r['num_envs']} | {r['workload']} | "
+                   f"{r['steps_per_s']:,.0f} | {r['steps_per_s'] / pend:.2f} |")
+    single = {r["mode"]: r["steps_per_s"] for r in rows if r["num_envs"] == 1}
+    ratio = single["privileged"] / single["depth"]
+    out += ["", f"- a single env's depth step: {ratio:.2f}x its privileged step (target <= "
+                f"{SINGLE_DEPTH_TARGET:g}x: {'met' if ratio <= SINGLE_DEPTH_TARGET else 'missed'})"]
+    n = max(r["num_envs"] for r in rows)
+    for env_id, target in DEPTH_TARGETS.items():
+        got = {r["workload"]: r["steps_per_s"] for r in rows
+               if r["env"] == env_id and r["mode"] == "depth" and r["num_envs"] == n}
+        verdict = ", ".join(f"{w} {v:,.0f} ({'met' if v >= target else 'missed'})"
+                            for w, v in got.items())
+        out.append(f"- {env_id}, depth at {n} envs, target >= {target:,} env-steps/s: {verdict}")
+    return "\n".join(out) + "\n"
 
 
 if __name__ == "__main__":

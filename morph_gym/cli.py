@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import importlib
 import sys
 from importlib.metadata import entry_points
@@ -36,10 +37,14 @@ class SmoothRandomPolicy:
 
 
 def demo(episodes: int = 4, seed: int = 0, output: Path = Path("morph_gym_demo.png"),
-         gif: Path | None = None, policy: str = "random") -> Path:
-    """Fly ``episodes`` episodes on random scenarios and save a picture of their paths.
+         gif: Path | None = None, policy: str = "random", env_id: str = "MorphEntrance-v0",
+         overrides: dict | None = None) -> Path:
+    """Fly ``episodes`` episodes on random scenarios of ``env_id`` (with config ``overrides``)
+    and save a picture of their paths; the GIF shows the first episode as the env renders it
+    (in a sensor observation mode, with what the sensor sees).
 
-    ``policy="random"`` flies :class:`SmoothRandomPolicy`; ``"nmpc"`` flies the expert.
+    ``policy="random"`` flies :class:`SmoothRandomPolicy`; ``"nmpc"`` flies the expert (in a
+    sensor mode it needs ``observation.privileged: true``).
     """
     import gymnasium as gym
     import matplotlib
@@ -52,7 +57,8 @@ def demo(episodes: int = 4, seed: int = 0, output: Path = Path("morph_gym_demo.p
     from morph_gym.rollout import rollout
     from morph_gym.system import progress
 
-    env = gym.make("MorphEntrance-v0", render_mode="rgb_array" if gif else None)
+    env = gym.make(env_id, render_mode="rgb_array" if gif else None,
+                   **({"overrides": overrides} if overrides else {}))
     if policy == "nmpc":
         from morph_gym.nmpc import NMPCPolicy
 
@@ -81,7 +87,7 @@ def demo(episodes: int = 4, seed: int = 0, output: Path = Path("morph_gym_demo.p
         axes[0, k].set_title(f"seed {seed + k}: {kind}, "
                              f"{'passable' if result.passable else 'impassable'}"
                              f"\n{outcome} after {result.steps} steps", fontsize=9)
-    fig.suptitle(f"morph-gym demo: MorphEntrance-v0, {policy} policy (top: x-y, bottom: x-z)")
+    fig.suptitle(f"morph-gym demo: {env_id}, {policy} policy (top: x-y, bottom: x-z)")
     fig.tight_layout()
     output = Path(output)
     output.parent.mkdir(parents=True, exist_ok=True)
@@ -132,10 +138,17 @@ def demo_main(argv: list[str]) -> int:
     ap.add_argument("--policy", choices=["random", "nmpc"], default="random")
     ap.add_argument("--output", type=Path, default=Path("morph_gym_demo.png"))
     ap.add_argument("--gif", type=Path, help="also save the first episode as a GIF")
+    ap.add_argument("--env-id", default="MorphEntrance-v0")
+    ap.add_argument("--overrides", type=json.loads, default=None, metavar="JSON",
+                    help="env config overrides, e.g. '{\"observation\": {\"mode\": \"depth\", "
+                         "\"privileged\": true}}' (the GIF then shows the depth image)")
     a = ap.parse_args(argv)
     if a.episodes < 1:
         ap.error("--episodes must be >= 1")
-    out = demo(a.episodes, a.seed, a.output, a.gif, a.policy)
+    try:
+        out = demo(a.episodes, a.seed, a.output, a.gif, a.policy, a.env_id, a.overrides)
+    except ValueError as e:
+        ap.error(str(e))
     print(f"saved {out}" + (f" and {a.gif}" if a.gif else ""))
     return 0
 

@@ -14,6 +14,7 @@ import sys
 import time
 from typing import Any, Mapping
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -474,14 +475,14 @@ def _place(i, base, scale, start, P, S, cmd, last_action, ent_idx, goal_idx, n_c
 
 
 @njit(cache=True)
-def _reset_sampled(idx, U, SCALE, R, RO, LIM, base, C, P, S, start, cmd, last_action, ents,
-                   n_ent, goals, n_goal, ent_idx, goal_idx, n_contact, active, terminated, reward,
-                   obs, info):
-    """Draw a random scenario for each env in ``idx`` from its row of uniforms and place it:
-    :func:`~morph_gym.entrances.sample_into`, or with an openings vector ``RO`` (non-empty:
+def _reset_range(a, b, idx, U, SCALE, R, RO, LIM, base, C, P, S, start, cmd, last_action, ents,
+                 n_ent, goals, n_goal, ent_idx, goal_idx, n_contact, active, terminated, reward,
+                 obs, info):
+    """Draw a random scenario for envs ``idx[a:b]``, each from its row of uniforms, and place
+    it: :func:`~morph_gym.entrances.sample_into`, or with an openings vector ``RO`` (non-empty:
     ``openings.enabled``) :func:`~morph_gym.entrances.sample_irregular_into`."""
     pos = np.empty(3)
-    for j in range(idx.shape[0]):
+    for j in range(a, b):
         i = idx[j]
         if RO.shape[0] > 0:
             n, ng = sample_irregular_into(U[j], R, RO, base, LIM, ents[i], goals[i], pos)
@@ -501,7 +502,29 @@ def _reset_sampled(idx, U, SCALE, R, RO, LIM, base, C, P, S, start, cmd, last_ac
                     obs, info)
 
 
-_KERNELS = ("_step_serial", "_step_parallel", "_reset_sampled", "_reset_eval")
+@njit(cache=True)
+def _reset_sampled(idx, U, SCALE, R, RO, LIM, base, C, P, S, start, cmd, last_action, ents,
+                   n_ent, goals, n_goal, ent_idx, goal_idx, n_contact, active, terminated, reward,
+                   obs, info):
+    _reset_range(0, idx.shape[0], idx, U, SCALE, R, RO, LIM, base, C, P, S, start, cmd,
+                 last_action, ents, n_ent, goals, n_goal, ent_idx, goal_idx, n_contact, active,
+                 terminated, reward, obs, info)
+
+
+@njit(cache=True, parallel=True)
+def _reset_sampled_parallel(idx, U, SCALE, R, RO, LIM, base, C, P, S, start, cmd, last_action,
+                            ents, n_ent, goals, n_goal, ent_idx, goal_idx, n_contact, active,
+                            terminated, reward, obs, info, n_chunks):
+    # each env draws from its own row of uniforms: the same scenarios in any split
+    n = idx.shape[0]
+    for k in prange(n_chunks):
+        _reset_range(k * n // n_chunks, (k + 1) * n // n_chunks, idx, U, SCALE, R, RO, LIM, base,
+                     C, P, S, start, cmd, last_action, ents, n_ent, goals, n_goal, ent_idx,
+                     goal_idx, n_contact, active, terminated, reward, obs, info)
+
+
+_KERNELS = ("_step_serial", "_step_parallel", "_reset_sampled", "_reset_sampled_parallel",
+            "_reset_eval")
 _compiled = False
 
 
@@ -529,6 +552,12 @@ def ensure_compiled(cfg: EnvConfig) -> None:
                        sim.goals, sim.n_goal, sim.ent_idx, sim.goal_idx, sim.n_contact,
                        sim.active, np.zeros((1, ACTION_DIM)), sim.obs, sim.reward,
                        sim.terminated, sim.info, 1)
+        _reset_sampled_parallel(np.array([0]), np.full((1, sim.draws), 0.5),
+                                np.ones((1, len(EPISODE_SCALES))), sim.R, sim.RO, sim.LIM,
+                                sim.base_params, sim.C, sim.P, sim.S, sim.start, sim.cmd,
+                                sim.last_action, sim.ents, sim.n_ent, sim.goals, sim.n_goal,
+                                sim.ent_idx, sim.goal_idx, sim.n_contact, sim.active,
+                                sim.terminated, sim.reward, sim.obs, sim.info, 1)
     print(f"morph-gym: kernels compiled in {time.perf_counter() - t0:.0f} s", file=sys.stderr,
           flush=True)
 
@@ -675,11 +704,19 @@ class Simulator:
         """Place envs ``idx`` in random scenarios drawn from rows of ``uniforms`` (len(idx) x
         ``self.draws``), with parameter scales ``scales`` (len(idx) x 3, see set_scenario)."""
         idx = np.ascontiguousarray(idx, dtype=np.int64)
-        _reset_sampled(idx, uniforms, _scales(scales, len(idx)), self.R, self.RO, self.LIM,
-                       self.base_params, self.C, self.P, self.S,
-                       self.start, self.cmd, self.last_action, self.ents, self.n_ent, self.goals,
-                       self.n_goal, self.ent_idx, self.goal_idx, self.n_contact, self.active,
-                       self.terminated, self.reward, self.obs, self.info)
+        args = (idx, uniforms, _scales(scales, len(idx)), self.R, self.RO, self.LIM,
+                self.base_params, self.C, self.P, self.S, self.start, self.cmd, self.last_action,
+                self.ents, self.n_ent, self.goals, self.n_goal, self.ent_idx, self.goal_idx,
+                self.n_contact, self.active, self.terminated, self.reward, self.obs, self.info)
+        # a turned or polygon scenario costs milliseconds (its passability searches): share
+        # even two of them; the standard ones only in large batches
+        share = len(idx) >= (2 if self.RO.shape[0] > 0 else PARALLEL_MIN_ENVS)
+        with TorchThreadGuard():
+            threads = numba.get_num_threads() if share else 1
+            if threads > 1:
+                _reset_sampled_parallel(*args, min(len(idx), 16 * threads))
+            else:
+                _reset_sampled(*args)
         for i in idx:
             self._scenarios[i] = None
 

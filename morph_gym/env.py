@@ -60,7 +60,7 @@ from morph_gym.sensors import SENSOR_KEYS, SensorRig, frame_shape
 
 __all__ = ["MorphEntranceEnv", "resolve_config", "check_action", "check_seed", "positive_int",
            "start_episode", "episode_draws", "observation_space", "sensor_observation",
-           "sensor_view"]
+           "sensor_view", "privileged_view"]
 
 
 def resolve_config(config: EnvConfig | str | Path | Mapping[str, Any] | None,
@@ -169,6 +169,18 @@ def sensor_observation(privileged: np.ndarray, frames: np.ndarray, key: str, wit
     if with_privileged:
         out["privileged"] = privileged
     return out
+
+
+def privileged_view(obs: Any) -> Any:
+    """What a privileged controller (the expert, a teacher) acts on: the observation itself, or
+    in a sensor mode its ``"privileged"`` vector; ``ValueError`` when a sensor-mode observation
+    lacks it (make the env with ``observation.privileged: true``)."""
+    if not isinstance(obs, Mapping):
+        return obs
+    if "privileged" not in obs:
+        raise ValueError("observation: a privileged controller acts on the opening's geometry; "
+                         "make the env with overrides {'observation': {'privileged': true}}")
+    return obs["privileged"]
 
 
 def sensor_view(rig: SensorRig | None, i: int) -> tuple[str, np.ndarray, float] | None:

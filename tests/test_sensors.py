@@ -407,3 +407,34 @@ def test_frames_that_do_not_fit_in_memory_are_refused():
     with pytest.raises(ValueError, match=r"sensors\.depth\.width/height"):
         gym.make_vec("MorphEntrance-v0", num_envs=100_000, vectorization_mode="vector_entry_point",
                      overrides=big)
+
+
+def test_depth_datasets_open_with_minari_alone(tmp_path):
+    """Depth episodes recorded as a Minari dataset (Dict observations, the expert reading the
+    privileged key) open with plain minari.load_dataset in a process that never imports us."""
+    import os
+    import subprocess
+    import sys
+
+    from morph_gym_baselines import dataset as ds
+
+    env = gym.make("MorphEntranceSequence-v0",
+                   overrides={"observation": {"mode": "depth", "privileged": True}})
+    d = ds.generate_dataset(ds.ScriptedExpert(env), 2, 0, "test/depth-v0", env=env,
+                            root=tmp_path, progress=False)
+    obs, labels, _, _ = ds.transitions(d)
+    assert obs["depth"].shape[1:] == (1, 48, 64) and obs["state"].shape[1:] == (19,)
+    assert len(labels) == len(obs["depth"])
+    code = ("import sys, minari\n"
+            "d = minari.load_dataset('test/depth-v0')\n"
+            "ep = next(d.iterate_episodes())\n"
+            "print(sorted(ep.observations), ep.observations['depth'].shape[1:])\n"
+            "print(sorted(m for m in sys.modules if m.startswith('morph')))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={**os.environ, "MINARI_DATASETS_PATH": str(tmp_path)}, check=True)
+    keys, modules = out.stdout.strip().splitlines()
+    assert keys == "['depth', 'privileged', 'state'] (1, 48, 64)"
+    assert modules == "[]"
+    plain = gym.make("MorphEntranceSequence-v0", overrides=DEPTH)
+    with pytest.raises(ValueError, match="privileged"):
+        ds.expert_view(plain.reset(seed=0)[0])

@@ -24,6 +24,7 @@ import numpy as np
 
 from morph_gym.core import action_to_command, command_to_action
 from morph_gym.entrances import CYLINDER, RECTANGLE, opening_passable, opening_room
+from morph_gym.env import privileged_view
 from morph_gym.layout import O_THICK, OBS, OBS_DIM, OBS_WALL, Layout
 from morph_gym.nmpc.config import NMPCConfig, load_nmpc_config
 from morph_gym.nmpc.estimator import ObservationFilter
@@ -422,13 +423,14 @@ class NMPCPolicy:
         """The action (float32, (7,), in [-1, 1]) for one observation; SB3 signature.
 
         A batch of one observation (shape ``(1, 27)``, or ``(1, 67)`` on an env that observes
-        the wall, as from a one-env VecEnv) gives ``(1, 7)``;
+        the wall, as from a one-env VecEnv) gives ``(1, 7)``; a sensor-mode observation (a Dict)
+        is read through its ``"privileged"`` key;
         the controller keeps one warm start, so it serves one env at a time. An observation of
         another shape or with a non-finite entry raises ``ValueError`` (:func:`check_obs`) before
         the controller's state or the solver is touched. Python's cyclic garbage collector is
         paused while it runs (see :meth:`_warm_up`).
         """
-        obs = np.asarray(obs, dtype=float)
+        obs = np.asarray(privileged_view(obs), dtype=float)
         if obs.ndim == 2 and obs.shape[0] == 1:
             start = None if episode_start is None else np.asarray(episode_start).reshape(-1)[:1]
             a, _ = self.predict(obs[0], state, start, deterministic)
