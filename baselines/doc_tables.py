@@ -36,9 +36,45 @@ def _sensors_bench() -> str:
     return sensor_markdown(_json("docs/results/sensors/bench.json"))
 
 
+def _pct(x: float) -> str:
+    """A rate in percent, one decimal; 0 and 100 without one."""
+    v = f"{100.0 * x:.1f}"
+    return v[:-2] if v in ("0.0", "100.0") else v
+
+
+# the README's tier table: the suite's controllers it shows, and their column titles
+README_SUITE_COLUMNS = {
+    "nmpc": "NMPC expert",
+    "dagger": "DAgger (`checkpoints/dagger`)",
+    "dagger_tiers": "DAgger, all tiers (`checkpoints/dagger_tiers`, 4 networks averaged)",
+    "bc": "BC (`checkpoints/bc`)",
+    "ppo": "PPO (`checkpoints/ppo`)",
+    "ppo_from_dagger": "PPO from DAgger (`checkpoints/ppo_from_dagger`)",
+    "td3": "TD3 (`checkpoints/td3`)",
+}
+
+
+def _suite_tiers() -> str:
+    """Passable success / safe stops / collisions (%) of the README's controllers on every tier
+    of ``docs/results/suite.json``."""
+    suite = _json("docs/results/suite.json")
+    names = [n for n in README_SUITE_COLUMNS
+             if any(n in per for per in suite["results"].values())]
+    out = ["| tier | " + " | ".join(README_SUITE_COLUMNS[n] for n in names) + " |",
+           "|---|" + "---|" * len(names)]
+    for tier, per in suite["results"].items():
+        cells = [" / ".join(_pct(per[n][k]) for k in ("success_rate_passable",
+                                                      "success_rate_impassable",
+                                                      "collision_rate"))
+                 if n in per else "-" for n in names]
+        out.append(f"| {tier} | " + " | ".join(cells) + " |")
+    return "\n".join(out) + "\n"
+
+
 # table name -> the function rendering it (Markdown, ending in a newline) from results files
 TABLES: dict[str, Callable[[], str]] = {
     "sensors-bench": _sensors_bench,
+    "suite-tiers": _suite_tiers,
 }
 
 
