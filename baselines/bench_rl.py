@@ -27,6 +27,7 @@ import tempfile
 import time
 from pathlib import Path
 from typing import Any
+from morph_gym.files import write_json
 
 ROOT = Path(__file__).resolve().parents[1]
 __all__ = ["bench_pendulum", "bench_shipped", "bench_sb3_ppo", "bench_rsl_ppo", "compare_ppo",
@@ -206,7 +207,7 @@ def main(argv: list[str] | None = None) -> int:
               f"({ratio:.2f}x)")
     if args.output:
         args.output.parent.mkdir(parents=True, exist_ok=True)
-        args.output.write_text(json.dumps(out, indent=2))
+        write_json(args.output, out, indent=2)
     return 0
 
 

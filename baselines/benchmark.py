@@ -27,6 +27,7 @@ import morph_gym
 from morph_gym.evaluate import evaluate, make_env, make_policy, merge_results, wilson
 from morph_gym.rollout import EpisodeResult
 from morph_gym.system import machine_description, pin_torch_threads
+from morph_gym.files import atomic_path, write_json, write_text
 
 __all__ = ["DEFAULT_MODELS", "SUITE_CONTROLLERS", "RATIO_BINS", "run_benchmark", "write_report",
            "ratio_bins", "write_suite_report", "main"]
@@ -183,12 +184,12 @@ def write_report(results: dict[str, Any], skipped: list[str], out_dir: Path, com
         lines += ["", "Not evaluated:", ""] + [f"- {s}" for s in skipped]
     lines += ["", OUTCOMES, ""]
     md = out_dir / "benchmark.md"
-    md.write_text("\n".join(lines))
-    (out_dir / "benchmark.json").write_text(json.dumps(
-        {"episodes": episodes, "seed": seed, "command": command, "machine": machine,
-         "results": results, "skipped": skipped}, indent=2, default=float))
+    write_text(md, "\n".join(lines))
+    write_json(out_dir / "benchmark.json",
+               {"episodes": episodes, "seed": seed, "command": command, "machine": machine,
+                "results": results, "skipped": skipped}, indent=2, default=float)
     if rows:
-        with open(out_dir / "benchmark.csv", "w", newline="") as fh:
+        with atomic_path(out_dir / "benchmark.csv") as tmp, open(tmp, "w", newline="") as fh:
             fields = list(dict.fromkeys(k for r in rows for k in r))
             w = csv.DictWriter(fh, fieldnames=fields, restval="")
             w.writeheader()
@@ -215,7 +216,8 @@ def write_report(results: dict[str, Any], skipped: list[str], out_dir: Path, com
         axes[0].invert_yaxis()
         fig.suptitle(f"{env_id}, {episodes} held-out episodes (95 % intervals)")
         fig.tight_layout()
-        fig.savefig(out_dir / "benchmark.png", dpi=90)
+        with atomic_path(out_dir / "benchmark.png") as tmp:
+            fig.savefig(tmp, dpi=90)
         plt.close(fig)
     return md
 
@@ -306,11 +308,11 @@ def write_suite_report(results: dict[str, dict[str, Any]],
               "opening (room over what the H configuration needs; below 1 impassable, where "
               "success means a safe stop).", ""]
     md = out_dir / "suite.md"
-    md.write_text("\n".join(lines))
-    (out_dir / "suite.json").write_text(json.dumps(
-        {"episodes": episodes, "seed": seed, "command": command, "machine": "; ".join(machines),
-         "tiers": tiers, "results": results, "clearance_ratio_bins": bins, "skipped": skipped},
-        indent=1, default=float))
+    write_text(md, "\n".join(lines))
+    write_json(out_dir / "suite.json",
+               {"episodes": episodes, "seed": seed, "command": command,
+                "machine": "; ".join(machines), "tiers": tiers, "results": results,
+                "clearance_ratio_bins": bins, "skipped": skipped}, indent=1, default=float)
     shown = [t for t in results if results[t]]
     if shown:
         names = list(dict.fromkeys(n for t in shown for n in results[t]))
@@ -347,7 +349,8 @@ def write_suite_report(results: dict[str, dict[str, Any]],
         fig.suptitle(f"{episodes} held-out episodes per tier (95 % intervals)", y=0.915,
                      fontsize=9)
         fig.tight_layout(rect=(0, 0, 1, 0.89))
-        fig.savefig(out_dir / "suite.png", dpi=90)
+        with atomic_path(out_dir / "suite.png") as tmp:
+            fig.savefig(tmp, dpi=90)
         plt.close(fig)
     return md
 

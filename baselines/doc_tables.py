@@ -15,6 +15,7 @@ import re
 import sys
 from pathlib import Path
 from typing import Callable
+from morph_gym.files import write_text
 
 __all__ = ["TABLES", "ROOT", "render", "documents", "main"]
 
@@ -107,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
         if new != old:
             stale.append(path)
             if not args.check:
-                path.write_text(new)
+                write_text(path, new)
     for path in stale:
         print(f"{'stale' if args.check else 'rendered'}: {path.relative_to(ROOT)}",
               file=sys.stderr if args.check else sys.stdout)

@@ -35,6 +35,7 @@ from morph_gym.evaluate import make_policy, wilson
 from morph_gym.params import EnvConfig
 from morph_gym.passability import W_A, W_B, W_OFFSET, W_PITCH, W_ROLL
 from morph_gym.rollout import rollout
+from morph_gym.files import atomic_path, write_json
 
 __all__ = ["fly_report", "ratio_table", "straight_clearance", "asymmetric_only", "ASYMMETRIC_T",
            "BINS", "NEAR", "ASYMMETRY"]
@@ -194,7 +195,8 @@ def _figure(t, arms, wf, wr, depth, e, path: Path) -> None:
     a1.set_title("the T only asymmetric arms pass (grey: centre inside the wall)")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
 
 
@@ -226,7 +228,7 @@ def main(argv: list[str] | None = None) -> int:
         report["asymmetric_only"] = asymmetric_only(args.out)
         print(json.dumps(report["asymmetric_only"]))
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "report.json").write_text(json.dumps(report, indent=1) + "\n")
+    write_json(args.out / "report.json", report, indent=1)
     return 0
 
 

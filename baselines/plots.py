@@ -7,6 +7,8 @@ import csv
 import math
 from pathlib import Path
 
+from morph_gym.files import atomic_path
+
 __all__ = ["read_progress", "validation_curve", "steps_to_reach", "plot_learning_curves",
            "CURVE_METRICS"]
 
@@ -85,6 +87,7 @@ def plot_learning_curves(runs: dict[str, str | Path], output: str | Path) -> Pat
     fig.tight_layout()
     output = Path(output)
     output.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(output, dpi=90)
+    with atomic_path(output) as tmp:
+        fig.savefig(tmp, dpi=90)
     plt.close(fig)
     return output

@@ -26,7 +26,6 @@ Actions are drawn before timing so that the sampler is not measured.
 from __future__ import annotations
 
 import argparse
-import json
 import subprocess
 import sys
 import time
@@ -40,6 +39,7 @@ import numpy as np
 import morph_gym  # noqa: F401  (registers the ids)
 from morph_gym.layout import A_ARMS, A_PITCH, A_ROLL, A_THRUST
 from morph_gym.system import TorchThreadGuard, machine_description, thread_description
+from morph_gym.files import write_json
 
 __all__ = ["bench_single", "bench_vector", "bench_render", "busy_neighbour", "one_numba_thread",
            "sensor_markdown", "main"]
@@ -213,8 +213,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.only in (None, "render"):
         result["render_ms_per_frame"] = _render_section(args.render_frames)
     if args.output:
-        args.output.parent.mkdir(parents=True, exist_ok=True)
-        args.output.write_text(json.dumps(result, indent=2))
+        write_json(args.output, result, indent=2)
     return 0
 
 

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from morph_gym.files import atomic_path
 from morph_gym.layout import A_THRUST, ACTION_DIM, OBS
 
 __all__ = ["main", "demo"]
@@ -91,7 +92,8 @@ def demo(episodes: int = 4, seed: int = 0, output: Path = Path("morph_gym_demo.p
     fig.tight_layout()
     output = Path(output)
     output.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(output, dpi=90)
+    with atomic_path(output) as tmp:
+        fig.savefig(tmp, dpi=90)
     plt.close(fig)
     if gif and frames:
         save_animation(frames, gif, fps=int(round(0.5 / base.cfg.sim.dt)))

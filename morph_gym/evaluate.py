@@ -29,6 +29,7 @@ from morph_gym.config import load_file
 from morph_gym.rollout import EpisodeResult, Policy, TimingHistogram, rollout
 from morph_gym.system import machine_description, pin_torch_threads
 from morph_gym.system import progress as progress_bar
+from morph_gym.files import write_json
 
 __all__ = ["Policy", "RandomPolicy", "EpisodeResult", "evaluate", "summarize", "wilson",
            "write_results", "check_output_path", "make_env", "merge_chunks", "evaluate_ray",
@@ -176,7 +177,7 @@ def write_results(path: Path, summary: dict[str, Any], episodes: list[EpisodeRes
                   hist: TimingHistogram | None = None) -> None:
     """An evaluation file: the summary, the run's compute-time histogram and one row per
     episode (its timing as mean, p95 and max)."""
-    path.write_text(json.dumps({**summary, **_episodes_json(episodes, hist)}, default=float))
+    write_json(path, {**summary, **_episodes_json(episodes, hist)}, default=float)
 
 
 def _episodes_json(episodes: list[EpisodeResult], hist: TimingHistogram | None = None

@@ -35,14 +35,13 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_
         os.environ.setdefault(_v, "1")
 
 import argparse  # noqa: E402
-import json  # noqa: E402
 import time  # noqa: E402
-from pathlib import Path  # noqa: E402
 
 import gymnasium as gym  # noqa: E402
 
 import morph_gym  # noqa: E402,F401
 from morph_gym.nmpc.paper import non_negative_int, positive_int  # noqa: E402
+from morph_gym.files import write_json  # noqa: E402
 
 __all__ = ["main", "machine", "latency", "latency_table"]
 
@@ -274,7 +273,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"scenario: {args.scenario}; speed targets: mean <= 3 ms, p95 <= 5 ms, max <= 10 ms")
     print(table(rows))
     if args.json:
-        Path(args.json).write_text(json.dumps(rows, indent=1) + "\n")
+        write_json(args.json, rows, indent=1)
     return 0
 
 
@@ -297,7 +296,7 @@ def _main_latency(pairs: list[str], args: argparse.Namespace) -> int:
         print(f"{r['set']}: passing runs {r['passing_steps']} steps, mean "
               f"{r['passing_mean_ms']:.2f} ms, p95 {r['passing_p95_ms']:.2f} ms")
     if args.json:
-        Path(args.json).write_text(json.dumps(rows, indent=1) + "\n")
+        write_json(args.json, rows, indent=1)
     return 0
 
 

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import copy
-import json
 import math
 import sys
 import time
@@ -36,6 +35,7 @@ import morph_gym  # noqa: F401  (registers the env ids)
 from morph_gym.core import action_to_command
 from morph_gym.rollout import rollout
 from morph_gym.layout import A_ARMS, A_THRUST, ACTION_DIM, S_ATT, S_POS, STATE
+from morph_gym.files import atomic_path, write_json, write_text
 
 __all__ = ["main", "run_scenario", "SCENARIOS", "positive_int", "non_negative_int", "paper_curves",
            "paper_comparison", "paper_targets", "comparison_table", "targets_table", "TARGETS"]
@@ -358,7 +358,8 @@ def plot_run(run: dict[str, Any], path: Path, comparison: dict[str, Any] | None 
             transform=ax.transAxes)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=80)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=80)
     plt.close(fig)
 
 
@@ -479,8 +480,8 @@ def _write_table(out: Path, stem: str, text: str, rows: list) -> None:
     """Print a Markdown table and save it with its rows as ``stem.md`` / ``stem.json``."""
     print(text)
     out.mkdir(parents=True, exist_ok=True)
-    (out / f"{stem}.md").write_text(text + "\n")
-    (out / f"{stem}.json").write_text(json.dumps(rows, indent=1, default=float) + "\n")
+    write_text(out / f"{stem}.md", text + "\n")
+    write_json(out / f"{stem}.json", rows, indent=1, default=float)
 
 
 def _integer(text: str, low: int, what: str) -> int:

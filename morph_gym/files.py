@@ -1,0 +1,59 @@
+"""Writing result files so that none is ever seen half-written.
+
+Owns: the one way the project writes a results file (JSON, CSV, Markdown, a figure, a
+checkpoint): into a temporary file beside the target, flushed to disk, then renamed over it, so
+a reader sees the old file or the new one, never a truncated one; a failed write (a full disk, a
+read-only folder) removes the temporary file and raises ``OSError`` naming the target. Imports
+nothing of the package.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, Iterator
+
+__all__ = ["atomic_path", "write_text", "write_json"]
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | Path) -> Iterator[Path]:
+    """A temporary path beside ``path`` to write to (``fig.savefig(tmp)``, ``torch.save(x, tmp)``,
+    ``open(tmp, "w")``); on leaving the block it replaces ``path`` (its folder is created). The
+    temporary name keeps ``path``'s suffix, so writers that pick the format by it still can."""
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".tmp{path.suffix}",
+                                    dir=path.parent)
+        os.close(fd)
+    except OSError as e:
+        raise OSError(f"{path}: cannot write here ({e.strerror or e})") from e
+    tmp = Path(name)
+    try:
+        yield tmp
+        with open(tmp, "rb+") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except OSError as e:
+        tmp.unlink(missing_ok=True)
+        raise OSError(f"{path}: the write failed ({e.strerror or e}); the previous file, if "
+                      "any, is unchanged") from e
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def write_text(path: str | Path, text: str) -> Path:
+    """Write ``text`` to ``path`` atomically (:func:`atomic_path`); returns the path."""
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
+    return Path(path)
+
+
+def write_json(path: str | Path, obj: Any, **dumps: Any) -> Path:
+    """Write ``obj`` as JSON to ``path`` atomically; ``dumps`` go to ``json.dumps``."""
+    return write_text(path, json.dumps(obj, **dumps) + "\n")
