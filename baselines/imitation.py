@@ -39,6 +39,14 @@ flies tier ``k mod len(tiers)``, each tier with its own expert), and the validat
 ``eval.episodes`` on each tier (the rates pooled over them, and per tier). The initial data is
 whatever ``dataset.id`` lists (datasets of any tier). Without ``tiers``: ``MorphEntrance-v0``.
 
+**Depth student**: ``network.type: depth`` trains :class:`morph_gym_baselines.depth.DepthPolicy`
+on an env of ``observation.mode: depth`` made with ``observation.privileged: true``: the expert
+labels from ``obs["privileged"]`` (:func:`~morph_gym_baselines.dataset.expert_view`), the student
+reads ``obs["depth"]`` and ``obs["state"]`` only; the aggregate keeps compact frames
+(:func:`morph_gym_baselines.depth.compact`), ``dagger.max_labels`` caps it, and its tiers may mix
+the wall tier with the others. ``dataset.cycle_tiers: true`` records the initial expert episodes
+cycling the tiers (``dataset.noise``: DART noise).
+
 Seeds: every training episode uses a seed below 10 000 (dataset ``dataset.seed + k``, DAgger
 iteration ``i`` ``dagger.seed + (i - 1) * episodes_per_iteration + k``, validation rollouts
 ``eval.seed + k``); the benchmark holds out 10 000..10 499.
@@ -72,8 +80,9 @@ from morph_gym_baselines.features import (PLAN, WALL_FEATURES, PlanFeatures, exp
                                           wall_features)
 from morph_gym_baselines.inference import WEIGHT_FORMATS, Int8Weights, quantize_int8
 from morph_gym_baselines.dataset import (TRAINING_SEED_LIMIT, EpisodeRecorder, create_dataset,
-                                         dataset_exists, make_expert, open_dataset, outcomes,
-                                         record_episodes, summary, transitions)
+                                         dataset_exists, expert_view, make_expert, open_dataset,
+                                         outcomes, record_episodes, stack_observations, summary,
+                                         transitions)
 
 __all__ = ["Normalizer", "MLP", "mirror", "field_mask", "wall_features", "ImitationPolicy",
            "fit_bc", "elementwise_loss", "label_weights", "LOSSES", "tier_cycle",
@@ -92,8 +101,15 @@ DEFAULTS: dict[str, Any] = {
     # id: Minari dataset id(s) or local dataset folder(s); root: where the ids live (as
     # MINARI_DATASETS_PATH; None: that variable, else Minari's ~/.minari/datasets); no id: record
     # `episodes` expert episodes from `seed` (kept in memory, or written as the dataset `save`)
-    "dataset": {"id": None, "root": None, "episodes": 100, "seed": 0, "save": None},
-    "network": {"hidden": [256, 256], "activation": "tanh", "drop_fields": [],
+    # cycle_tiers: a fresh recording's episode k flies tier k mod len(tiers) (else the first);
+    # noise: its DART noise (action units, on the executed action)
+    "dataset": {"id": None, "root": None, "episodes": 100, "seed": 0, "save": None,
+                "cycle_tiers": False, "noise": 0.0},
+    # type: mlp (the flat privileged observation) | depth (obs["depth"] + obs["state"] of
+    # observation.mode depth: morph_gym_baselines.depth; hidden: its head; depth: its encoder)
+    "network": {"type": "mlp", "hidden": [256, 256], "activation": "tanh", "drop_fields": [],
+                "depth": {"frame_lags": [0, 5, 10], "channels": [8, 16, 16], "encoding": 64,
+                          "state_hidden": 64},
                 "wall_features": False, "plan_features": False,
                 # networks the policy averages, trained alike on the same data; network k
                 # initialised and fitted with seed + k
@@ -114,6 +130,8 @@ DEFAULTS: dict[str, Any] = {
     "eval": {"episodes": 50, "seed": 9000},
     "dagger": {"iterations": 5, "episodes_per_iteration": 20, "seed": 1000,
                "epochs_per_iteration": 60, "drop_failed_labels": False,
+               # a cap on the aggregate's labels: the oldest episodes beyond it are dropped
+               "max_labels": None,
                "save_data": None,                # Minari id for the relabelled DAgger episodes
                "ensemble_last": 1,
                # {tier: n}: with tiers, a tier's share of the rollouts (n episodes of it per
@@ -203,13 +221,33 @@ def resolve_config(config: dict[str, Any] | None) -> dict[str, Any]:
         if end > TRAINING_SEED_LIMIT:
             raise ValueError(f"{key}: training seeds reach {end - 1}, into the benchmark's "
                              f"held-out seeds (>= {TRAINING_SEED_LIMIT})")
+    net = cfg["network"]
+    if net["type"] not in ("mlp", "depth"):
+        raise ValueError(f"network.type: expected 'mlp' or 'depth', got {net['type']!r}")
+    depth = net["type"] == "depth"
+    if depth:
+        bad = {k: v for k, v in (("network.members", members != 1),
+                                 ("network.activation", net["activation"] != "elu"),
+                                 ("network.wall_features", bool(net["wall_features"])),
+                                 ("network.plan_features", bool(net["plan_features"])),
+                                 ("network.drop_fields", bool(net["drop_fields"])),
+                                 ("training.mirror", bool(t["mirror"])),
+                                 ("training.near_entrance.gain",
+                                  float(t["near_entrance"]["gain"]) != 0.0),
+                                 ("dagger.ensemble_last", int(d["ensemble_last"]) != 1),
+                                 ("dagger.init", bool(d["init"]))) if v}
+        if bad:
+            raise ValueError(f"network.type: depth: {', '.join(bad)} not available for the depth "
+                             f"student (its defaults only)")
+    if d["max_labels"] is not None and int(d["max_labels"]) < 1:
+        raise ValueError(f"dagger.max_labels: must be >= 1 or null, got {d['max_labels']}")
     tiers = cfg["tiers"]
     if tiers is not None:
         if (not isinstance(tiers, (list, tuple)) or not tiers or len(set(tiers)) != len(tiers)
                 or any(t not in morph_gym.TIERS for t in tiers)):
             raise ValueError(f"tiers: expected distinct names of {sorted(morph_gym.TIERS)}, got "
                              f"{tiers!r}")
-        if len({t in morph_gym.WALL_TIERS for t in tiers}) > 1:
+        if len({t in morph_gym.WALL_TIERS for t in tiers}) > 1 and not depth:
             raise ValueError(f"tiers: {tiers!r} mix observations of different sizes (the wall "
                              f"tiers {list(morph_gym.WALL_TIERS)} observe 67 entries, the others 27)")
         cfg["tiers"] = list(tiers)
@@ -484,9 +522,12 @@ def fit_bc(policy: ImitationPolicy, obs: np.ndarray, act: np.ndarray, ep_ids: np
         mo, ma = mirror(obs, act)
         obs, act = np.concatenate([obs, mo]), np.concatenate([act, ma])
         tr, va = np.concatenate([tr, tr + len(mo)]), np.concatenate([va, va + len(mo)])
-    x = torch.from_numpy(policy.features(obs))
+    # x[j]: the network input of rows j (a tensor, or the student's own indexable inputs)
+    x = (policy.training_inputs(obs, ep_ids) if hasattr(policy, "training_inputs")
+         else torch.from_numpy(policy.features(obs)))
     y = torch.from_numpy(policy.act_norm.normalize(act))
-    w = torch.from_numpy(label_weights(obs, t["near_entrance"]).astype(np.float32))[:, None]
+    w = (torch.ones(len(act), 1) if float(t["near_entrance"]["gain"]) == 0.0 else
+         torch.from_numpy(label_weights(obs, t["near_entrance"]).astype(np.float32))[:, None])
     model = policy.model
     opt = torch.optim.Adam(model.parameters(), lr=float(t["lr"]),
                            weight_decay=float(t["weight_decay"]))
@@ -566,14 +607,15 @@ class _DaggerPilot:
                       "expert_ms": 0.0, "failed_labels": 0}
 
     def reset(self) -> None:
-        if hasattr(self.expert, "reset"):
-            self.expert.reset()
+        for policy in (self.expert, self.learner):     # (a learner with memory starts afresh)
+            if hasattr(policy, "reset"):
+                policy.reset()
         self.fails0 = getattr(self.expert, "fallbacks", None)
 
     def predict(self, obs, state=None, episode_start=None, deterministic=True):
         st = self.stats
         t0 = time.perf_counter()
-        a_exp, _ = self.expert.predict(obs, deterministic=True)
+        a_exp, _ = self.expert.predict(expert_view(obs), deterministic=True)
         st["expert_ms"] += (time.perf_counter() - t0) * 1e3
         a_exp = np.asarray(a_exp, dtype=np.float32).reshape(-1)
         st["queries"] += 1
@@ -632,7 +674,9 @@ def dagger_rollout(env: gym.Env, learner: ImitationPolicy, expert: Any, seed: in
                  "executor": np.asarray(who + [-1], np.int64)}
         episodes.append(rec.buffer(None, seed, A, extra))
     keep = ~(np.asarray(failed_l, bool) & drop_failed)
-    return np.asarray(rec.obs[:-1], np.float32)[keep], np.asarray(A, np.float32)[keep], st
+    obs = stack_observations(rec.obs[:-1])
+    obs = {k: v[keep] for k, v in obs.items()} if isinstance(obs, dict) else obs[keep]
+    return obs, np.asarray(A, np.float32)[keep], st
 
 
 # ---------------------------------------------------------------------------------------------
@@ -652,7 +696,11 @@ def expand_features(obs: np.ndarray, wall: bool, plan: PlanFeatures | None) -> n
 
 def _new_policy(obs: np.ndarray, act: np.ndarray, network: dict[str, Any],
                 training: dict[str, Any], env_cfg: Any = None,
-                exact: dict[str, Any] | None = None) -> ImitationPolicy:
+                exact: dict[str, Any] | None = None) -> Any:
+    if network.get("type", "mlp") == "depth":
+        from morph_gym_baselines.depth import DepthPolicy
+
+        return DepthPolicy.create(obs, act, network, training)
     wall = bool(network.get("wall_features", False))
     plan = PlanFeatures(env_cfg, exact) if network.get("plan_features", False) else None
     x = expand_features(obs, wall, plan)
@@ -687,8 +735,9 @@ def _continued_policy(path: str | Path, network: dict[str, Any], n_in: int) -> I
     return policy
 
 
-def _expert_dataset(cfg: dict[str, Any], env: gym.Env, expert: Callable[[], Any], progress: bool
-                    ) -> dict[str, Any]:
+def _expert_dataset(cfg: dict[str, Any], env: gym.Env, expert: Callable[..., Any], progress: bool,
+                    envs: dict[Any, gym.Env] | None = None,
+                    shrink: Callable[[Any], Any] = lambda obs: obs) -> dict[str, Any]:
     """The data the learner starts from: the Minari dataset(s) ``dataset.id`` (their first
     ``dataset.episodes`` episodes, in the listed order), else a fresh expert recording (written
     as the dataset ``dataset.save`` when set). Returns ``obs``, ``act`` (labels), ``ep``
@@ -710,12 +759,39 @@ def _expert_dataset(cfg: dict[str, Any], env: gym.Env, expert: Callable[[], Any]
                  for m in metas)
         stats = {"transitions_per_second": steps / secs if secs > 0 else math.nan,
                  "expert_compute_ms_mean": ms / steps if steps > 0 else math.nan}
+    elif d["cycle_tiers"] and envs and len(envs) > 1:
+        # episode k flies tier k mod len(tiers), seed dataset.seed + k
+        tiers, source, metas = list(envs), [], []
+        for k in tqdm(range(want), desc="dataset (tiers)", unit="ep", disable=not progress):
+            tier = tiers[k % len(tiers)]
+            bufs, meta = record_episodes(expert(tier), 1, int(d["seed"]) + k, env=envs[tier],
+                                         progress=False, noise=float(d["noise"]))
+            source += bufs
+            metas.append(meta)
+        secs = sum(m["seconds"] for m in metas)
+        steps = sum(m["total_steps"] for m in metas)
+        stats = {"transitions_per_second": steps / secs if secs > 0 else math.nan,
+                 "expert_compute_ms_mean": sum(m["expert_compute_ms_mean"] * m["total_steps"]
+                                               for m in metas) / max(1, steps)}
+        if d["save"]:
+            raise ValueError("dataset.save: a recording that cycles the tiers is kept in memory")
     else:
-        source, meta = record_episodes(expert(), want, int(d["seed"]), env=env, progress=progress)
+        source, meta = record_episodes(expert(), want, int(d["seed"]), env=env, progress=progress,
+                                       noise=float(d["noise"]))
         stats = {k: meta[k] for k in ("transitions_per_second", "expert_compute_ms_mean")}
         if d["save"]:
             create_dataset(d["save"], source, env, meta, root=d["root"])
-    obs, act, ep, seeds = transitions(source, want)
+    if (isinstance(source, list) and source and isinstance(source[0], EpisodeBuffer)
+            and isinstance(source[0].observations, dict)):
+        # episode by episode, each shrunk (the tiers' privileged vectors differ in size)
+        parts = [transitions([b]) for b in source[:want]]
+        obs = _concat([shrink(p[0]) for p in parts])
+        act = np.concatenate([p[1] for p in parts])
+        ep = np.concatenate([np.full(len(p[1]), k, np.int64) for k, p in enumerate(parts)])
+        seeds = np.concatenate([p[3] for p in parts])
+    else:
+        obs, act, ep, seeds = transitions(source, want)
+        obs = shrink(obs)
     if int(seeds.max()) >= TRAINING_SEED_LIMIT:
         raise ValueError(f"dataset.id: {d['id']} holds reset seeds >= {TRAINING_SEED_LIMIT} (the "
                          "benchmark's held-out seeds)")
@@ -779,10 +855,21 @@ def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
         w.writerows(rows)
 
 
-def _save(kind: str, policy: ImitationPolicy, cfg: dict[str, Any], seed: int, out_dir: Path,
+def _save(kind: str, policy: Any, cfg: dict[str, Any], seed: int, out_dir: Path,
           result: dict[str, Any]) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"{kind}.pt"
+    if hasattr(policy, "checkpoint"):          # the depth student's own format
+        torch.save({"kind": kind, **policy.checkpoint()}, path)
+    else:
+        _save_mlp(kind, policy, cfg, path)
+    (out_dir / f"{kind}.json").write_text(json.dumps(
+        {"kind": kind, "seed": seed, "config": cfg, "result": result,
+         "torch": torch.__version__}, indent=2, default=float))
+    return path
+
+
+def _save_mlp(kind: str, policy: ImitationPolicy, cfg: dict[str, Any], path: Path) -> None:
     torch.save({"kind": kind, "state_dict": policy.model.state_dict(),
                 "members": [m.state_dict() for m in policy.members],
                 "obs_mean": torch.from_numpy(policy.obs_norm.mean),
@@ -794,10 +881,6 @@ def _save(kind: str, policy: ImitationPolicy, cfg: dict[str, Any], seed: int, ou
                 "drop_fields": list(policy.drop_fields), "wall_frame": policy.wall_frame,
                 "plan": None if policy.plan is None else policy.plan.spec(),
                 "weights": policy.weights}, path)
-    (out_dir / f"{kind}.json").write_text(json.dumps(
-        {"kind": kind, "seed": seed, "config": cfg, "result": result,
-         "torch": torch.__version__}, indent=2, default=float))
-    return path
 
 
 def _plot_dagger(rows: list[dict[str, Any]], expert_rate: float | None, path: Path) -> None:
@@ -857,7 +940,8 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
     save_data = cfg["dagger"]["save_data"] if kind == "dagger" else None
     if save_data and dataset_exists(save_data, cfg["dataset"]["root"]):
         raise ValueError(f"dagger.save_data: the dataset {save_data} exists already")
-    data = _expert_dataset(cfg, env, get_expert, progress)
+    shrink = _compactor(cfg["network"])       # the observations as the aggregate keeps them
+    data = _expert_dataset(cfg, env, get_expert, progress, envs, shrink)
     obs, act, ep = data["obs"], data["act"], data["ep"]
     init = cfg["dagger"]["init"] if kind == "dagger" else None
     if init:
@@ -934,13 +1018,15 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
                 o, a, st = dagger_rollout(envs[tier], policy, get_expert(tier), s, beta, rng,
                                           d["fallback"], bool(d["drop_failed_labels"]),
                                           episodes=recorded if save_data else None)
-                O.append(o)
+                O.append(shrink(o))
                 A.append(a)
                 E.append(np.full(len(a), next_ep))
                 next_ep += 1
                 stats.append(st)
             queries += sum(st["queries"] for st in stats)
-            all_o, all_a, all_e = np.concatenate(O), np.concatenate(A), np.concatenate(E)
+            if d["max_labels"] is not None:       # the oldest episodes beyond the cap go
+                _cap(O, A, E, int(d["max_labels"]))
+            all_o, all_a, all_e = _concat(O), np.concatenate(A), np.concatenate(E)
             fit = fit_all(all_o, all_a, all_e, seed + it, f"dagger it{it}",
                           epochs=int(d["epochs_per_iteration"]), extra={"iteration": it})
             ev = _evaluate(policy, envs, cfg["eval"])
@@ -1000,6 +1086,39 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
     return _save(kind, policy, cfg, seed, out_dir, result)
 
 
+def _compactor(network: dict[str, Any]) -> Callable[[Any], Any]:
+    """How the training data keeps observations: as they are, or for the depth student its
+    compact frames (:func:`morph_gym_baselines.depth.compact`)."""
+    if network.get("type", "mlp") == "depth":
+        from morph_gym_baselines.depth import compact
+
+        return compact
+    return lambda obs: obs
+
+
+def _concat(parts: list[Any]) -> Any:
+    """Row-wise concatenation of observation arrays, or of Dict observations key by key."""
+    if isinstance(parts[0], dict):
+        return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    return np.concatenate(parts)
+
+
+def _cap(O: list[Any], A: list[np.ndarray], E: list[np.ndarray], max_labels: int) -> None:
+    """Drop whole episodes, oldest first, until at most ``max_labels`` labels remain (the newest
+    part is kept whole; the lists hold aligned chunks: observations, labels, episode ids)."""
+    total = sum(len(a) for a in A)
+    while total > max_labels and len(A) > 1:
+        ep = A[0], E[0]
+        first = ep[1][0]
+        n = int(np.count_nonzero(ep[1] == first))     # that chunk's first episode
+        total -= n
+        if n == len(ep[0]):
+            O.pop(0), A.pop(0), E.pop(0)
+        else:
+            O[0] = ({k: v[n:] for k, v in O[0].items()} if isinstance(O[0], dict) else O[0][n:])
+            A[0], E[0] = A[0][n:], E[0][n:]
+
+
 def validation_score(rates: dict[str, Any]) -> float:
     """What ``dagger.keep: best`` maximises over the iterations' validation rollouts: passable
     success plus safe-stop rate minus collision rate (a rate of a kind the validation did not
@@ -1035,6 +1154,14 @@ def load(kind: Kind, path: str | Path, env: gym.Env | None = None) -> ImitationP
     except Exception as e:          # torch raises many kinds for a truncated or foreign file
         raise ValueError(f"--model: {path} is not a readable checkpoint "
                          f"({type(e).__name__}: {str(e)[:200]})") from None
+    if isinstance(ck, dict) and ck.get("network_type") == "depth":
+        from morph_gym_baselines.depth import from_checkpoint
+
+        try:
+            return from_checkpoint(ck)
+        except (RuntimeError, KeyError, TypeError, ValueError) as e:
+            raise ValueError(f"--model: {path}: not a readable depth-student checkpoint "
+                             f"({str(e)[:200]})") from None
     missing = [k for k in ("hidden", "activation", "state_dict", "obs_mean", "obs_std",
                            "act_mean", "act_std") if not isinstance(ck, dict) or k not in ck]
     if missing:

@@ -1,0 +1,166 @@
+"""The depth student (morph_gym_baselines.depth): DAgger on Dict observations, the student never
+reading the privileged key, checkpoints that act alike in a fresh process.
+
+The pipeline test uses the scripted expert, two tiers (one of them with the wall-observing
+privileged vector of 67 entries), a handful of episodes and one or two epochs.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+import morph_gym
+from morph_gym_baselines import depth as dp
+from morph_gym_baselines import imitation as il
+
+ROOT = Path(__file__).resolve().parents[1]
+DEPTH = {"observation": {"mode": "depth", "privileged": True},
+         "sensors": {"depth": {"noise": {"enabled": True}}}}
+
+
+def depth_config(**over):
+    cfg = {"expert": "scripted", "env": {"overrides": DEPTH},
+           "tiers": ["standard", "irregular"],
+           "dataset": {"episodes": 2, "seed": 0, "cycle_tiers": True, "noise": 0.03},
+           "network": {"type": "depth", "hidden": [32], "activation": "elu",
+                       "depth": {"frame_lags": [0, 2], "channels": [4, 8, 8], "encoding": 16,
+                                 "state_hidden": 16}},
+           "training": {"epochs": 2, "batch_size": 128, "patience": 2, "threads": 1},
+           "eval": {"episodes": 1, "seed": 9000},
+           "dagger": {"iterations": 1, "episodes_per_iteration": 2, "seed": 1000,
+                      "epochs_per_iteration": 1, "max_labels": 100000}}
+    for k, v in over.items():
+        cfg.setdefault(k, {}).update(v) if isinstance(v, dict) else cfg.__setitem__(k, v)
+    return cfg
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    out = tmp_path_factory.mktemp("dagger_depth")
+    return il.train("dagger", depth_config(), out, seed=0, progress=False)
+
+
+def fly(policy, env, seed, strip=False):
+    """One episode's actions (the policy's, executed); ``strip``: without the privileged key."""
+    obs, _ = env.reset(seed=seed)
+    policy.reset()
+    actions, done = [], False
+    while not done:
+        seen = {k: v for k, v in obs.items() if k != "privileged"} if strip else obs
+        a, _ = policy.predict(seen)
+        actions.append(a)
+        obs, _, term, trunc, _ = env.step(a)
+        done = term or trunc
+    return np.asarray(actions)
+
+
+def test_depth_dagger_pipeline(trained):
+    """Dataset over two tiers, BC, one DAgger iteration, validation, checkpoint, load."""
+    meta = json.loads(trained.with_suffix(".json").read_text())
+    res = meta["result"]
+    assert res["completed_iterations"] == 1 and res["dataset_episodes"] == 2
+    assert res["iterations"][1]["dataset_transitions"] > res["dataset_transitions"]
+    assert {"standard_collision_rate", "irregular_collision_rate"} <= set(res["iterations"][1])
+    ck = torch.load(trained, weights_only=True)
+    assert ck["network_type"] == "depth" and ck["frame_lags"] == [0, 2]
+    assert trained.stat().st_size < 5e6
+    env = gym.make("MorphEntranceDepth-v0")
+    policy = il.load("dagger", trained.parent, env)
+    assert isinstance(policy, dp.DepthPolicy)
+    a = fly(policy, env, 9100)
+    assert a.shape[1] == 7 and np.all(np.abs(a) <= 1.0)
+
+
+def test_student_ignores_privileged(trained):
+    """Identical actions with and without the privileged key (the env keeps flying the same
+    episode: the executed actions are the student's own)."""
+    env = gym.make(morph_gym.TIERS["tight"], overrides=DEPTH)
+    policy = il.load("dagger", trained)
+    with_key = fly(policy, env, 9101)
+    without = fly(policy, env, 9101, strip=True)
+    np.testing.assert_array_equal(with_key, without)
+    # and a privileged vector that says something else changes nothing either
+    obs, _ = env.reset(seed=9102)
+    policy.reset()
+    a1, _ = policy.predict(obs)
+    policy.reset()
+    a2, _ = policy.predict({**obs, "privileged": np.full_like(obs["privileged"], 7.0)})
+    np.testing.assert_array_equal(a1, a2)
+
+
+FRESH = """
+import json, sys
+import gymnasium as gym, numpy as np, torch
+import morph_gym
+from morph_gym.evaluate import make_policy
+torch.set_num_threads(1)
+env = gym.make("MorphEntranceDepth-v0")
+policy = make_policy("dagger", env, sys.argv[1])
+obs, _ = env.reset(seed=9103); policy.reset(); out, done = [], False
+while not done:
+    a, _ = policy.predict(obs); out.append(np.asarray(a).tolist())
+    obs, _, term, trunc, _ = env.step(a); done = term or trunc
+print(json.dumps(out))
+"""
+
+
+def test_fresh_process_acts_identically(trained):
+    torch.set_num_threads(1)
+    env = gym.make("MorphEntranceDepth-v0")
+    here = fly(il.load("dagger", trained, env), env, 9103)
+    run = subprocess.run([sys.executable, "-c", FRESH, str(trained)], capture_output=True,
+                         text=True, cwd=ROOT, check=True)
+    there = np.asarray(json.loads(run.stdout.strip().splitlines()[-1]), np.float32)
+    np.testing.assert_array_equal(here, there)
+
+
+def test_frame_stack_within_episode():
+    """Training stacks take older frames from the row's own episode (the first one repeated at
+    its start), as predict's history does."""
+    frames = np.arange(6, dtype=np.float16)[:, None, None] * np.ones((1, 24, 32), np.float16)
+    data = {"frames": frames, "state": np.zeros((6, 19), np.float32)}
+    policy = dp.DepthPolicy.create(data, np.zeros((6, 7), np.float32),
+                                   {"hidden": [8], "depth": {"frame_lags": [0, 2]}},
+                                   {"action_std_floor": 0.01})
+    x = policy.training_inputs(data, np.array([0, 0, 0, 1, 1, 1]))
+    f, _ = x[np.arange(6)]
+    np.testing.assert_array_equal(f[:, :, 0, 0].numpy(),
+                                  [[0, 0], [1, 0], [2, 0], [3, 3], [4, 3], [5, 3]])
+    # predict: the history of the same frames
+    inv = lambda v: np.full((1, 48, 64), dp.MIN_DEPTH / v, np.float32)   # noqa: E731
+    seen = []
+    for v in (1.0, 0.5, 0.25, 0.2):
+        policy._push(dp.pool_frames(inv(v)), None)
+        seen.append(policy._history[0, policy.lags, 0, 0].tolist())
+    np.testing.assert_allclose(seen, [[1, 1], [0.5, 1], [0.25, 1], [0.2, 0.5]])
+    policy.reset()
+    assert policy._history is None
+
+
+def test_cap_drops_oldest_episodes():
+    O = [np.zeros((5, 2)), np.ones((3, 2))]
+    A = [np.zeros((5, 7)), np.ones((3, 7))]
+    E = [np.array([0, 0, 1, 1, 1]), np.array([2, 2, 2])]
+    il._cap(O, A, E, 6)
+    assert [len(a) for a in A] == [3, 3] and E[0].tolist() == [1, 1, 1]
+    il._cap(O, A, E, 1)
+    assert len(A) == 1 and E[0].tolist() == [2, 2, 2]
+
+
+def test_depth_config_checks():
+    with pytest.raises(ValueError, match="network.members"):
+        il.resolve_config(depth_config(network={"members": 2}))
+    with pytest.raises(ValueError, match="network.type"):
+        il.resolve_config(depth_config(network={"type": "cnn"}))
+    # the depth student may mix the wall tier with the others (it never reads the vector)
+    assert il.resolve_config(depth_config())["tiers"] == ["standard", "irregular"]
+    with pytest.raises(ValueError, match="mix observations"):
+        il.resolve_config(depth_config(network={"type": "mlp", "activation": "tanh"}))
