@@ -16,20 +16,24 @@ from __future__ import annotations
 
 import argparse
 import csv
+import hashlib
 import json
 import math
+import sys
 import time
 from pathlib import Path
 from typing import Any
 
 
 import morph_gym
-from morph_gym.evaluate import evaluate, make_env, make_policy, merge_results, wilson
+from morph_gym.evaluate import (check_output_path, evaluate, make_env, make_policy, merge_results,
+                                wilson, write_results)
 from morph_gym.rollout import EpisodeResult
 from morph_gym.system import machine_description, pin_torch_threads
 from morph_gym.files import atomic_path, write_json, write_text
 
-__all__ = ["DEFAULT_MODELS", "SUITE_CONTROLLERS", "RATIO_BINS", "run_benchmark", "write_report",
+__all__ = ["DEFAULT_MODELS", "SUITE_CONTROLLERS", "RATIO_BINS", "SAVED_RUNS", "run_benchmark",
+           "run_suite", "run_key", "saved_evaluation", "ControllerFailed", "write_report",
            "ratio_bins", "write_suite_report", "main"]
 
 # what the tables' three rates count (both reports print it)
@@ -68,44 +72,117 @@ DEFAULT_MODELS: dict[str, tuple[str, str | None]] = {
 SUITE_CONTROLLERS = ("nmpc", "dagger", "dagger_tiers", "dagger_tiers_single", "bc", "bc_tiers",
                      "ppo", "ppo_from_dagger", "sac", "td3", "random")
 
+# the folder (under --out) holding each controller's evaluation as it completes, per env id
+SAVED_RUNS = "benchmark_runs"
+
 # clearance-ratio bin edges of the suite's figure: below 1 is impassable (success = safe stop)
 RATIO_BINS = (0.0, 1.0, 1.1, 1.2, 1.35, 1.6, 2.0, 2.5, math.inf)
+
+
+class ControllerFailed(Exception):
+    """A controller that was there but broke while it was loaded or flown (its checkpoint is
+    corrupt, it acted with NaN, ...): reported by name while the others finish."""
 
 
 def _evaluate_controller(kind: str, model: str | None, env_id: str,
                          env_kwargs: dict[str, Any] | None, episodes: int, seed: int,
                          progress: bool) -> tuple[dict[str, Any], list[EpisodeResult]] | str:
     """One controller's evaluation on ``make_env(env_id, **env_kwargs)``: (summary with wall
-    time, model, machine and the policy's stats, episodes), or why it was skipped."""
+    time, model, machine and the policy's stats, episodes), or why it was skipped (no
+    checkpoint, a policy kind that is not installed). Anything else that goes wrong, loading (a
+    corrupt checkpoint, one for another task) or flying (an action with NaN), raises
+    :class:`ControllerFailed` with the error."""
     if model is not None and not Path(model).exists():
         return f"no checkpoint at {model}"
     env = make_env(env_id, **(env_kwargs or {}))
     try:
-        policy = make_policy(kind, env, model)
-    except (ImportError, ValueError) as e:
-        return str(e)
-    t0 = time.time()
-    summary, eps = evaluate(policy, episodes, seed, env=env, progress=progress)
+        try:
+            policy = make_policy(kind, env, model)
+        except ImportError as e:                   # the policy's extra is not installed
+            return str(e)
+        t0 = time.time()
+        summary, eps = evaluate(policy, episodes, seed, env=env, progress=progress)
+    except Exception as e:        # a broken controller must not cost the others' evaluations
+        raise ControllerFailed(f"{type(e).__name__}: {e}") from e
+    finally:
+        env.close()
     summary.update(wall_seconds=time.time() - t0, model=model, machine=machine_description())
     if hasattr(policy, "stats"):
         summary["policy_stats"] = policy.stats
-    env.close()
     return summary, eps
 
 
+def _model_digest(model: str | None) -> str | None:
+    """SHA-256 of a checkpoint (its file, or every file of its folder, names included)."""
+    if model is None:
+        return None
+    p = Path(model)
+    files = sorted(f for f in p.rglob("*") if f.is_file()) if p.is_dir() else [p]
+    h = hashlib.sha256()
+    for f in files:
+        h.update(str(f.relative_to(p) if p.is_dir() else f.name).encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def run_key(name: str, kind: str, model: str | None, env_id: str,
+            env_kwargs: dict[str, Any] | None, episodes: int, seed: int) -> dict[str, Any]:
+    """What makes a saved evaluation reusable: the controller, its checkpoint's content, the
+    task (id, overrides, time limit) and the episodes."""
+    kw = env_kwargs or {}
+    return {"controller": name, "policy": kind, "model": model,
+            "model_sha256": _model_digest(model) if model and Path(model).exists() else None,
+            "env_id": env_id, "overrides": kw.get("overrides"),
+            "max_episode_steps": kw.get("max_episode_steps"), "seed": seed, "episodes": episodes}
+
+
+def saved_evaluation(name: str, kind: str, model: str | None, env_id: str,
+                     env_kwargs: dict[str, Any] | None, episodes: int, seed: int,
+                     progress: bool, save_dir: Path | None
+                     ) -> tuple[dict[str, Any], list[EpisodeResult]] | str:
+    """:func:`_evaluate_controller`, saved as an evaluation file under ``save_dir/env_id/`` as
+    soon as it completes; a file saved by the same :func:`run_key` is reused instead (a re-run
+    resumes where an interrupted one stopped)."""
+    key = run_key(name, kind, model, env_id, env_kwargs, episodes, seed)
+    path = None if save_dir is None else save_dir / env_id / f"{name}.json"
+    if path is not None and path.is_file():
+        try:
+            data = json.loads(path.read_text())
+            if data.get("run_key") == key:
+                summary, eps = merge_results([path])
+                summary = {k: v for k, v in data.items()
+                           if k not in ("episode_results", "compute_hist")}
+                print(f"benchmark: {name} on {env_id}: reusing {path}", file=sys.stderr)
+                return summary, eps
+        except (OSError, ValueError) as e:
+            print(f"benchmark: {path} is unreadable ({e}); evaluating {name} again",
+                  file=sys.stderr)
+    out = _evaluate_controller(kind, model, env_id, env_kwargs, episodes, seed, progress)
+    if path is not None and not isinstance(out, str):
+        write_results(path, {**out[0], "run_key": key}, out[1])
+    return out
+
+
 def run_benchmark(controllers: dict[str, tuple[str, str | None]], episodes: int, seed: int,
-                  env_kwargs: dict[str, Any] | None = None, env_id: str = "MorphEntrance-v0"
-                  ) -> tuple[dict[str, Any], list[str]]:
-    """Evaluate each controller on ``make_env(env_id, **env_kwargs)``; returns
-    ({name: summary}, [skipped with reason])."""
-    results, skipped = {}, []
+                  env_kwargs: dict[str, Any] | None = None, env_id: str = "MorphEntrance-v0",
+                  save_dir: Path | None = None) -> tuple[dict[str, Any], list[str], list[str]]:
+    """Evaluate each controller on ``make_env(env_id, **env_kwargs)`` (saved and resumed under
+    ``save_dir``, see :func:`saved_evaluation`); returns ({name: summary}, [skipped with
+    reason], [failed with the error])."""
+    results, skipped, failed = {}, [], []
     for name, (kind, model) in controllers.items():
-        out = _evaluate_controller(kind, model, env_id, env_kwargs, episodes, seed, progress=True)
+        try:
+            out = saved_evaluation(name, kind, model, env_id, env_kwargs, episodes, seed, True,
+                                   save_dir)
+        except ControllerFailed as e:
+            failed.append(f"{name}: {e}")
+            print(f"benchmark: {name} FAILED: {e}", file=sys.stderr)
+            continue
         if isinstance(out, str):
             skipped.append(f"{name}: {out}")
         else:
             results[name] = out[0]
-    return results, skipped
+    return results, skipped, failed
 
 
 def _rate(s: dict[str, Any], key: str) -> str:
@@ -117,21 +194,27 @@ def _rate(s: dict[str, Any], key: str) -> str:
 
 def _training_budget(model: str | None) -> str:
     """Env-steps and wall-clock at which an RL run's validation curve (the ``progress.csv`` next
-    to its checkpoint) first reached 50 % and 90 % passable success; empty without a curve."""
+    to its checkpoint) first reached 50 % and 90 % passable success; empty without a curve,
+    "unreadable progress.csv" for one that cannot be parsed."""
     if not model:
         return ""
     from morph_gym_baselines.plots import steps_to_reach, validation_curve
 
     run = Path(model) if Path(model).is_dir() else Path(model).parent
-    if not (run / "progress.csv").is_file() or not validation_curve(run)["timesteps"]:
+    if not (run / "progress.csv").is_file():
         return ""
-    first = validation_curve(run)["timesteps"][0]
-    cells = []
-    for level in (0.5, 0.9):
-        hit = steps_to_reach(run, level)
-        cells.append("not reached" if hit is None else
-                     "at the start" if hit[0] == first else
-                     f"{hit[0] / 1e6:.1f}M steps, {hit[1] / 60:.0f} min")
+    try:
+        curve = validation_curve(run)["timesteps"]
+        if not curve:
+            return ""
+        cells = []
+        for level in (0.5, 0.9):
+            hit = steps_to_reach(run, level)
+            cells.append("not reached" if hit is None else
+                         "at the start" if hit[0] == curve[0] else
+                         f"{hit[0] / 1e6:.1f}M steps, {hit[1] / 60:.0f} min")
+    except (ValueError, KeyError, IndexError, TypeError, OSError, UnicodeDecodeError):
+        return "unreadable progress.csv"
     return " / ".join(cells)
 
 
@@ -242,29 +325,38 @@ def ratio_bins(episodes: list[EpisodeResult], edges: tuple[float, ...] = RATIO_B
 def run_suite(controllers: dict[str, tuple[str, str | None]], tiers: dict[str, str],
               episodes: int, seed: int, env_kwargs: dict[str, Any] | None = None,
               reused: dict[tuple[str, str], tuple[dict[str, Any], list[EpisodeResult]]] | None
-              = None) -> tuple[dict[str, dict[str, Any]], dict[str, dict[str, list]], list[str]]:
+              = None, save_dir: Path | None = None
+              ) -> tuple[dict[str, dict[str, Any]], dict[str, dict[str, list]], list[str],
+                         list[str]]:
     """Every controller on every tier (``{tier name: env id}``), reusing ``reused[(name, tier)]``
-    = (summary, episodes) where given; returns ({tier: {name: summary}}, {tier: {name:
-    episodes}}, [skipped with reason])."""
+    = (summary, episodes) where given, each evaluation saved and resumed under ``save_dir``
+    (:func:`saved_evaluation`); returns ({tier: {name: summary}}, {tier: {name: episodes}},
+    [skipped with reason], [failed with the error])."""
     reused = reused or {}
     results: dict[str, dict[str, Any]] = {}
     episodes_of: dict[str, dict[str, list]] = {}
     skipped: list[str] = []
+    failed: list[str] = []
     for tier, env_id in tiers.items():
         results[tier], episodes_of[tier] = {}, {}
         for name, (kind, model) in controllers.items():
             if (name, tier) in reused:
                 summary, eps = reused[(name, tier)]
             else:
-                out = _evaluate_controller(kind, model, env_id, env_kwargs, episodes, seed,
-                                           progress=False)
+                try:
+                    out = saved_evaluation(name, kind, model, env_id, env_kwargs, episodes, seed,
+                                           False, save_dir)
+                except ControllerFailed as e:
+                    failed.append(f"{name} on {tier}: {e}")
+                    print(f"benchmark: {name} on {tier} FAILED: {e}", file=sys.stderr)
+                    continue
                 if isinstance(out, str):
                     skipped.append(f"{name} on {tier}: {out}")
                     continue
                 summary, eps = out
             results[tier][name] = summary
             episodes_of[tier][name] = eps
-    return results, episodes_of, skipped
+    return results, episodes_of, skipped, failed
 
 
 def write_suite_report(results: dict[str, dict[str, Any]],
@@ -356,43 +448,51 @@ def write_suite_report(results: dict[str, dict[str, Any]],
 
 
 def _reused_results(items: list[str], seed: int, episodes: int, ap: argparse.ArgumentParser,
-                    suite: bool) -> dict[Any, tuple[dict[str, Any], list[EpisodeResult]]]:
+                    suite: bool, models: dict[str, Any], env_id: str,
+                    env_kwargs: dict[str, Any]) -> dict[Any, tuple[dict[str, Any],
+                                                                   list[EpisodeResult]]]:
     """``--results`` values: NAME=FILES (or NAME@TIER=FILES with ``--suite``), each FILES one
-    or several evaluation files over disjoint seed ranges, merged."""
+    or several evaluation files over disjoint seed ranges, merged. A file of another task (env
+    id, overrides, time limit), other seeds or an unknown controller is refused; an unreadable
+    one is an error naming it."""
     reused: dict[Any, tuple[dict[str, Any], list[EpisodeResult]]] = {}
     for item in items:
         key, _, paths = item.partition("=")
         files = [p for p in paths.split(",") if p]
         if not files:
             ap.error(f"--results: expected NAME=FILE[,FILE...], got {item!r}")
+        name, _, tier = key.partition("@")
         if suite:
-            name, _, tier = key.partition("@")
             if tier not in morph_gym.TIERS:
                 ap.error(f"--results: with --suite expected NAME@TIER=FILE[,FILE...] with TIER "
                          f"in {sorted(morph_gym.TIERS)}, got {item!r}")
             key = (name, tier)
+        if name not in models:
+            ap.error(f"--results: unknown controller {name!r} (expected one of {sorted(models)})")
         eps: list[EpisodeResult] = []
-        if suite or len(files) > 1:       # the suite bins episodes: it needs them
-            try:
+        try:
+            meta = json.loads(Path(files[0]).read_text())
+            if suite or len(files) > 1:       # the suite bins episodes: it needs them
                 data, eps = merge_results(files)
-            except ValueError as e:
-                ap.error(str(e))
+        except (OSError, ValueError) as e:
+            ap.error(f"--results: {paths}: {e}")
         if len(files) == 1:      # one run: its own summary (and machine) as it was written
-            data = json.loads(Path(files[0]).read_text())
-            data.pop("episode_results", None)
-            data.pop("compute_hist", None)
+            data = {k: v for k, v in meta.items() if k not in ("episode_results", "compute_hist")}
         if data.get("seed") != seed or data.get("episodes") != episodes:
             ap.error(f"--results: {paths} has seed {data.get('seed')} / {data.get('episodes')} "
                      f"episodes, the benchmark {seed} / {episodes}")
-        if suite:
-            meta = json.loads(Path(files[0]).read_text())
-            env_id = meta.get("env_id", "MorphEntrance-v0")
-            if env_id != morph_gym.TIERS[key[1]]:
-                ap.error(f"--results: {files[0]} evaluated {env_id}, not tier {key[1]} "
-                         f"({morph_gym.TIERS[key[1]]})")
-            for k in ("machine", "policy", "model", "env_id"):
-                if k in meta and k not in data:
-                    data[k] = meta[k]
+        want = morph_gym.TIERS[tier] if suite else env_id
+        got = {"env_id": meta.get("env_id") or "MorphEntrance-v0",     # older files: the default
+               "overrides": meta.get("overrides"),
+               "max_episode_steps": meta.get("max_episode_steps")}
+        for field, expected in (("env_id", want), ("overrides", env_kwargs.get("overrides")),
+                                ("max_episode_steps", env_kwargs.get("max_episode_steps"))):
+            if got[field] != expected:
+                ap.error(f"--results: {files[0]} was evaluated with {field} {got[field]!r}, "
+                         f"the benchmark's is {expected!r}")
+        for k in ("machine", "policy", "model", "env_id"):
+            if k in meta and k not in data:
+                data[k] = meta[k]
         data["reused_from"] = files
         reused[key] = (data, eps)
     return reused
@@ -442,6 +542,10 @@ def main(argv: list[str] | None = None) -> int:
             make_env(env_id, **env_kwargs).close()
     except ValueError as e:
         ap.error(str(e))
+    try:
+        check_output_path(args.out / ("suite.md" if args.suite else "benchmark.md"))
+    except ValueError as e:
+        ap.error(str(e).replace("--output", "--out"))
     pin_torch_threads(1)
     models = dict(DEFAULT_MODELS)
     for item in args.model:
@@ -452,26 +556,35 @@ def main(argv: list[str] | None = None) -> int:
     unknown = [c for c in args.controllers if c not in models]
     if unknown:
         ap.error(f"--controllers: unknown {unknown}")
-    reused = _reused_results(args.results, args.seed, args.episodes, ap, args.suite)
+    reused = _reused_results(args.results, args.seed, args.episodes, ap, args.suite, models,
+                             args.env_id, env_kwargs)
     command = "morph-gym benchmark " + " ".join(argv if argv is not None else [])
-    if args.suite:
-        tiers = {t: morph_gym.TIERS[t] for t in (args.tiers or _suite_tiers())}
-        chosen = {c: models[c] for c in args.controllers}
-        results, eps, skipped = run_suite(chosen, tiers, args.episodes, args.seed, env_kwargs,
-                                          reused)
-        md = write_suite_report(results, eps, skipped, args.out, command.strip(), args.episodes,
-                                args.seed, tiers)
-        print(md.read_text())
-        return 0
-    reused = {k: v[0] for k, v in reused.items()}
-    chosen = {c: models[c] for c in args.controllers if c not in reused}
-    results, skipped = run_benchmark(chosen, args.episodes, args.seed, env_kwargs, args.env_id)
-    results = {c: reused.get(c) or results.get(c) for c in args.controllers
-               if c in reused or c in results}
-    md = write_report(results, skipped, args.out, command.strip(), args.episodes, args.seed,
-                      args.env_id)
+    save_dir = args.out / SAVED_RUNS
+    try:
+        if args.suite:
+            tiers = {t: morph_gym.TIERS[t] for t in (args.tiers or _suite_tiers())}
+            chosen = {c: models[c] for c in args.controllers}
+            results, eps, skipped, failed = run_suite(chosen, tiers, args.episodes, args.seed,
+                                                      env_kwargs, reused, save_dir)
+            md = write_suite_report(results, eps, skipped + [f"FAILED {f}" for f in failed],
+                                    args.out, command.strip(), args.episodes, args.seed, tiers)
+        else:
+            reused = {k: v[0] for k, v in reused.items()}
+            chosen = {c: models[c] for c in args.controllers if c not in reused}
+            results, skipped, failed = run_benchmark(chosen, args.episodes, args.seed,
+                                                     env_kwargs, args.env_id, save_dir)
+            results = {c: reused.get(c) or results.get(c) for c in args.controllers
+                       if c in reused or c in results}
+            md = write_report(results, skipped + [f"FAILED {f}" for f in failed], args.out,
+                              command.strip(), args.episodes, args.seed, args.env_id)
+    except KeyboardInterrupt:
+        print(f"benchmark: interrupted; the evaluations that finished are saved under "
+              f"{save_dir}: the same command resumes from them", file=sys.stderr)
+        return 130
     print(md.read_text())
-    return 0
+    for f in failed:
+        print(f"benchmark: FAILED {f}", file=sys.stderr)
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":

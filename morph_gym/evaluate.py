@@ -331,7 +331,8 @@ def main(argv: list[str] | None = None) -> int:
         summary, episodes = evaluate(policy, args.episodes, args.seed, env=env)
     summary = {"policy": args.policy, "model": args.model, "seed": args.seed,
                "env_id": args.env_id, "overrides": args.overrides,
-               "machine": machine_description(), **summary}
+               "max_episode_steps": args.max_episode_steps, "scenario": args.scenario,
+               "difficulty": args.difficulty, "machine": machine_description(), **summary}
     if hasattr(policy, "stats"):
         summary["policy_stats"] = policy.stats
     for k, v in summary.items():

@@ -14,8 +14,10 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_report_from_tiny_runs(tmp_path):
-    results, skipped = run_benchmark({"random": ("random", None),
-                                      "ppo": ("ppo", str(tmp_path / "missing"))}, 3, 10_000)
+    results, skipped, failed = run_benchmark({"random": ("random", None),
+                                              "ppo": ("ppo", str(tmp_path / "missing"))}, 3,
+                                             10_000)
+    assert failed == []
     assert "random" in results and skipped and "ppo" in skipped[0]
     env = gym.make("MorphEntrance-v0")
     s, _ = evaluate(RandomPolicy(env.action_space), 3, 10_000, env=env, progress=False)
@@ -110,3 +112,78 @@ def test_training_budget_column_reads_the_validation_curve(tmp_path):
     (run / "progress.csv").write_text("\n".join(rows[:4]) + "\n")
     assert _training_budget(str(run)) == "2.0M steps, 2 min / not reached"
     assert _training_budget(None) == "" and _training_budget(str(tmp_path)) == ""
+
+
+def test_a_broken_controller_is_reported_while_the_others_finish_and_saved_runs_resume(
+        tmp_path, monkeypatch, capsys):
+    """A corrupt checkpoint (a zip that is no SB3 model) and a policy acting with NaN fail by
+    name, the others are evaluated and saved as they complete, the exit code says something
+    failed, and the same command resumes from the saved evaluations instead of flying them
+    again."""
+    import numpy as np
+
+    import morph_gym_baselines.benchmark as bm
+
+    class NaNPolicy:
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            return np.full(7, np.nan, np.float32), None
+
+    real_make = bm.make_policy
+    monkeypatch.setattr(bm, "make_policy", lambda kind, env, model: NaNPolicy() if kind == "td3"
+                        else real_make(kind, env, model))
+
+    broken = tmp_path / "broken_ppo"
+    broken.mkdir()
+    (broken / "best_model.zip").write_bytes(b"PK\x05\x06" + b"\x00" * 18)   # an empty zip
+    args = ["--episodes", "2", "--controllers", "random", "ppo", "td3", "--model",
+            f"ppo={broken}", "--model", f"td3={tmp_path}", "--out", str(tmp_path / "out")]
+    assert benchmark_main(args) == 1
+    err = capsys.readouterr().err
+    assert "ppo FAILED: ValueError" in err and "not a readable SB3 model" in err
+    assert "td3 FAILED: ValueError: action: contains NaN" in err
+    assert (tmp_path / "out" / bm.SAVED_RUNS / "MorphEntrance-v0" / "random.json").is_file()
+    assert "FAILED ppo" in (tmp_path / "out" / "benchmark.md").read_text()
+    flown = []
+    real = bm._evaluate_controller
+    monkeypatch.setattr(bm, "_evaluate_controller", lambda *a, **k: flown.append(a) or real(*a, **k))
+    assert benchmark_main(args) == 1
+    assert [a[0] for a in flown] == ["ppo", "td3"]   # random came from its saved evaluation
+    assert "reusing" in capsys.readouterr().err
+
+
+def test_outputs_are_checked_before_any_work(tmp_path, monkeypatch):
+    import morph_gym_baselines.benchmark as bm
+
+    monkeypatch.setattr(bm, "_evaluate_controller", lambda *a, **k: pytest.fail("evaluated"))
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    with pytest.raises(SystemExit) as e:
+        benchmark_main(["--episodes", "2", "--controllers", "random", "--out", str(blocker)])
+    assert e.value.code == 2
+
+
+def test_results_of_another_task_or_controller_are_refused(tmp_path, capsys):
+    out = tmp_path / "r.json"
+    assert evaluate_main(["--policy", "random", "--episodes", "2", "--env-id",
+                          "MorphEntranceTight-v0", "--output", str(out)]) == 0
+    for extra, why in (([], "env_id"),
+                       (["--env-id", "MorphEntranceTight-v0", "--overrides",
+                         '{"sim": {"goal_tolerance": 0.3}}'], "overrides")):
+        with pytest.raises(SystemExit):
+            benchmark_main(["--episodes", "2", "--controllers", "random", "--results",
+                            f"random={out}", "--out", str(tmp_path / "o"), *extra])
+        assert why in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        benchmark_main(["--episodes", "2", "--results", f"nobody={out}", "--out",
+                        str(tmp_path / "o")])
+    assert "unknown controller 'nobody'" in capsys.readouterr().err
+
+
+def test_a_garbage_progress_csv_does_not_break_the_report(tmp_path):
+    from morph_gym_baselines.benchmark import _training_budget
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "ppo.zip").write_bytes(b"")
+    (run / "progress.csv").write_bytes(b"\x00\xff garbage,,\n1,2\n\x01")
+    assert _training_budget(str(run / "ppo.zip")) in ("", "unreadable progress.csv")
