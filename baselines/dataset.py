@@ -52,6 +52,8 @@ import contextlib
 import json
 import math
 import os
+import shutil
+import tempfile
 import time
 import warnings
 from pathlib import Path
@@ -68,6 +70,7 @@ from tqdm.auto import tqdm
 import morph_gym
 from morph_gym.core import command_to_action
 from morph_gym.env import privileged_view
+from morph_gym.evaluate import make_env
 from morph_gym.layout import INFO, OBS
 from morph_gym.rollout import rollout
 from morph_gym_baselines.minari_storage import FORMAT as COMPACT_FORMAT
@@ -82,6 +85,7 @@ __all__ = ["LABELLER_OPTIONS", "EpisodeRecorder", "expert_view", "stack_observat
            "record_episodes", "episode_buffer", "create_dataset",
            "generate_dataset", "dataset_exists", "open_dataset", "summary", "episode_seeds",
            "transitions", "outcomes", "episode_outcome", "convert", "main", "FORMAT", "COMPACT_FORMAT",
+           "check_destination",
            "TRAINING_SEED_LIMIT"]
 
 TRAINING_SEED_LIMIT = 10_000        # the benchmark's held-out seeds start here
@@ -502,6 +506,52 @@ def dataset_exists(dataset_id: str, root: str | Path | None = None) -> bool:
     return _exists(_check_id(dataset_id), root) is not None
 
 
+def check_destination(dataset_id: str, root: str | Path | None = None,
+                      data_format: str = FORMAT) -> Path:
+    """Where ``dataset_id`` will be written, checked before anything is recorded: a Minari id
+    not taken yet, a storage format Minari knows and can load here, a folder that can be written.
+    ``ValueError`` naming the option otherwise."""
+    from minari.dataset._storages import _registry, get_storage_keys
+
+    _check_id(dataset_id)
+    try:
+        where = _exists(dataset_id, root)      # Minari creates its root folder on the way
+    except OSError as e:
+        raise ValueError(f"dataset root: cannot create {e.filename} ({e.strerror})") from None
+    if where is not None:
+        raise ValueError(f"dataset-id: {dataset_id} already exists at {where}; choose another "
+                         "name or version")
+    if data_format not in get_storage_keys():
+        raise ValueError(f"data-format: {data_format!r} is not a Minari storage format "
+                         f"(expected one of {get_storage_keys()})")
+    try:
+        _registry[data_format]()
+    except ImportError as e:
+        raise ValueError(f"data-format: {data_format} needs a package that is not installed "
+                         f"({e})") from None
+    with _datasets_root(root):
+        target = get_dataset_path(dataset_id)
+    base = target.parent.parent            # the datasets root (namespace folders below it)
+    try:
+        base.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ValueError(f"dataset root: cannot create {base} ({e.strerror})") from None
+    if not os.access(base, os.W_OK):
+        raise ValueError(f"dataset root: {base} is not writable (set {_DATASETS_PATH} or pass "
+                         "a root)")
+    return target
+
+
+def _buffer_bytes(buffers: Sequence[EpisodeBuffer]) -> int:
+    """The arrays' bytes of ``buffers`` (what the storage writes, before compression)."""
+    def size(x: Any) -> int:
+        if isinstance(x, dict):
+            return sum(size(v) for v in x.values())
+        return int(np.asarray(x).nbytes) if x is not None else 0
+    return sum(size(b.observations) + size(b.actions) + size(b.rewards) + size(b.infos)
+               for b in buffers)
+
+
 def _algorithm(meta: dict[str, Any]) -> str:
     who = meta.get("expert", "expert")
     if meta.get("behaviour"):
@@ -532,19 +582,36 @@ def create_dataset(dataset_id: str, buffers: Sequence[EpisodeBuffer], env: gym.E
                          "scenario or config by name, path or plain mapping") from None
     if not buffers:
         raise ValueError("buffers: a dataset needs at least one episode")
-    if _exists(dataset_id, root):
-        raise ValueError(f"dataset-id: {dataset_id} already exists at {_exists(dataset_id, root)}"
-                         "; choose another name or version")
-    with _datasets_root(root), warnings.catch_warnings():
+    target = check_destination(dataset_id, root, data_format)
+    base = target.parent.parent
+    need = 2 * _buffer_bytes(buffers) + (16 << 20)
+    free = shutil.disk_usage(base).free
+    if free < need:
+        raise OSError(f"{base}: {free / 2**20:.0f} MiB free, the dataset needs about "
+                      f"{need / 2**20:.0f} MiB; nothing was written")
+    # written complete under a temporary root beside the real one, then moved into place: an
+    # interrupted or failed write never leaves a dataset under the id
+    staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=base))
+    try:
+        with _datasets_root(staging), warnings.catch_warnings():
             # the author/contact/permalink fields Minari asks for are optional here
-        warnings.filterwarnings("ignore", message=r"`(author|author_email|code_permalink|"
-                                r"eval_env)` is set to None")
-        ds = minari.create_dataset_from_buffers(
-            dataset_id, list(buffers), env=env, algorithm_name=_algorithm(meta),
-            description=description or _describe(meta, buffers), data_format=data_format,
-            requirements=[f"morph-gym=={morph_gym.__version__}"], jpeg_encoding=False)
-    ds.storage.update_metadata({"morph_gym": _jsonable(meta)})
-    return ds
+            warnings.filterwarnings("ignore", message=r"`(author|author_email|code_permalink|"
+                                    r"eval_env)` is set to None")
+            ds = minari.create_dataset_from_buffers(
+                dataset_id, list(buffers), env=env, algorithm_name=_algorithm(meta),
+                description=description or _describe(meta, buffers), data_format=data_format,
+                requirements=[f"morph-gym=={morph_gym.__version__}"], jpeg_encoding=False)
+            ds.storage.update_metadata({"morph_gym": _jsonable(meta)})
+            written = get_dataset_path(dataset_id)
+        namespace = target.parent
+        if namespace.exists():
+            os.replace(written, target)
+        else:                              # a new namespace: its metadata file comes along
+            os.replace(written.parent, namespace)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    with _datasets_root(root):
+        return minari.load_dataset(dataset_id)
 
 
 def _describe(meta: dict[str, Any], buffers: Sequence[EpisodeBuffer]) -> str:
@@ -560,11 +627,8 @@ def generate_dataset(expert: Any, episodes: int, seed: int, dataset_id: str,
                      progress: bool = True, noise: float = 0.0, behaviour: Any = None,
                      snapshots: bool = False, data_format: str = FORMAT) -> MinariDataset:
     """:func:`record_episodes` then :func:`create_dataset`: the Minari dataset ``dataset_id``."""
-    _check_id(dataset_id)
+    check_destination(dataset_id, root, data_format)       # before recording, not after
     env = env if env is not None else gym.make("MorphEntrance-v0")
-    if _exists(dataset_id, root):        # refuse an existing id before recording, not after
-        raise ValueError(f"dataset-id: {dataset_id} already exists at {_exists(dataset_id, root)}"
-                         "; choose another name or version")
     buffers, meta = record_episodes(expert, episodes, seed, env=env, progress=progress,
                                     noise=noise, behaviour=behaviour, snapshots=snapshots)
     return create_dataset(dataset_id, buffers, env, meta, root=root, data_format=data_format)
@@ -811,8 +875,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.seed + args.episodes > TRAINING_SEED_LIMIT:
         print(f"warning: seeds {args.seed}..{args.seed + args.episodes - 1} overlap the "
               "benchmark's held-out seeds (10000..10499)")
-    if _exists(args.dataset_id):
-        ap.error(f"--dataset-id: {args.dataset_id} already exists at {_exists(args.dataset_id)}")
+    try:
+        check_destination(args.dataset_id, None, args.data_format)
+    except ValueError as e:
+        ap.error(f"--{e}")
     if args.episodes < 1 or args.seed < 0:
         ap.error("--episodes must be >= 1 and --seed >= 0")
     if args.ray and args.expert_options:
@@ -823,9 +889,9 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--ray: DART noise (--noise) is one random stream over the whole run; record "
                  "it in one process")
     try:
-        env = gym.make(args.env_id, **({"overrides": args.overrides} if args.overrides else {}))
+        env = make_env(args.env_id, overrides=args.overrides)
     except ValueError as e:
-        ap.error(f"--overrides: {e}")
+        ap.error(str(e))
     try:
         behaviour = _behaviour(args.behaviour, env)
     except ValueError as e:

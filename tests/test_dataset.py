@@ -347,3 +347,50 @@ def test_committed_datasets_open_and_replay(name, episodes, first_seed):
         np.testing.assert_array_equal(obs, ep.observations[t + 1])
         assert r == ep.rewards[t]
     assert ds.summary(data)["expert"] == "NMPCPolicy"
+
+
+def test_bad_dataset_inputs_fail_before_the_first_episode(datasets_path, monkeypatch, capsys):
+    """A bogus format, an unwritable root, a non-morph-gym env: refused before anything is
+    recorded (the recording loop is never entered)."""
+    monkeypatch.setattr(ds, "record_episodes", lambda *a, **k: pytest.fail("recorded"))
+    base = ["--policy", "scripted", "--episodes", "1", "--dataset-id", "morph/never-v0"]
+    for extra, why in ((["--data-format", "bogus"], "not a Minari storage format"),
+                       (["--env-id", "CartPole-v1"], "not a morph-gym env")):
+        with pytest.raises(SystemExit) as e:
+            ds.main(base + extra)
+        assert e.value.code == 2 and why in capsys.readouterr().err
+    blocker = datasets_path / "file"
+    blocker.write_text("x")
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(blocker / "below"))
+    with pytest.raises(SystemExit) as e:
+        ds.main(base)
+    assert e.value.code == 2 and "cannot create" in capsys.readouterr().err
+
+
+def test_an_interrupted_write_leaves_no_dataset_under_the_id(tmp_path, env, expert, monkeypatch):
+    """The dataset is written under a staging root and moved into place when complete: a write
+    that fails half-way leaves nothing (no 0-episode dataset blocking the id), and a full disk is
+    an error naming the folder before anything is written."""
+    import minari
+
+    buffers, meta = ds.record_episodes(expert, 2, 0, env=env, progress=False)
+
+    def broken(*a, **k):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(minari, "create_dataset_from_buffers", broken)
+    with pytest.raises(KeyboardInterrupt):
+        ds.create_dataset("morph/half-v0", buffers, env, meta, root=tmp_path)
+    assert not ds.dataset_exists("morph/half-v0", tmp_path)
+    assert [p.name for p in tmp_path.rglob("*") if "staging" in p.name] == []
+    monkeypatch.undo()
+    import shutil
+    from collections import namedtuple
+
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: usage(1 << 30, 1 << 30, 1 << 10))
+    with pytest.raises(OSError, match=r"MiB free, the dataset needs about"):
+        ds.create_dataset("morph/full-v0", buffers, env, meta, root=tmp_path)
+    assert not ds.dataset_exists("morph/full-v0", tmp_path)
+    monkeypatch.undo()
+    made = ds.create_dataset("morph/whole-v0", buffers, env, meta, root=tmp_path)
+    assert made.total_episodes == 2 and ds.dataset_exists("morph/whole-v0", tmp_path)
