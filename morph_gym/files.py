@@ -18,6 +18,11 @@ from typing import Any, Iterator
 
 __all__ = ["atomic_path", "write_text", "write_json"]
 
+# the process's umask (read once: setting it is the only way to read it): the written file gets
+# the permissions a plain open() would give it, not the temporary file's 0600
+_UMASK = os.umask(0o022)
+os.umask(_UMASK)
+
 
 @contextlib.contextmanager
 def atomic_path(path: str | Path) -> Iterator[Path]:
@@ -30,6 +35,7 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".tmp{path.suffix}",
                                     dir=path.parent)
         os.close(fd)
+        os.chmod(name, 0o666 & ~_UMASK)
     except OSError as e:
         raise OSError(f"{path}: cannot write here ({e.strerror or e})") from e
     tmp = Path(name)

@@ -14,6 +14,9 @@ def test_a_write_replaces_the_file_whole(tmp_path):
     write_json(p, {"x": 1})
     assert p.read_text() == '{"x": 1}\n'
     assert sorted(os.listdir(p.parent)) == ["a.md"]
+    umask = os.umask(0)
+    os.umask(umask)
+    assert p.stat().st_mode & 0o777 == 0o666 & ~umask      # as a plain open() would make it
 
 
 def test_a_failed_write_keeps_the_old_file_and_leaves_nothing(tmp_path):
