@@ -50,12 +50,12 @@ def map_ray(fn: Callable[..., Any], arg_lists: list[tuple], num_cpus: int | None
     pending = list(refs)
     index = {ref: i for i, ref in enumerate(refs)}
     bar = progress_bar(range(len(refs)), desc=desc, unit="task", disable=not progress)
-    it = iter(bar)
     while pending:
         done, pending = ray.wait(pending, num_returns=1)
         for ref in done:
             out[index[ref]] = ray.get(ref)
-            next(it, None)
+            if hasattr(bar, "update"):      # counted as each task ends, so it ends at its total
+                bar.update(1)
     if hasattr(bar, "close"):
         bar.close()
     return [out[i] for i in range(len(refs))]

@@ -212,14 +212,52 @@ def _evaluate_chunk(policy: str, model: str | None, env_id: str, env_kwargs: dic
     pol = make_policy(policy, env, model)
     _, results = evaluate(pol, episodes, seed, env=env, progress=False)
     env.close()
-    return _episodes_json(results)
+    out = _episodes_json(results)
+    if hasattr(pol, "stats"):
+        out["policy_stats"] = pol.stats
+    return out
+
+
+def merge_policy_stats(parts: list[dict[str, Any]]) -> dict[str, Any]:
+    """The ``stats`` of one policy per worker as one: counts (ints, and dicts of counts) summed,
+    ``*_mean`` weighted by the workers' ``solves`` (equal weights without), ``*_max`` the largest,
+    ``*_p95`` the largest worker's (a bound of the pooled 95th percentile), anything else the
+    first worker's."""
+    parts = [p for p in parts if p]
+    if not parts:
+        return {}
+    weights = [float(p.get("solves", 1) or 0) for p in parts]
+    out: dict[str, Any] = {}
+    for key, first in parts[0].items():
+        values = [p.get(key) for p in parts]
+        if isinstance(first, bool) or not all(isinstance(v, (int, float, dict)) for v in values):
+            out[key] = first
+        elif isinstance(first, dict):
+            merged: dict[str, Any] = {}
+            for v in values:
+                for k, n in v.items():
+                    merged[k] = merged.get(k, 0) + n
+            out[key] = merged
+        elif key.endswith("_mean"):
+            pairs = [(v, w) for v, w in zip(values, weights) if w > 0 and not math.isnan(v)]
+            total = sum(w for _, w in pairs)
+            out[key] = sum(v * w for v, w in pairs) / total if total else math.nan
+        elif key.endswith(("_max", "_p95")):
+            finite = [v for v in values if not math.isnan(v)]
+            out[key] = max(finite) if finite else math.nan
+        elif isinstance(first, int):
+            out[key] = sum(values)
+        else:
+            out[key] = first
+    return out
 
 
 def evaluate_ray(policy: str, model: str | None, episodes: int, seed: int,
                  env_id: str = "MorphEntrance-v0", env_kwargs: dict[str, Any] | None = None,
                  tasks: int | None = None, progress: bool = True):
     """:func:`morph_gym.evaluate.evaluate` of a registered policy, its seed range split over
-    Ray tasks; returns ``(summary, episodes)`` merged exactly as shards of one run."""
+    Ray tasks; returns ``(summary, episodes)`` merged exactly as shards of one run, the summary
+    with the workers' policy statistics merged (:func:`merge_policy_stats`)."""
     from morph_gym.distributed import map_ray, ray_session, split_range
 
     ray = ray_session()
@@ -228,7 +266,11 @@ def evaluate_ray(policy: str, model: str | None, episodes: int, seed: int,
     chunks = split_range(seed, episodes, tasks)
     parts = map_ray(_evaluate_chunk, [(policy, model, env_id, dict(env_kwargs or {}), s, n)
                                       for s, n in chunks], progress=progress, desc="evaluate")
-    return merge_chunks(parts)
+    summary, episodes = merge_chunks(parts)
+    stats = merge_policy_stats([p.get("policy_stats") for p in parts])
+    if stats:
+        summary["policy_stats"] = stats      # what the workers' policies did, not the driver's
+    return summary, episodes
 
 
 PolicyLoader = Callable[[gym.Env, "str | None"], Policy]
@@ -333,7 +375,7 @@ def main(argv: list[str] | None = None) -> int:
                "env_id": args.env_id, "overrides": args.overrides,
                "max_episode_steps": args.max_episode_steps, "scenario": args.scenario,
                "difficulty": args.difficulty, "machine": machine_description(), **summary}
-    if hasattr(policy, "stats"):
+    if hasattr(policy, "stats") and "policy_stats" not in summary:
         summary["policy_stats"] = policy.stats
     for k, v in summary.items():
         if not isinstance(v, (list, dict)):

@@ -60,6 +60,40 @@ def test_ray_evaluation_of_a_deterministic_policy_is_identical(local_ray, tmp_pa
     a, b = (json.loads(p.read_text())["episode_results"] for p in (one, out))
     strip = [{k: v for k, v in r.items() if k not in _TIMING} for r in a]
     assert strip == [{k: v for k, v in r.items() if k not in _TIMING} for r in b]
+    # the workers' solver statistics, merged (not the driver's idle controller's)
+    s1, s2 = (json.loads(p.read_text())["policy_stats"] for p in (one, out))
+    assert s2["solves"] == s1["solves"] > 0
+    assert s2["solve_ms_mean"] > 0 and s2["solve_ms_max"] >= s2["solve_ms_p95"] > 0
+    assert "NaN" not in out.read_text().split('"episode_results"')[0]
+
+
+def test_merge_policy_stats_weighs_means_by_solves():
+    from morph_gym.evaluate import merge_policy_stats
+
+    a = {"solves": 10, "solve_ms_mean": 1.0, "solve_ms_max": 3.0, "solve_ms_p95": 2.0,
+         "fallbacks": 1, "failures": {"x": 1}, "backend": "rti", "compiled": True}
+    b = {"solves": 30, "solve_ms_mean": 2.0, "solve_ms_max": 5.0, "solve_ms_p95": 4.0,
+         "fallbacks": 0, "failures": {"x": 2, "y": 1}, "backend": "rti", "compiled": False}
+    m = merge_policy_stats([a, b])
+    assert m["solves"] == 40 and m["solve_ms_mean"] == pytest.approx(1.75)
+    assert m["solve_ms_max"] == 5.0 and m["solve_ms_p95"] == 4.0 and m["fallbacks"] == 1
+    assert m["failures"] == {"x": 3, "y": 1} and m["backend"] == "rti" and m["compiled"] is True
+
+
+def test_ray_progress_bar_ends_at_its_total(local_ray, monkeypatch):
+    import morph_gym.system as system
+    from morph_gym.distributed import map_ray
+
+    bars = []
+    real = system.progress
+
+    def spy(*a, **k):
+        bars.append(real(*a, **k))
+        return bars[-1]
+    monkeypatch.setattr(system, "progress", spy)
+    assert map_ray(split_range, [(0, 1, 1), (5, 1, 1), (9, 1, 1)], desc="t") == [
+        [(0, 1)], [(5, 1)], [(9, 1)]]
+    assert bars[0].n == bars[0].total == 3
 
 
 def test_ray_dataset_recording_equals_one_process(local_ray):
