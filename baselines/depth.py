@@ -38,10 +38,10 @@ import numpy as np
 import torch
 from torch import nn
 
-from morph_gym.layout import ACTION_DIM, OBS_STATE_DIM
+from morph_gym.layout import ACTION_DIM, OBS, OBS_STATE_DIM, OBS_STATE_INDEX, mirror_obs
 
 __all__ = ["DEPTH_DEFAULTS", "POOL", "FRAME_H", "FRAME_W", "MIN_DEPTH", "pool_frames", "compact",
-           "DepthNet", "DepthPolicy", "from_checkpoint"]
+           "mirror_compact", "DepthNet", "DepthPolicy", "from_checkpoint"]
 
 POOL = 2                        # 48 x 64 -> 24 x 32
 FRAME_H, FRAME_W = 48 // POOL, 64 // POOL
@@ -70,6 +70,18 @@ def compact(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
                          f"(observation.mode: depth), got {sorted(obs)}")
     return {"frames": pool_frames(obs["depth"]).astype(np.float16),
             "state": np.asarray(obs["state"], np.float32).reshape(-1, OBS_STATE_DIM)}
+
+
+def mirror_compact(data: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The mirror image (y -> -y) of :func:`compact` data: the frames flipped left to right (the
+    camera sits on the body's plane of symmetry and its pixel rays are symmetric about the
+    image's centre column), the state mirrored as :func:`morph_gym.layout.mirror_obs` mirrors
+    its fields."""
+    data = compact(data)
+    full = np.zeros((len(data["state"]), OBS.dim), np.float32)
+    full[:, OBS_STATE_INDEX] = data["state"]
+    return {"frames": np.ascontiguousarray(data["frames"][:, :, ::-1]),
+            "state": mirror_obs(full)[:, OBS_STATE_INDEX]}
 
 
 class DepthNet(nn.Module):
@@ -230,3 +242,65 @@ def from_checkpoint(ck: dict[str, Any]) -> DepthPolicy:
                                          clip=OBS_CLIP),
                        Normalizer(ck["act_mean"].numpy(), ck["act_std"].numpy()),
                        ck["frame_lags"])
+
+
+def bench(model: str, env_id: str = "MorphEntranceDepth-v0", episodes: int = 5,
+          seed: int = 9000) -> dict[str, Any]:
+    """Milliseconds per ``predict`` of the student at ``model`` flying ``episodes`` episodes of
+    ``env_id`` (one torch thread; the env's step is not counted)."""
+    import time
+
+    import gymnasium as gym
+
+    import morph_gym  # noqa: F401  (registers the ids)
+    from morph_gym_baselines.imitation import load
+
+    torch.set_num_threads(1)
+    env = gym.make(env_id)
+    policy = load("dagger", model, env)
+    ms: list[float] = []
+    for k in range(int(episodes)):
+        obs, _ = env.reset(seed=int(seed) + k)
+        policy.reset()
+        done = False
+        while not done:
+            t0 = time.perf_counter()
+            a, _ = policy.predict(obs)
+            ms.append((time.perf_counter() - t0) * 1e3)
+            obs, _, term, trunc, _ = env.step(a)
+            done = term or trunc
+    x = np.asarray(ms[1:])                     # (the first call builds torch's kernels)
+    return {"model": str(model), "env_id": env_id, "episodes": int(episodes), "seed": int(seed),
+            "actions": int(x.size), "ms_mean": float(x.mean()), "ms_median": float(np.median(x)),
+            "ms_p95": float(np.percentile(x, 95)), "ms_max": float(x.max()),
+            "torch": torch.__version__, "threads": torch.get_num_threads()}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m morph_gym_baselines.depth CHECKPOINT [--env-id ID] [--episodes N] [--seed S]
+    [--json FILE]``: the student's compute per action."""
+    import argparse
+    import json
+    from pathlib import Path
+
+    ap = argparse.ArgumentParser(prog="python -m morph_gym_baselines.depth",
+                                 description="Time the depth student's predict().")
+    ap.add_argument("model")
+    ap.add_argument("--env-id", default="MorphEntranceDepth-v0")
+    ap.add_argument("--episodes", type=int, default=5)
+    ap.add_argument("--seed", type=int, default=9000)
+    ap.add_argument("--json", type=Path, help="also write the numbers here")
+    a = ap.parse_args(argv)
+    out = bench(a.model, a.env_id, a.episodes, a.seed)
+    from morph_gym.system import machine_description
+
+    out["machine"] = machine_description()
+    print(json.dumps(out, indent=1))
+    if a.json:
+        a.json.parent.mkdir(parents=True, exist_ok=True)
+        a.json.write_text(json.dumps(out, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

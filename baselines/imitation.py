@@ -231,7 +231,6 @@ def resolve_config(config: dict[str, Any] | None) -> dict[str, Any]:
                                  ("network.wall_features", bool(net["wall_features"])),
                                  ("network.plan_features", bool(net["plan_features"])),
                                  ("network.drop_fields", bool(net["drop_fields"])),
-                                 ("training.mirror", bool(t["mirror"])),
                                  ("training.near_entrance.gain",
                                   float(t["near_entrance"]["gain"]) != 0.0),
                                  ("dagger.ensemble_last", int(d["ensemble_last"]) != 1),
@@ -280,11 +279,17 @@ def field_mask(drop_fields: list[str] | tuple[str, ...], layout: Layout = OBS) -
     return mask
 
 
-def mirror(obs: np.ndarray, act: np.ndarray | None = None):
+def mirror(obs: Any, act: np.ndarray | None = None):
     """The mirror image (y -> -y, the task's symmetry: :func:`morph_gym.layout.mirror_obs`,
-    :func:`~morph_gym.layout.mirror_action`) of observations ``(n, 27)`` and, if given, actions
+    :func:`~morph_gym.layout.mirror_action`) of observations ``(n, 27)`` (or the depth student's
+    compact data: :func:`morph_gym_baselines.depth.mirror_compact`) and, if given, actions
     ``(n, 7)``."""
-    o = mirror_obs(obs)
+    if isinstance(obs, dict):
+        from morph_gym_baselines.depth import mirror_compact
+
+        o = mirror_compact(obs)
+    else:
+        o = mirror_obs(obs)
     return o if act is None else (o, mirror_action(act))
 
 
@@ -518,10 +523,13 @@ def fit_bc(policy: ImitationPolicy, obs: np.ndarray, act: np.ndarray, ep_ids: np
     rng = np.random.default_rng(seed)
     torch.manual_seed(seed)
     tr, va = _split_by_episode(np.asarray(ep_ids), float(t["val_fraction"]), rng)
+    ep_ids = np.asarray(ep_ids)
     if t.get("mirror", False):         # mirrored copies stay on their episode's side of the split
         mo, ma = mirror(obs, act)
-        obs, act = np.concatenate([obs, mo]), np.concatenate([act, ma])
-        tr, va = np.concatenate([tr, tr + len(mo)]), np.concatenate([va, va + len(mo)])
+        n = len(ma)
+        obs, act = _concat([obs, mo]), np.concatenate([act, ma])
+        tr, va = np.concatenate([tr, tr + n]), np.concatenate([va, va + n])
+        ep_ids = np.concatenate([ep_ids, ep_ids + int(ep_ids.max()) + 1])   # episodes of their own
     # x[j]: the network input of rows j (a tensor, or the student's own indexable inputs)
     x = (policy.training_inputs(obs, ep_ids) if hasattr(policy, "training_inputs")
          else torch.from_numpy(policy.features(obs)))

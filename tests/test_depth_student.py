@@ -164,3 +164,44 @@ def test_depth_config_checks():
     assert il.resolve_config(depth_config())["tiers"] == ["standard", "irregular"]
     with pytest.raises(ValueError, match="mix observations"):
         il.resolve_config(depth_config(network={"type": "mlp", "activation": "tanh"}))
+
+
+def _mirror_scenario(sc):
+    sc = json.loads(json.dumps(sc))
+    sc["start"]["position"][1] *= -1
+    sc["start"]["velocity"][1] *= -1
+    sc["start"]["arms"] = sc["start"]["arms"][::-1]
+    for g in sc["goals"]:
+        g[1] *= -1
+    for e in sc["entrances"]:
+        e["center"][1] *= -1
+    sc.pop("name", None)
+    return sc
+
+
+@pytest.mark.parametrize("seed", [3, 8])
+def test_mirror_of_depth_data_is_a_symmetry_of_the_env(seed):
+    """The mirrored scenario flown with mirrored actions shows the flipped frames and the
+    mirrored state (what ``training.mirror`` adds to the depth student's data)."""
+    over = {"observation": {"mode": "depth"}}
+    env = gym.make("MorphEntrance-v0", overrides=over)
+    obs, _ = env.reset(seed=seed)
+    twin = gym.make("MorphEntrance-v0", overrides=over,
+                    scenario=_mirror_scenario(env.unwrapped.scenario.to_dict()))
+    mobs, _ = twin.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    a = np.zeros(7, np.float32)
+    for _ in range(30):
+        m = dp.mirror_compact(dp.compact({k: v[None] for k, v in obs.items()}))
+        seen = dp.compact({k: v[None] for k, v in mobs.items()})
+        np.testing.assert_allclose(seen["state"], m["state"], atol=1e-5)
+        assert np.mean(seen["frames"] != m["frames"]) < 0.01     # (rays grazing an edge)
+        a = np.clip(0.8 * a + 0.2 * rng.uniform(-1, 1, 7), -1, 1).astype(np.float32)
+        a[3:] = np.abs(a[3:])
+        obs, _, term, _, _ = env.step(a)
+        mobs, _, mterm, _, _ = twin.step(il.mirror(np.zeros((1, 27)), a[None])[1][0])
+        if term or mterm:
+            break
+    twice = dp.mirror_compact(dp.mirror_compact(dp.compact({k: v[None] for k, v in obs.items()})))
+    np.testing.assert_array_equal(twice["frames"], dp.compact({k: v[None] for k, v in
+                                                               obs.items()})["frames"])

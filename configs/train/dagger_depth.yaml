@@ -38,17 +38,19 @@ training:
   epochs: 100
   val_fraction: 0.1
   patience: 10
+  weight_decay: 1.0e-4
+  mirror: true
   threads: 2
 eval:
-  episodes: 20
+  episodes: 10
   seed: 9000
 dagger:
-  iterations: 24
-  episodes_per_iteration: 60
+  iterations: 30
+  episodes_per_iteration: 90
   seed: 5000
-  epochs_per_iteration: 10
+  epochs_per_iteration: 6
   tier_weights: {tight: 2}
-  max_labels: 400000
+  max_labels: 300000
   keep: best
   save_iterates: true
   beta: {schedule: exponential, start: 0.5, decay: 0.7}
