@@ -9,6 +9,8 @@ The array layouts (observation, action, state, info) are named once in :mod:`mor
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import sys
 import time
@@ -39,11 +41,12 @@ from morph_gym.layout import (A_ARMS, A_PITCH, A_ROLL, A_THRUST, ACTION_DIM, I_C
                               OW_AXIS, OW_NORMAL, OW_NV, OW_POLYGON, OW_VERTS, POLYGON_VERTICES,
                               S_ARMS, S_ATT, S_POS, S_VEL, ST_ARMS, ST_POS, ST_VEL, START,
                               STATE_DIM)
-from morph_gym.params import GOAL_SEQUENCING, EnvConfig
+from morph_gym.params import GOAL_SEQUENCING, EnvConfig, finite_number
 from morph_gym.system import ThreadChoice, TorchThreadGuard
 
 __all__ = ["Simulator", "OBS_FIELDS", "OBS_DIM", "OBS_LOW", "OBS_HIGH", "ACTION_DIM",
-           "action_to_command", "command_to_action", "config_vector"]
+           "action_to_command", "command_to_action", "config_vector", "config_hash",
+           "SIM_CONFIG_SECTIONS"]
 
 OBS_FIELDS = OBS.fields
 _NP_TYPES = {bool: np.bool_, int: np.int64, float: np.float64}
@@ -564,6 +567,61 @@ def ensure_compiled(cfg: EnvConfig) -> None:
 
 # The per-episode parameter scales a reset takes, in this order (1 each: the nominal vehicle).
 EPISODE_SCALES = ("tau_roll", "tau_pitch", "servo_rate")
+_SCALE_COLUMNS = (P_TAU_R, P_TAU_P, P_SERVO)
+
+
+# The config sections a simulator row continues under (dynamics, limits, collision, reward,
+# actuator noise, the opening tier and its observation). Not ``randomization`` (it shapes only the
+# scenarios drawn at later resets, and the curriculum changes its difficulty during training), nor
+# ``observation`` and ``sensors`` (what the env shows of the state, not the state).
+SIM_CONFIG_SECTIONS = ("vehicle", "limits", "sim", "reward", "noise", "openings")
+
+
+def config_hash(cfg: EnvConfig, sections: tuple[str, ...] | None = None,
+                drop: tuple[tuple[str, str], ...] = ()) -> int:
+    """A fingerprint (int64: the first 8 bytes of a SHA-256) of ``cfg.to_dict()``'s
+    ``sections`` (all by default) without the ``(section, key)`` entries in ``drop``."""
+    d = cfg.to_dict()
+    if sections is not None:
+        d = {k: d[k] for k in sections}
+    for sec, key in drop:
+        d[sec] = {k: v for k, v in d[sec].items() if k != key}
+    blob = json.dumps(d, sort_keys=True, default=repr).encode()
+    return int(np.frombuffer(hashlib.sha256(blob).digest()[:8], dtype="<i8")[0])
+
+
+# What a snapshot row must hold, per array: kind (f: finite floats, i: integers, b: booleans, x:
+# floats, infinite allowed, no NaN).
+_ROW_KINDS = {"P": "f", "S": "f", "start": "f", "cmd": "f", "last_action": "f", "ents": "x",
+              "n_ent": "i", "goals": "x", "n_goal": "i", "ent_idx": "i", "goal_idx": "i",
+              "n_contact": "i", "active": "b", "obs": "f", "reward": "f", "terminated": "b",
+              "info": "x", "config_hash": "i"}
+
+
+def _typed(name: str, kind: str, v: Any) -> np.ndarray:
+    """``v`` as an array of ``kind`` (see _ROW_KINDS); ``ValueError`` naming ``name``."""
+    a = np.asarray(v)
+    if a.dtype.kind not in "biuf":
+        raise ValueError(f"{name}: expected numbers, got dtype {a.dtype}")
+    if kind == "b":
+        if a.dtype.kind != "b" and not np.isin(a, (0, 1)).all():
+            raise ValueError(f"{name}: expected booleans, got {a.tolist()}")
+        return a.astype(np.bool_)
+    if kind == "i":
+        if a.dtype.kind == "b" or (a.dtype.kind == "f" and not (np.isfinite(a).all()
+                                                                and (a == np.round(a)).all())):
+            raise ValueError(f"{name}: expected integers, got {a.tolist()}")
+        if a.dtype.kind == "u" and a.size and a.max() > np.iinfo(np.int64).max:
+            raise ValueError(f"{name}: {a.max()} does not fit an int64")
+        if a.dtype.kind == "f" and a.size and np.abs(a).max() >= 2.0 ** 62:
+            raise ValueError(f"{name}: {a.tolist()} is out of range")
+        return a.astype(np.int64)
+    a = a.astype(np.float64)
+    bad = np.isnan(a) if kind == "x" else ~np.isfinite(a)
+    if bad.any():
+        raise ValueError(f"{name}: must be {'a number (not NaN)' if kind == 'x' else 'finite'}, "
+                         f"got {a[bad].ravel()[0]} at index {np.argwhere(bad)[0].tolist()}")
+    return a
 
 
 def _scales(scales: Any, n: int) -> np.ndarray:
@@ -614,33 +672,147 @@ class Simulator:
         self.reward = np.zeros(num_envs)
         self.terminated = np.zeros(num_envs, dtype=np.bool_)
         self.info = np.zeros((num_envs, N_INFO))
+        # the config the rows run under (config_hash of SIM_CONFIG_SECTIONS): a snapshot restores
+        # only into a simulator of the same one
+        self.config_hash = np.full(num_envs, config_hash(cfg, SIM_CONFIG_SECTIONS), np.int64)
         self._scenarios: list[Scenario | None] = [None] * num_envs
 
-    # every per-env array that defines an episode's state (parameters, scenario, vehicle, flags)
+    # every per-env array that defines an episode's state (parameters, scenario, vehicle, flags,
+    # the config it runs under)
     STATE_ARRAYS = ("P", "S", "start", "cmd", "last_action", "ents", "n_ent", "goals", "n_goal",
-                    "ent_idx", "goal_idx", "n_contact", "active", "obs", "reward", "terminated", "info")
+                    "ent_idx", "goal_idx", "n_contact", "active", "obs", "reward", "terminated", "info",
+                    "config_hash")
 
     def snapshot(self, i: int) -> dict[str, np.ndarray]:
         """Env ``i``'s complete episode state (copies), for :meth:`restore`."""
         return {k: np.array(getattr(self, k)[i]) for k in self.STATE_ARRAYS}
 
-    def restore(self, i: int, snap: Mapping[str, np.ndarray]) -> None:
-        """Put env ``i`` in the state :meth:`snapshot` recorded (any env, same array shapes)."""
-        missing = [k for k in self.STATE_ARRAYS if k not in snap]
-        if missing:
-            raise ValueError(f"snapshot: missing {missing}")
+    def restore(self, i: int, snap: Mapping[str, np.ndarray], where: str = "snapshot") -> None:
+        """Put env ``i`` in the state :meth:`snapshot` recorded (any env of a simulator with the
+        same config and capacity). Every array is checked first (``ValueError`` naming
+        ``where[key]``); a refused snapshot leaves env ``i`` as it was."""
+        rows, scenarios = self.check_states({k: np.asarray(v)[None] for k, v in snap.items()}
+                                            if isinstance(snap, Mapping) else snap,
+                                            lambda k, j: f"{where}[{k!r}]", where)
+        self._write(i, {k: v[0] for k, v in rows.items()})
+        self._scenarios[i] = scenarios[0]
+
+    def _write(self, i: int, row: Mapping[str, np.ndarray]) -> None:
+        """Write a checked snapshot row (see check_states) into env ``i``."""
         for k in self.STATE_ARRAYS:
-            row = getattr(self, k)[i]
-            v = np.asarray(snap[k])
-            if np.shape(row) != v.shape:
-                raise ValueError(f"snapshot[{k!r}]: shape {v.shape}, expected {np.shape(row)} "
-                                 "(another max_entrances/max_goals?)")
-            getattr(self, k)[i] = v
+            getattr(self, k)[i] = row[k]
         self._scenarios[i] = None
 
+    def check_states(self, states: Any, name, where: str = "snapshot", legacy: bool = False
+                     ) -> tuple[dict[str, np.ndarray], list[Scenario]]:
+        """Check stacked snapshot rows (one key per :data:`STATE_ARRAYS`, a leading row axis)
+        against this simulator: shapes, types, finite values, every count and index within the
+        capacity (``max_entrances``, ``max_goals``) and its scenario, the parameters of this
+        vehicle, the config (``config_hash``; with ``legacy``, rows without it are checked by
+        the rest alone), the scenario a valid one that fits. ``name(key, row)`` names a row's
+        array in errors. Returns the rows as typed arrays (with ``config_hash``) and each row's
+        scenario."""
+        if not isinstance(states, Mapping):
+            raise ValueError(f"{where}: expected a mapping of arrays, got {type(states).__name__}")
+        keys = [k for k in self.STATE_ARRAYS
+                if not (legacy and k == "config_hash" and k not in states)]
+        missing = [k for k in keys if k not in states]
+        if missing:
+            raise ValueError(f"{where}: missing {missing}")
+        n = None
+        out: dict[str, np.ndarray] = {}
+        for k in keys:
+            v = np.asarray(states[k])
+            shape = np.shape(getattr(self, k))[1:]
+            if v.ndim < 1 or v.shape[1:] != shape or (n is not None and len(v) != n):
+                got = v.shape[1:] if v.ndim else v.shape
+                raise ValueError(f"{name(k, None)}: shape {got}, expected {shape} (another "
+                                 "max_entrances/max_goals or observation?)")
+            n = len(v)
+            out[k] = _typed(name(k, None), _ROW_KINDS[k], v)
+        if "config_hash" not in out:
+            out["config_hash"] = np.full(n, self.config_hash[0], np.int64)
+
+        def first(bad: np.ndarray) -> int:
+            return int(np.flatnonzero(bad)[0])
+
+        h = out["config_hash"]
+        if (h != self.config_hash[0]).any():
+            j = first(h != self.config_hash[0])
+            raise ValueError(f"{name('config_hash', j)}: {h[j]} is not this env's config "
+                             f"({self.config_hash[0]}): the snapshot comes from another config "
+                             f"(its {', '.join(SIM_CONFIG_SECTIONS)} sections differ)")
+        e_max, g_max = self.ents.shape[1], self.goals.shape[1]
+        n_ent, n_goal = out["n_ent"], out["n_goal"]
+        for k, v, lo, hi in (("n_ent", n_ent, 0, e_max), ("n_goal", n_goal, 1, g_max),
+                             ("ent_idx", out["ent_idx"], 0, e_max),
+                             ("goal_idx", out["goal_idx"], 0, g_max - 1)):
+            bad = (v < lo) | (v > hi)
+            if bad.any():
+                j = first(bad)
+                raise ValueError(f"{name(k, j)}: {v[j]} is outside {lo}..{hi}")
+        for k, v, hi, what in (("ent_idx", out["ent_idx"], n_ent, "n_ent"),
+                               ("goal_idx", out["goal_idx"], n_goal - 1, "n_goal - 1")):
+            bad = v > hi
+            if bad.any():
+                j = first(bad)
+                raise ValueError(f"{name(k, j)}: {v[j]} is outside 0..{hi[j]} ({what})")
+        if (out["n_contact"] < 0).any():
+            j = first(out["n_contact"] < 0)
+            raise ValueError(f"{name('n_contact', j)}: {out['n_contact'][j]} is negative")
+        scaled = list(_SCALE_COLUMNS)
+        fixed = np.ones(self.base_params.shape[0], dtype=np.bool_)
+        fixed[scaled] = False
+        P = out["P"]
+        ratio = P[:, scaled] / self.base_params[scaled]
+        bad = (P[:, fixed] != self.base_params[fixed]).any(axis=1) | ~(ratio > 0.0).all(axis=1)
+        if bad.any():
+            j = first(bad)
+            raise ValueError(f"{name('P', j)}: not this env's vehicle parameters (only the "
+                             f"scales {EPISODE_SCALES} may differ, > 0): another config?")
+        ents = out["ents"]
+        for j in range(n):
+            head = ents[j, :n_ent[j]]
+            if not np.isfinite(head[:, :E_RATIO]).all() or not np.isfinite(head[:, E_RATIO + 1:]).all():
+                raise ValueError(f"{name('ents', j)}: the entrances' columns must be finite")
+            if not np.isfinite(out["goals"][j, :n_goal[j]]).all():
+                raise ValueError(f"{name('goals', j)}: the goals must be finite")
+            if not np.isin(head[:, E_TYPE], (0.0, 1.0, 2.0)).all() or \
+                    not np.isin(head[:, E_GENERAL], (0.0, 1.0)).all() or \
+                    not np.isin(head[:, E_PASSABLE], (0.0, 1.0)).all():
+                raise ValueError(f"{name('ents', j)}: an entrance's type, general or passable "
+                                 "column holds a value no entrance has")
+            nv = head[:, E_NV]
+            poly = head[:, E_TYPE] == POLYGON
+            if (poly & ((nv < 3) | (nv > E_VZ - E_VY) | (nv != np.round(nv)))).any() or \
+                    (~poly & (nv != 0.0)).any():
+                raise ValueError(f"{name('ents', j)}: a vertex count outside 3..{E_VZ - E_VY} "
+                                 "(0 for a cylinder or a rectangle)")
+        scenarios: list[Scenario] = []
+        seen: dict[bytes, Scenario] = {}
+        for j in range(n):
+            ne, ng = int(n_ent[j]), int(n_goal[j])
+            key = b"".join((out["start"][j].tobytes(), ents[j, :ne].tobytes(),
+                            out["goals"][j, :ng].tobytes()))
+            sc = seen.get(key)
+            if sc is None:
+                try:
+                    sc = scenario_from_arrays(out["start"][j], ents[j], ne, out["goals"][j], ng)
+                    self.check_scenario(sc)
+                except ValueError as e:
+                    raise ValueError(f"{name('ents', j)}: the row's scenario (start, ents, "
+                                     f"goals) is not a valid one: {e}") from None
+                seen[key] = sc
+            scenarios.append(sc)
+        return out, scenarios
+
     def set_difficulty(self, difficulty: float) -> None:
-        """Change the curriculum knob for the episodes drawn from now on."""
-        self.cfg = self.cfg.replace(randomization={"difficulty": float(difficulty)})
+        """Change the curriculum knob for the episodes drawn from now on (a number in
+        [0, 1]; ``ValueError`` naming ``difficulty`` otherwise)."""
+        d = finite_number("difficulty", difficulty)
+        if not 0.0 <= d <= 1.0:
+            raise ValueError(f"difficulty: must be in [0, 1], got {d}")
+        self.cfg = self.cfg.replace(randomization={"difficulty": d})
         self.R = randomization_vector(self.cfg.randomization, self.cfg.vehicle)
 
     def scenario(self, i: int) -> Scenario:
@@ -694,7 +866,7 @@ class Simulator:
                     self.n_goal, self.ent_idx, self.goal_idx, self.n_contact, self.obs, self.info)
         if self.info[i, I_CLEARANCE] < 0.0 or self.info[i, I_GROUND] or self.info[i, I_OUT]:
             clearance = self.info[i, I_CLEARANCE]
-            self.restore(i, before)
+            self._write(i, before)
             self._scenarios[i] = scenario_before
             raise ValueError(f"start.position: the vehicle starts in collision "
                              f"(clearance {clearance:.3f} m) or outside the flight box")

@@ -51,14 +51,15 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from morph_gym.core import EPISODE_SCALES, Simulator
+from morph_gym.core import EPISODE_SCALES, Simulator, config_hash
 from morph_gym.entrances import Scenario, resolve_scenario
 from morph_gym.layout import (ACTION_DIM, OBS_STATE_HIGH, OBS_STATE_INDEX, OBS_STATE_LOW,
                               OBS_WALL_HIGH, OBS_WALL_LOW, STATE)
 from morph_gym.params import EnvConfig, Noise, load_config
 from morph_gym.sensors import SENSOR_KEYS, SensorRig, frame_shape
 
-__all__ = ["MorphEntranceEnv", "resolve_config", "check_action", "check_seed", "positive_int",
+__all__ = ["MorphEntranceEnv", "resolve_config", "check_action", "check_seed", "check_options",
+           "positive_int",
            "start_episode", "episode_draws", "observation_space", "sensor_observation",
            "sensor_view", "privileged_view"]
 
@@ -102,6 +103,20 @@ def positive_int(name: str, value: Any) -> int:
             or value < 1:
         raise ValueError(f"{name}: expected a positive integer, got {value!r}")
     return int(value)
+
+
+def check_options(options: Any, known: tuple[str, ...]) -> Mapping[str, Any]:
+    """``options`` of a reset (``None``: none) checked: a mapping whose keys are all ``known``
+    (``ValueError`` naming a misspelt one)."""
+    if options is None:
+        return {}
+    if not isinstance(options, Mapping):
+        raise ValueError(f"options: expected a mapping, got {type(options).__name__}")
+    unknown = sorted(str(k) for k in set(options) - set(known))
+    if unknown:
+        raise ValueError(f"options.{unknown[0]}: unknown reset option (expected some of "
+                         f"{list(known)})")
+    return options
 
 
 def check_seed(seed: Any) -> int | None:
@@ -231,6 +246,8 @@ class MorphEntranceEnv(gym.Env):
         self.max_episode_steps = self.cfg.sim.max_episode_steps
         self._action = np.zeros((1, ACTION_DIM))
         self._obs_std = self.cfg.noise.observation_std
+        # what a snapshot must come from: this config (the curriculum's difficulty aside)
+        self._config_hash = config_hash(self.cfg, drop=(("randomization", "difficulty"),))
         self._steps = 0
         self._needs_reset = True
         self._renderer = None
@@ -256,28 +273,89 @@ class MorphEntranceEnv(gym.Env):
         return self.sim.S[0, STATE["position"]].copy()
 
     def snapshot(self) -> dict[str, Any]:
-        """The complete episode state (simulator arrays, step count, random generator), for
-        :meth:`restore`: the restored env continues exactly as this one would."""
+        """The complete episode state (simulator arrays, step count, random generator, the
+        config's hash), for :meth:`restore`: the restored env continues exactly as this one
+        would."""
         snap = {"sim": self.sim.snapshot(0), "steps": self._steps,
                 "needs_reset": self._needs_reset, "path": [p.copy() for p in self._path],
-                "rng": self.np_random.bit_generator.state}
+                "rng": self.np_random.bit_generator.state, "config": self._config_hash}
         if self.sensor is not None:
             snap["sensor"] = self.sensor.snapshot(0)
         return snap
 
     def restore(self, snap: Mapping[str, Any]) -> None:
-        """Put the env in the state :meth:`snapshot` recorded."""
-        missing = ({"sim", "steps", "needs_reset", "path", "rng"}
+        """Put the env in the state :meth:`snapshot` recorded (an env of the same config,
+        ``randomization.difficulty`` aside). Everything is checked before anything is written:
+        a refused snapshot (``ValueError`` naming the field) leaves the env as it was."""
+        if not isinstance(snap, Mapping):
+            raise ValueError(f"snapshot: expected a mapping, got {type(snap).__name__}")
+        missing = ({"sim", "steps", "needs_reset", "path", "rng", "config"}
                    | ({"sensor"} if self.sensor is not None else set())) - set(snap)
         if missing:
             raise ValueError(f"snapshot: missing {sorted(missing)}")
+        if not isinstance(snap["config"], (int, np.integer)) or isinstance(snap["config"], bool) \
+                or int(snap["config"]) != self._config_hash:
+            raise ValueError(f"snapshot['config']: {snap['config']!r} is not this env's config "
+                             f"({self._config_hash}): the snapshot comes from another config")
+        if not isinstance(snap["sim"], Mapping):
+            raise ValueError(f"snapshot['sim']: expected a mapping, got "
+                             f"{type(snap['sim']).__name__}")
+        rows, scenarios = self.sim.check_states(
+            {k: np.asarray(v)[None] for k, v in snap["sim"].items()},
+            lambda k, j: f"snapshot['sim'][{k!r}]", "snapshot['sim']")
+        steps = snap["steps"]
+        if isinstance(steps, (bool, np.bool_)) or not isinstance(steps, (int, np.integer)) \
+                or steps < 0:
+            raise ValueError(f"snapshot['steps']: expected an integer >= 0, got {steps!r}")
+        if not isinstance(snap["needs_reset"], (bool, np.bool_)):
+            raise ValueError(f"snapshot['needs_reset']: expected true or false, got "
+                             f"{snap['needs_reset']!r}")
+        path = snap["path"]
+        if isinstance(path, (str, bytes, Mapping)) or not hasattr(path, "__len__"):
+            raise ValueError(f"snapshot['path']: expected a list of positions, got {path!r}")
+        path = [np.asarray(p) for p in path]
+        for k, p in enumerate(path):
+            if p.shape != (3,) or p.dtype.kind not in "iuf" or not np.isfinite(p).all():
+                raise ValueError(f"snapshot['path'][{k}]: expected 3 finite numbers, got "
+                                 f"{p.tolist()}")
+        rng = type(self.np_random.bit_generator)()
+        try:
+            rng.state = snap["rng"]
+        except (TypeError, ValueError, KeyError) as e:
+            raise ValueError(f"snapshot['rng']: not a state of this env's "
+                             f"{type(rng).__name__} generator ({e})") from None
+        sensor = None
         if self.sensor is not None:
-            self.sensor.restore(0, snap["sensor"])
-        self.sim.restore(0, snap["sim"])
-        self._steps = int(snap["steps"])
+            sensor = self._check_sensor(snap["sensor"])
+        # everything checked: write
+        if sensor is not None:
+            self.sensor.restore(0, sensor)
+        self.sim._write(0, {k: v[0] for k, v in rows.items()})
+        self.sim._scenarios[0] = scenarios[0]
+        self._steps = int(steps)
         self._needs_reset = bool(snap["needs_reset"])
-        self._path = [np.asarray(p).copy() for p in snap["path"]]
-        self.np_random.bit_generator.state = snap["rng"]
+        self._path = [p.astype(np.float64) for p in path]
+        self.np_random.bit_generator.state = rng.state
+
+    def _check_sensor(self, snap: Any) -> dict[str, Any]:
+        """A sensor snapshot checked against this env's sensor (``ValueError`` naming it)."""
+        if not isinstance(snap, Mapping) or set(snap) != {"ring", "key", "frame"}:
+            raise ValueError("snapshot['sensor']: expected a mapping with keys ring, key, frame")
+        out = {}
+        for k, like in (("ring", self.sensor.ring[0]), ("frame", self.sensor.flat[0])):
+            v = np.asarray(snap[k])
+            if v.dtype.kind not in "iuf" or v.size != like.size or \
+                    (k == "ring" and v.shape != like.shape) or not np.isfinite(v).all():
+                raise ValueError(f"snapshot['sensor'][{k!r}]: expected {like.shape} finite "
+                                 f"numbers, got shape {v.shape} (another sensor or latency?)")
+            out[k] = v
+        key = snap["key"]
+        if isinstance(key, (bool, np.bool_)) or not isinstance(key, (int, np.integer)) \
+                or not 0 <= int(key) < 2 ** 64:
+            raise ValueError(f"snapshot['sensor']['key']: expected an unsigned 64-bit integer, "
+                             f"got {key!r}")
+        out["key"] = key
+        return out
 
     def _observation(self) -> np.ndarray | dict[str, np.ndarray]:
         obs = self.sim.obs[0].copy()
@@ -295,15 +373,26 @@ class MorphEntranceEnv(gym.Env):
                                 self._one if fresh else None)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """A new episode; ``options={"scenario": ...}`` flies that scenario this once. A reset
+        that fails (bad options, a start in collision) raises ``ValueError`` and changes neither
+        the simulator nor the random generator (the env still needs a reset)."""
         seed = check_seed(seed)
-        if options is not None and not isinstance(options, Mapping):
-            raise ValueError(f"options: expected a mapping, got {type(options).__name__}")
         fixed = self.fixed_scenario
-        if options and options.get("scenario") is not None:
-            fixed = resolve_scenario(options["scenario"])
-        super().reset(seed=seed)
+        scenario = check_options(options, ("scenario",)).get("scenario")
+        if scenario is not None:
+            fixed = resolve_scenario(scenario)
+        # the generator as it is: put back if the new episode cannot start
+        rng, rng_seed = self._np_random, self._np_random_seed
+        rng_state = None if rng is None else rng.bit_generator.state
         self._needs_reset = True     # stays so if the new episode cannot start
-        start_episode(self.sim, 0, self.np_random, self.cfg, fixed)
+        try:
+            super().reset(seed=seed)
+            start_episode(self.sim, 0, self.np_random, self.cfg, fixed)
+        except BaseException:
+            self._np_random, self._np_random_seed = rng, rng_seed
+            if rng is not None:
+                rng.bit_generator.state = rng_state
+            raise
         self._needs_reset = False
         self._steps = 0
         if self.sensor is not None:

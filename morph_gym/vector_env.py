@@ -20,9 +20,11 @@ from gymnasium.vector.utils import batch_space
 
 from morph_gym.core import Simulator
 from morph_gym.entrances import resolve_scenario
-from morph_gym.env import (check_action, check_seed, episode_draws, observation_space,
-                           positive_int, resolve_config, sensor_observation, sensor_view)
+from morph_gym.env import (check_action, check_options, check_seed, episode_draws,
+                           observation_space, positive_int, resolve_config, sensor_observation,
+                           sensor_view)
 from morph_gym.layout import ACTION_DIM, OBS_WALL_HIGH, OBS_WALL_LOW
+from morph_gym.params import finite_number
 from morph_gym.sensors import SENSOR_KEYS, SensorRig
 
 __all__ = ["MorphEntranceVectorEnv"]
@@ -84,27 +86,41 @@ class MorphEntranceVectorEnv(VectorEnv):
         :meth:`Simulator.snapshot` rows (one key per ``Simulator.STATE_ARRAYS``) plus ``steps``
         (the episode steps already taken, so the time limit stays that episode's). A restored
         state brings its own scenario (it replaces a fixed ``scenario`` too). ``None`` switches
-        it off."""
+        it off. Every row is checked as :meth:`Simulator.restore` checks a snapshot (rows
+        without ``config_hash``, from datasets recorded without it, by everything else) before
+        anything is stored: a refused pool (``ValueError`` naming the array and row) leaves the
+        previous one in place."""
         if states is None:
             self._start_states, self._start_prob = None, 0.0
             return
-        if not (0.0 <= float(probability) <= 1.0):
+        p = finite_number("probability", probability)
+        if not 0.0 <= p <= 1.0:
             raise ValueError(f"probability: must be in [0, 1], got {probability}")
-        keys = (*Simulator.STATE_ARRAYS, "steps")
-        missing = [k for k in keys if k not in states]
-        if missing:
-            raise ValueError(f"start states: missing {missing}")
-        n = len(states["steps"])
-        if n == 0 or any(len(states[k]) != n for k in keys):
+        if not isinstance(states, Mapping):
+            raise ValueError(f"start states: expected a mapping of arrays, got "
+                             f"{type(states).__name__}")
+        if "steps" not in states:
+            raise ValueError("start states: missing ['steps']")
+        steps = np.asarray(states["steps"])
+        if steps.ndim != 1 or len(steps) == 0:
             raise ValueError("start states: every array needs the same, non-zero number of rows")
-        for k in Simulator.STATE_ARRAYS:
-            if np.shape(states[k])[1:] != np.shape(getattr(self.sim, k))[1:]:
-                raise ValueError(f"start states[{k!r}]: rows of shape {np.shape(states[k])[1:]}, "
-                                 f"expected {np.shape(getattr(self.sim, k))[1:]}")
-        if np.any(np.asarray(states["steps"]) >= self.max_episode_steps):
+        if any(np.ndim(v) < 1 or len(v) != len(steps) for k, v in states.items()
+               if k in Simulator.STATE_ARRAYS):
+            raise ValueError("start states: every array needs the same, non-zero number of rows")
+        if steps.dtype.kind not in "iu" and not (
+                steps.dtype.kind == "f" and np.isfinite(steps).all()
+                and (steps == np.round(steps)).all()):
+            raise ValueError(f"start states['steps']: expected integers, got dtype {steps.dtype}")
+        if (steps < 0).any():
+            raise ValueError(f"start states['steps'][{int(np.flatnonzero(steps < 0)[0])}]: "
+                             "a negative step count")
+        if np.any(steps >= self.max_episode_steps):
             raise ValueError("start states: a state is at or past the time limit")
-        self._start_states = {k: np.asarray(states[k]) for k in keys}
-        self._start_prob = float(probability)
+        rows, _ = self.sim.check_states(states, lambda k, j: f"start states[{k!r}]" + (
+            "" if j is None else f"[{j}]"), "start states", legacy=True)
+        rows["steps"] = steps.astype(np.int64)
+        self._start_states = rows
+        self._start_prob = p
 
     @property
     def np_random_generators(self) -> list[np.random.Generator]:
@@ -136,7 +152,7 @@ class MorphEntranceVectorEnv(VectorEnv):
                 rng = self._rngs[i]
                 if rng.random() < self._start_prob:
                     j = int(rng.integers(len(pool["steps"])))
-                    self.sim.restore(int(i), {k: v[j] for k, v in pool.items()})
+                    self.sim._write(int(i), {k: v[j] for k, v in pool.items()})
                     self._steps[i] = int(pool["steps"][j])
         if self.sensor is not None:
             # a new episode's ring holds its first frame (a restored state's too)
@@ -164,6 +180,10 @@ class MorphEntranceVectorEnv(VectorEnv):
 
     def reset(self, *, seed: int | list[int | None] | None = None,
               options: dict[str, Any] | None = None):
+        """New episodes (``options``: ``scenario`` for this reset, ``reset_mask`` booleans of
+        shape ``(num_envs,)``: only those envs). A reset that fails (bad options, a start in
+        collision) raises ``ValueError`` and changes neither the simulator nor the generators."""
+        rngs = list(self._rngs)
         if seed is not None:
             if isinstance(seed, (list, tuple)):
                 seeds = [check_seed(s) for s in seed]
@@ -174,18 +194,45 @@ class MorphEntranceVectorEnv(VectorEnv):
                 raise ValueError(f"seed: expected {self.num_envs} seeds, got {len(seeds)}")
             for i, s in enumerate(seeds):
                 if s is not None:
-                    self._rngs[i] = seeding.np_random(s)[0]
-        options = options or {}
+                    rngs[i] = seeding.np_random(s)[0]
+        options = check_options(options, ("scenario", "reset_mask"))
         scenario = self.fixed_scenario
         if options.get("scenario") is not None:
             scenario = resolve_scenario(options["scenario"])
         mask = options.get("reset_mask")
-        mask = self._all if mask is None else np.asarray(mask, dtype=np.bool_)
-        if mask.shape != (self.num_envs,):
-            raise ValueError(f"reset_mask: expected shape ({self.num_envs},), got {mask.shape}")
+        if mask is None:
+            mask = self._all
+        else:
+            m = np.asarray(mask)
+            if m.dtype != np.bool_:
+                raise ValueError(f"reset_mask: expected booleans, got dtype {m.dtype}")
+            if m.shape != (self.num_envs,):
+                raise ValueError(f"reset_mask: expected shape ({self.num_envs},), got {m.shape}")
+            mask = m
         if not self._started and not mask.all():
             raise ValueError("reset_mask: the first reset must reset every env")
-        self._reset_envs(np.flatnonzero(mask), scenario)
+        idx = np.flatnonzero(mask)
+        # what the reset changes, put back if one of the new episodes cannot start
+        old_rngs = self._rngs
+        states = [r.bit_generator.state for r in old_rngs]
+        rows = {k: getattr(self.sim, k)[idx].copy() for k in self.sim.STATE_ARRAYS}
+        scenarios = list(self.sim._scenarios)
+        steps, done = self._steps.copy(), self._done.copy()
+        sensor = None if self.sensor is None else [self.sensor.snapshot(int(i)) for i in idx]
+        self._rngs = rngs
+        try:
+            self._reset_envs(idx, scenario)
+        except BaseException:
+            self._rngs = old_rngs
+            for r, st in zip(old_rngs, states):
+                r.bit_generator.state = st
+            for n, i in enumerate(idx):
+                self.sim._write(int(i), {k: v[n] for k, v in rows.items()})
+                if sensor is not None:
+                    self.sensor.restore(int(i), sensor[n])
+            self.sim._scenarios[:] = scenarios
+            self._steps[:], self._done[:] = steps, done
+            raise
         self._started = True
         self._truncated[:] = False
         return self._observations(), self._infos()
