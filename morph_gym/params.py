@@ -48,6 +48,14 @@ MIN_WALL_THICKNESS = 5e-4
 # "entrance": goal k is the target once k entrances are passed; "goal": goal k stays the target
 # until the vehicle is within sim.goal_tolerance of it (the paper's sequential goals).
 GOAL_SEQUENCING = ("entrance", "goal")
+# The fastest random start (m/s along +x): the task is an approach to a wall a few metres ahead,
+# flown at a few m/s; 10 m/s crosses the entrance distance in well under a second, beyond that a
+# start cannot be controlled before the wall (and the observation clips speeds at 30 m/s).
+MAX_START_SPEED = 10.0
+# The largest observation noise (standard deviation, observation units: m, m/s, rad): 1 already
+# buries the opening's size (tenths of a metre) and the attitude; far beyond it every entry would
+# sit at its clipping bound.
+MAX_OBSERVATION_STD = 1.0
 
 
 def finite_number(name: str, value: Any) -> float:
@@ -315,8 +323,11 @@ class Randomization(_Section):
             raise ValueError(f"{prefix}clearance_ratio: passable openings need a ratio > 1, got "
                              f"{list(ratio)} ([0, 0] draws sizes from radius/rect_width instead)")
         object.__setattr__(self, "clearance_ratio", ratio)
-        object.__setattr__(self, "start_speed", _range(prefix + "start_speed", self.start_speed,
-                                                       low=0.0))
+        speed = _range(prefix + "start_speed", self.start_speed, low=0.0)
+        if speed[1] > MAX_START_SPEED:
+            raise ValueError(f"{prefix}start_speed: upper bound {speed[1]} m/s exceeds "
+                             f"{MAX_START_SPEED} m/s")
+        object.__setattr__(self, "start_speed", speed)
         return self
 
 
@@ -331,6 +342,9 @@ class Noise(_Section):
     def _validated(self, prefix: str) -> "Noise":
         _positive(prefix, self, "observation_std", "tau_spread", "servo_rate_spread",
                   allow_zero=True)
+        if self.observation_std > MAX_OBSERVATION_STD:
+            raise ValueError(f"{prefix}observation_std: {self.observation_std} exceeds "
+                             f"{MAX_OBSERVATION_STD} (observation units)")
         for n in ("tau_spread", "servo_rate_spread"):
             if getattr(self, n) >= 1.0:
                 raise ValueError(f"{prefix}{n}: must be < 1, got {getattr(self, n)}")
