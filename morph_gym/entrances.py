@@ -6,8 +6,11 @@ infinite in its plane, normal to world x unless turned by ``orientation`` (``yaw
 default 0, :func:`morph_gym.polygon.wall_frame`). The opening is a circular hole (``cylinder``,
 radius), a rectangle (``rectangle``, width along the wall's horizontal axis, height along its
 vertical one) or a simple polygon (``polygon``, ``vertices: [[y, z], ...]`` relative to the centre
-in the wall's own plane, convex or not), centred at ``center``. A *scenario* is a start state, the
-goals, and the entrances, passed in order::
+in the wall's own plane, convex or not; the centre lies strictly inside the vertices' bounding
+box, the area is at least 1e-6 m^2, every coordinate within 10 m of the centre), centred at
+``center`` (within 1 km of the origin). ``orientation: null`` (or leaving it out) is no rotation,
+the same as ``{}``. A *scenario* is a start state, the goals, and the entrances, passed in
+order::
 
     start: [0.0, 0.5, 1.0]     # or {position: [...], velocity: [...], arms: [4 angles]}
     goals: [[3.0, 0.0, 1.0], [5.0, 0.5, 1.5]]
@@ -17,8 +20,9 @@ goals, and the entrances, passed in order::
       - {type: polygon, center: [6.0, 0.0, 1.2], thickness: 0.1, orientation: {yaw: 0.3},
          vertices: [[-0.3, -0.2], [0.3, -0.2], [0.3, 0.0], [0.0, 0.0], [0.0, 0.3], [-0.3, 0.3]]}
 
-Goal ``i`` is the waypoint behind entrance ``i`` and is retired once that entrance is passed; goals
-after the last entrance are visited in order; the last goal is the final one.
+Goal ``i`` is the waypoint behind entrance ``i`` (it must lie behind that wall) and is retired once
+that entrance is passed; goals after the last entrance are visited in order; the last goal is the
+final one.
 """
 
 from __future__ import annotations
@@ -42,7 +46,7 @@ from morph_gym.params import (MIN_WALL_THICKNESS, SHAPES, Limits, Openings, Rand
                               VehicleParams, finite_number)
 from morph_gym.passability import (CIRCLE_SIDES, N_WITNESS, W_RATIO, clip_polygon,
                                    opening_polygon, search_opening)
-from morph_gym.polygon import polygon_problem, wall_frame
+from morph_gym.polygon import opening_problem, polygon_problem, wall_frame
 
 __all__ = ["Entrance", "Start", "Scenario", "PAPER_SCENARIOS", "paper_scenario", "resolve_scenario",
            "sample_scenario", "sample_into", "scenario_from_arrays", "randomization_vector",
@@ -72,6 +76,11 @@ E_VY = E_NV + 1
 E_VZ = E_VY + MAX_VERTICES
 N_ECOLS = E_VZ + MAX_VERTICES
 _ARM_LIMITS = (0.0, math.pi / 2)
+# Bounds on an entrance's coordinates (m): a centre within MAX_CENTER of the origin, a polygon's
+# vertices within MAX_VERTEX of its centre (the observation's vertex range); far beyond any flight
+# box, and small enough that no geometric check overflows.
+MAX_CENTER = 1e3
+MAX_VERTEX = 10.0
 
 
 def _vec(where: str, v: Any, n: int = 3) -> tuple[float, ...]:
@@ -114,8 +123,13 @@ def _vertices(where: str, v: Any) -> tuple[tuple[float, float], ...]:
     if not 3 <= len(v) <= MAX_VERTICES:
         raise ValueError(f"{where}: a polygon needs 3 to {MAX_VERTICES} vertices, got {len(v)}")
     pts = tuple(_vec(f"{where}[{i}]", q, 2) for i, q in enumerate(v))
+    for i, q in enumerate(pts):
+        if max(abs(q[0]), abs(q[1])) > MAX_VERTEX:
+            raise ValueError(f"{where}[{i}]: {list(q)} is farther than {MAX_VERTEX} m from the "
+                             "centre (vertices are relative to the centre)")
     arr = np.asarray(pts, dtype=float)
-    why = polygon_problem(arr[:, 0].copy(), arr[:, 1].copy())
+    vy, vz = arr[:, 0].copy(), arr[:, 1].copy()
+    why = polygon_problem(vy, vz) or opening_problem(vy, vz)
     if why is not None:
         raise ValueError(f"{where}: {why}")
     return pts
@@ -251,6 +265,9 @@ class Entrance:
         else:
             _keys(where, d, {"type", "center", "vertices"}, optional)
         center = _vec(f"{where}.center", d["center"])
+        if max(abs(c) for c in center) > MAX_CENTER:
+            raise ValueError(f"{where}.center: {list(center)} is farther than {MAX_CENTER:g} m "
+                             "from the origin")
         thickness = finite_number(f"{where}.thickness", d.get("thickness", 0.1))
         if thickness < MIN_WALL_THICKNESS:
             raise ValueError(f"{where}.thickness: must be at least {MIN_WALL_THICKNESS} m (the "
@@ -263,7 +280,8 @@ class Entrance:
                     raise ValueError(f"{where}.{k}: must be positive, got {sizes[k]}")
         if kind == "polygon":
             sizes["vertices"] = _vertices(f"{where}.vertices", d["vertices"])
-        orientation = _orientation(f"{where}.orientation", d.get("orientation", {}))
+        raw = d.get("orientation")
+        orientation = _orientation(f"{where}.orientation", {} if raw is None else raw)
         return cls(type=kind, center=center, thickness=thickness, orientation=orientation,
                    **sizes)
 
@@ -413,8 +431,8 @@ class Scenario:
         """Raise ``ValueError`` naming the field if the scenario is not physically consistent:
         walls in order and apart (a turned wall: each centre behind the previous slab and the
         previous centre in front of it, parallel slabs disjoint; whether turned slabs meet inside
-        the flight box is checked by the simulator), no goal inside a wall, the start in front of
-        the first wall."""
+        the flight box is checked by the simulator), no goal inside a wall, goal ``i`` behind the
+        wall of entrance ``i``, the start in front of the first wall."""
         for i in range(1, len(self.entrances)):
             a, b = self.entrances[i - 1], self.entrances[i]
             if not (a.general or b.general):
@@ -431,6 +449,11 @@ class Scenario:
                     abs(e.depth(g)) <= 0.5 * e.thickness
                 if inside:
                     raise ValueError(f"goals[{i}]: inside the wall of entrances[{j}]")
+        for i, (g, e) in enumerate(zip(self.goals, self.entrances)):
+            behind = g[0] > e.x_back if not e.general else e.depth(g) > 0.5 * e.thickness
+            if not behind:
+                raise ValueError(f"goals[{i}]: {list(g)} is in front of the wall of "
+                                 f"entrances[{i}] (goal {i} is the waypoint behind entrance {i})")
         if self.entrances:
             e = self.entrances[0]
             front = self.start.position[0] >= e.x_front if not e.general else \

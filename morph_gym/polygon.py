@@ -27,6 +27,7 @@ from numba import njit
 
 __all__ = ["wall_frame", "point_in_polygon", "polygon_margin", "segment_distance_2d",
            "segment_distance_3d", "segments_intersect", "segment_crossings", "polygon_problem",
+           "opening_problem", "MIN_OPENING_AREA",
            "signed_area",
            "convex_cover", "MAX_PIECES", "MAX_HALFPLANES", "is_convex", "is_rectilinear"]
 
@@ -230,6 +231,28 @@ def polygon_problem(vy: np.ndarray, vz: np.ndarray) -> str | None:
                 return f"edges {i} and {j} intersect (the polygon is not simple)"
     if abs(signed_area(vy, vz, n)) <= 1e-12 * scale * scale:
         return "the polygon has zero area"
+    return None
+
+
+# The smallest opening a polygon may have (m^2): a smaller one is a typo or a unit error (no
+# vehicle fits through a square millimetre), and its checks would work at rounding level.
+MIN_OPENING_AREA = 1e-6
+
+
+def opening_problem(vy: np.ndarray, vz: np.ndarray) -> str | None:
+    """Why a simple polygon (vertices relative to the opening's centre) is not an opening
+    (``None`` if it is): an area below :data:`MIN_OPENING_AREA`, or the centre (0, 0) not
+    strictly inside the vertices' bounding box (the opening's size is read as twice the largest
+    |y| and |z|, so a centre outside the box would report an opening far larger than it is).
+    The centre may lie outside the polygon itself within that box: the random L, T and U
+    openings are centred on their bounding box, whose centre can fall in a notch."""
+    area = abs(signed_area(vy, vz, len(vy)))
+    if area < MIN_OPENING_AREA:
+        return f"the opening's area {area:.3g} m^2 is below {MIN_OPENING_AREA:g} m^2"
+    if not (vy.min() < 0.0 < vy.max() and vz.min() < 0.0 < vz.max()):
+        return (f"the centre (0, 0) is outside the vertices' bounding box y {vy.min():g} .. "
+                f"{vy.max():g}, z {vz.min():g} .. {vz.max():g}: vertices are relative to the "
+                "centre, which must lie inside the opening")
     return None
 
 
