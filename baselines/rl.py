@@ -38,6 +38,7 @@ from morph_gym.layout import ACTION_DIM, OBS_DIM
 from morph_gym.rollout import rollout_batch
 from morph_gym.system import machine_description
 from morph_gym.vector_env import MorphEntranceVectorEnv
+from morph_gym.files import write_json, write_text
 
 __all__ = ["MorphSB3VecEnv", "CurriculumCallback", "ValidationCallback", "StudentFeatures",
            "StudentRegularizer", "student_policy_kwargs", "load_student_weights",
@@ -210,9 +211,9 @@ class ValidationCallback(BaseCallback):
             venv = self.model.get_vec_normalize_env()
             if venv is not None:
                 venv.save(str(self.best_dir / "vecnormalize.pkl"))
-            (self.best_dir / "validation.json").write_text(json.dumps(
-                {"timesteps": self.num_timesteps, "seeds": [self.seeds[0], self.seeds[-1]],
-                 **{k: v for k, v in s.items() if not k.startswith("compute")}}, indent=2))
+            write_json(self.best_dir / "validation.json",
+                       {"timesteps": self.num_timesteps, "seeds": [self.seeds[0], self.seeds[-1]],
+                        **{k: v for k, v in s.items() if not k.startswith("compute")}}, indent=2)
 
     def _on_step(self) -> bool:
         if self.num_timesteps >= self._next:
@@ -464,10 +465,16 @@ def train(algo: str, config: dict[str, Any], out_dir: Path, seed: int,
     if student is not None:
         load_student_weights(model, student)
     model.set_logger(configure(str(out_dir), ["csv"]))
+    requested = total
+    rollout = getattr(model, "n_steps", 1) * n_envs
+    if rollout > 1:
+        # an on-policy learner stops after a whole rollout: the run takes whole rollouts, so say
+        # so up front (its progress bar then ends at its total)
+        total = -(-total // rollout) * rollout
 
     # periodic snapshots (with normalisation statistics) so an interrupted run keeps a model
     callbacks: list[BaseCallback] = [CheckpointCallback(
-        save_freq=max(1, total // 10 // n_envs), save_path=str(out_dir / "snapshots"),
+        save_freq=max(1, requested // 10 // n_envs), save_path=str(out_dir / "snapshots"),
         name_prefix="model", save_vecnormalize=True)]
     if init:
         callbacks.append(StudentRegularizer(
@@ -477,13 +484,13 @@ def train(algo: str, config: dict[str, Any], out_dir: Path, seed: int,
     cur = cfg.get("curriculum")
     if cur:
         callbacks.append(CurriculumCallback(float(cur["start"]), float(cur["end"]),
-                                            float(cur["fraction"]), total))
+                                            float(cur["fraction"]), requested))
     if eval_cfg.get("freq", 0):
         callbacks.append(ValidationCallback(
             int(eval_cfg["freq"]), int(eval_cfg.get("episodes", 200)),
             int(eval_cfg.get("seed", 5_000)), eval_kwargs, out_dir / "best"))
-    (out_dir / "config.yaml").write_text(yaml.safe_dump({"algo": algo, "seed": seed, **cfg},
-                                                        sort_keys=False))
+    write_text(out_dir / "config.yaml", yaml.safe_dump({"algo": algo, "seed": seed, **cfg},
+                                                       sort_keys=False))
     t0 = time.time()
     model.learn(total_timesteps=total, callback=CallbackList(callbacks), progress_bar=progress)
     elapsed = time.time() - t0
@@ -491,9 +498,10 @@ def train(algo: str, config: dict[str, Any], out_dir: Path, seed: int,
     model.save(path)
     if isinstance(venv, VecNormalize):
         venv.save(str(out_dir / "vecnormalize.pkl"))
-    (out_dir / "run.json").write_text(json.dumps({
-        "algo": algo, "seed": seed, "total_timesteps": total, "n_envs": n_envs,
-        "seconds": elapsed, "machine": machine_description()}, indent=2))
+    write_json(out_dir / "run.json", {
+        "algo": algo, "seed": seed, "total_timesteps": total,
+        "total_timesteps_requested": requested, "n_envs": n_envs, "seconds": elapsed,
+        "machine": machine_description()}, indent=2)
     venv.close()
     return path
 

@@ -213,3 +213,16 @@ def test_validation_rank_breaks_a_success_tie_by_collisions():
     stops_clean = {"success": 0.2, "collision_rate": 0.0}
     assert validation_rank(stops_clean) > validation_rank(stops_hitting)
     assert validation_rank({"success": 0.21, "collision_rate": 0.5}) > validation_rank(stops_clean)
+
+
+def test_on_policy_runs_take_whole_rollouts_up_front(tmp_path):
+    """PPO stops after a whole rollout: a budget that is no multiple of n_steps x n_envs is
+    rounded up before learning (the progress bar's total is what runs), and run.json says both."""
+    import json
+
+    cfg = load_training_config(ROOT / "configs/train/ppo.yaml")
+    cfg.update(total_timesteps=150, n_envs=2, eval={"freq": 0})
+    cfg["hyperparams"].update(n_steps=64, batch_size=64, n_epochs=1)
+    train("ppo", cfg, tmp_path, seed=0, progress=False)
+    run = json.loads((tmp_path / "run.json").read_text())
+    assert run["total_timesteps_requested"] == 150 and run["total_timesteps"] == 256
