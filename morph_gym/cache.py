@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import hashlib
+import logging
 import os
 import subprocess
 import sys
@@ -27,7 +28,11 @@ __all__ = ["cache_root", "cache_dir", "alpaqa_cache_env", "compile_lock", "conte
            "cpu_model", "shared_library", "verified"]
 
 
+_logger = logging.getLogger("morph_gym.cache")
+
+
 def _log(msg: str) -> None:
+    """A line on stderr: the cache is about to make someone wait (a compilation) or failed."""
     print(f"[morph_gym] {msg}", file=sys.stderr, flush=True)
 
 
@@ -109,8 +114,8 @@ def shared_library(stem: str, generate: Callable[[str], None], what: str, verbos
     d = cache_dir(kind)
     so = d / f"{stem}.so"
     if verified(so):
-        if verbose:
-            _log(f"{what}: loading cached compiled code {so.name}")
+        # a cache hit keeps nobody waiting: logged (INFO, silent unless logging is set up)
+        _logger.info("%s: loading cached compiled code %s", what, so.name)
         return so, False
     with compile_lock(d):
         if verified(so):

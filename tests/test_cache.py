@@ -52,3 +52,22 @@ def test_a_corrupt_library_is_rebuilt_not_loaded(tmp_path, monkeypatch, damage):
     so3, built3 = _build(calls)
     assert built3 and len(calls) == 2 and verified(so3)
     assert _answer(so3) == 42.0
+
+
+def test_a_cache_hit_is_quiet_and_logged(tmp_path, monkeypatch, capfd, caplog):
+    """A compilation says so on stderr (someone waits); loading the cached library prints
+    nothing and is logged at INFO."""
+    import logging
+
+    monkeypatch.setenv("MORPH_GYM_CACHE_DIR", str(tmp_path))
+
+    def generate(name):
+        with open(name, "w") as fh:
+            fh.write(_SRC)
+    stem = f"q_{content_key(_SRC)}"
+    shared_library(stem, generate, "quiet test", verbose=True, kind="test")
+    assert "compiling" in capfd.readouterr().err
+    with caplog.at_level(logging.INFO, logger="morph_gym.cache"):
+        shared_library(stem, generate, "quiet test", verbose=True, kind="test")
+    assert capfd.readouterr().err == ""
+    assert "loading cached compiled code" in caplog.text
