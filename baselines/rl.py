@@ -568,7 +568,7 @@ def load(algo: str, path: str | Path, env: gym.Env | None = None) -> SB3Policy:
         try:
             with open(norm, "rb") as fh:
                 vec_normalize = pickle.load(fh)   # statistics only; no env is attached
-        except (pickle.UnpicklingError, EOFError, AttributeError, ImportError) as e:
+        except Exception as e:               # unpickling can raise nearly anything
             raise ValueError(f"--model: {norm} is not readable ({type(e).__name__}: {e})"
                              ) from None
         if not isinstance(vec_normalize, VecNormalize):

@@ -355,6 +355,8 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--episodes: must be >= 1, got {args.episodes}")
         if args.seed < 0:
             raise ValueError(f"--seed: must be >= 0, got {args.seed}")
+        if args.tasks is not None and args.tasks < 1:
+            raise ValueError(f"--tasks: must be >= 1, got {args.tasks}")
         if args.output is not None:
             check_output_path(args.output)
         env = make_env(args.env_id, scenario=args.scenario, difficulty=args.difficulty,
@@ -397,8 +399,10 @@ def make_env(env_id: str = "MorphEntrance-v0", *, scenario: str | None = None,
         raise ValueError(f"--overrides: expected a JSON object, got {overrides!r}")
     if difficulty is not None:
         overrides = dict(overrides or {})
-        overrides["randomization"] = {**overrides.get("randomization", {}),
-                                      "difficulty": difficulty}
+        section = overrides.get("randomization", {})
+        if not isinstance(section, dict):
+            raise ValueError(f"--overrides: randomization: expected a mapping, got {section!r}")
+        overrides["randomization"] = {**section, "difficulty": difficulty}
     if scenario:
         kwargs["scenario"] = scenario
     if overrides:

@@ -6,7 +6,7 @@ import gymnasium as gym
 import pytest
 
 from morph_gym.cli import main as cli
-from morph_gym.evaluate import RandomPolicy, evaluate, summarize, wilson
+from morph_gym.evaluate import RandomPolicy, evaluate, main, summarize, wilson
 
 def test_evaluate_random_json(tmp_path):
     out = tmp_path / "ev.json"
@@ -105,3 +105,14 @@ def test_rollout_batch_flies_the_same_episodes_as_rollout():
         rollout_batch(venv, policy, seeds[:3])
     with pytest.raises(ValueError, match="SAME_STEP"):
         rollout_batch(MorphEntranceVectorEnv(2), policy, [0, 1])
+
+
+@pytest.mark.parametrize("args, field", [
+    (["--overrides", '{"randomization": 5}', "--difficulty", "0.5"], "randomization"),
+    (["--tasks", "-3", "--ray"], "--tasks"),
+    (["--episodes", "0"], "--episodes"),
+])
+def test_bad_evaluate_arguments_are_named_before_any_work(args, field, capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["--policy", "random", *args])
+    assert e.value.code == 2 and field in capsys.readouterr().err

@@ -226,3 +226,15 @@ def test_on_policy_runs_take_whole_rollouts_up_front(tmp_path):
     train("ppo", cfg, tmp_path, seed=0, progress=False)
     run = json.loads((tmp_path / "run.json").read_text())
     assert run["total_timesteps_requested"] == 150 and run["total_timesteps"] == 256
+
+
+def test_an_unreadable_vecnormalize_is_an_error_naming_it(tmp_path, tiny_ppo):
+    import shutil
+
+    from morph_gym_baselines.rl import load
+
+    run = tmp_path / "run"
+    shutil.copytree(tiny_ppo, run)
+    (run / "vecnormalize.pkl").write_bytes(b"\x80\x04\x95garbage that is no pickle")
+    with pytest.raises(ValueError, match=r"vecnormalize\.pkl is not readable"):
+        load("ppo", run / "model.zip")
