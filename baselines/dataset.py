@@ -50,12 +50,14 @@ import argparse
 import dataclasses
 import contextlib
 import json
+import lzma
 import math
 import os
 import shutil
 import tempfile
 import time
 import warnings
+import zipfile
 from pathlib import Path
 from typing import Any, Iterator, Sequence
 
@@ -678,14 +680,58 @@ def episode_outcome(episode: Any) -> tuple[bool, bool]:
     return bool(np.asarray(episode.infos["is_success"])[-1]) and not failed, failed
 
 
+# what a damaged dataset file raises while its episodes are read (zip, lzma, JSON, HDF5, numpy)
+_READ_ERRORS = (OSError, EOFError, ValueError, KeyError, IndexError, TypeError,
+                zipfile.BadZipFile, lzma.LZMAError, json.JSONDecodeError)
+
+
+def _dataset_name(ds: MinariDataset) -> str:
+    return f"{getattr(ds.spec, 'dataset_id', '?')} ({ds.storage.data_path})"
+
+
+def _check_finite(name: str, eid: Any, episode: Any) -> None:
+    """``ValueError`` naming the dataset and episode if its observations, actions or labels
+    hold NaN or infinities (a learner would train on them)."""
+    obs = episode.observations
+    parts = dict(obs) if isinstance(obs, dict) else {"observations": obs}
+    parts["actions"] = episode.actions
+    infos = episode.infos or {}
+    if "expert_action" in infos:
+        parts["infos['expert_action']"] = np.asarray(infos["expert_action"])[:-1]
+    for field, values in parts.items():
+        v = np.asarray(values, dtype=np.float64)
+        if not np.isfinite(v).all():
+            row = int(np.argwhere(~np.isfinite(v))[0][0])
+            raise ValueError(f"dataset {name}: episode {eid}: {field} holds NaN or inf at "
+                             f"step {row}")
+
+
 def _episodes_with_seeds(source: Any) -> Iterator[tuple[Any, int | None]]:
-    """``(episode, reset seed)`` pairs of a dataset, of datasets, or of ``EpisodeBuffer`` s."""
+    """``(episode, reset seed)`` pairs of a dataset, of datasets, or of ``EpisodeBuffer`` s,
+    each checked finite; a damaged file is a ``ValueError`` naming the dataset and episode."""
     if isinstance(source, MinariDataset):
         source = [source]
     for item in source:
         if isinstance(item, MinariDataset):
-            yield from zip(item.iterate_episodes(), episode_seeds(item))
+            name = _dataset_name(item)
+            try:
+                seeds = episode_seeds(item)
+            except _READ_ERRORS as e:
+                raise ValueError(f"dataset {name}: unreadable episode metadata "
+                                 f"({type(e).__name__}: {e})") from None
+            episodes = item.iterate_episodes()
+            for k, seed in enumerate(seeds):
+                try:
+                    ep = next(episodes)
+                except StopIteration:
+                    break
+                except _READ_ERRORS as e:
+                    raise ValueError(f"dataset {name}: episode {k} is unreadable "
+                                     f"({type(e).__name__}: {e})") from None
+                _check_finite(name, getattr(ep, "id", k), ep)
+                yield ep, seed
         elif isinstance(item, EpisodeBuffer):
+            _check_finite("(in memory)", item.id, item)
             yield item, item.seed
         else:
             raise ValueError(f"dataset: expected Minari datasets or episode buffers, got "

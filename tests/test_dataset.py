@@ -394,3 +394,22 @@ def test_an_interrupted_write_leaves_no_dataset_under_the_id(tmp_path, env, expe
     monkeypatch.undo()
     made = ds.create_dataset("morph/whole-v0", buffers, env, meta, root=tmp_path)
     assert made.total_episodes == 2 and ds.dataset_exists("morph/whole-v0", tmp_path)
+
+
+def test_loading_validates_the_data_and_names_the_dataset_and_episode(tmp_path, env, expert):
+    """A NaN observation is refused where the data is read (not later as a NaN loss), and a
+    damaged storage file is an error naming the dataset, not a raw BadZipFile or IndexError."""
+    buffers, meta = ds.record_episodes(expert, 2, 0, env=env, progress=False)
+    buffers[1].observations[3, 0] = np.nan
+    with pytest.raises(ValueError, match=r"episode 1: observations holds NaN or inf at step 3"):
+        ds.transitions(buffers)
+    buffers[1].observations[3, 0] = 0.0
+    made = ds.create_dataset("morph/check-v0", buffers, env, meta, root=tmp_path,
+                             data_format=ds.COMPACT_FORMAT)
+    assert len(ds.transitions(made)[0]) == sum(len(b.actions) for b in buffers)
+    for f in made.storage.data_path.iterdir():
+        if f.suffix in (".zip", ".hdf5"):
+            f.write_bytes(f.read_bytes()[:100])
+    broken = ds.open_dataset("morph/check-v0", tmp_path)
+    with pytest.raises(ValueError, match=r"dataset morph/check-v0 .*episode 0 is unreadable"):
+        ds.transitions(broken)
