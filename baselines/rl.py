@@ -38,7 +38,7 @@ from morph_gym.layout import ACTION_DIM, OBS_DIM
 from morph_gym.rollout import rollout_batch
 from morph_gym.system import machine_description
 from morph_gym.vector_env import MorphEntranceVectorEnv
-from morph_gym.files import write_json, write_text
+from morph_gym.files import atomic_path, verify_digest, write_digest, write_json, write_text
 
 __all__ = ["MorphSB3VecEnv", "CurriculumCallback", "ValidationCallback", "StudentFeatures",
            "StudentRegularizer", "student_policy_kwargs", "load_student_weights",
@@ -206,11 +206,7 @@ class ValidationCallback(BaseCallback):
         rank = validation_rank({**s, "success": success})
         if rank > self.best:
             self.best = rank
-            self.best_dir.mkdir(parents=True, exist_ok=True)
-            self.model.save(self.best_dir / "model.zip")
-            venv = self.model.get_vec_normalize_env()
-            if venv is not None:
-                venv.save(str(self.best_dir / "vecnormalize.pkl"))
+            save_model(self.model, self.best_dir)
             write_json(self.best_dir / "validation.json",
                        {"timesteps": self.num_timesteps, "seeds": [self.seeds[0], self.seeds[-1]],
                         **{k: v for k, v in s.items() if not k.startswith("compute")}}, indent=2)
@@ -494,10 +490,7 @@ def train(algo: str, config: dict[str, Any], out_dir: Path, seed: int,
     t0 = time.time()
     model.learn(total_timesteps=total, callback=CallbackList(callbacks), progress_bar=progress)
     elapsed = time.time() - t0
-    path = out_dir / "model.zip"
-    model.save(path)
-    if isinstance(venv, VecNormalize):
-        venv.save(str(out_dir / "vecnormalize.pkl"))
+    path = save_model(model, out_dir)
     write_json(out_dir / "run.json", {
         "algo": algo, "seed": seed, "total_timesteps": total,
         "total_timesteps_requested": requested, "n_envs": n_envs, "seconds": elapsed,
@@ -527,6 +520,23 @@ class SB3Policy:
         pass
 
 
+def save_model(model: Any, folder: Path) -> Path:
+    """``folder/model.zip`` and, when the model trains on normalised observations,
+    ``folder/vecnormalize.pkl``, each written atomically with its content hash beside it
+    (:func:`morph_gym.files.verify_digest` checks it on load); returns the model's path."""
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "model.zip"
+    with atomic_path(path) as tmp:
+        model.save(tmp)
+    write_digest(path)
+    venv = model.get_vec_normalize_env()
+    if venv is not None:
+        with atomic_path(folder / "vecnormalize.pkl") as tmp:
+            venv.save(str(tmp))
+        write_digest(folder / "vecnormalize.pkl")
+    return path
+
+
 def load(algo: str, path: str | Path, env: gym.Env | None = None) -> SB3Policy:
     """Load ``model.zip`` (a file or its run directory) with its ``vecnormalize.pkl`` if present:
     next to the model, or in rl-zoo3's layout (``<run>/<env id>.zip`` with
@@ -541,6 +551,10 @@ def load(algo: str, path: str | Path, env: gym.Env | None = None) -> SB3Policy:
     if algo not in ALGOS:
         raise ValueError(f"kind: expected one of {sorted(ALGOS)}, got {algo!r}")
     try:
+        verify_digest(model_path)
+    except ValueError as e:
+        raise ValueError(f"--model: {e}") from None
+    try:
         import zipfile
 
         with zipfile.ZipFile(model_path) as zf:
@@ -554,6 +568,9 @@ def load(algo: str, path: str | Path, env: gym.Env | None = None) -> SB3Policy:
         found = policy_init.split()[1].split(".")[0] if policy_init.count(" ") > 1 else "?"
         raise ValueError(f"--model: {model_path} is not a {algo} model (its policy is {found})")
     model = ALGOS[algo].load(model_path, device="cpu")
+    for name, p in model.policy.named_parameters():
+        if not torch.isfinite(p).all():
+            raise ValueError(f"--model: {model_path}: weight {name} holds NaN or inf")
     if model.observation_space.shape != (OBS_DIM,) or model.action_space.shape != (ACTION_DIM,):
         raise ValueError(f"--model: {model_path} was trained on observations "
                          f"{model.observation_space.shape} and actions "
@@ -566,6 +583,7 @@ def load(algo: str, path: str | Path, env: gym.Env | None = None) -> SB3Policy:
         import pickle
 
         try:
+            verify_digest(norm)
             with open(norm, "rb") as fh:
                 vec_normalize = pickle.load(fh)   # statistics only; no env is attached
         except Exception as e:               # unpickling can raise nearly anything

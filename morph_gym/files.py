@@ -10,13 +10,15 @@ nothing of the package.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import os
 import tempfile
 from pathlib import Path
 from typing import Any, Iterator
 
-__all__ = ["atomic_path", "write_text", "write_json"]
+__all__ = ["atomic_path", "write_text", "write_json", "sha256_file", "write_digest",
+           "verify_digest"]
 
 # the process's umask (read once: setting it is the only way to read it): the written file gets
 # the permissions a plain open() would give it, not the temporary file's 0600
@@ -63,3 +65,39 @@ def write_text(path: str | Path, text: str) -> Path:
 def write_json(path: str | Path, obj: Any, **dumps: Any) -> Path:
     """Write ``obj`` as JSON to ``path`` atomically; ``dumps`` go to ``json.dumps``."""
     return write_text(path, json.dumps(obj, **dumps) + "\n")
+
+
+def sha256_file(path: str | Path) -> str:
+    """The SHA-256 of a file's bytes, hex."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _digest_path(path: Path) -> Path:
+    return path.with_name(path.name + ".sha256")
+
+
+def write_digest(path: str | Path) -> Path:
+    """Record ``path``'s content hash beside it (``NAME.sha256``), for :func:`verify_digest`."""
+    path = Path(path)
+    return write_text(_digest_path(path), sha256_file(path) + "\n")
+
+
+def verify_digest(path: str | Path) -> bool:
+    """Check ``path`` against the content hash recorded beside it: ``ValueError`` naming the
+    file when they differ (the file was damaged or replaced after it was written); ``False``
+    when no hash is recorded (a file written before hashes were), ``True`` when it matches."""
+    path = Path(path)
+    record = _digest_path(path)
+    if not record.is_file():
+        return False
+    want = record.read_text().strip()
+    got = sha256_file(path)
+    if got != want:
+        raise ValueError(f"{path}: its content hash {got[:12]}... differs from the one recorded "
+                         f"in {record.name} ({want[:12]}...): the file is damaged or was "
+                         "replaced")
+    return True

@@ -238,3 +238,33 @@ def test_an_unreadable_vecnormalize_is_an_error_naming_it(tmp_path, tiny_ppo):
     (run / "vecnormalize.pkl").write_bytes(b"\x80\x04\x95garbage that is no pickle")
     with pytest.raises(ValueError, match=r"vecnormalize\.pkl is not readable"):
         load("ppo", run / "model.zip")
+
+
+def test_checkpoints_carry_a_content_hash_and_finite_weights(tmp_path, tiny_ppo):
+    """A trained run records its files' hashes; a damaged file or a NaN weight is refused on
+    load, naming the file, not found later as "action contains NaN"."""
+    import shutil
+
+    import torch
+
+    from morph_gym_baselines.rl import ALGOS, load
+
+    assert (tiny_ppo / "model.zip.sha256").is_file()
+    for name in ("ppo", "ppo_from_dagger", "sac", "td3"):        # the published ones too
+        assert (ROOT / "checkpoints" / name / "model.zip.sha256").is_file()
+    run = tmp_path / "damaged"
+    shutil.copytree(tiny_ppo, run)
+    raw = bytearray((run / "model.zip").read_bytes())
+    raw[len(raw) // 2] ^= 0xFF
+    (run / "model.zip").write_bytes(bytes(raw))
+    with pytest.raises(ValueError, match=r"model\.zip: its content hash .* differs"):
+        load("ppo", run)
+    nan = tmp_path / "nan"
+    shutil.copytree(tiny_ppo, nan)
+    model = ALGOS["ppo"].load(nan / "model.zip", device="cpu")
+    with torch.no_grad():
+        next(model.policy.parameters())[0] = float("nan")
+    model.save(nan / "model.zip")
+    (nan / "model.zip.sha256").unlink()
+    with pytest.raises(ValueError, match="holds NaN or inf"):
+        load("ppo", nan)
