@@ -110,7 +110,7 @@ def test_a_turned_walls_depth_follows_its_plane():
 
 
 def test_the_ground_seen_from_a_rolled_and_pitched_camera():
-    env = _depth_env(_scenario([_far_rect(14.0)]))
+    env = _depth_env(_scenario([_far_rect(14.0)], goal=(15.0, 0.0, 1.0)))
     env.reset(seed=0)
     phi, theta = 0.15, 0.2
     env.sim.S[0, S_ATT:S_ATT + 2] = phi, theta

@@ -48,3 +48,20 @@ def test_sb3_wraps_the_env_as_it_is():
     assert obs.shape == (2, OBS_DIM) and set(INFO) <= set(infos[0])
     vec.close()
     assert gym.make("MorphEntrance-v0").unwrapped.max_episode_steps == 200
+
+
+def test_torchrl_env_specs_check_out_with_registered_infos():
+    """torchrl's own spec check passes with the infos registered from a real step
+    (``auto_register_info_dict``), on the privileged and on the depth observation."""
+    torchrl_envs = pytest.importorskip("torchrl.envs")
+    from torchrl.envs.utils import check_env_specs
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for env_id in ("MorphEntrance-v0", "MorphEntranceDepth-v0"):
+            env = torchrl_envs.GymEnv(env_id)
+            env.auto_register_info_dict()
+            check_env_specs(env, seed=0)
+            td = env.rollout(3)
+            assert ("next", "clearance") in td.keys(True)
+    assert td["next", "depth"].shape == (3, 1, 48, 64)
