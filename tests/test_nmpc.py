@@ -574,6 +574,12 @@ def test_paper_runner_random_count_reaches_the_comparison(monkeypatch, tmp_path)
     monkeypatch.setattr(paper, "compare_table", lambda rows: "")
     assert paper.main(["--random", "3", "--seed", "7", "--out", str(tmp_path)]) == 0
     assert seen == {"episodes": 3, "seed": 7}
+    assert (tmp_path / "random.json").is_file()
+    # without --out the runner prints and writes nothing (docs/paper is written only on request)
+    written = []
+    monkeypatch.setattr(paper, "write_text", lambda *a, **k: written.append(a))
+    monkeypatch.setattr(paper, "write_json", lambda *a, **k: written.append(a))
+    assert paper.main(["--random", "2"]) == 0 and written == []
 
 
 @pytest.mark.parametrize("args,option", [

@@ -476,9 +476,12 @@ def targets_table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(out)
 
 
-def _write_table(out: Path, stem: str, text: str, rows: list) -> None:
-    """Print a Markdown table and save it with its rows as ``stem.md`` / ``stem.json``."""
+def _write_table(out: Path | None, stem: str, text: str, rows: list) -> None:
+    """Print a Markdown table and, with an ``out`` folder, save it with its rows as
+    ``stem.md`` / ``stem.json``."""
     print(text)
+    if out is None:
+        return
     out.mkdir(parents=True, exist_ok=True)
     write_text(out / f"{stem}.md", text + "\n")
     write_json(out / f"{stem}.json", rows, indent=1, default=float)
@@ -511,7 +514,9 @@ def main(argv: list[str] | None = None) -> int:
                     choices=["exact", "paper"])
     ap.add_argument("--solver", default=None, help="override the configs' backend")
     ap.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=list(SCENARIOS))
-    ap.add_argument("--out", default="docs/paper", help="figure directory")
+    ap.add_argument("--out", default=None,
+                    help="write the tables (and figures) here, e.g. docs/paper (default: print "
+                         "the tables only)")
     ap.add_argument("--no-figures", action="store_true")
     ap.add_argument("--random", type=positive_int, default=None, metavar="N",
                     help="instead: compare the formulations on N (>= 1) seeded random episodes")
@@ -520,7 +525,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     from morph_gym.nmpc import NMPCPolicy
 
-    out = Path(args.out)
+    out = None if args.out is None else Path(args.out)
     if args.random is not None:
         rows = compare_random(args.formulation, args.random, args.seed, args.solver)
         _write_table(out, "random", compare_table(rows), rows)
@@ -541,7 +546,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"[paper] {form} {name}: passed {r['passed']}/{r['entrances']}, success "
                   f"{r['success']}, wall contact {r['wall_contact']}, failed {r['failed']}, "
                   f"min clearance {r['min_clearance']:.4f} m", file=sys.stderr, flush=True)
-            if not args.no_figures:
+            if out is not None and not args.no_figures:
                 plot_run(run, out / f"{form}_{name}.png", r["paper"])
     env.close()
     from morph_gym.system import machine_description
