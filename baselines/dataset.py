@@ -34,8 +34,9 @@ field                         rows         meaning
 Every episode's reset seed is in its Minari metadata (``dataset.storage.get_episode_metadata``,
 see :func:`episode_seeds`); the recording's summary (expert, noise, seconds, transitions per
 second, success and failure rates, expert call times and statistics) is
-``dataset.storage.metadata["morph_gym"]`` (:func:`summary`). :func:`transitions` gives the aligned
-``(observation, label)`` pairs a learner trains on; :func:`open_dataset` opens a dataset by id
+``dataset.storage.metadata["morph_gym"]`` (:func:`summary`). :func:`transitions` gives the
+``(observation, label)`` rows a learner trains on, each row's episode index, and one seed per
+episode; :func:`open_dataset` opens a dataset by id
 (optionally under a given root folder) or by its local folder.
 
 ``python -m morph_gym_baselines.dataset convert OLD.npz --dataset-id morph/NAME-v0`` converts a
