@@ -72,10 +72,18 @@ def _suite_tiers() -> str:
     return "\n".join(out) + "\n"
 
 
+def _paper_random() -> str:
+    """Both NMPC formulations on the paper runner's seeded random episodes."""
+    from morph_gym.nmpc.paper import compare_table
+
+    return compare_table(_json("docs/paper/random.json")) + "\n"
+
+
 # table name -> the function rendering it (Markdown, ending in a newline) from results files
 TABLES: dict[str, Callable[[], str]] = {
     "sensors-bench": _sensors_bench,
     "suite-tiers": _suite_tiers,
+    "paper-random": _paper_random,
 }
 
 
