@@ -49,11 +49,25 @@ ALGOS = {"ppo": PPO, "sac": SAC, "td3": TD3}
 
 
 class MorphSB3VecEnv(VecEnv):
-    """SB3 ``VecEnv`` over the compiled batched simulator (no per-env Python env objects)."""
+    """SB3 ``VecEnv`` over the compiled batched simulator (no per-env Python env objects).
 
-    def __init__(self, num_envs: int, seed: int | None = None, **env_kwargs: Any):
+    ``env_id`` is a registered morph-gym id or a tier name (``"tight"``,
+    :data:`morph_gym.TIERS`): its registered kwargs (the tier's packaged config) come first,
+    ``env_kwargs`` (``overrides=``, ``config=``, ...) are given on top, as ``gym.make`` does."""
+
+    def __init__(self, num_envs: int, seed: int | None = None,
+                 env_id: str = "MorphEntrance-v0", **env_kwargs: Any):
+
+        env_id = morph_gym.TIERS.get(env_id, env_id)
+        try:
+            spec = gym.spec(env_id)
+        except gym.error.Error as e:
+            raise ValueError(f"env_id: {e}") from None
+        if not str(spec.vector_entry_point or "").startswith("morph_gym."):
+            raise ValueError(f"env_id: {env_id} is not a morph-gym env (expected a tier name "
+                             f"{sorted(morph_gym.TIERS)} or one of its ids)")
         self.venv = MorphEntranceVectorEnv(num_envs, autoreset_mode=AutoresetMode.SAME_STEP,
-                                           **env_kwargs)
+                                           **{**spec.kwargs, **env_kwargs})
         super().__init__(num_envs, self.venv.single_observation_space,
                          self.venv.single_action_space)
         self._seed = seed

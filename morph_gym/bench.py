@@ -42,7 +42,7 @@ from morph_gym.system import TorchThreadGuard, machine_description, thread_descr
 from morph_gym.files import write_json
 
 __all__ = ["bench_single", "bench_vector", "bench_render", "busy_neighbour", "one_numba_thread",
-           "sensor_markdown", "main"]
+           "sensor_markdown", "sim_markdown", "main"]
 
 RENDER_TARGET = 5.0     # MorphEntrance-v0's frame at most this many times CartPole-v1's
 
@@ -319,6 +319,35 @@ def _sensor_section(args: argparse.Namespace) -> list[dict]:
                   f"{'met' if rate >= target else 'MISSED'} ({rate:,.0f})")
     return [{"env": e, "mode": m, "num_envs": k, "workload": w, "steps_per_s": r,
              "pendulum_steps_per_s": pend} for e, m, k, w, r in rows]
+
+
+def sim_markdown(result: dict[str, Any]) -> str:
+    """The simulator rows of a saved bench result (``--output`` JSON) as a Markdown table, with
+    the machine line and the throughput targets' verdicts."""
+    rows = result["results"]
+    pend = rows[0]["steps_per_s"]
+    out = [f"Machine: {result['machine']}; {result['threads']}.", "",
+           "| env | envs | steps/s | x Pendulum-v1 |", "|---|---:|---:|---:|"]
+    for r in rows:
+        out.append(f"| {r['env'].strip()} | {r['num_envs']} | {r['steps_per_s']:,.0f} | "
+                   f"{r['steps_per_s'] / pend:.2f} |")
+    single = rows[1]["steps_per_s"]
+    out += ["", f"- single env >= 0.5x Pendulum-v1: "
+                f"{'met' if single >= 0.5 * pend else 'missed'} ({single / pend:.2f}x)"]
+    big = [r for r in rows[2:] if r["num_envs"] == 1024 and r["env"].startswith("MorphEntrance")]
+    if big:
+        v = big[0]["steps_per_s"]
+        out.append(f"- vector env at 1024 envs >= 25x Pendulum-v1: "
+                   f"{'met' if v >= 25 * pend else 'missed'} ({v / pend:.1f}x)")
+    rate = {(r["env"], r["num_envs"]): r["steps_per_s"] for r in rows}
+    n = next((r["num_envs"] for r in rows if r["env"] == _ONE), None)
+    for label, ours, one in (
+            ("idle", rate.get(("MorphEntrance-v0 vector_entry_point", n)), rate.get((_ONE, n))),
+            ("beside a busy process", rate.get((_BUSY, n)), rate.get((_BUSY_ONE, n)))):
+        if ours is not None and one is not None:
+            out.append(f"- defaults >= one numba thread, {label}: "
+                       f"{'met' if ours >= one else 'missed'} ({ours / one:.2f}x)")
+    return "\n".join(out) + "\n"
 
 
 def sensor_markdown(result: dict[str, Any]) -> str:

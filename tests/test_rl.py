@@ -2,6 +2,7 @@
 
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
@@ -268,3 +269,16 @@ def test_checkpoints_carry_a_content_hash_and_finite_weights(tmp_path, tiny_ppo)
     (nan / "model.zip.sha256").unlink()
     with pytest.raises(ValueError, match="holds NaN or inf"):
         load("ppo", nan)
+
+
+def test_the_sb3_adapter_takes_a_tier_or_an_id():
+    from morph_gym_baselines.rl import MorphSB3VecEnv
+
+    tight = MorphSB3VecEnv(2, seed=0, env_id="tight")
+    ref = gym.make("MorphEntranceTight-v0").unwrapped.cfg
+    assert tight.venv.cfg == ref
+    noisy = MorphSB3VecEnv(2, seed=0, env_id="MorphEntranceNoisy-v0",
+                           overrides={"noise": {"observation_std": 0.02}})
+    assert noisy.venv.cfg.noise.observation_std == 0.02 and noisy.venv.cfg.noise.tau_spread == 0.3
+    with pytest.raises(ValueError, match="env_id"):
+        MorphSB3VecEnv(2, env_id="CartPole-v1")
