@@ -76,7 +76,9 @@ def bench_vector(num_envs: int, steps: int, seed: int = 0, workload: str = "rand
 
     ``workload="random"``: uniform random actions (the vehicles jitter near their starts, far
     from the walls); ``"forward"``: fold to H and pitch forward at a random rate, so the vehicles
-    reach the walls and the collision sweep works hard, as it does under a policy in training.
+    reach the walls and the collision sweep works hard, as it does under a policy in training;
+    ``"hover"``: the zero action (hover, level, X) with a little noise, so episodes run to their
+    time limit and resets are rare (the steady state of a long-lived policy).
     """
     vec = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point",
                        **({"overrides": overrides} if overrides else {}))
@@ -89,8 +91,10 @@ def bench_vector(num_envs: int, steps: int, seed: int = 0, workload: str = "rand
         acts[..., A_ROLL] = 0.0
         acts[..., A_PITCH] = 0.3 + 0.2 * acts[..., A_PITCH]
         acts[..., A_ARMS:] = 1.0
+    elif workload == "hover":
+        acts *= 0.02
     elif workload != "random":
-        raise ValueError(f"workload: expected 'random' or 'forward', got {workload!r}")
+        raise ValueError(f"workload: expected 'random', 'forward' or 'hover', got {workload!r}")
     for k in range(5):
         vec.step(acts[k % len(acts)])
     t0 = time.perf_counter()
@@ -284,10 +288,10 @@ def _sensor_section(args: argparse.Namespace) -> list[dict]:
     """The sensor observation modes: a single env's step in each mode (standard tier, against
     Pendulum-v1 in the same run), and the vector env at the largest size in each mode (the
     default 64 x 48 depth camera, the 8 x 8 ToF sensor) on the standard and the irregular tier,
-    both workloads, ``--vector-steps / 8`` env-steps each; a frame is rendered at every step (the
-    camera's 30 Hz is above the control rate). Resets are in the time: an irregular scenario's
-    passability searches cost milliseconds, so that tier's privileged rows are the ceiling of its
-    sensor rows."""
+    the random, forward and hover workloads, ``--vector-steps / 8`` env-steps each; a frame is
+    rendered at every step (the camera's 30 Hz is above the control rate). Resets are in the
+    time: an irregular scenario's passability searches cost milliseconds, so that tier's
+    privileged rows are the ceiling of its sensor rows."""
     pend = bench_single("Pendulum-v1", args.steps)
     rows: list[tuple[str, str, int, str, float]] = []
     single = {}
@@ -298,7 +302,7 @@ def _sensor_section(args: argparse.Namespace) -> list[dict]:
     n = max(args.sizes)
     for env_id in DEPTH_TARGETS:
         for mode in ("privileged", "depth", "tof"):
-            for workload in ("random", "forward"):
+            for workload in ("random", "forward", "hover"):
                 rows.append((env_id, mode, n, workload,
                              bench_vector(n, args.vector_steps // 8, workload=workload,
                                           env_id=env_id,
@@ -317,6 +321,8 @@ def _sensor_section(args: argparse.Namespace) -> list[dict]:
                         and r[3] == workload and r[2] == n)
             print(f"target {env_id} depth vector@{n} >= {target:,} env-steps/s ({workload}): "
                   f"{'met' if rate >= target else 'MISSED'} ({rate:,.0f})")
+    print("(the hover rows, where episodes run to their time limit, show the sensors without "
+          "the resets' cost; the targets are judged on the random and forward workloads)")
     return [{"env": e, "mode": m, "num_envs": k, "workload": w, "steps_per_s": r,
              "pendulum_steps_per_s": pend} for e, m, k, w, r in rows]
 
@@ -369,7 +375,8 @@ def sensor_markdown(result: dict[str, Any]) -> str:
     n = max(r["num_envs"] for r in rows)
     for env_id, target in DEPTH_TARGETS.items():
         got = {r["workload"]: r["steps_per_s"] for r in rows
-               if r["env"] == env_id and r["mode"] == "depth" and r["num_envs"] == n}
+               if r["env"] == env_id and r["mode"] == "depth" and r["num_envs"] == n
+               and r["workload"] != "hover"}
         verdict = ", ".join(f"{w} {v:,.0f} ({'met' if v >= target else 'missed'})"
                             for w, v in got.items())
         out.append(f"- {env_id}, depth at {n} envs, target >= {target:,} env-steps/s: {verdict}")
