@@ -214,6 +214,8 @@ class ValidationCallback(BaseCallback):
         for key, value in (("success_passable", s["success_rate_passable"]),
                            ("safe_stop", s["success_rate_impassable"]),
                            ("collision", s["collision_rate"]), ("success", success),
+                           ("clearance_min", s["clearance_min"]),
+                           ("clearance_mean", s["clearance_mean"]),
                            ("wall_s", time.time() - self._t0)):
             self.logger.record(f"eval/{key}", float(value))
         self.logger.record("eval/timesteps", self.num_timesteps)
@@ -474,7 +476,9 @@ def train(algo: str, config: dict[str, Any], out_dir: Path, seed: int,
                         policy_kwargs=policy_kwargs, device="cpu", **hyper)
     if student is not None:
         load_student_weights(model, student)
-    model.set_logger(configure(str(out_dir), ["csv"]))
+    # progress.csv, and SB3's TensorBoard events beside it (`tensorboard --logdir runs/`): SB3's
+    # own scalars and the validation metrics (eval/...)
+    model.set_logger(configure(str(out_dir), ["csv", "tensorboard"]))
     requested = total
     rollout = getattr(model, "n_steps", 1) * n_envs
     if rollout > 1:

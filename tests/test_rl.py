@@ -160,6 +160,16 @@ def test_validation_curve_and_best_checkpoint(tmp_path):
         (best["success_rate_passable"] * best["passable_episodes"]
          + (best["success_rate_impassable"] or 0) * best["impassable_episodes"]) / 6)
     assert (tmp_path / "best/model.zip").is_file() and (tmp_path / "best/vecnormalize.pkl").is_file()
+    # SB3's TensorBoard events beside progress.csv, the validation metrics among their scalars
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    events = list(tmp_path.glob("events.out.tfevents.*"))
+    assert events
+    acc = EventAccumulator(str(events[0]))
+    acc.Reload()
+    tags = set(acc.Tags()["scalars"])
+    assert {"eval/success_passable", "eval/safe_stop", "eval/collision", "eval/clearance_min",
+            "train/value_loss"} <= tags
     with pytest.raises(ValueError, match="eval.every"):
         train("ppo", {**cfg, "eval": {"every": 3}}, tmp_path / "bad", seed=0, progress=False)
 
