@@ -39,6 +39,7 @@ import torch
 from torch import nn
 
 from morph_gym.layout import ACTION_DIM, OBS, OBS_STATE_DIM, OBS_STATE_INDEX, mirror_obs
+from morph_gym_baselines.normalizer import OBS_CLIP, Normalizer
 
 __all__ = ["DEPTH_DEFAULTS", "POOL", "FRAME_H", "FRAME_W", "MIN_DEPTH", "pool_frames", "compact",
            "mirror_compact", "DepthNet", "DepthPolicy", "from_checkpoint"]
@@ -221,8 +222,6 @@ class DepthPolicy:
     def create(cls, obs: dict[str, np.ndarray], act: np.ndarray, network: dict[str, Any],
                training: dict[str, Any]) -> "DepthPolicy":
         """A fresh student with normalisers fitted on ``obs`` (compact data) and ``act``."""
-        from morph_gym_baselines.imitation import OBS_CLIP, Normalizer
-
         cfg = {**DEPTH_DEFAULTS, **(network.get("depth") or {})}
         data = compact(obs)
         model = DepthNet(len(cfg["frame_lags"]), data["state"].shape[1], cfg["channels"],
@@ -234,8 +233,6 @@ class DepthPolicy:
 
 def from_checkpoint(ck: dict[str, Any]) -> DepthPolicy:
     """The :class:`DepthPolicy` of a loaded checkpoint dict (``network_type: depth``)."""
-    from morph_gym_baselines.imitation import OBS_CLIP, Normalizer
-
     model = DepthNet(**ck["net"])
     model.load_state_dict(ck["state_dict"])
     return DepthPolicy(model, Normalizer(ck["state_mean"].numpy(), ck["state_std"].numpy(),
@@ -253,11 +250,11 @@ def bench(model: str, env_id: str = "MorphEntranceDepth-v0", episodes: int = 5,
     import gymnasium as gym
 
     import morph_gym  # noqa: F401  (registers the ids)
-    from morph_gym_baselines.imitation import load
+    from morph_gym.evaluate import make_policy
 
     torch.set_num_threads(1)
     env = gym.make(env_id)
-    policy = load("dagger", model, env)
+    policy = make_policy("dagger", env, model)
     ms: list[float] = []
     for k in range(int(episodes)):
         obs, _ = env.reset(seed=int(seed) + k)

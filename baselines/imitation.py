@@ -76,6 +76,7 @@ from morph_gym.config import deep_merge
 from morph_gym.layout import (ACTION_DIM, OBS, OBS_WALL, Layout, mirror_action, mirror_obs,
                              obs_layout)
 from morph_gym.rollout import rollout
+from morph_gym.files import atomic_path, verify_digest, write_digest, write_json
 from morph_gym_baselines.features import (PLAN, WALL_FEATURES, PlanFeatures, expand_wall_row,
                                           wall_features)
 from morph_gym_baselines.inference import WEIGHT_FORMATS, Int8Weights, quantize_int8
@@ -83,6 +84,7 @@ from morph_gym_baselines.dataset import (TRAINING_SEED_LIMIT, EpisodeRecorder, c
                                          dataset_exists, expert_view, make_expert, open_dataset,
                                          outcomes, record_episodes, stack_observations, summary,
                                          transitions)
+from morph_gym_baselines.normalizer import OBS_CLIP, Normalizer
 
 __all__ = ["Normalizer", "MLP", "mirror", "field_mask", "wall_features", "ImitationPolicy",
            "fit_bc", "elementwise_loss", "label_weights", "LOSSES", "tier_cycle",
@@ -90,7 +92,6 @@ __all__ = ["Normalizer", "MLP", "mirror", "field_mask", "wall_features", "Imitat
            "DEFAULTS",
            "TRAINING_SEED_LIMIT"]
 
-OBS_CLIP = 10.0                     # standardised observations are clipped to +-10
 Kind = Literal["bc", "dagger"]
 
 DEFAULTS: dict[str, Any] = {
@@ -291,40 +292,6 @@ def mirror(obs: Any, act: np.ndarray | None = None):
     else:
         o = mirror_obs(obs)
     return o if act is None else (o, mirror_action(act))
-
-
-class Normalizer:
-    """Per-dimension standardisation ``(x - mean) / std``.
-
-    ``std`` is floored at ``eps`` (a dimension that never varies in the data, e.g. a one-hot that
-    is always 0, must not blow up at test time); ``clip`` bounds the standardised value (as SB3's
-    ``VecNormalize``), ``None`` for no bound. :meth:`denormalize` inverts :meth:`normalize` for
-    values inside the clip range.
-    """
-
-    def __init__(self, mean: np.ndarray, std: np.ndarray, eps: float = 1e-2,
-                 clip: float | None = None):
-        self.mean = np.asarray(mean, dtype=np.float32)
-        self.std = np.maximum(np.asarray(std, dtype=np.float32), np.float32(eps))
-        self.clip = clip
-
-    @classmethod
-    def fit(cls, x: np.ndarray, eps: float = 1e-2, clip: float | None = None) -> "Normalizer":
-        """Statistics of the rows of ``x``."""
-        x = np.asarray(x, dtype=np.float64)
-        return cls(x.mean(axis=0), x.std(axis=0), eps, clip)
-
-    def normalize(self, x: np.ndarray) -> np.ndarray:
-        z = (np.asarray(x, dtype=np.float32) - self.mean) / self.std
-        if self.clip is not None:
-            z = np.clip(z, -self.clip, self.clip)
-        return z.astype(np.float32)
-
-    def denormalize(self, z: np.ndarray) -> np.ndarray:
-        return (np.asarray(z, dtype=np.float32) * self.std + self.mean).astype(np.float32)
-
-    def state(self) -> dict[str, list[float]]:
-        return {"mean": self.mean.tolist(), "std": self.std.tolist()}
 
 
 _ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU}
@@ -863,22 +830,53 @@ def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
         w.writerows(rows)
 
 
+# a weight this large in magnitude is corruption, not training (the networks here hold O(1)
+# weights); int8 layers would otherwise scale it into every other weight of its row
+_WEIGHT_BOUND = 1e6
+
+
+def write_checkpoint(obj: dict[str, Any], path: Path) -> Path:
+    """``torch.save`` ``obj`` at ``path`` atomically, with its content hash beside it
+    (``NAME.pt.sha256``, checked by :func:`load`)."""
+    with atomic_path(path) as tmp:
+        torch.save(obj, tmp)
+    write_digest(path)
+    return path
+
+
+def _check_tensors(obj: Any, path: Path, where: str = "") -> None:
+    """``ValueError`` naming the file and the entry of a checkpoint whose tensor holds NaN,
+    inf or a weight beyond :data:`_WEIGHT_BOUND`."""
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            _check_tensors(v, path, f"{where}.{k}" if where else str(k))
+    elif isinstance(obj, (list, tuple)):
+        for k, v in enumerate(obj):
+            _check_tensors(v, path, f"{where}[{k}]")
+    elif isinstance(obj, torch.Tensor) and obj.is_floating_point():
+        if not torch.isfinite(obj).all():
+            raise ValueError(f"--model: {path}: {where} holds NaN or inf")
+        if obj.numel() and float(obj.abs().max()) > _WEIGHT_BOUND:
+            raise ValueError(f"--model: {path}: {where} holds a value of magnitude "
+                             f"{float(obj.abs().max()):.3g} (corrupt)")
+
+
 def _save(kind: str, policy: Any, cfg: dict[str, Any], seed: int, out_dir: Path,
           result: dict[str, Any]) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"{kind}.pt"
     if hasattr(policy, "checkpoint"):          # the depth student's own format
-        torch.save({"kind": kind, **policy.checkpoint()}, path)
+        write_checkpoint({"kind": kind, **policy.checkpoint()}, path)
     else:
         _save_mlp(kind, policy, cfg, path)
-    (out_dir / f"{kind}.json").write_text(json.dumps(
-        {"kind": kind, "seed": seed, "config": cfg, "result": result,
-         "torch": torch.__version__}, indent=2, default=float))
+    write_json(out_dir / f"{kind}.json",
+               {"kind": kind, "seed": seed, "config": cfg, "result": result,
+                "torch": torch.__version__}, indent=2, default=float)
     return path
 
 
 def _save_mlp(kind: str, policy: ImitationPolicy, cfg: dict[str, Any], path: Path) -> None:
-    torch.save({"kind": kind, "state_dict": policy.model.state_dict(),
+    write_checkpoint({"kind": kind, "state_dict": policy.model.state_dict(),
                 "members": [m.state_dict() for m in policy.members],
                 "obs_mean": torch.from_numpy(policy.obs_norm.mean),
                 "obs_std": torch.from_numpy(policy.obs_norm.std),
@@ -1158,10 +1156,15 @@ def load(kind: Kind, path: str | Path, env: gym.Env | None = None) -> ImitationP
     if kind not in ("bc", "dagger"):
         raise ValueError(f"kind: expected 'bc' or 'dagger', got {kind!r}")
     try:
+        verify_digest(path)
+    except ValueError as e:
+        raise ValueError(f"--model: {e}") from None
+    try:
         ck = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:          # torch raises many kinds for a truncated or foreign file
         raise ValueError(f"--model: {path} is not a readable checkpoint "
                          f"({type(e).__name__}: {str(e)[:200]})") from None
+    _check_tensors(ck, path)
     if isinstance(ck, dict) and ck.get("network_type") == "depth":
         from morph_gym_baselines.depth import from_checkpoint
 
@@ -1211,8 +1214,8 @@ def ensemble(paths: list[str | Path], out: str | Path, kind: Kind = "dagger") ->
     members = [sd for ck in cks for sd in [ck["state_dict"]] + list(ck.get("members", []))]
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    torch.save({**first, "kind": kind, "state_dict": members[0], "members": members[1:],
-                "ensemble_of": [str(p) for p in paths]}, out)
+    write_checkpoint({**first, "kind": kind, "state_dict": members[0], "members": members[1:],
+                      "ensemble_of": [str(p) for p in paths]}, out)
     return out
 
 
@@ -1224,7 +1227,7 @@ def with_weights(path: str | Path, out: str | Path, weights: str) -> Path:
     ck = torch.load(Path(path), map_location="cpu", weights_only=True)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    torch.save({**ck, "weights": weights}, out)
+    write_checkpoint({**ck, "weights": weights}, out)
     return out
 
 

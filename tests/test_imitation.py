@@ -415,3 +415,35 @@ def test_all_tier_dagger_pipeline_smoke(tmp_path):
         il.resolve_config(tiny_config(tiers=["standard", "wide"]))
     with pytest.raises(ValueError, match="mix observations"):
         il.resolve_config(tiny_config(tiers=["standard", "irregular"]))
+
+
+def test_checkpoints_carry_a_content_hash_and_corrupt_weights_are_refused(tmp_path, env):
+    """Published students have a content hash that load checks; a NaN weight, or one so large
+    that int8 layers would scale it into its whole row, is refused on load naming the file."""
+    import shutil
+
+    import torch
+
+    from morph_gym_baselines.imitation import load, with_weights, write_checkpoint
+
+    src = ROOT / "checkpoints" / "dagger" / "dagger.pt"
+    assert (src.parent / "dagger.pt.sha256").is_file()
+    damaged = tmp_path / "damaged" / "dagger.pt"
+    damaged.parent.mkdir()
+    shutil.copy(src, damaged)
+    shutil.copy(src.parent / "dagger.pt.sha256", damaged.parent / "dagger.pt.sha256")
+    raw = bytearray(damaged.read_bytes())
+    raw[len(raw) // 2] ^= 0x01
+    damaged.write_bytes(bytes(raw))
+    with pytest.raises(ValueError, match="content hash"):
+        load("dagger", damaged, env)
+    ck = torch.load(src, map_location="cpu", weights_only=True)
+    for bad, why in ((float("nan"), "NaN or inf"), (1e38, "magnitude")):
+        sd = {k: v.clone() for k, v in ck["state_dict"].items()}
+        first = next(k for k in sd if k.endswith("weight"))
+        sd[first][0, 0] = bad
+        path = write_checkpoint({**ck, "state_dict": sd}, tmp_path / "bad" / "dagger.pt")
+        int8 = with_weights(path, tmp_path / "bad_int8" / "dagger.pt", "int8")
+        for p in (path, int8):
+            with pytest.raises(ValueError, match=why):
+                load("dagger", p, env)
