@@ -20,7 +20,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from morph_gym.cache import content_key, cpu_model, shared_library
+from morph_gym.cache import CompileError, content_key, cpu_model, shared_library
 
 __all__ = ["ACTIVATION_CODES", "CompiledForward", "Int8Weights", "WEIGHT_FORMATS",
            "compiler_available", "quantize_int8"]
@@ -194,14 +194,16 @@ class CompiledForward:
 
 
 def try_compile(*args, **kwargs) -> CompiledForward | None:
-    """A :class:`CompiledForward`, or ``None`` (with one warning) if it cannot be built."""
-    if not compiler_available():
+    """A :class:`CompiledForward`, or ``None`` (with one warning saying why) if it cannot be
+    built here: no gcc, a gcc that fails, a cache folder that cannot be written."""
+    try:
+        return CompiledForward(*args, **kwargs)
+    except CompileError as e:
         if not _warned:
-            warnings.warn("no gcc on the PATH: imitation policies use the slower numpy forward "
-                          "pass", RuntimeWarning, stacklevel=2)
+            warnings.warn(f"{e}; imitation policies use the slower numpy forward pass",
+                          RuntimeWarning, stacklevel=2)
             _warned.append(True)
         return None
-    return CompiledForward(*args, **kwargs)
 
 
 def main(argv: list[str] | None = None) -> int:

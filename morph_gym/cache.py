@@ -16,6 +16,7 @@ import fcntl
 import hashlib
 import logging
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -25,7 +26,7 @@ from typing import Any, Callable, Iterator
 from morph_gym.system import cpu_model
 
 __all__ = ["cache_root", "cache_dir", "alpaqa_cache_env", "compile_lock", "content_key",
-           "cpu_model", "shared_library", "verified"]
+           "cpu_model", "shared_library", "verified", "CompileError"]
 
 
 _logger = logging.getLogger("morph_gym.cache")
@@ -36,19 +37,47 @@ def _log(msg: str) -> None:
     print(f"[morph_gym] {msg}", file=sys.stderr, flush=True)
 
 
+class CompileError(RuntimeError):
+    """Compiled code cannot be had here: no C compiler, a compiler that fails, or a cache folder
+    that cannot be written. The message says what to install or which path to fix; callers
+    with a slower pure-Python path fall back to it on this error."""
+
+
+def _make_dir(d: Path) -> Path:
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        raise CompileError(f"cache: {d} (or a folder above it) is a file, not a folder: remove "
+                           "it or point MORPH_GYM_CACHE_DIR at a folder") from None
+    except OSError as e:
+        raise CompileError(f"cache: cannot create {d} ({e.strerror}): point "
+                           "MORPH_GYM_CACHE_DIR at a writable folder") from None
+    return d
+
+
 def cache_root() -> Path:
-    """The project cache root: ``$MORPH_GYM_CACHE_DIR`` or ``~/.cache/morph_gym``."""
+    """The project cache root: ``$MORPH_GYM_CACHE_DIR`` or ``~/.cache/morph_gym``
+    (:class:`CompileError` when it cannot be a folder)."""
     env = os.environ.get("MORPH_GYM_CACHE_DIR")
     root = Path(env).expanduser() if env else Path("~/.cache/morph_gym").expanduser()
-    root.mkdir(parents=True, exist_ok=True)
-    return root
+    return _make_dir(root)
 
 
 def cache_dir(kind: str) -> Path:
     """``<root>/<kind>``, created if needed."""
-    d = cache_root() / kind
-    d.mkdir(parents=True, exist_ok=True)
-    return d
+    return _make_dir(cache_root() / kind)
+
+
+def _die_with_parent() -> None:
+    """In a compiler child: be killed when the process that started it dies (Linux), so that a
+    build interrupted by SIGKILL leaves no compiler writing into the cache."""
+    try:
+        import ctypes
+        import signal
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))   # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
 
 
 @contextlib.contextmanager
@@ -117,6 +146,12 @@ def shared_library(stem: str, generate: Callable[[str], None], what: str, verbos
         # a cache hit keeps nobody waiting: logged (INFO, silent unless logging is set up)
         _logger.info("%s: loading cached compiled code %s", what, so.name)
         return so, False
+    if shutil.which("gcc") is None:
+        raise CompileError(f"{what}: no C compiler: install gcc (e.g. apt-get install gcc) to "
+                           f"build it once into {d}")
+    if not os.access(d, os.W_OK):
+        raise CompileError(f"{what}: {d} is not writable: point MORPH_GYM_CACHE_DIR at a "
+                           "writable folder")
     with compile_lock(d):
         if verified(so):
             return so, False
@@ -134,9 +169,14 @@ def shared_library(stem: str, generate: Callable[[str], None], what: str, verbos
             os.chdir(cwd)
         tmp = d / f".{so.name}.{os.getpid()}.tmp"
         cmd = ["gcc", "-fPIC", "-shared", str(src), "-o", str(tmp)] + (flags or ["-O1"]) + ["-lm"]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True,
+                                  preexec_fn=_die_with_parent)
+        except OSError as e:
+            raise CompileError(f"{what}: gcc could not run ({e}): install a working gcc") from e
         if proc.returncode:
-            raise RuntimeError(f"{what}: gcc failed ({' '.join(cmd)}):\n{proc.stderr[-2000:]}")
+            tmp.unlink(missing_ok=True)
+            raise CompileError(f"{what}: gcc failed ({' '.join(cmd)}):\n{proc.stderr[-2000:]}")
         record = so.with_name(so.name + ".sha256")
         record.with_suffix(".tmp").write_text(_digest(tmp))
         # the record goes first: a reader that sees the new library also sees its record

@@ -25,6 +25,7 @@ import gymnasium as gym
 import numpy as np
 
 import morph_gym  # noqa: F401  (registers the ids)
+from morph_gym.cache import CompileError
 from morph_gym.config import load_file
 from morph_gym.rollout import EpisodeResult, Policy, TimingHistogram, rollout
 from morph_gym.system import machine_description, pin_torch_threads
@@ -363,7 +364,7 @@ def main(argv: list[str] | None = None) -> int:
                        overrides=args.overrides, max_episode_steps=args.max_episode_steps)
         pin_torch_threads(1)
         policy = make_policy(args.policy, env, args.model)
-    except ValueError as e:
+    except (ValueError, CompileError) as e:
         ap.error(str(e))
     if args.ray:
         env_kwargs = {"scenario": args.scenario, "difficulty": args.difficulty,

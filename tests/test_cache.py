@@ -6,6 +6,7 @@ import shutil
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from morph_gym.cache import content_key, shared_library, verified
@@ -71,3 +72,68 @@ def test_a_cache_hit_is_quiet_and_logged(tmp_path, monkeypatch, capfd, caplog):
         shared_library(stem, generate, "quiet test", verbose=True, kind="test")
     assert capfd.readouterr().err == ""
     assert "loading cached compiled code" in caplog.text
+
+
+def _fake_gcc(tmp_path, script):
+    bindir = tmp_path / "bin"
+    bindir.mkdir()
+    gcc = bindir / "gcc"
+    gcc.write_text("#!/bin/sh\n" + script)
+    gcc.chmod(0o755)
+    return bindir
+
+
+def test_no_or_a_failing_compiler_is_one_error_saying_what_to_install(tmp_path, monkeypatch):
+    from morph_gym.cache import CompileError
+
+    monkeypatch.setenv("MORPH_GYM_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setenv("PATH", str(tmp_path / "nowhere"))
+    with pytest.raises(CompileError, match="no C compiler: install gcc"):
+        _build([])
+    monkeypatch.setenv("PATH", str(_fake_gcc(tmp_path, "echo broken >&2; exit 1\n")))
+    with pytest.raises(CompileError, match="gcc failed"):
+        _build([])
+    assert not any(p.suffix == ".tmp" for p in (tmp_path / "cache" / "test").iterdir())
+
+
+def test_a_cache_path_that_is_a_file_names_it(tmp_path, monkeypatch):
+    from morph_gym.cache import CompileError
+
+    blocker = tmp_path / "cachefile"
+    blocker.write_text("x")
+    monkeypatch.setenv("MORPH_GYM_CACHE_DIR", str(blocker))
+    with pytest.raises(CompileError, match=f"{blocker} .*is a file"):
+        _build([])
+
+
+def test_students_fall_back_to_numpy_when_gcc_fails(tmp_path, monkeypatch):
+    """A gcc that fails (not only a missing one) gives the numpy forward pass, with a warning,
+    and the same actions."""
+    import gymnasium as gym
+
+    import morph_gym_baselines.inference as inf
+    from morph_gym_baselines.imitation import load
+
+    env = gym.make("MorphEntrance-v0")
+    ref = load("dagger", "checkpoints/dagger", env)
+    obs, _ = env.reset(seed=0)
+    want = ref.predict(obs)[0]
+    monkeypatch.setenv("MORPH_GYM_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setenv("PATH", str(_fake_gcc(tmp_path, "exit 1\n")) + ":/usr/bin:/bin")
+    monkeypatch.setattr(inf, "_warned", [])
+    inf._library.cache_clear()
+    with pytest.warns(RuntimeWarning, match="numpy forward pass"):
+        pol = load("dagger", "checkpoints/dagger", env)
+    assert np.allclose(pol.predict(obs)[0], want, atol=1e-5)
+    inf._library.cache_clear()
+
+
+def test_the_expert_without_gcc_and_an_empty_cache_says_what_to_install(tmp_path, monkeypatch,
+                                                                       capsys):
+    from morph_gym.evaluate import main
+
+    monkeypatch.setenv("MORPH_GYM_CACHE_DIR", str(tmp_path / "empty"))
+    monkeypatch.setenv("PATH", str(tmp_path / "nowhere"))
+    with pytest.raises(SystemExit) as e:
+        main(["--policy", "nmpc", "--episodes", "1"])
+    assert e.value.code == 2 and "install gcc" in capsys.readouterr().err
