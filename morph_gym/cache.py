@@ -68,16 +68,13 @@ def cache_dir(kind: str) -> Path:
     return _make_dir(cache_root() / kind)
 
 
-def _die_with_parent() -> None:
-    """In a compiler child: be killed when the process that started it dies (Linux), so that a
-    build interrupted by SIGKILL leaves no compiler writing into the cache."""
-    try:
-        import ctypes
-        import signal
-
-        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))   # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):
-        pass
+def _with_parent(cmd: list[str]) -> list[str]:
+    """``cmd`` run so that it is killed when the process that started it dies (util-linux's
+    ``setpriv --pdeathsig``, where installed): a build interrupted by SIGKILL then leaves no
+    compiler writing into the cache. (A ``preexec_fn`` would do it too, but is unsafe in a
+    process with threads, as the simulator's and torch's are.)"""
+    setpriv = shutil.which("setpriv")
+    return [setpriv, "--pdeathsig", "KILL", "--", *cmd] if setpriv else cmd
 
 
 @contextlib.contextmanager
@@ -170,8 +167,7 @@ def shared_library(stem: str, generate: Callable[[str], None], what: str, verbos
         tmp = d / f".{so.name}.{os.getpid()}.tmp"
         cmd = ["gcc", "-fPIC", "-shared", str(src), "-o", str(tmp)] + (flags or ["-O1"]) + ["-lm"]
         try:
-            proc = subprocess.run(cmd, capture_output=True, text=True,
-                                  preexec_fn=_die_with_parent)
+            proc = subprocess.run(_with_parent(cmd), capture_output=True, text=True)
         except OSError as e:
             raise CompileError(f"{what}: gcc could not run ({e}): install a working gcc") from e
         if proc.returncode:

@@ -137,3 +137,40 @@ def test_the_expert_without_gcc_and_an_empty_cache_says_what_to_install(tmp_path
     with pytest.raises(SystemExit) as e:
         main(["--policy", "nmpc", "--episodes", "1"])
     assert e.value.code == 2 and "install gcc" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(shutil.which("setpriv") is None, reason="needs util-linux's setpriv")
+def test_a_build_killed_with_sigkill_leaves_no_compiler_running(tmp_path):
+    import os
+    import signal
+    import time
+
+    pidfile = tmp_path / "gcc.pid"
+    bindir = _fake_gcc(tmp_path, f"echo $$ > {pidfile}\nexec sleep 60\n")
+    code = ("from morph_gym.cache import shared_library\n"
+            "def generate(name):\n"
+            "    open(name, 'w').write('int x;')\n"
+            "shared_library('slow', generate, 'slow build', verbose=False, kind='test')\n")
+    env = {**os.environ, "PATH": f"{bindir}:/usr/bin:/bin",
+           "MORPH_GYM_CACHE_DIR": str(tmp_path / "cache")}
+    parent = subprocess.Popen([sys.executable, "-c", code], env=env)
+    try:
+        for _ in range(200):
+            if pidfile.exists() and pidfile.read_text().strip():
+                break
+            time.sleep(0.05)
+        gcc = int(pidfile.read_text())
+        parent.send_signal(signal.SIGKILL)
+        parent.wait(timeout=10)
+        for _ in range(100):
+            try:
+                os.kill(gcc, 0)
+            except ProcessLookupError:
+                break
+            time.sleep(0.05)
+        else:
+            os.kill(gcc, signal.SIGKILL)
+            pytest.fail("the compiler outlived the process that started it")
+    finally:
+        if parent.poll() is None:
+            parent.kill()
