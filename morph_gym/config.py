@@ -39,6 +39,26 @@ def _expanded_size(node: yaml.Node, memo: dict[int, int]) -> int:
     return memo[key]
 
 
+def _no_duplicate_keys(node: yaml.Node, seen: set[int]) -> None:
+    """``yaml.YAMLError`` at a mapping that states a key twice (YAML would keep the last one
+    silently, hiding the first)."""
+    if id(node) in seen:
+        return
+    seen.add(id(node))
+    if isinstance(node, yaml.MappingNode):
+        keys: dict[Any, int] = {}
+        for k, _ in node.value:
+            if isinstance(k, yaml.ScalarNode) and k.tag != "tag:yaml.org,2002:merge":
+                if k.value in keys:
+                    raise yaml.YAMLError(f"line {k.start_mark.line + 1}: duplicate key "
+                                         f"{k.value!r} (first on line {keys[k.value]})")
+                keys[k.value] = k.start_mark.line + 1
+    if isinstance(node, (yaml.MappingNode, yaml.SequenceNode)):
+        for item in node.value:
+            for child in (item if isinstance(item, tuple) else (item,)):
+                _no_duplicate_keys(child, seen)
+
+
 def _safe_yaml(text: str) -> Any:
     loader = yaml.SafeLoader(text)
     try:
@@ -48,16 +68,27 @@ def _safe_yaml(text: str) -> Any:
         if _expanded_size(node, {}) > MAX_YAML_NODES:
             raise yaml.YAMLError(f"more than {MAX_YAML_NODES} nodes once aliases are expanded "
                                  "(an alias bomb?)")
+        _no_duplicate_keys(node, set())
         return loader.construct_document(node)
     finally:
         loader.dispose()
+
+
+def _json_object(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in pairs:
+        if k in out:
+            raise json.JSONDecodeError(f"duplicate key {k!r}", "", 0)
+        out[k] = v
+    return out
 
 
 def load_file(path: str | Path, what: str = "config") -> Any:
     """The content of a YAML or JSON file (``.json`` is parsed as JSON, anything else as YAML).
 
     Every failure is a ``ValueError`` that names ``what`` and the path: a missing file, a binary
-    or non-UTF-8 file, a file over ``MAX_FILE_BYTES``, a parse error, an alias bomb.
+    or non-UTF-8 file, a file over ``MAX_FILE_BYTES``, a parse error, an alias bomb, a key stated
+    twice in one mapping.
     """
     p = Path(path)
     if not p.is_file():
@@ -73,7 +104,7 @@ def load_file(path: str | Path, what: str = "config") -> Any:
         raise ValueError(f"{what}: {p} is a binary file, not YAML/JSON")
     try:
         if p.suffix.lower() == ".json":
-            return json.loads(text)
+            return json.loads(text, object_pairs_hook=_json_object)
         return _safe_yaml(text)
     except (yaml.YAMLError, json.JSONDecodeError, RecursionError) as e:
         raise ValueError(f"{what}: cannot parse {p}: {e}") from None

@@ -165,3 +165,19 @@ def test_imitation_child_config_may_set_a_default_its_base_leaves_out(tmp_path):
     (tmp_path / "typo.yaml").write_text(f"extends: {base}\ntraining: {{los: huber}}\n")
     with pytest.raises(ValueError, match="training.los"):
         il.resolve_config(load_training_config(tmp_path / "typo.yaml"))
+
+
+def test_a_key_stated_twice_is_an_error_naming_the_file_and_line(tmp_path):
+    from morph_gym.config import load_file
+
+    y = tmp_path / "dup.yaml"
+    y.write_text("sim:\n  dt: 0.05\n  dt: 0.02\n")
+    with pytest.raises(ValueError, match=r"dup\.yaml.*line 3: duplicate key 'dt' \(first on line 2\)"):
+        load_file(y)
+    j = tmp_path / "dup.json"
+    j.write_text('{"a": 1, "a": 2}')
+    with pytest.raises(ValueError, match=r"dup\.json.*duplicate key 'a'"):
+        load_file(j)
+    ok = tmp_path / "anchors.yaml"
+    ok.write_text("base: &b {x: 1}\nother:\n  <<: *b\n  y: 2\n")
+    assert load_file(ok)["other"] == {"x": 1, "y": 2}
