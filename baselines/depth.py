@@ -39,6 +39,7 @@ import torch
 from torch import nn
 
 from morph_gym.layout import ACTION_DIM, OBS, OBS_STATE_DIM, OBS_STATE_INDEX, mirror_obs
+from morph_gym.env import real_array
 from morph_gym_baselines.normalizer import OBS_CLIP, Normalizer
 
 __all__ = ["DEPTH_DEFAULTS", "POOL", "FRAME_H", "FRAME_W", "MIN_DEPTH", "pool_frames", "compact",
@@ -196,10 +197,10 @@ class DepthPolicy:
         if not isinstance(obs, dict) or "depth" not in obs or "state" not in obs:
             raise ValueError("obs: the depth student acts on Dict observations with 'depth' and "
                              "'state' (observation.mode: depth)")
-        s = np.asarray(obs["state"], np.float32)
+        s = real_array(obs["state"], "obs['state']", np.float32)
         single = s.ndim == 1
         s = s.reshape(-1, OBS_STATE_DIM)
-        d = np.asarray(obs["depth"], np.float32)
+        d = real_array(obs["depth"], "obs['depth']", np.float32)
         if not (np.isfinite(s).all() and np.isfinite(d).all()):
             raise ValueError("obs: non-finite values")
         stack = self._push(pool_frames(d), episode_start)

@@ -77,6 +77,7 @@ from morph_gym.layout import (ACTION_DIM, OBS, OBS_WALL, Layout, mirror_action, 
                              obs_layout)
 from morph_gym.rollout import rollout
 from morph_gym.files import atomic_path, verify_digest, write_digest, write_json
+from morph_gym.env import real_array
 from morph_gym_baselines.features import (PLAN, WALL_FEATURES, PlanFeatures, expand_wall_row,
                                           wall_features)
 from morph_gym_baselines.inference import WEIGHT_FORMATS, Int8Weights, quantize_int8
@@ -428,7 +429,7 @@ class ImitationPolicy:
     def predict(self, obs: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[np.ndarray, None]:
         """The action(s) for ``obs`` (d,) or (n, d); SB3 signature."""
-        o = np.asarray(obs, dtype=np.float32)
+        o = real_array(obs, "obs", np.float32)
         single = o.ndim == 1
         d = self.obs_dim
         if o.shape[-1] != d or o.ndim not in (1, 2):

@@ -33,6 +33,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 import morph_gym  # noqa: F401
+from morph_gym.env import real_array
 from morph_gym.evaluate import summarize
 from morph_gym.layout import ACTION_DIM, OBS_DIM
 from morph_gym.rollout import rollout_batch
@@ -145,7 +146,7 @@ def validation_rank(summary: dict[str, Any]) -> tuple[float, float]:
 def check_obs_batch(obs: Any) -> np.ndarray:
     """``obs`` as float32 of shape ``(OBS_DIM,)`` or ``(n, OBS_DIM)``; ``ValueError`` on another
     shape or a non-finite value (a trained policy's input check)."""
-    obs = np.asarray(obs, dtype=np.float32)
+    obs = real_array(obs, "obs", np.float32)
     if obs.ndim not in (1, 2) or obs.shape[-1] != OBS_DIM:
         raise ValueError(f"obs: expected shape ({OBS_DIM},) or (n, {OBS_DIM}), got {obs.shape}")
     if not np.isfinite(obs).all():

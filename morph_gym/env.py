@@ -58,7 +58,7 @@ from morph_gym.layout import (ACTION_DIM, OBS_STATE_HIGH, OBS_STATE_INDEX, OBS_S
 from morph_gym.params import EnvConfig, Noise, load_config
 from morph_gym.sensors import SENSOR_KEYS, SensorRig, frame_shape
 
-__all__ = ["MorphEntranceEnv", "resolve_config", "check_action", "check_seed", "check_options",
+__all__ = ["MorphEntranceEnv", "resolve_config", "check_action", "real_array", "check_seed", "check_options",
            "positive_int",
            "start_episode", "episode_draws", "observation_space", "sensor_observation",
            "sensor_view", "privileged_view"]
@@ -82,12 +82,20 @@ def resolve_config(config: EnvConfig | str | Path | Mapping[str, Any] | None,
                      f"{type(config).__name__}")
 
 
+def real_array(x: Any, name: str, dtype: Any = np.float64) -> np.ndarray:
+    """``x`` as an array of ``dtype``; ``ValueError`` naming ``name`` when it does not hold real
+    numbers (bools, complex numbers, strings, even numeric ones, objects), which numpy would
+    otherwise convert or reject far from the caller."""
+    a = np.asarray(x)
+    if a.dtype.kind not in "fiu":
+        raise ValueError(f"{name}: expected real numbers, got dtype {a.dtype}")
+    return a.astype(dtype, copy=False)
+
+
 def check_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
     """The action as float64 of ``shape``; ``ValueError`` on a wrong shape, a non-real dtype
     (bool, complex, strings, objects) or NaN/inf."""
-    a = np.asarray(action)
-    if a.dtype.kind not in "fiu":
-        raise ValueError(f"action: expected real numbers, got dtype {a.dtype}")
+    a = real_array(action, "action")
     if a.shape != shape:
         raise ValueError(f"action: expected shape {shape}, got {a.shape}")
     a = a.astype(np.float64, copy=False)

@@ -116,3 +116,18 @@ def test_bad_evaluate_arguments_are_named_before_any_work(args, field, capsys):
     with pytest.raises(SystemExit) as e:
         main(["--policy", "random", *args])
     assert e.value.code == 2 and field in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("kind, model", [("nmpc", None), ("dagger", "checkpoints/dagger"),
+                                         ("ppo", "checkpoints/ppo")])
+def test_policies_refuse_observations_that_are_not_numbers(kind, model):
+    """Numeric strings would be converted silently by numpy; every policy refuses them."""
+    from morph_gym.evaluate import make_env, make_policy
+
+    env = make_env("MorphEntrance-v0")
+    policy = make_policy(kind, env, model)
+    obs, _ = env.reset(seed=0)
+    for bad in ([str(x) for x in obs], obs.astype(bool), obs.astype(complex)):
+        with pytest.raises(ValueError, match="obs: expected real numbers"):
+            policy.predict(bad)
+    assert policy.predict(obs)[0].shape == (7,)

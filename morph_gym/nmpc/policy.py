@@ -24,7 +24,7 @@ import numpy as np
 
 from morph_gym.core import action_to_command, command_to_action
 from morph_gym.entrances import CYLINDER, RECTANGLE, opening_passable, opening_room
-from morph_gym.env import privileged_view
+from morph_gym.env import privileged_view, real_array
 from morph_gym.layout import O_THICK, OBS, OBS_DIM, OBS_WALL, Layout
 from morph_gym.nmpc.config import NMPCConfig, load_nmpc_config
 from morph_gym.nmpc.estimator import ObservationFilter
@@ -77,7 +77,7 @@ def opening_shape(o: np.ndarray, env_cfg: EnvConfig) -> tuple:
 def check_obs(obs: Any, layout: Layout = OBS) -> np.ndarray:
     """``obs`` as a float array of shape ``(layout.dim,)``; ``ValueError`` for another shape or a
     non-finite entry (naming its field), so that nothing non-finite ever reaches a solver."""
-    o = np.asarray(obs, dtype=float)
+    o = real_array(obs, "obs")
     if o.shape != (layout.dim,):
         raise ValueError(f"obs: expected shape ({layout.dim},), got {o.shape}")
     bad = np.flatnonzero(~np.isfinite(o))
@@ -430,7 +430,7 @@ class NMPCPolicy:
         the controller's state or the solver is touched. Python's cyclic garbage collector is
         paused while it runs (see :meth:`_warm_up`).
         """
-        obs = np.asarray(privileged_view(obs), dtype=float)
+        obs = real_array(privileged_view(obs), "obs")
         if obs.ndim == 2 and obs.shape[0] == 1:
             start = None if episode_start is None else np.asarray(episode_start).reshape(-1)[:1]
             a, _ = self.predict(obs[0], state, start, deterministic)
