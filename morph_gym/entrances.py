@@ -193,12 +193,14 @@ class Entrance:
 
     @property
     def x_front(self) -> float:
-        """x of the wall's front face at the centre (along the normal for a turned wall)."""
+        """World x where the wall's front face crosses the line through the centre along world
+        x (for a turned wall: the face plane ``n . (p - c) = -t/2`` at y, z of the centre)."""
         return self.center[0] - 0.5 * self.thickness / self.normal[0]
 
     @property
     def x_back(self) -> float:
-        """x of the wall's back face at the centre (along the normal for a turned wall)."""
+        """World x where the wall's back face crosses the line through the centre along world
+        x (for a turned wall: the face plane ``n . (p - c) = +t/2`` at y, z of the centre)."""
         return self.center[0] + 0.5 * self.thickness / self.normal[0]
 
     def depth(self, point: Sequence[float]) -> float:
@@ -459,7 +461,9 @@ class Scenario:
             front = self.start.position[0] >= e.x_front if not e.general else \
                 e.depth(self.start.position) >= -0.5 * e.thickness
             if front:
-                raise ValueError("start.position: must be in front of the first wall (smaller x)")
+                raise ValueError("start.position: must be in front of the first wall (before its "
+                                 "front face along " + ("world x)" if not e.general else
+                                                        "the wall's normal)"))
 
     @classmethod
     def from_file(cls, path: str | Path) -> "Scenario":
