@@ -280,6 +280,10 @@ class Entrance:
                 sizes[k] = finite_number(f"{where}.{k}", d[k])
                 if sizes[k] <= 0:
                     raise ValueError(f"{where}.{k}: must be positive, got {sizes[k]}")
+                # the opening's half extents within MAX_VERTEX, as a polygon's vertices
+                top = MAX_VERTEX if k == "radius" else 2.0 * MAX_VERTEX
+                if sizes[k] > top:
+                    raise ValueError(f"{where}.{k}: at most {top:g} m, got {sizes[k]:g}")
         if kind == "polygon":
             sizes["vertices"] = _vertices(f"{where}.vertices", d["vertices"])
         raw = d.get("orientation")

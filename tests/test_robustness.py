@@ -340,3 +340,14 @@ def test_centred_polygons_still_load():
     for i in range(32):
         vec.sim.scenario(i)
         vec.sim.restore(i, vec.sim.snapshot(i))
+
+
+@pytest.mark.parametrize("entrance, field", [
+    ({"type": "cylinder", "center": [2.0, 0.0, 1.0], "radius": 1e155}, "radius"),
+    ({"type": "rectangle", "center": [2.0, 0.0, 1.0], "width": 0.5, "height": 1e30}, "height"),
+])
+def test_openings_at_absurd_scales_are_refused(entrance, field):
+    from morph_gym.entrances import Entrance
+
+    with pytest.raises(ValueError, match=f"entrance.{field}: at most"):
+        Entrance.from_dict(entrance)
