@@ -17,6 +17,7 @@ from typing import Any, Mapping
 import numpy as np
 from numba import njit, prange
 
+from morph_gym.core import PARALLEL_MIN_ENVS, PROBE_EVERY
 from morph_gym.kernel_cache import cold_kernels, drop_stale_kernel_cache
 from morph_gym.params import EnvConfig
 from morph_gym.sensors.depth import depth_rays, depth_shape
@@ -24,7 +25,6 @@ from morph_gym.sensors.noise import (DEPTH_NOISE_FIELDS, TOF_NOISE_FIELDS, depth
                                      draw_key, noise_vector, tof_noise)
 from morph_gym.sensors.raycast import camera_pose, cast_rays
 from morph_gym.sensors.tof import tof_rays, tof_shape
-from morph_gym.core import PARALLEL_MIN_ENVS, PROBE_EVERY
 from morph_gym.system import ThreadChoice
 
 __all__ = ["SensorRig", "SENSOR_KEYS", "frame_bytes", "frame_shape"]
