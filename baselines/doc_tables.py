@@ -72,6 +72,12 @@ def _suite_tiers() -> str:
     return "\n".join(out) + "\n"
 
 
+def _bench_sim() -> str:
+    from morph_gym.bench import sim_markdown
+
+    return sim_markdown(_json("docs/results/bench_sim.json"))
+
+
 def _paper_random() -> str:
     """Both NMPC formulations on the paper runner's seeded random episodes."""
     from morph_gym.nmpc.paper import compare_table
@@ -84,6 +90,7 @@ TABLES: dict[str, Callable[[], str]] = {
     "sensors-bench": _sensors_bench,
     "suite-tiers": _suite_tiers,
     "paper-random": _paper_random,
+    "bench-sim": _bench_sim,
 }
 
 
