@@ -10,9 +10,15 @@
 #   on the executed action), kept in memory;
 # - DAgger: episodes cycle standard, sequence, tight, tight, noisy, irregular (the tight tier twice),
 #   seeds from 5000; the labeller keeps its warm start (new_episode_on_command: false);
-# - the aggregate keeps each frame pooled to 24 x 32 in float16 and at most 400 000 labels;
-# - validation: 20 episodes of each tier (seeds 9000..9019) after every iteration; the iterate of
-#   the best pooled validation score is kept, every iterate saved.
+# - the aggregate keeps each frame pooled to 24 x 32 in float16 and at most 300 000 labels;
+# - the fit: every label also mirrored (training.mirror: frames flipped, state and action
+#   mirrored), weight decay 1e-4, 6 epochs per iteration (without these the first run overfit by
+#   episode);
+# - validation: 10 episodes of each tier (seeds 9000..9009) after every iteration; the iterate of
+#   the best pooled validation score is kept at the end, every iterate saved (the published
+#   checkpoint: iteration 11 of a run stopped after 12, chosen on 40 validation episodes per tier).
+# Run: `morph-gym train dagger --config configs/train/dagger_depth.yaml --out runs/dagger_depth
+# --seed 0 --no-progress`; 12 iterations took 61 min on AMD EPYC, 2 cores.
 # Every training seed is < 10000: the benchmark holds out 10000.. .
 expert: nmpc
 expert_options: {new_episode_on_command: false}
