@@ -78,6 +78,22 @@ def _bench_sim() -> str:
     return sim_markdown(_json("docs/results/bench_sim.json"))
 
 
+def _depth_heldout() -> str:
+    """The depth student against the expert on every tier (docs/results/depth/summary.json)."""
+    summary = _json("docs/results/depth/summary.json")
+    out = ["| tier | passable / impassable | success passable % [95 % CI] | safe stop impassable "
+           "% [95 % CI] | collision % [95 % CI] | ms / action (mean, p95) |",
+           "|---|---|---|---|---|---|"]
+    for tier, r in summary.items():
+        st, ci, ex = r["student"], r["student_ci95"], r["expert"]
+        cells = [f"**{100 * st[k]:.1f}** [{100 * ci[k][0]:.1f}, {100 * ci[k][1]:.1f}] / "
+                 f"{100 * ex[k]:.1f}" for k in ("success_rate_passable",
+                                                "success_rate_impassable", "collision_rate")]
+        out.append(f"| {tier} | {r['passable']} / {r['impassable']} | " + " | ".join(cells)
+                   + f" | {st['compute_ms_mean']:.3f}, {st['compute_ms_p95']:.3f} |")
+    return "\n".join(out) + "\n"
+
+
 def _paper_random() -> str:
     """Both NMPC formulations on the paper runner's seeded random episodes."""
     from morph_gym.nmpc.paper import compare_table
@@ -91,6 +107,7 @@ TABLES: dict[str, Callable[[], str]] = {
     "suite-tiers": _suite_tiers,
     "paper-random": _paper_random,
     "bench-sim": _bench_sim,
+    "depth-heldout": _depth_heldout,
 }
 
 
