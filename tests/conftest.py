@@ -1,6 +1,8 @@
 """Shared fixtures: one default config for the whole test run; the env and the scripted expert the
 dataset and imitation tests share; the vehicle state the geometry tests build."""
 
+import json
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -37,3 +39,18 @@ def vehicle_state(x, y=0.0, z=1.0, vx=0.0, arms=X_ANGLE, phi=0.0, theta=0.0) -> 
     s[STATE["attitude"]] = phi, theta
     s[STATE["arms"]] = arms
     return s
+
+
+def mirror_scenario(sc: dict) -> dict:
+    """The mirror image (y -> -y) of a scenario dict (``Scenario.to_dict()``): start, goals and
+    entrance centres mirrored, the arms swapped side for side."""
+    sc = json.loads(json.dumps(sc))
+    sc["start"]["position"][1] *= -1
+    sc["start"]["velocity"][1] *= -1
+    sc["start"]["arms"] = sc["start"]["arms"][::-1]
+    for g in sc["goals"]:
+        g[1] *= -1
+    for e in sc["entrances"]:
+        e["center"][1] *= -1
+    sc.pop("name", None)
+    return sc

@@ -20,6 +20,7 @@ import torch
 import morph_gym
 from morph_gym_baselines import depth as dp
 from morph_gym_baselines import imitation as il
+from conftest import mirror_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 DEPTH = {"observation": {"mode": "depth", "privileged": True},
@@ -166,19 +167,6 @@ def test_depth_config_checks():
         il.resolve_config(depth_config(network={"type": "mlp", "activation": "tanh"}))
 
 
-def _mirror_scenario(sc):
-    sc = json.loads(json.dumps(sc))
-    sc["start"]["position"][1] *= -1
-    sc["start"]["velocity"][1] *= -1
-    sc["start"]["arms"] = sc["start"]["arms"][::-1]
-    for g in sc["goals"]:
-        g[1] *= -1
-    for e in sc["entrances"]:
-        e["center"][1] *= -1
-    sc.pop("name", None)
-    return sc
-
-
 @pytest.mark.parametrize("seed", [3, 8])
 def test_mirror_of_depth_data_is_a_symmetry_of_the_env(seed):
     """The mirrored scenario flown with mirrored actions shows the flipped frames and the
@@ -187,7 +175,7 @@ def test_mirror_of_depth_data_is_a_symmetry_of_the_env(seed):
     env = gym.make("MorphEntrance-v0", overrides=over)
     obs, _ = env.reset(seed=seed)
     twin = gym.make("MorphEntrance-v0", overrides=over,
-                    scenario=_mirror_scenario(env.unwrapped.scenario.to_dict()))
+                    scenario=mirror_scenario(env.unwrapped.scenario.to_dict()))
     mobs, _ = twin.reset(seed=seed)
     rng = np.random.default_rng(seed)
     a = np.zeros(7, np.float32)

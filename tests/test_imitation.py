@@ -20,6 +20,7 @@ import morph_gym
 from morph_gym_baselines import load_training_config
 from morph_gym_baselines import dataset as ds
 from morph_gym_baselines import imitation as il
+from conftest import mirror_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -52,25 +53,12 @@ def test_normalizer_round_trip():
     np.testing.assert_allclose(n.denormalize(z), x, rtol=1e-5, atol=1e-5)
 
 
-def _mirror_scenario(sc):
-    sc = json.loads(json.dumps(sc))
-    sc["start"]["position"][1] *= -1
-    sc["start"]["velocity"][1] *= -1
-    sc["start"]["arms"] = sc["start"]["arms"][::-1]
-    for g in sc["goals"]:
-        g[1] *= -1
-    for e in sc["entrances"]:
-        e["center"][1] *= -1
-    sc.pop("name", None)
-    return sc
-
-
 @pytest.mark.parametrize("seed", [3, 8])
 def test_mirror_augmentation_is_a_symmetry_of_the_env(seed):
     """Flying the mirrored scenario with mirrored actions gives the mirrored observations."""
     env = gym.make("MorphEntrance-v0")
     obs, info = env.reset(seed=seed)
-    twin = gym.make("MorphEntrance-v0", scenario=_mirror_scenario(env.unwrapped.scenario.to_dict()))
+    twin = gym.make("MorphEntrance-v0", scenario=mirror_scenario(env.unwrapped.scenario.to_dict()))
     mobs, _ = twin.reset(seed=seed)
     rng = np.random.default_rng(seed)
     a = np.zeros(7, np.float32)
