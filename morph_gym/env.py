@@ -56,7 +56,7 @@ from morph_gym.entrances import Scenario, resolve_scenario
 from morph_gym.layout import (ACTION_DIM, OBS_STATE_HIGH, OBS_STATE_INDEX, OBS_STATE_LOW,
                               OBS_WALL_HIGH, OBS_WALL_LOW, STATE)
 from morph_gym.params import EnvConfig, Noise, load_config
-from morph_gym.sensors import SENSOR_KEYS, SensorRig, frame_shape
+from morph_gym.sensors import SENSOR_KEYS, SensorRig, frame_shape, sensor_config
 
 __all__ = ["MorphEntranceEnv", "resolve_config", "check_action", "real_array", "check_seed", "check_options",
            "positive_int",
@@ -174,7 +174,7 @@ def observation_space(cfg: EnvConfig, obs_dim: int) -> spaces.Space:
     mode = cfg.observation.mode
     if mode not in SENSOR_KEYS:
         return privileged
-    sensor = cfg.sensors.depth if mode == "depth" else cfg.sensors.tof
+    sensor = sensor_config(cfg)
     shape = frame_shape(cfg)
     parts: dict[str, spaces.Space] = {
         SENSOR_KEYS[mode]: spaces.Box(0.0, float(sensor.max_range), shape, np.float32),
@@ -334,7 +334,7 @@ class MorphEntranceEnv(gym.Env):
                              f"{type(rng).__name__} generator ({e})") from None
         sensor = None
         if self.sensor is not None:
-            sensor = self._check_sensor(snap["sensor"])
+            sensor = self.sensor.check_snapshot(snap["sensor"])
         # everything checked: write
         if sensor is not None:
             self.sensor.restore(0, sensor)
@@ -344,26 +344,6 @@ class MorphEntranceEnv(gym.Env):
         self._needs_reset = bool(snap["needs_reset"])
         self._path = [p.astype(np.float64) for p in path]
         self.np_random.bit_generator.state = rng.state
-
-    def _check_sensor(self, snap: Any) -> dict[str, Any]:
-        """A sensor snapshot checked against this env's sensor (``ValueError`` naming it)."""
-        if not isinstance(snap, Mapping) or set(snap) != {"ring", "key", "frame"}:
-            raise ValueError("snapshot['sensor']: expected a mapping with keys ring, key, frame")
-        out = {}
-        for k, like in (("ring", self.sensor.ring[0]), ("frame", self.sensor.flat[0])):
-            v = np.asarray(snap[k])
-            if v.dtype.kind not in "iuf" or v.size != like.size or \
-                    (k == "ring" and v.shape != like.shape) or not np.isfinite(v).all():
-                raise ValueError(f"snapshot['sensor'][{k!r}]: expected {like.shape} finite "
-                                 f"numbers, got shape {v.shape} (another sensor or latency?)")
-            out[k] = v
-        key = snap["key"]
-        if isinstance(key, (bool, np.bool_)) or not isinstance(key, (int, np.integer)) \
-                or not 0 <= int(key) < 2 ** 64:
-            raise ValueError(f"snapshot['sensor']['key']: expected an unsigned 64-bit integer, "
-                             f"got {key!r}")
-        out["key"] = key
-        return out
 
     def _observation(self) -> np.ndarray | dict[str, np.ndarray]:
         obs = self.sim.obs[0].copy()

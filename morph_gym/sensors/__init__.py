@@ -9,10 +9,10 @@ for ``observation.mode: depth | tof``; nothing here imports Gymnasium.
 
 from morph_gym.sensors.depth import depth_rays, depth_shape, vertical_fov_deg
 from morph_gym.sensors.raycast import camera_pose, cast_rays, focal_length, pinhole_rays
-from morph_gym.sensors.rig import SENSOR_KEYS, SensorRig, frame_bytes, frame_shape
+from morph_gym.sensors.rig import (SENSOR_KEYS, SensorRig, frame_bytes, frame_shape,
+                                   sensor_config)
 from morph_gym.sensors.tof import tof_rays, tof_shape
 
-__all__ = ["SensorRig", "SENSOR_KEYS", "frame_bytes", "frame_shape", "camera_pose", "cast_rays",
-           "pinhole_rays",
-           "focal_length", "depth_rays", "depth_shape", "vertical_fov_deg", "tof_rays",
-           "tof_shape"]
+__all__ = ["SensorRig", "SENSOR_KEYS", "frame_bytes", "frame_shape", "sensor_config", "camera_pose",
+           "cast_rays", "pinhole_rays", "focal_length", "depth_rays", "depth_shape",
+           "vertical_fov_deg", "tof_rays", "tof_shape"]

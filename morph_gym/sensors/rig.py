@@ -27,7 +27,7 @@ from morph_gym.sensors.raycast import camera_pose, cast_rays
 from morph_gym.sensors.tof import tof_rays, tof_shape
 from morph_gym.system import ThreadChoice
 
-__all__ = ["SensorRig", "SENSOR_KEYS", "frame_bytes", "frame_shape"]
+__all__ = ["SensorRig", "SENSOR_KEYS", "frame_bytes", "frame_shape", "sensor_config"]
 
 # observation.mode -> the Dict key of its frame
 SENSOR_KEYS = {"depth": "depth", "tof": "tof"}
@@ -54,6 +54,11 @@ def _sensor(cfg: EnvConfig) -> tuple[str, Any]:
     if mode not in SENSOR_KEYS:
         raise ValueError(f"observation.mode: {mode!r} reads no sensor")
     return mode, getattr(cfg.sensors, mode)
+
+
+def sensor_config(cfg: EnvConfig) -> Any:
+    """The config section (``DepthCamera`` or ``TofSensor``) of ``cfg``'s observation mode."""
+    return _sensor(cfg)[1]
 
 
 def frame_shape(cfg: EnvConfig) -> tuple[int, int, int]:
@@ -228,12 +233,31 @@ class SensorRig:
         return {"ring": self.ring[i].copy(), "key": np.uint64(self.keys[i]),
                 "frame": self.flat[i].copy()}
 
+    def check_snapshot(self, snap: Any) -> dict[str, Any]:
+        """A :meth:`snapshot` checked against this rig (``ValueError`` naming the entry): the
+        keys, the ring's and frame's shapes and finite values, the noise key's range."""
+        if not isinstance(snap, Mapping) or set(snap) != {"ring", "key", "frame"}:
+            raise ValueError("snapshot['sensor']: expected a mapping with keys ring, key, frame")
+        out = {}
+        for k, like in (("ring", self.ring[0]), ("frame", self.flat[0])):
+            v = np.asarray(snap[k])
+            if v.dtype.kind not in "iuf" or v.size != like.size or \
+                    (k == "ring" and v.shape != like.shape) or not np.isfinite(v).all():
+                raise ValueError(f"snapshot['sensor'][{k!r}]: expected {like.shape} finite "
+                                 f"numbers, got shape {v.shape} (another sensor or latency?)")
+            out[k] = v
+        key = snap["key"]
+        if isinstance(key, (bool, np.bool_)) or not isinstance(key, (int, np.integer)) \
+                or not 0 <= int(key) < 2 ** 64:
+            raise ValueError(f"snapshot['sensor']['key']: expected an unsigned 64-bit integer, "
+                             f"got {key!r}")
+        out["key"] = key
+        return out
+
     def restore(self, i: int, snap: Mapping[str, Any]) -> None:
-        """Put env ``i``'s sensor in the state :meth:`snapshot` recorded."""
-        ring = np.asarray(snap["ring"], dtype=np.float32)
-        if ring.shape != self.ring[i].shape:
-            raise ValueError(f"snapshot['sensor']['ring']: shape {ring.shape}, expected "
-                             f"{self.ring[i].shape} (another sensor or latency?)")
-        self.ring[i] = ring
+        """Put env ``i``'s sensor in the state :meth:`snapshot` recorded (checked first by
+        :meth:`check_snapshot`)."""
+        snap = self.check_snapshot(snap)
+        self.ring[i] = np.asarray(snap["ring"], dtype=np.float32)
         self.keys[i] = np.uint64(snap["key"])
         self.flat[i] = np.asarray(snap["frame"], dtype=np.float32).reshape(self.flat[i].shape)
