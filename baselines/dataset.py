@@ -74,20 +74,23 @@ import morph_gym
 from morph_gym.core import command_to_action
 from morph_gym.env import privileged_view
 from morph_gym.evaluate import make_env
+from morph_gym.files import write_json
 from morph_gym.layout import INFO, OBS
 from morph_gym.rollout import rollout
 from morph_gym_baselines.minari_storage import FORMAT as COMPACT_FORMAT
 
-# New datasets use Minari's own HDF5 storage (opens with plain ``minari.load_dataset``, extra
-# ``minari[hdf5]``); the committed training data uses the compact zip-lzma storage registered by
-# this package (5x smaller on disk).
+# Datasets, the committed ones included, use Minari's own HDF5 storage, gzip-compressed
+# (compress_hdf5): they open with plain ``minari.load_dataset`` (extra ``minari[hdf5]``). The
+# package's zip-lzma storage (COMPACT_FORMAT) is about 1.6x smaller but opens only where this
+# package is imported.
 FORMAT = "hdf5"
 
 __all__ = ["LABELLER_OPTIONS", "EpisodeRecorder", "expert_view", "stack_observations",
            "record_episodes_ray", "ScriptedExpert", "make_expert",
            "record_episodes", "episode_buffer", "create_dataset",
            "generate_dataset", "dataset_exists", "open_dataset", "summary", "episode_seeds",
-           "transitions", "outcomes", "episode_outcome", "convert", "main", "FORMAT", "COMPACT_FORMAT",
+           "transitions", "outcomes", "episode_outcome", "convert", "reformat", "compress_hdf5",
+           "main", "FORMAT", "COMPACT_FORMAT",
            "check_destination",
            "TRAINING_SEED_LIMIT"]
 
@@ -509,21 +512,10 @@ def dataset_exists(dataset_id: str, root: str | Path | None = None) -> bool:
     return _exists(_check_id(dataset_id), root) is not None
 
 
-def check_destination(dataset_id: str, root: str | Path | None = None,
-                      data_format: str = FORMAT) -> Path:
-    """Where ``dataset_id`` will be written, checked before anything is recorded: a Minari id
-    not taken yet, a storage format Minari knows and can load here, a folder that can be written.
-    ``ValueError`` naming the option otherwise."""
+def _check_format(data_format: str) -> None:
+    """``ValueError`` unless ``data_format`` is a Minari storage format that loads here."""
     from minari.dataset._storages import _registry, get_storage_keys
 
-    _check_id(dataset_id)
-    try:
-        where = _exists(dataset_id, root)      # Minari creates its root folder on the way
-    except OSError as e:
-        raise ValueError(f"dataset root: cannot create {e.filename} ({e.strerror})") from None
-    if where is not None:
-        raise ValueError(f"dataset-id: {dataset_id} already exists at {where}; choose another "
-                         "name or version")
     if data_format not in get_storage_keys():
         raise ValueError(f"data-format: {data_format!r} is not a Minari storage format "
                          f"(expected one of {get_storage_keys()})")
@@ -532,6 +524,22 @@ def check_destination(dataset_id: str, root: str | Path | None = None,
     except ImportError as e:
         raise ValueError(f"data-format: {data_format} needs a package that is not installed "
                          f"({e})") from None
+
+
+def check_destination(dataset_id: str, root: str | Path | None = None,
+                      data_format: str = FORMAT) -> Path:
+    """Where ``dataset_id`` will be written, checked before anything is recorded: a Minari id
+    not taken yet, a storage format Minari knows and can load here, a folder that can be written.
+    ``ValueError`` naming the option otherwise."""
+    _check_id(dataset_id)
+    try:
+        where = _exists(dataset_id, root)      # Minari creates its root folder on the way
+    except OSError as e:
+        raise ValueError(f"dataset root: cannot create {e.filename} ({e.strerror})") from None
+    if where is not None:
+        raise ValueError(f"dataset-id: {dataset_id} already exists at {where}; choose another "
+                         "name or version")
+    _check_format(data_format)
     with _datasets_root(root):
         target = get_dataset_path(dataset_id)
     base = target.parent.parent            # the datasets root (namespace folders below it)
@@ -606,6 +614,8 @@ def create_dataset(dataset_id: str, buffers: Sequence[EpisodeBuffer], env: gym.E
                 requirements=[f"morph-gym=={morph_gym.__version__}"], jpeg_encoding=False)
             ds.storage.update_metadata({"morph_gym": _jsonable(meta)})
             written = get_dataset_path(dataset_id)
+        if data_format == "hdf5":
+            compress_hdf5(written / "data")
         namespace = target.parent
         if namespace.exists():
             os.replace(written, target)
@@ -615,6 +625,104 @@ def create_dataset(dataset_id: str, buffers: Sequence[EpisodeBuffer], env: gym.E
         shutil.rmtree(staging, ignore_errors=True)
     with _datasets_root(root):
         return minari.load_dataset(dataset_id)
+
+
+def compress_hdf5(data_path: str | Path, level: int = 9) -> None:
+    """Rewrite the HDF5 files of a Minari dataset's ``data`` folder with every array
+    gzip-compressed as one chunk (byte shuffle on; HDF5's standard filters, which every h5py
+    reads, so the dataset still opens with ``minari.load_dataset`` alone) and the HDF5 1.10
+    object format (small headers: a dataset holds one array per episode and info key). Groups,
+    attributes and values are kept exactly; each file is replaced atomically."""
+    import h5py
+
+    def copy(src: "h5py.Group", dst: "h5py.Group") -> None:
+        dst.attrs.update(dict(src.attrs))
+        for name, item in src.items():
+            if isinstance(item, h5py.Group):
+                copy(item, dst.create_group(name, track_order=True))
+                continue
+            data = item[()]
+            if item.shape == () or item.size == 0 or item.dtype.kind in "OSU":
+                dst.create_dataset(name, data=data, dtype=item.dtype)
+            else:
+                dst.create_dataset(name, data=data, dtype=item.dtype, chunks=item.shape,
+                                   compression="gzip", compression_opts=int(level), shuffle=True)
+            dst[name].attrs.update(dict(item.attrs))
+
+    for path in sorted(Path(data_path).glob("*.hdf5")):
+        tmp = path.with_name(f".{path.name}.tmp")
+        with h5py.File(path, "r") as src, h5py.File(tmp, "w", libver=("v110", "latest"),
+                                                      track_order=True) as dst:
+            copy(src, dst)
+        os.replace(tmp, path)
+
+
+def _same(a: Any, b: Any) -> bool:
+    """Equal arrays (NaN equal to NaN), or equal nested dicts of them."""
+    if isinstance(a, dict) or isinstance(b, dict):
+        return (isinstance(a, dict) and isinstance(b, dict) and a.keys() == b.keys()
+                and all(_same(a[k], b[k]) for k in a))
+    x, y = np.asarray(a), np.asarray(b)
+    if x.shape != y.shape or x.dtype != y.dtype:
+        return False
+    return bool(np.array_equal(x, y, equal_nan=x.dtype.kind in "fc"))
+
+
+def reformat(dataset_id: str, root: str | Path | None = None, data_format: str = FORMAT,
+             progress: bool = True) -> MinariDataset:
+    """Rewrite the Minari dataset ``dataset_id`` in the storage ``data_format`` (default Minari's
+    own HDF5, compressed by :func:`compress_hdf5`): the same episodes (seeds, options, every
+    array), the same dataset metadata. The copy is written beside the dataset, compared with it
+    episode by episode, and only then put in its place."""
+    from minari.dataset.minari_storage import MinariStorage
+
+    _check_id(dataset_id)
+    where = _exists(dataset_id, root)
+    if where is None:
+        raise ValueError(f"dataset-id: {dataset_id} not found under "
+                         f"{root or os.environ.get(_DATASETS_PATH, '~/.minari/datasets')}")
+    src = MinariStorage.read(where / "data")
+    raw = MinariStorage.read_raw_metadata(where / "data")
+    if raw.get("data_format") == data_format:
+        raise ValueError(f"data-format: {dataset_id} is already stored as {data_format}")
+    _check_format(data_format)
+    staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=where.parent))
+    try:
+        dst = MinariStorage.new(staging / "data", observation_space=src.observation_space,
+                                action_space=src.action_space, data_format=data_format,
+                                jpeg_encoding=False)
+        n = src.total_episodes
+        metas = list(src.get_episode_metadata(range(n)))
+        for k, ep in enumerate(tqdm(src.get_episodes(range(n)), total=n, unit="ep",
+                                    desc=f"reformat {dataset_id}", disable=not progress)):
+            m = metas[k]
+            dst.update_episodes([EpisodeBuffer(
+                id=k, seed=m.get("seed"), options=m.get("options"),
+                observations=ep["observations"], actions=ep["actions"], rewards=ep["rewards"],
+                terminations=ep["terminations"], truncations=ep["truncations"],
+                infos=ep.get("infos"))])
+        if data_format == "hdf5":
+            compress_hdf5(staging / "data")
+        kept = MinariStorage.read_raw_metadata(staging / "data")
+        fixed = {"data_format", "jpeg_encoding", "total_episodes", "total_steps",
+                 "dataset_size", "observation_space", "action_space"}
+        kept.update({k: v for k, v in raw.items() if k not in fixed})
+        kept["dataset_size"] = dst.get_size()
+        write_json(staging / "data" / "metadata.json", kept)
+        check = MinariStorage.read(staging / "data")
+        for k, (a, b) in enumerate(zip(src.get_episodes(range(n)), check.get_episodes(range(n)))):
+            if not all(_same(a[key], b[key]) for key in ("observations", "actions", "rewards",
+                                                         "terminations", "truncations", "infos")):
+                raise RuntimeError(f"{dataset_id}: episode {k} differs after the rewrite")
+        if list(check.get_episode_metadata(range(n))) != metas:
+            raise RuntimeError(f"{dataset_id}: the episodes' metadata differs after the rewrite")
+        old = where.with_name(f".{where.name}.old")
+        os.replace(where, old)
+        os.replace(staging, where)
+        shutil.rmtree(old)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return open_dataset(where)
 
 
 def _describe(meta: dict[str, Any], buffers: Sequence[EpisodeBuffer]) -> str:
@@ -787,7 +895,7 @@ _NPZ_FIELDS = ("observations", "actions", "rewards", "terminations", "truncation
 
 def convert(npz: str | Path, dataset_id: str, root: str | Path | None = None,
             env_id: str | None = None, progress: bool = True,
-            data_format: str = COMPACT_FORMAT) -> MinariDataset:
+            data_format: str = FORMAT) -> MinariDataset:
     """The Minari dataset ``dataset_id`` holding the episodes of an ``.npz`` of the earlier
     format (``actions``: the expert's labels, ``executed_actions``: what the env executed, when
     they differ; ``infos/<key>``, ``states/<array>``, JSON ``metadata``).
@@ -875,14 +983,35 @@ def _convert_main(argv: list[str]) -> int:
     return 0
 
 
+def _reformat_main(argv: list[str]) -> int:
+    ap = argparse.ArgumentParser(prog="python -m morph_gym_baselines.dataset reformat",
+                                 description="Rewrite Minari datasets in another storage format "
+                                             "(default hdf5), checked episode by episode.")
+    ap.add_argument("dataset_ids", nargs="+", type=_id_arg)
+    ap.add_argument("--root", type=Path, default=None, help="default $MINARI_DATASETS_PATH")
+    ap.add_argument("--data-format", default=FORMAT)
+    args = ap.parse_args(argv)
+    for dataset_id in args.dataset_ids:
+        try:
+            ds = reformat(dataset_id, args.root, args.data_format)
+        except ValueError as e:
+            ap.error(str(e))
+        print(f"{dataset_id}: {ds.total_episodes} episodes as {args.data_format} at "
+              f"{ds.storage.data_path.parent} ({ds.storage.get_size():.1f} MB)")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """``morph-gym dataset``: roll the expert out and write the demonstrations as a Minari dataset
-    (``convert OLD.npz --dataset-id ID``: convert an earlier ``.npz``)."""
+    (``convert OLD.npz --dataset-id ID``: convert an earlier ``.npz``; ``reformat ID ...``:
+    rewrite datasets in another storage format)."""
     import sys
 
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv and argv[0] == "convert":
         return _convert_main(argv[1:])
+    if argv and argv[0] == "reformat":
+        return _reformat_main(argv[1:])
     ap = argparse.ArgumentParser(
         prog="morph-gym dataset",
         description="Record expert demonstrations as a Minari dataset under "
@@ -913,8 +1042,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="also record the simulator state at every observation (start states "
                          "for expert-state resets in RL)")
     ap.add_argument("--data-format", default=FORMAT,
-                    help=f"Minari storage format (default {FORMAT}, Minari's own; "
-                         f"{COMPACT_FORMAT}: this package's compact storage, 5x smaller)")
+                    help=f"Minari storage format (default {FORMAT}, Minari's own, gzip-compressed; "
+                         f"{COMPACT_FORMAT}: this package's storage, smaller, but it opens only "
+                         "where morph_gym_baselines is imported)")
     ap.add_argument("--ray", action="store_true",
                     help="record the episodes as Ray tasks ($RAY_ADDRESS, else a local instance)")
     ap.add_argument("--tasks", type=int, help="Ray tasks (default: the cluster's CPUs)")

@@ -12,6 +12,7 @@ import json
 import os
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import gymnasium as gym
@@ -186,6 +187,18 @@ def test_storage_round_trip_append_and_bad_input(tmp_path, env):
         back.update_dataset_from_buffer([bad])
     with pytest.raises(ValueError, match="already exists"):
         ds.create_dataset("morph/raw-v0", [episode(1, 2)], env, {}, root=tmp_path)
+    # rewritten in Minari's own (compressed) HDF5 storage: the same episodes, seeds and metadata
+    copy = ds.reformat("morph/raw-v0", tmp_path, progress=False)
+    assert copy.storage.metadata["data_format"] == "hdf5" and ds.summary(copy) == {"note": "test"}
+    assert ds.episode_seeds(copy) == [1, 2, 3]
+    for ep, want in zip(copy, (episode(1, 3), episode(2, 5), episode(3, 1))):
+        np.testing.assert_array_equal(ep.observations, want.observations)
+        assert ep.infos["k"].dtype == np.int16
+        np.testing.assert_array_equal(ep.infos["nested"]["m"], want.infos["nested"]["m"])
+    with pytest.raises(ValueError, match="already stored as hdf5"):
+        ds.reformat("morph/raw-v0", tmp_path, progress=False)
+    with pytest.raises(ValueError, match="not found"):
+        ds.reformat("morph/none-v0", tmp_path, progress=False)
 
 
 # --- reading: BC, errors ------------------------------------------------------------------------
@@ -329,6 +342,26 @@ def test_start_state_pool_from_a_minari_dataset(tmp_path, env, expert):
         load_start_states("morph/nope-v0", tmp_path)
 
 
+def test_minari_data_collector_records_the_env_with_its_infos(datasets_path):
+    """Minari's own recorder on the env as it is, infos included (``record_infos=True`` needs
+    jax: the ``record`` extra)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")                 # Minari's optional-field notices
+        env = minari.DataCollector(gym.make("MorphEntrance-v0"), record_infos=True)
+        steps = []
+        for seed in (0, 1):
+            env.reset(seed=seed)
+            for t in range(1, 41):
+                *_, term, trunc, _ = env.step(np.zeros(7, np.float32))
+                if term or trunc:
+                    break
+            steps.append(t)
+        data = env.create_dataset("morph/collector-v0", algorithm_name="zero action")
+    assert data.total_episodes == 2 and data.total_steps == sum(steps)
+    ep = next(data.iterate_episodes())
+    assert set(INFO) <= set(ep.infos) and ep.infos["clearance"].shape == (steps[0] + 1,)
+
+
 # --- the committed datasets ---------------------------------------------------------------------
 @pytest.mark.parametrize("name, episodes, first_seed", [("rti-dart-0", 200, 0),
                                                         ("rti-dart-200", 200, 200),
@@ -347,6 +380,32 @@ def test_committed_datasets_open_and_replay(name, episodes, first_seed):
         np.testing.assert_array_equal(obs, ep.observations[t + 1])
         assert r == ep.rewards[t]
     assert ds.summary(data)["expert"] == "NMPCPolicy"
+
+
+COMMITTED = sorted(p.parent.parent.name for p in
+                   (ROOT / "data" / "minari" / "morph").glob("*/data/metadata.json"))
+
+
+def test_committed_datasets_open_with_minari_alone():
+    """Every published dataset opens with ``minari.load_dataset`` in a process that never imports
+    morph-gym (Minari's own storage, not one this package registers)."""
+    assert len(COMMITTED) == 6
+    code = ("import json, sys, minari\n"
+            "out = {}\n"
+            "for name in sys.argv[1:]:\n"
+            "    d = minari.load_dataset('morph/' + name)\n"
+            "    ep = next(d.iterate_episodes())\n"
+            "    out[name] = [d.storage.metadata['data_format'], d.total_episodes,\n"
+            "                 len(ep.actions) + 1 == len(ep.observations)]\n"
+            "out['imported'] = sorted(m for m in sys.modules if m.startswith('morph_gym'))\n"
+            "print(json.dumps(out))\n")
+    env = {**os.environ, "MINARI_DATASETS_PATH": str(ROOT / "data" / "minari")}
+    res = subprocess.run([sys.executable, "-c", code, *COMMITTED], capture_output=True,
+                         text=True, env=env, cwd=ROOT / "data", timeout=300)
+    assert res.returncode == 0, res.stderr[-2000:]
+    got = json.loads(res.stdout.strip().splitlines()[-1])
+    assert got.pop("imported") == []
+    assert all(fmt == "hdf5" and n > 0 and ok for fmt, n, ok in got.values()), got
 
 
 def test_bad_dataset_inputs_fail_before_the_first_episode(datasets_path, monkeypatch, capsys):
