@@ -27,7 +27,7 @@ from typing import Any
 
 import morph_gym
 from morph_gym.evaluate import (check_output_path, evaluate, make_env, make_policy, merge_results,
-                                wilson, write_results)
+                                read_results, wilson, write_results)
 from morph_gym.rollout import EpisodeResult
 from morph_gym.system import machine_description, pin_torch_threads
 from morph_gym.files import atomic_path, write_json, write_text
@@ -184,7 +184,7 @@ def saved_evaluation(name: str, kind: str, model: str | None, env_id: str,
     path = None if save_dir is None else save_dir / env_id / f"{name}.json"
     if path is not None and path.is_file():
         try:
-            data = json.loads(path.read_text())
+            data = read_results(path)
             if data.get("run_key") == key:
                 summary, eps = merge_results([path])
                 summary = {k: v for k, v in data.items()
@@ -512,7 +512,7 @@ def _reused_results(items: list[str], seed: int, episodes: int, ap: argparse.Arg
             ap.error(f"--results: unknown controller {name!r} (expected one of {sorted(models)})")
         eps: list[EpisodeResult] = []
         try:
-            meta = json.loads(Path(files[0]).read_text())
+            meta = read_results(files[0])
             if suite or len(files) > 1:       # the suite bins episodes: it needs them
                 data, eps = merge_results(files)
         except (OSError, ValueError) as e:

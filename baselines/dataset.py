@@ -74,7 +74,7 @@ import morph_gym
 from morph_gym.core import command_to_action
 from morph_gym.env import privileged_view
 from morph_gym.evaluate import make_env
-from morph_gym.files import write_json
+from morph_gym.files import finite_json, write_json
 from morph_gym.layout import INFO, OBS
 from morph_gym.rollout import rollout
 from morph_gym_baselines.minari_storage import FORMAT as COMPACT_FORMAT
@@ -462,7 +462,10 @@ def _compute_stats(ms: Sequence[float]) -> dict[str, float]:
 
 
 def _jsonable(x: Any) -> Any:
-    return json.loads(json.dumps(x, default=lambda o: o.item() if hasattr(o, "item") else str(o)))
+    """``x`` as plain JSON values (numpy scalars as numbers, NaN and inf as None: Minari writes
+    the metadata with Python's json, which would write them as bare tokens)."""
+    return finite_json(json.loads(json.dumps(
+        x, default=lambda o: o.item() if hasattr(o, "item") else str(o))))
 
 
 @contextlib.contextmanager

@@ -349,13 +349,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, help="also write the numbers here")
     a = ap.parse_args(argv)
     out = bench(a.model, a.env_id, a.episodes, a.seed)
+    from morph_gym.files import write_json
     from morph_gym.system import machine_description
 
     out["machine"] = machine_description()
     print(json.dumps(out, indent=1))
     if a.json:
-        a.json.parent.mkdir(parents=True, exist_ok=True)
-        a.json.write_text(json.dumps(out, indent=1) + "\n")
+        write_json(a.json, out, indent=1)
     return 0
 
 

@@ -17,11 +17,11 @@ docs/depth_students.md. The tables of that page render from it (``doc_tables``).
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 from typing import Any
 
 import morph_gym
+from morph_gym.evaluate import read_results
 from morph_gym.files import write_json
 from morph_gym.system import machine_description
 from morph_gym_baselines.benchmark import (CONTROLLER_OVERRIDES, DEFAULT_MODELS, ControllerFailed,
@@ -74,8 +74,8 @@ def run(students: tuple[str, ...] = STUDENTS, conditions: tuple[str, ...] = COND
 def _expert(tier: str) -> dict[str, Any]:
     """The NMPC expert's held-out summary on ``tier`` (privileged observation, same seeds)."""
     if tier in morph_gym.WALL_TIERS:
-        return json.loads(Path(f"docs/results/{tier}/nmpc.json").read_text())
-    return json.loads(Path("docs/results/suite.json").read_text())["results"][tier]["nmpc"]
+        return read_results(f"docs/results/{tier}/nmpc.json")
+    return read_results("docs/results/suite.json")["results"][tier]["nmpc"]
 
 
 def summary(out: Path = OUT, students: tuple[str, ...] = STUDENTS,
@@ -90,7 +90,7 @@ def summary(out: Path = OUT, students: tuple[str, ...] = STUDENTS,
                 path = out / "runs" / condition / env_id / f"{name}.json"
                 if not path.is_file():
                     continue
-                s = json.loads(path.read_text())
+                s = read_results(path)
                 ex = _expert(tier)
                 if ex["passable_episodes"] != s["passable_episodes"]:
                     raise ValueError(f"{path}: {s['passable_episodes']} passable episodes, the "

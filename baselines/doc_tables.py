@@ -10,7 +10,6 @@ what its results files give (the test suite runs it), so no table is edited by h
 from __future__ import annotations
 
 import argparse
-import json
 import re
 import sys
 from pathlib import Path
@@ -24,11 +23,11 @@ _BLOCK = re.compile(r"(<!-- table: (?P<name>[\w.-]+) -->\n)(?P<body>.*?)(<!-- /t
 
 
 def _json(rel: str) -> dict:
-    path = ROOT / rel
-    try:
-        return json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as e:
-        raise ValueError(f"{path}: cannot read the results file ({e})") from None
+    """A results file of the repository, its metrics restored (``ValueError`` naming it if it is
+    unreadable)."""
+    from morph_gym.evaluate import read_results
+
+    return read_results(ROOT / rel)
 
 
 def _sensors_bench() -> str:

@@ -22,7 +22,6 @@ from __future__ import annotations
 import contextlib
 import copy
 import csv
-import json
 import math
 import time
 from pathlib import Path
@@ -39,6 +38,7 @@ from rsl_rl.runners import OnPolicyRunner
 from tensordict import TensorDict
 
 from morph_gym.config import deep_merge
+from morph_gym.files import write_json
 from morph_gym.layout import ACTION_DIM, OBS_DIM
 from morph_gym.system import machine_description
 from morph_gym.vector_env import MorphEntranceVectorEnv
@@ -290,9 +290,9 @@ def train_rsl(config: dict[str, Any], out_dir: str | Path, seed: int,
             best = out_dir / "best"
             best.mkdir(parents=True, exist_ok=True)
             runner.save(str(best / "model.pt"))
-            (best / "validation.json").write_text(json.dumps(
-                {"timesteps": steps, "seeds": [seeds[0], seeds[-1]],
-                 **{k: v for k, v in s.items() if not k.startswith("compute")}}, indent=2))
+            write_json(best / "validation.json",
+                       {"timesteps": steps, "seeds": [seeds[0], seeds[-1]],
+                        **{k: v for k, v in s.items() if not k.startswith("compute")}}, indent=2)
         state["next"] = steps + int(eval_cfg["freq"])
 
     log = runner.logger.log
@@ -341,10 +341,10 @@ def train_rsl(config: dict[str, Any], out_dir: str | Path, seed: int,
         (out_dir / "git").rmdir()        # rsl-rl's code-state folder, empty with git logging off
     path = out_dir / "model.pt"
     runner.save(str(path))
-    (out_dir / "run.json").write_text(json.dumps({
+    write_json(out_dir / "run.json", {
         "algo": "rsl_ppo", "seed": seed, "total_timesteps": iterations * batch,
         "iterations": iterations, "n_envs": n_envs, "seconds": elapsed,
-        "machine": machine_description()}, indent=2))
+        "machine": machine_description()}, indent=2)
     env.close()
     if eval_venv is not None:
         eval_venv.close()

@@ -30,11 +30,12 @@ from morph_gym.config import load_file
 from morph_gym.rollout import EpisodeResult, Policy, TimingHistogram, rollout
 from morph_gym.system import machine_description, pin_torch_threads
 from morph_gym.system import progress as progress_bar
-from morph_gym.files import write_json
+from morph_gym.files import read_json, write_json
 
 __all__ = ["Policy", "RandomPolicy", "EpisodeResult", "evaluate", "summarize", "wilson",
            "write_results", "check_output_path", "make_env", "merge_chunks", "evaluate_ray",
-           "make_policy", "register_policy", "policy_names", "merge_results", "main"]
+           "make_policy", "register_policy", "policy_names", "merge_results", "restore_metrics",
+           "read_results", "main"]
 
 
 class RandomPolicy:
@@ -105,6 +106,39 @@ def summarize(results: list[EpisodeResult], hist: TimingHistogram | None = None
         "compute_ms_p99": hist.percentile(99),
         "compute_ms_max": max((r.compute_ms_max for r in results), default=math.nan),
     }
+
+
+# a binned summary's metrics (the benchmark's clearance-ratio bins) beside summarize()'s
+_BIN_METRICS = {"success_rate": math.nan, "collision_rate": math.nan,
+                "success_rate_ci95": [math.nan, math.nan],
+                "collision_rate_ci95": [math.nan, math.nan], "hi": math.inf}
+
+
+def restore_metrics(obj: Any) -> Any:
+    """A results file's content with each metric written as null (JSON has no NaN or inf: see
+    :func:`morph_gym.files.write_json`) given back its no-data value, the one
+    :func:`summarize` gives an empty run (NaN for rates and times, inf for clearances), at any
+    depth; every other null stays None."""
+    empty = {**summarize([]), **_BIN_METRICS}
+
+    def fill(x: Any, like: Any) -> Any:
+        if isinstance(like, list):
+            return [like[0] if v is None else v for v in x] if isinstance(x, list) else x
+        return like if x is None else x
+
+    def walk(x: Any) -> Any:
+        if isinstance(x, dict):
+            return {k: fill(v, empty[k]) if k in empty else walk(v) for k, v in x.items()}
+        if isinstance(x, list):
+            return [walk(v) for v in x]
+        return x
+    return walk(obj)
+
+
+def read_results(path: str | Path) -> Any:
+    """A results file (an evaluation, a suite, a summary) with its metrics restored
+    (:func:`restore_metrics`); ``ValueError`` naming the file if it is unreadable."""
+    return restore_metrics(read_json(path))
 
 
 def evaluate(policy: Policy, episodes: int, seed: int, env: gym.Env | None = None,

@@ -12,13 +12,14 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import math
 import os
 import tempfile
 from pathlib import Path
 from typing import Any, Iterator
 
-__all__ = ["atomic_path", "write_text", "write_json", "sha256_file", "write_digest",
-           "verify_digest"]
+__all__ = ["atomic_path", "write_text", "finite_json", "write_json", "read_json", "sha256_file",
+           "write_digest", "verify_digest"]
 
 # the process's umask (read once: setting it is the only way to read it): the written file gets
 # the permissions a plain open() would give it, not the temporary file's 0600
@@ -62,9 +63,42 @@ def write_text(path: str | Path, text: str) -> Path:
     return Path(path)
 
 
+def finite_json(obj: Any) -> Any:
+    """``obj`` with every NaN and infinite float replaced by None (JSON has no NaN: a file with a
+    bare ``NaN`` token is not JSON to strict readers such as ``jq`` or a browser)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: finite_json(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite_json(v) for v in obj]
+    return obj
+
+
 def write_json(path: str | Path, obj: Any, **dumps: Any) -> Path:
-    """Write ``obj`` as JSON to ``path`` atomically; ``dumps`` go to ``json.dumps``."""
-    return write_text(path, json.dumps(obj, **dumps) + "\n")
+    """Write ``obj`` as JSON to ``path`` atomically, NaN and infinities as ``null``
+    (:func:`finite_json`; a ``default`` hook's floats too); ``dumps`` go to ``json.dumps``."""
+    hook = dumps.pop("default", None)
+    if hook is not None:               # apply the hook first, so its output is made finite too
+        def walk(x: Any) -> Any:
+            if isinstance(x, dict):
+                return {k: walk(v) for k, v in x.items()}
+            if isinstance(x, (list, tuple)):
+                return [walk(v) for v in x]
+            if x is None or isinstance(x, (str, int, float, bool)):
+                return x
+            return walk(hook(x))
+        obj = walk(obj)
+    return write_text(path, json.dumps(finite_json(obj), allow_nan=False, **dumps) + "\n")
+
+
+def read_json(path: str | Path) -> Any:
+    """The JSON content of ``path``; ``ValueError`` naming the file when it is missing, not
+    UTF-8 or not JSON."""
+    try:
+        return json.loads(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ValueError(f"{path}: cannot read the JSON file ({e})") from None
 
 
 def sha256_file(path: str | Path) -> str:

@@ -127,7 +127,14 @@ class EpisodeResult:
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> "EpisodeResult":
-        return cls(**{k: v for k, v in d.items() if k != "compute_hist"})
+        """The row of an evaluation file back; a number written as null (JSON has no NaN or
+        inf) is inf for the clearances (none measured, no opening), NaN for the others, and
+        ``time_to_goal`` stays None (the goal was not reached)."""
+        row = {k: v for k, v in d.items() if k != "compute_hist"}
+        for k, v in row.items():
+            if v is None and k != "time_to_goal":
+                row[k] = math.inf if k.startswith("clearance") else math.nan
+        return cls(**row)
 
 
 def _tightest_ratio(scenario: Any, vehicle: Any, limits: Any) -> float:

@@ -1,11 +1,16 @@
 """Result files are written atomically: a reader sees the old file or the new one, a failed write
 names its path and leaves no partial file behind."""
 
+import json
+import math
 import os
 
+import numpy as np
 import pytest
 
-from morph_gym.files import atomic_path, write_json, write_text
+from morph_gym.evaluate import read_results, summarize
+from morph_gym.files import atomic_path, read_json, write_json, write_text
+from morph_gym.rollout import EpisodeResult
 
 
 def test_a_write_replaces_the_file_whole(tmp_path):
@@ -54,3 +59,31 @@ def test_a_full_disk_is_an_error_naming_the_path(tmp_path):
             tmp.write_text("partial")
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
     assert os.listdir(tmp_path) == []
+
+
+def test_json_has_no_nan_and_the_metrics_come_back(tmp_path):
+    """NaN and inf are written as null (strict JSON); a results file read back gives each metric
+    its no-data value again (NaN rates, inf clearances), and other nulls stay None."""
+    empty = summarize([])
+    ep = EpisodeResult(seed=3, passable=True, success=False, collision=True,
+                       clearance_min=math.inf, steps=4, time_to_goal=None, action_change=0.5,
+                       entrances_passed=0, compute_ms_mean=math.nan, compute_ms_max=1.0,
+                       compute_ms_p95=1.0, clearance_ratio=math.inf)
+    data = {"results": {"standard": {"x": empty}}, "model": None, "bins": [{"hi": math.inf}],
+            "row": ep.to_json(), "f32": np.float32(0.5), "flag": np.bool_(True)}
+    p = write_json(tmp_path / "r.json", data, default=float)
+    text = p.read_text()
+    assert "NaN" not in text and "Infinity" not in text
+    json.loads(text, parse_constant=lambda c: pytest.fail(f"bare {c}"))
+    back = read_results(p)
+    got = back["results"]["standard"]["x"]
+    assert math.isnan(got["success_rate_passable"]) and math.isnan(got["collision_rate_ci95"][1])
+    assert got["clearance_min"] == math.inf and got["episodes"] == 0
+    assert back["model"] is None and back["bins"][0]["hi"] == math.inf
+    assert back["f32"] == 0.5 and back["flag"] == 1.0
+    row = EpisodeResult.from_json(back["row"])
+    assert row.clearance_min == math.inf and row.clearance_ratio == math.inf
+    assert row.time_to_goal is None and math.isnan(row.compute_ms_mean)
+    (tmp_path / "bad.json").write_text('{"x": ')
+    with pytest.raises(ValueError, match="bad.json: cannot read the JSON file"):
+        read_json(tmp_path / "bad.json")
