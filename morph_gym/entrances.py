@@ -6,9 +6,11 @@ infinite in its plane, normal to world x unless turned by ``orientation`` (``yaw
 default 0, :func:`morph_gym.polygon.wall_frame`). The opening is a circular hole (``cylinder``,
 radius), a rectangle (``rectangle``, width along the wall's horizontal axis, height along its
 vertical one) or a simple polygon (``polygon``, ``vertices: [[y, z], ...]`` relative to the centre
-in the wall's own plane, convex or not; the centre lies strictly inside the vertices' bounding
-box, the area is at least 1e-6 m^2, every coordinate within 10 m of the centre), centred at
-``center`` (within 1 km of the origin). ``orientation: null`` (or leaving it out) is no rotation,
+in the wall's own plane, convex or not; the area is at least 1e-6 m^2, every coordinate within
+10 m of the centre), centred at ``center`` (within 1 km of the origin). A polygon is described by
+its own bounding box: vertices given about another point are re-expressed about the box's
+centre, which becomes ``center`` (the same opening in the world), so the opening's size, the
+observation's offsets and the pass point are the box's. ``orientation: null`` (or leaving it out) is no rotation,
 the same as ``{}``. A *scenario* is a start state, the goals, and the entrances, passed in
 order::
 
@@ -81,6 +83,8 @@ _ARM_LIMITS = (0.0, math.pi / 2)
 # box, and small enough that no geometric check overflows.
 MAX_CENTER = 1e3
 MAX_VERTEX = 10.0
+# a polygon whose bounding box's centre is this close to its given centre (m) is kept as given
+RECENTER_TOL = 1e-9
 
 
 def _vec(where: str, v: Any, n: int = 3) -> tuple[float, ...]:
@@ -116,8 +120,11 @@ def _orientation(where: str, d: Any) -> tuple[float, float, float]:
     return tuple(out)
 
 
-def _vertices(where: str, v: Any) -> tuple[tuple[float, float], ...]:
-    """The vertices of a simple polygon, checked (``ValueError`` naming ``where``)."""
+def _vertices(where: str, v: Any) -> tuple[tuple[tuple[float, float], ...], tuple[float, float]]:
+    """The vertices of a simple polygon, checked (``ValueError`` naming ``where``), made relative
+    to the centre of their own bounding box, and that centre's offset ``(dy, dz)`` from the
+    given centre (zero for a polygon already centred on its box): the opening's size is its
+    bounding box, whatever centre it was given."""
     if isinstance(v, (str, bytes)) or not isinstance(v, (Sequence, np.ndarray)):
         raise ValueError(f"{where}: expected a list of [y, z] pairs, got {v!r}")
     if not 3 <= len(v) <= MAX_VERTICES:
@@ -128,11 +135,19 @@ def _vertices(where: str, v: Any) -> tuple[tuple[float, float], ...]:
             raise ValueError(f"{where}[{i}]: {list(q)} is farther than {MAX_VERTEX} m from the "
                              "centre (vertices are relative to the centre)")
     arr = np.asarray(pts, dtype=float)
-    vy, vz = arr[:, 0].copy(), arr[:, 1].copy()
-    why = polygon_problem(vy, vz) or opening_problem(vy, vz)
+    why = polygon_problem(arr[:, 0].copy(), arr[:, 1].copy())
     if why is not None:
         raise ValueError(f"{where}: {why}")
-    return pts
+    mid = 0.5 * (arr.min(axis=0) + arr.max(axis=0))
+    if np.abs(mid).max() > RECENTER_TOL:
+        arr = arr - mid
+        pts = tuple((float(q[0]), float(q[1])) for q in arr)
+    else:                          # centred to rounding: kept as given (a fixed point)
+        mid = np.zeros(2)
+    why = opening_problem(arr[:, 0].copy(), arr[:, 1].copy())
+    if why is not None:
+        raise ValueError(f"{where}: {why}")
+    return pts, (float(mid[0]), float(mid[1]))
 
 
 @dataclass(frozen=True)
@@ -284,10 +299,15 @@ class Entrance:
                 top = MAX_VERTEX if k == "radius" else 2.0 * MAX_VERTEX
                 if sizes[k] > top:
                     raise ValueError(f"{where}.{k}: at most {top:g} m, got {sizes[k]:g}")
-        if kind == "polygon":
-            sizes["vertices"] = _vertices(f"{where}.vertices", d["vertices"])
         raw = d.get("orientation")
         orientation = _orientation(f"{where}.orientation", {} if raw is None else raw)
+        if kind == "polygon":
+            sizes["vertices"], (dy, dz) = _vertices(f"{where}.vertices", d["vertices"])
+            if dy or dz:               # the centre of the opening's bounding box, in the world
+                frame = np.empty((3, 3))
+                wall_frame(*orientation, frame)
+                c = np.asarray(center) + dy * frame[:, 1] + dz * frame[:, 2]
+                center = tuple(float(x) for x in c)
         return cls(type=kind, center=center, thickness=thickness, orientation=orientation,
                    **sizes)
 

@@ -4,6 +4,7 @@ polygon openings."""
 
 from __future__ import annotations
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -11,6 +12,8 @@ import morph_gym  # noqa: F401
 from morph_gym.core import Simulator
 from morph_gym.entrances import PAPER_SCENARIOS, Entrance, Scenario, resolve_scenario
 from morph_gym.env import MorphEntranceEnv
+from morph_gym.layout import OBS
+from morph_gym.polygon import wall_frame
 from morph_gym.params import load_config
 from morph_gym.vector_env import MorphEntranceVectorEnv
 
@@ -306,8 +309,6 @@ def polygon_scenario(vertices, center=(2.0, 0.0, 1.0)):
 
 
 @pytest.mark.parametrize("vertices, match", [
-    ([[1.0, 1.0], [1.2, 1.0], [1.2, 1.2], [1.0, 1.2]], "relative to the centre, which must lie"),
-    ([[0.1, -0.2], [0.5, -0.2], [0.5, 0.2], [0.1, 0.2]], "bounding box"),
     ([[-1e-6, -1e-6], [1e-6, -1e-6], [0.0, 1e-6]], r"area .* below 1e-06 m\^2"),
     ([[-1e155, -1e155], [1e155, -1e155], [0.0, 1e155]], r"vertices\[0\]: .*farther than 10"),
     ([[-0.3, -0.2], [10.5, -0.2], [0.0, 0.3]], r"vertices\[1\]: .*farther than 10"),
@@ -316,6 +317,38 @@ def test_bad_polygon_openings_name_the_vertices(vertices, match):
     with pytest.raises(ValueError, match=r"entrances\[0\]\.vertices") as err:
         Scenario.from_dict(polygon_scenario(vertices))
     assert err.match(match)
+
+
+@pytest.mark.parametrize("orientation", [{}, {"yaw": 0.3, "roll": 0.7}])
+def test_polygon_openings_are_described_by_their_bounding_box(orientation):
+    """A polygon given about a point off its own centre (a 0.4 m square 0.5 m beside it, or
+    one wholly to the side) is the same opening in the world, re-expressed about its bounding
+    box's centre: its size is 0.4 m, not twice its farthest vertex."""
+    frame = np.empty((3, 3))
+    wall_frame(*[orientation.get(k, 0.0) for k in ("yaw", "pitch", "roll")], frame)
+    for shift in ((0.5, 0.0), (1.1, 1.1), (-0.05, 0.02)):
+        sq = [[shift[0] + y, shift[1] + z] for y, z in
+              ([-0.2, -0.2], [0.2, -0.2], [0.2, 0.2], [-0.2, 0.2])]
+        given = {"type": "polygon", "center": [2.0, 0.0, 1.0], "vertices": sq,
+                 "orientation": orientation}
+        e = Entrance.from_dict(given)
+        assert e.opening_width == pytest.approx(0.4) and e.opening_height == pytest.approx(0.4)
+        want = np.array([2.0, 0.0, 1.0]) + shift[0] * frame[:, 1] + shift[1] * frame[:, 2]
+        np.testing.assert_allclose(e.center, want, atol=1e-12)
+        def world(ent):
+            pts = np.asarray(ent.vertices)
+            return np.asarray(ent.center) + pts[:, :1] * frame[:, 1] + pts[:, 1:] * frame[:, 2]
+        np.testing.assert_allclose(world(e), world(Entrance.from_dict({**given, "vertices": [
+            [y - shift[0], z - shift[1]] for y, z in sq], "center": list(want)})), atol=1e-12)
+        assert Entrance.from_dict(e.to_dict()) == e           # a fixed point
+    env = gym.make("MorphEntrance-v0", scenario={
+        "start": [0.0, 0.5, 1.0], "goals": [[4.0, 0.5, 1.0]],
+        "entrances": [{"type": "polygon", "center": [2.0, 0.0, 1.0], "thickness": 0.1,
+                       "vertices": [[0.3, -0.2], [0.7, -0.2], [0.7, 0.2], [0.3, 0.2]]}]})
+    obs, _ = env.reset(seed=0)
+    off = obs[OBS["entrance_offset"]]
+    assert off[1] == pytest.approx(0.0, abs=1e-6)           # straight ahead: the real opening
+    assert obs[OBS["opening_size"]][0] == pytest.approx(0.4, abs=1e-6)
 
 
 def test_entrance_centres_are_bounded():
