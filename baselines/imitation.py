@@ -76,7 +76,7 @@ from morph_gym.config import deep_merge
 from morph_gym.layout import (ACTION_DIM, OBS, OBS_WALL, Layout, mirror_action, mirror_obs,
                              obs_layout)
 from morph_gym.rollout import rollout
-from morph_gym.files import atomic_path, verify_digest, write_digest, write_json
+from morph_gym.files import atomic_path, read_json, verify_digest, write_digest, write_json
 from morph_gym.env import real_array
 from morph_gym_baselines.features import (PLAN, WALL_FEATURES, PlanFeatures, expand_wall_row,
                                           wall_features)
@@ -91,7 +91,7 @@ from morph_gym_baselines.depth import (SENSOR_STUDENTS, DepthPolicy, compact, fr
 
 __all__ = ["Normalizer", "MLP", "mirror", "field_mask", "wall_features", "ImitationPolicy",
            "fit_bc", "elementwise_loss", "label_weights", "LOSSES", "tier_cycle",
-           "beta_schedule", "dagger_rollout", "train", "load", "ensemble", "with_weights",
+           "beta_schedule", "dagger_rollout", "train", "load", "ensemble", "with_weights", "reselect",
            "DEFAULTS",
            "TRAINING_SEED_LIMIT"]
 
@@ -1128,10 +1128,10 @@ def _cap(O: list[Any], A: list[np.ndarray], E: list[np.ndarray], max_labels: int
 def validation_score(rates: dict[str, Any]) -> float:
     """What ``dagger.keep: best`` maximises over the iterations' validation rollouts: passable
     success plus safe-stop rate minus collision rate (a rate of a kind the validation did not
-    see counts as 0)."""
+    see counts as 0, and so does one a results file holds as null)."""
     def rate(key: str) -> float:
-        v = float(rates[key])
-        return 0.0 if math.isnan(v) else v
+        v = rates[key]
+        return 0.0 if v is None or math.isnan(float(v)) else float(v)
 
     return rate("success_rate_passable") + rate("success_rate_impassable") \
         - rate("collision_rate")
@@ -1229,6 +1229,51 @@ def with_weights(path: str | Path, out: str | Path, weights: str) -> Path:
     return out
 
 
+def reselect(run_dir: str | Path, candidates: int = 4, episodes: int = 40, seed: int = 9000,
+             progress: bool = True) -> dict[str, Any]:
+    """Choose a DAgger run's kept iterate on more validation episodes than its per-iteration
+    validation flew: the ``candidates`` saved iterates with the best per-iteration
+    :func:`validation_score`, each flown ``episodes`` episodes of every tier of the run (seeds
+    ``seed``.., each tier's own config in the run's observation mode), scored by the sum over
+    tiers of :func:`validation_score`. The best becomes the run's ``dagger.pt`` (with its
+    digest); ``dagger.json`` records the choice. Returns ``{iteration: score}``."""
+    from morph_gym.evaluate import evaluate, make_env
+
+    run = Path(run_dir)
+    meta_path = run / "dagger.json"
+    meta = read_json(meta_path)
+    cfg, result = meta["config"], meta["result"]
+    rows = [r for r in result.get("iterations", []) if r["iteration"] >= 1]
+    rows = [r for r in rows if (run / "iterates" / f"dagger_{r['iteration']:03d}.pt").is_file()]
+    if not rows:
+        raise ValueError(f"{run}: no saved iterates (dagger.save_iterates) to choose from")
+    top = sorted(rows, key=lambda r: -validation_score(r))[:int(candidates)]
+    mode = ((cfg.get("env") or {}).get("overrides") or {}).get("observation", {}).get("mode")
+    over = {"observation": {"mode": mode}} if mode and mode != "privileged" else None
+    tiers = cfg.get("tiers") or ["standard"]
+    envs = {t: make_env(morph_gym.TIERS[t], overrides=over) for t in tiers}
+    scores: dict[int, float] = {}
+    for r in tqdm(top, desc=f"reselect {run.name}", unit="iterate", disable=not progress):
+        it = int(r["iteration"])
+        total = 0.0
+        for tier, env in envs.items():
+            policy = load("dagger", run / "iterates" / f"dagger_{it:03d}.pt", env)
+            summary, _ = evaluate(policy, int(episodes), int(seed), env=env, progress=False)
+            total += validation_score(summary)
+        scores[it] = round(total, 4)
+    best = max(scores, key=lambda k: (scores[k], -k))
+    shutil.copyfile(run / "iterates" / f"dagger_{best:03d}.pt", run / "dagger.pt")
+    write_digest(run / "dagger.pt")
+    result.update(kept_iteration=best, candidates_validation=scores,
+                  kept_by=f"the best of iterates {', '.join(map(str, sorted(scores)))} (the best "
+                          f"{len(scores)} of the per-iteration validation) on {episodes} "
+                          f"validation episodes of each tier (seeds {seed}..{seed + episodes - 1}, "
+                          f"each tier's own config, observation mode {mode or 'privileged'}): "
+                          "sum over tiers of passable success + safe stops - collisions")
+    write_json(meta_path, meta, indent=2, default=float)
+    return scores
+
+
 def main(argv: list[str] | None = None) -> int:
     """``python -m morph_gym_baselines.imitation bc|dagger --config FILE --output DIR --seed S``."""
     import argparse
@@ -1247,6 +1292,20 @@ def main(argv: list[str] | None = None) -> int:
         a = ep.parse_args(argv[1:])
         print(f"saved {ensemble(a.checkpoints, a.output, a.kind)}")
         return 0
+    if argv and argv[0] == "reselect":
+        rp = argparse.ArgumentParser(prog="python -m morph_gym_baselines.imitation reselect",
+                                     description="Choose a DAgger run's kept iterate on more "
+                                                 "validation episodes (see reselect()).")
+        rp.add_argument("run", type=Path, help="the run directory (with iterates/)")
+        rp.add_argument("--candidates", type=int, default=4)
+        rp.add_argument("--episodes", type=int, default=40)
+        rp.add_argument("--seed", type=int, default=9000)
+        a = rp.parse_args(argv[1:])
+        if a.seed + a.episodes > TRAINING_SEED_LIMIT:
+            rp.error(f"--seed/--episodes reach the benchmark's held-out seeds "
+                     f"(>= {TRAINING_SEED_LIMIT})")
+        print(json.dumps(reselect(a.run, a.candidates, a.episodes, a.seed)))
+        return 0
     if argv and argv[0] == "weights":
         wp = argparse.ArgumentParser(prog="python -m morph_gym_baselines.imitation weights",
                                      description="Save a checkpoint that acts with int8 (or "
@@ -1260,7 +1319,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m morph_gym_baselines.imitation",
                                  description="Train a BC or DAgger policy on the NMPC expert "
                                              "(or `ensemble CKPT... --output FILE`, `weights "
-                                             "CKPT int8 --output FILE`).")
+                                             "CKPT int8 --output FILE`, `reselect RUN`).")
     ap.add_argument("kind", choices=["bc", "dagger"])
     ap.add_argument("--config", type=Path, help="YAML (default configs/train/<kind>.yaml)")
     ap.add_argument("--output", type=Path, help="checkpoint directory (default checkpoints/<kind>)")

@@ -266,3 +266,27 @@ def test_benchmark_flies_a_sensor_student_in_its_mode(trained, tmp_path, monkeyp
                     "--results", f"tiny_depth={saved_file}", "--out", str(tmp_path / "r")]) == 0
     report = json.loads((tmp_path / "r" / "benchmark.json").read_text())
     assert "tiny_depth" in json.dumps(report)
+
+
+def test_reselect_keeps_the_best_iterate_on_more_validation(tmp_path):
+    """reselect flies the run's best saved iterates on more validation episodes of every tier and
+    makes the winner the run's checkpoint (digest and record included)."""
+    cfg = depth_config(dagger={"iterations": 2, "episodes_per_iteration": 2, "seed": 1000,
+                               "epochs_per_iteration": 1, "max_labels": 100000,
+                               "save_iterates": True})
+    path = il.train("dagger", cfg, tmp_path, seed=0, progress=False)
+    scores = il.reselect(tmp_path, candidates=2, episodes=2, seed=9100, progress=False)
+    assert sorted(scores) == [1, 2]
+    meta = json.loads(path.with_suffix(".json").read_text())["result"]
+    best = meta["kept_iteration"]
+    assert scores[best] == max(scores.values()) and meta["candidates_validation"] == {
+        str(k): v for k, v in scores.items()}
+    assert path.read_bytes() == (tmp_path / "iterates" / f"dagger_{best:03d}.pt").read_bytes()
+    il.load("dagger", tmp_path, gym.make("MorphEntranceDepth-v0"))     # its digest checks out
+    with pytest.raises(ValueError, match="dagger.json: cannot read"):
+        il.reselect(tmp_path / "iterates", progress=False)
+    bare = tmp_path / "bare"
+    bare.mkdir()
+    (bare / "dagger.json").write_bytes(path.with_suffix(".json").read_bytes())
+    with pytest.raises(ValueError, match="no saved iterates"):
+        il.reselect(bare, progress=False)
