@@ -10,9 +10,9 @@ in the wall's own plane, convex or not; the area is at least 1e-6 m^2, every coo
 10 m of the centre), centred at ``center`` (within 1 km of the origin). A polygon is described by
 its own bounding box: vertices given about another point are re-expressed about the box's
 centre, which becomes ``center`` (the same opening in the world), so the opening's size, the
-observation's offsets and the pass point are the box's. ``orientation: null`` (or leaving it out) is no rotation,
-the same as ``{}``. A *scenario* is a start state, the goals, and the entrances, passed in
-order::
+observation's offsets and the pass point are the box's. ``orientation: null`` (or leaving it
+out) is no rotation, the same as ``{}``. A *scenario* is a start state, the goals, and the
+entrances, passed in order::
 
     start: [0.0, 0.5, 1.0]     # or {position: [...], velocity: [...], arms: [4 angles]}
     goals: [[3.0, 0.0, 1.0], [5.0, 0.5, 1.5]]
