@@ -35,6 +35,7 @@ from morph_gym.files import atomic_path, write_json, write_text
 __all__ = ["DEFAULT_MODELS", "SUITE_CONTROLLERS", "CONTROLLER_OVERRIDES", "controller_env_kwargs",
            "RATIO_BINS", "SAVED_RUNS", "run_benchmark", "run_suite", "run_key",
            "saved_evaluation", "ControllerFailed", "write_report", "ratio_bins",
+           "SEED_GROUPS", "seed_spread",
            "write_suite_report", "main"]
 
 # what the tables' three rates count (both reports print it)
@@ -58,6 +59,8 @@ DEFAULT_MODELS: dict[str, tuple[str, str | None]] = {
     "ppo_seed2": ("ppo", "checkpoints/ppo_seed2"),
     "ppo_from_dagger": ("ppo", "checkpoints/ppo_from_dagger"),
     "ppo_tiers": ("ppo", "checkpoints/ppo_tiers"),
+    "ppo_tiers_seed1": ("ppo", "checkpoints/ppo_tiers_seed1"),
+    "ppo_tiers_seed2": ("ppo", "checkpoints/ppo_tiers_seed2"),
     "sac": ("sac", "checkpoints/sac"),
     "sac_seed1": ("sac", "checkpoints/sac_seed1"),
     "sac_seed2": ("sac", "checkpoints/sac_seed2"),
@@ -68,6 +71,7 @@ DEFAULT_MODELS: dict[str, tuple[str, str | None]] = {
     "dagger_tiers_single": ("dagger", "checkpoints/dagger_tiers_single"),
     "bc_tiers": ("bc", "checkpoints/bc_tiers"),
     "dagger_depth": ("dagger", "checkpoints/dagger_depth"),
+    "dagger_depth_nomemory": ("dagger", "checkpoints/dagger_depth_nomemory"),
     "dagger_tof": ("dagger", "checkpoints/dagger_tof"),
     "dagger_blind": ("dagger", "checkpoints/dagger_blind"),
     "ppo_depth": ("ppo", "checkpoints/ppo_depth"),
@@ -79,6 +83,7 @@ DEFAULT_MODELS: dict[str, tuple[str, str | None]] = {
 # cheaper ToF mode); every other controller the privileged vector
 CONTROLLER_OVERRIDES: dict[str, dict[str, Any]] = {
     "dagger_depth": {"observation": {"mode": "depth"}},
+    "dagger_depth_nomemory": {"observation": {"mode": "depth"}},
     "ppo_depth": {"observation": {"mode": "depth"}},
     "dagger_tof": {"observation": {"mode": "tof"}},
     "dagger_blind": {"observation": {"mode": "tof"}},
@@ -86,8 +91,14 @@ CONTROLLER_OVERRIDES: dict[str, dict[str, Any]] = {
 
 # the suite's default controllers: the tracked checkpoints (missing ones are listed as skipped)
 SUITE_CONTROLLERS = ("nmpc", "dagger", "dagger_tiers", "dagger_tiers_single", "bc", "bc_tiers",
-                     "ppo", "ppo_from_dagger", "ppo_tiers", "sac", "td3", "dagger_depth",
-                     "ppo_depth", "dagger_tof", "dagger_blind", "random")
+                     "ppo", "ppo_from_dagger", "ppo_tiers", "ppo_tiers_seed1", "ppo_tiers_seed2",
+                     "sac", "td3", "dagger_depth", "ppo_depth", "dagger_tof", "dagger_blind",
+                     "random")
+
+# a controller trained with several seeds: the published (chosen) seed's name -> the others'. The
+# suite evaluates each seed and shows the spread over all of them beside the chosen seed's row
+# (the other seeds get no rows of their own).
+SEED_GROUPS: dict[str, tuple[str, ...]] = {"ppo_tiers": ("ppo_tiers_seed1", "ppo_tiers_seed2")}
 
 # the folder (under --out) holding each controller's evaluation as it completes, per env id
 SAVED_RUNS = "benchmark_runs"
@@ -396,6 +407,31 @@ def run_suite(controllers: dict[str, tuple[str, str | None]], tiers: dict[str, s
     return results, episodes_of, skipped, failed
 
 
+SPREAD_KEYS = ("success_rate_passable", "collision_rate")
+
+
+def seed_spread(per: dict[str, Any], name: str) -> dict[str, Any] | None:
+    """The spread of ``name``'s seeds (itself and its :data:`SEED_GROUPS` members present in
+    ``per``, one tier's summaries): their count and, for each of :data:`SPREAD_KEYS`, the mean,
+    min and max over them; None without other seeds."""
+    names = [name] + [m for m in SEED_GROUPS.get(name, ()) if m in per]
+    if len(names) < 2:
+        return None
+    out: dict[str, Any] = {"seeds": names}
+    for key in SPREAD_KEYS:
+        v = [float(per[n][key]) for n in names]
+        out[key] = {"mean": sum(v) / len(v), "min": min(v), "max": max(v)}
+    return out
+
+
+def _spread_cell(spread: dict[str, Any] | None) -> str:
+    if spread is None:
+        return ""
+    cells = [f"{100 * s['mean']:.1f} [{100 * s['min']:.1f}-{100 * s['max']:.1f}]"
+             for s in (spread[k] for k in SPREAD_KEYS)]
+    return f"{len(spread['seeds'])} seeds: " + " / ".join(cells)
+
+
 def write_suite_report(results: dict[str, dict[str, Any]],
                        episodes_of: dict[str, dict[str, list[EpisodeResult]]],
                        skipped: list[str], out_dir: Path, command: str, episodes: int, seed: int,
@@ -416,6 +452,10 @@ def write_suite_report(results: dict[str, dict[str, Any]],
              "from every training and validation seed). Machine: "
              + "; ".join(machines or [here]) + ".", "", f"Command: `{command}`", ""]
     bins = {t: {n: ratio_bins(eps) for n, eps in per.items()} for t, per in episodes_of.items()}
+    members = {m for group in SEED_GROUPS.values() for m in group}
+    spreads = {t: {n: sp for n in per if n not in members
+                   for sp in [seed_spread(per, n)] if sp is not None}
+               for t, per in results.items()}
     for tier, per in results.items():
         if not per:
             continue
@@ -424,12 +464,16 @@ def write_suite_report(results: dict[str, dict[str, Any]],
                   f"{any_s['passable_episodes']} passable / {any_s['impassable_episodes']} "
                   "impassable episodes.", "",
                   "| controller | success passable % [95% CI] | safe stop impassable % [95% CI] "
-                  "| collision % [95% CI] | clearance min (m) | compute ms / action |",
-                  "|---|---|---|---|---:|---:|"]
+                  "| collision % [95% CI] | clearance min (m) | compute ms / action | over seeds: "
+                  "passable / collision %, mean [min-max] |",
+                  "|---|---|---|---|---:|---:|---|"]
         for name, s in per.items():
+            if name in members:
+                continue
             lines.append(f"| {name} | {_rate(s, 'success_rate_passable')} | "
                          f"{_rate(s, 'success_rate_impassable')} | {_rate(s, 'collision_rate')} "
-                         f"| {s['clearance_min']:.3f} | {s['compute_ms_mean']:.3f} |")
+                         f"| {s['clearance_min']:.3f} | {s['compute_ms_mean']:.3f} | "
+                         f"{_spread_cell(seed_spread(per, name))} |")
         lines.append("")
     if skipped:
         lines += ["Not evaluated:", ""] + [f"- {s}" for s in skipped] + [""]
@@ -441,10 +485,11 @@ def write_suite_report(results: dict[str, dict[str, Any]],
     write_json(out_dir / "suite.json",
                {"episodes": episodes, "seed": seed, "command": command,
                 "machine": "; ".join(machines), "tiers": tiers, "results": results,
-                "clearance_ratio_bins": bins, "skipped": skipped}, indent=1, default=float)
+                "clearance_ratio_bins": bins, "seed_spread": spreads, "skipped": skipped},
+               indent=1, default=float)
     shown = [t for t in results if results[t]]
     if shown:
-        names = list(dict.fromkeys(n for t in shown for n in results[t]))
+        names = list(dict.fromkeys(n for t in shown for n in results[t] if n not in members))
         # (tab10 repeats after ten controllers; tab20 keeps up to twenty apart)
         cmap = plt.cm.tab10 if len(names) <= 10 else plt.cm.tab20
         colours = {n: cmap(k % cmap.N) for k, n in enumerate(names)}
@@ -456,7 +501,7 @@ def write_suite_report(results: dict[str, dict[str, Any]],
         for col, tier in enumerate(shown):
             for row, key in enumerate(("success_rate", "collision_rate")):
                 ax = axes[row][col]
-                for k, name in enumerate(results[tier]):
+                for k, name in enumerate(n for n in results[tier] if n not in members):
                     b = [x for x in bins[tier][name] if x["episodes"]]
                     xs = [RATIO_BINS.index(x["lo"]) + 0.08 * (k - len(names) / 2) for x in b]
                     ys = [100 * x[key] for x in b]

@@ -187,3 +187,28 @@ def test_a_garbage_progress_csv_does_not_break_the_report(tmp_path):
     (run / "ppo.zip").write_bytes(b"")
     (run / "progress.csv").write_bytes(b"\x00\xff garbage,,\n1,2\n\x01")
     assert _training_budget(str(run / "ppo.zip")) in ("", "unreadable progress.csv")
+
+
+def test_suite_shows_the_spread_over_a_controllers_seeds(tmp_path, monkeypatch):
+    """A controller with other seeds (SEED_GROUPS): the suite evaluates each, the chosen seed's row
+    gets the mean and min-max over all of them, and the other seeds get no rows of their own."""
+    from morph_gym_baselines import benchmark as bm
+
+    monkeypatch.setitem(bm.SEED_GROUPS, "random", ("random_b", "random_c"))
+    results = {"standard": {}}
+    env = gym.make("MorphEntrance-v0")
+    episodes_of = {"standard": {}}
+    for name, seed in (("random", 0), ("random_b", 1), ("random_c", 2)):
+        s, eps = evaluate(RandomPolicy(env.action_space, seed=seed), 4, 10_000, env=env,
+                          progress=False)
+        results["standard"][name], episodes_of["standard"][name] = s, eps
+    md = bm.write_suite_report(results, episodes_of, [], tmp_path, "cmd", 4, 10_000,
+                               {"standard": "MorphEntrance-v0"})
+    text = md.read_text()
+    assert "| random |" in text and "| random_b |" not in text and "3 seeds: " in text
+    spread = json.loads((tmp_path / "suite.json").read_text())["seed_spread"]["standard"]["random"]
+    got = [results["standard"][n]["collision_rate"] for n in ("random", "random_b", "random_c")]
+    assert spread["seeds"] == ["random", "random_b", "random_c"]
+    assert spread["collision_rate"] == {"mean": pytest.approx(sum(got) / 3), "min": min(got),
+                                        "max": max(got)}
+    assert bm.seed_spread({"random": results["standard"]["random"]}, "random") is None
