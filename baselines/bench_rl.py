@@ -4,7 +4,9 @@ One run on this machine, end to end (rollouts plus updates), in env-steps per se
 
 - ``Pendulum-v1`` single-env steps/s through ``gym.make`` (the yardstick);
 - the shipped ``configs/train/ppo.yaml`` as ``morph-gym train ppo --steps N`` in a subprocess,
-  wall time including start-up (imports, kernel cache load, network set-up);
+  wall time including start-up (imports, kernel cache load, network set-up); with
+  ``--torch-threads N ...`` also the same config with each of those ``torch_threads``, the runs
+  alternating ``--repeats`` times;
 - SB3 PPO over the native vector env at several env counts (64x64 networks, one torch thread,
   ``n_steps`` chosen so every update sees the same number of transitions), timed in-process
   around ``learn``;
@@ -12,8 +14,8 @@ One run on this machine, end to end (rollouts plus updates), in env-steps per se
   sizes of ``configs/train/ppo.yaml`` (32 steps per env, minibatches of 8192, 4 epochs, 64x64),
   back to back and alternating, ``--repeats`` times at each of ``--compare-sizes``.
 
-The target: ``morph-gym train ppo --steps 1000000`` with the shipped config at >= 1.5x
-Pendulum-v1's single-env steps/s.
+The target: ``morph-gym train ppo --steps 5000000`` with the shipped config at >= 2.5x
+Pendulum-v1's single-env steps/s (:data:`TARGET`).
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from typing import Any
 from morph_gym.files import write_json
 
 ROOT = Path(__file__).resolve().parents[1]
+TARGET = 2.5        # the shipped config's end-to-end env-steps/s over Pendulum-v1's
 __all__ = ["bench_pendulum", "bench_shipped", "bench_sb3_ppo", "bench_rsl_ppo", "compare_ppo",
            "main"]
 
@@ -41,20 +44,30 @@ def bench_pendulum(steps: int = 100_000) -> float:
     return bench_single("Pendulum-v1", steps)
 
 
-def bench_shipped(steps: int, config: Path) -> dict[str, Any]:
+def bench_shipped(steps: int, config: Path, torch_threads: int | None = None
+                  ) -> dict[str, Any]:
     """``morph-gym train ppo --config CONFIG --steps N`` in a fresh process: wall seconds from
-    launch to exit, and steps per wall second."""
+    launch to exit, and steps per wall second. ``torch_threads``: the same config with that
+    ``torch_threads`` (a file that extends it)."""
     with tempfile.TemporaryDirectory() as out:
-        cmd = [sys.executable, "-m", "morph_gym.cli", "train", "ppo", "--config", str(config),
-               "--steps", str(steps), "--out", out, "--no-progress"]
+        run_config = Path(config).resolve()
+        if torch_threads is not None:
+            run_config = Path(out) / "config.yaml"
+            run_config.write_text(f"extends: {Path(config).resolve()}\n"
+                                  f"torch_threads: {int(torch_threads)}\n")
+        cmd = [sys.executable, "-m", "morph_gym.cli", "train", "ppo", "--config", str(run_config),
+               "--steps", str(steps), "--out", str(Path(out) / "run"), "--no-progress"]
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
         wall = time.perf_counter() - t0
         if proc.returncode:
             raise RuntimeError(f"{' '.join(cmd)} failed:\n{proc.stderr[-2000:]}")
-        run = json.loads((Path(out) / "run.json").read_text())
+        run = json.loads((Path(out) / "run" / "run.json").read_text())
+    config = Path(config).resolve()
     shown = config.relative_to(ROOT) if config.is_relative_to(ROOT) else config
-    return {"command": f"morph-gym train ppo --config {shown} --steps {steps}",
+    return {"command": f"morph-gym train ppo --config {shown} --steps {steps}"
+                       + ("" if torch_threads is None else f" (torch_threads: {torch_threads})"),
+            "torch_threads": torch_threads,
             "steps": int(run["total_timesteps"]), "wall_seconds": wall,
             "learn_seconds": float(run["seconds"]), "steps_per_s": run["total_timesteps"] / wall}
 
@@ -163,11 +176,16 @@ def main(argv: list[str] | None = None) -> int:
                     help="measurements per library and env count in the comparison")
     ap.add_argument("--compare-only", action="store_true",
                     help="only the SB3 / rsl-rl comparison (implies --rsl)")
+    ap.add_argument("--torch-threads", type=int, nargs="+", default=None, metavar="N",
+                    help="also run the shipped config with each of these torch_threads "
+                         "(alternating with the config's own, --repeats times)")
     ap.add_argument("--output", type=Path, help="write the results as JSON here")
     args = ap.parse_args(argv)
     args.rsl = args.rsl or args.compare_only
-    if min([args.steps, args.sb3_steps, *args.sizes, *args.compare_sizes, args.repeats]) < 1:
-        ap.error("--steps, --sb3-steps, --sizes, --compare-sizes and --repeats must be positive")
+    if min([args.steps, args.sb3_steps, *args.sizes, *args.compare_sizes, args.repeats,
+            *(args.torch_threads or [])]) < 1:
+        ap.error("--steps, --sb3-steps, --sizes, --compare-sizes, --repeats and --torch-threads "
+                 "must be positive")
     if args.rsl and not rsl_available():
         ap.error("--rsl: rsl-rl is not installed (pip install morph-gym[rsl])")
     from morph_gym.system import machine_description
@@ -180,6 +198,16 @@ def main(argv: list[str] | None = None) -> int:
         shipped = bench_shipped(args.steps, args.config)
         print(f"shipped config: {shipped['command']}: {shipped['steps_per_s']:,.0f} steps/s "
               f"({shipped['wall_seconds']:.1f} s wall, {shipped['learn_seconds']:.1f} s in learn)")
+        if args.torch_threads:
+            threads = []
+            for r in range(args.repeats):
+                for n in [None, *args.torch_threads]:
+                    row = shipped if (r == 0 and n is None) else bench_shipped(
+                        args.steps, args.config, n)
+                    threads.append({**row, "repeat": r})
+                    print(f"  run {r + 1}: {row['command']}: {row['steps_per_s']:,.0f} steps/s "
+                          f"({row['steps_per_s'] / pend:.2f}x Pendulum-v1)")
+            out["torch_threads"] = threads
         rows = [bench_sb3_ppo(n, args.sb3_steps) for n in args.sizes]
         for r in rows:
             print(f"SB3 PPO {r['n_envs']:5d} envs, n_steps {r['n_steps']:4d}, 64x64: "
@@ -203,8 +231,8 @@ def main(argv: list[str] | None = None) -> int:
         out["sb3_vs_rsl_ppo"] = compare
     if not args.compare_only:
         ratio = out["ratio"]
-        print(f"target shipped config >= 1.5x Pendulum-v1: {'met' if ratio >= 1.5 else 'MISSED'} "
-              f"({ratio:.2f}x)")
+        print(f"target shipped config >= {TARGET:g}x Pendulum-v1: "
+              f"{'met' if ratio >= TARGET else 'MISSED'} ({ratio:.2f}x)")
     if args.output:
         args.output.parent.mkdir(parents=True, exist_ok=True)
         write_json(args.output, out, indent=2)

@@ -135,6 +135,8 @@ def test_bench_rl_measures_end_to_end(tmp_path):
     shipped = bench_rl.bench_shipped(128, path)
     assert shipped["steps"] == 128 and shipped["wall_seconds"] > shipped["learn_seconds"] > 0
     assert shipped["command"].startswith("morph-gym train ppo --config")
+    two = bench_rl.bench_shipped(128, path, torch_threads=2)     # the same config, 2 threads
+    assert two["steps"] == 128 and two["command"].endswith("(torch_threads: 2)")
     row = bench_rl.bench_sb3_ppo(8, 256, batch_transitions=64)
     assert row["n_steps"] == 8 and row["steps_per_s"] > 0
 
