@@ -246,7 +246,7 @@ def test_dagger_continues_from_a_checkpoint(tmp_path, env, expert):
                        dagger={"init": str(first), "iterations": 1, "save_iterates": True})
     ckpt = il.train("dagger", cont, tmp_path / "cont", seed=0, expert=expert, progress=False)
     result = json.loads((tmp_path / "cont" / "dagger.json").read_text())["result"]
-    assert result["iterations"][0]["val_loss"] != result["iterations"][0]["val_loss"]   # NaN
+    assert result["iterations"][0]["val_loss"] is None    # no fit: NaN, written as null
     again = il._rates(il._evaluate(il.load("bc", first, env), {None: env}, cont["eval"]))
     assert result["iterations"][0]["collision_rate"] == again["collision_rate"]
     end = torch.load(ckpt, weights_only=True)

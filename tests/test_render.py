@@ -92,7 +92,8 @@ def test_polygon_and_tilted_walls_drawn_where_they_are():
     ren = env.unwrapped._renderer
     e = env.unwrapped.scenario.entrances[0]
     n, u = e.normal, e.frame[:, 1]
-    at = lambda eta, xi=0.0: np.asarray(e.center) + eta * u + xi * n          # noqa: E731
+    # positions about the centre the L was given about (its entrance is re-centred on its box)
+    at = lambda eta, xi=0.0: np.array([2.0, 0.0, 1.0]) + eta * u + xi * n    # noqa: E731
     # top view at z = 1.0 (the column spans eta in [-0.16, 0.16] there)
     for eta, solid in ((0.0, False), (0.6, True), (-0.6, True)):
         q = at(eta)
