@@ -1,8 +1,9 @@
 """The sensor students on every tier, held out: evaluations, the ablations and their summary.
 
 ``python -m morph_gym_baselines.depth_report`` flies each sensor student
-(:data:`STUDENTS`: the depth student, the asymmetric PPO from it, the ToF student and the blind
-one) on every tier (:data:`morph_gym.TIERS`), held-out seeds 10000.., in two conditions:
+(:data:`STUDENTS`: the depth student, the asymmetric PPO from it, the depth student without frame
+history, the ToF student and the blind one) on every tier (:data:`morph_gym.TIERS`), held-out
+seeds 10000.., in two conditions:
 
 - ``clean``: each tier's own config (the sensor noise is on only on the noisy tier);
 - ``noise``: the student's sensor noise on in every tier (the condition it was trained in).
@@ -29,7 +30,7 @@ from morph_gym_baselines.benchmark import (CONTROLLER_OVERRIDES, DEFAULT_MODELS,
 
 __all__ = ["STUDENTS", "CONDITIONS", "OUT", "run", "summary", "main"]
 
-STUDENTS = ("dagger_depth", "ppo_depth", "dagger_tof", "dagger_blind")
+STUDENTS = ("dagger_depth", "ppo_depth", "dagger_depth_nomemory", "dagger_tof", "dagger_blind")
 BLIND = "dagger_blind"
 OUT = Path("docs/results/depth")
 # condition -> the overrides it adds (the student's own sensor section's noise switched on)

@@ -108,6 +108,7 @@ def _depth_ablations() -> str:
     out.append("| NMPC expert (privileged) | - | "
                + " | ".join(cell(first[t]["expert"]) for t in tiers) + " |")
     names = {"dagger_depth": "depth student", "ppo_depth": "asymmetric PPO (depth)",
+             "dagger_depth_nomemory": "depth student, no frame history",
              "dagger_tof": "ToF student", "dagger_blind": "blind student (state only)"}
     for condition, label in (("clean", "tier's own"), ("noise", "on")):
         for name, rows in results.get(condition, {}).items():
@@ -138,6 +139,54 @@ def _reward_study() -> str:
     return "\n".join(out) + "\n"
 
 
+def _bench_rl() -> str:
+    """End-to-end RL throughput (docs/results/bench_rl.json, ``python -m
+    morph_gym_baselines.bench_rl``): the yardstick, every run of the shipped PPO config (each
+    torch thread count) and SB3 PPO at several env counts."""
+    d = _json("docs/results/bench_rl.json")
+    pend = d["pendulum_steps_per_s"]
+    out = [f"Machine: {d['machine']}.", "", "| what | env-steps/s | x Pendulum-v1 |",
+           "|---|---:|---:|", f"| Pendulum-v1, one env through `gym.make` | {pend:,.0f} | 1.00 |"]
+    for r in d.get("torch_threads") or [{**d["shipped"], "repeat": 0}]:
+        threads = r.get("torch_threads") or "as in the config"
+        out.append(f"| `{r['command'].split(' (')[0]}`, torch threads {threads}, run "
+                   f"{r['repeat'] + 1} ({r['wall_seconds']:.0f} s wall) | "
+                   f"{r['steps_per_s']:,.0f} | {r['steps_per_s'] / pend:.2f} |")
+    for r in d["sb3_ppo"]:
+        out.append(f"| SB3 PPO, {r['n_envs']} envs, n_steps {r['n_steps']}, "
+                   f"{'x'.join(map(str, r['net']))}, {r['n_epochs']} epochs | "
+                   f"{r['steps_per_s']:,.0f} | {r['steps_per_s'] / pend:.2f} |")
+    return "\n".join(out) + "\n"
+
+
+# the memory ablation's students: (label, checkpoint directory)
+DEPTH_MEMORY = (("frame stack", "checkpoints/dagger_depth"),
+                ("no frame history", "checkpoints/dagger_depth_nomemory"))
+
+
+def _depth_memory() -> str:
+    """The depth students with and without frame history on the validation seeds (what chose
+    between them): the per-iteration validation score over the run, and the kept iterate's score
+    on 40 validation episodes of each tier (both runs chose it by ``imitation reselect``)."""
+    from morph_gym_baselines.imitation import validation_score
+
+    out = ["| memory | frame lags | iterations | per-iteration validation score (10 episodes per "
+           "tier, pooled; at most 2): mean [min, max] | kept iterate | its score on 40 validation "
+           "episodes per tier (summed over the tiers; at most 10) |",
+           "|---|---|---:|---|---:|---:|"]
+    for label, path in DEPTH_MEMORY:
+        meta = _json(f"{path}/dagger.json")
+        r = meta["result"]
+        rows = [row for row in r["iterations"] if row["iteration"] >= 1]
+        v = [validation_score(row) for row in rows]
+        lags = meta["config"]["network"]["depth"]["frame_lags"]
+        kept = r["kept_iteration"]
+        out.append(f"| {label} | {', '.join(map(str, lags))} | {len(rows)} | "
+                   f"{sum(v) / len(v):.2f} [{min(v):.2f}, {max(v):.2f}] | {kept} | "
+                   f"{r['candidates_validation'][str(kept)]:.2f} |")
+    return "\n".join(out) + "\n"
+
+
 def _paper_random() -> str:
     """Both NMPC formulations on the paper runner's seeded random episodes."""
     from morph_gym.nmpc.paper import compare_table
@@ -151,8 +200,10 @@ TABLES: dict[str, Callable[[], str]] = {
     "suite-tiers": _suite_tiers,
     "paper-random": _paper_random,
     "bench-sim": _bench_sim,
+    "bench-rl": _bench_rl,
     "depth-heldout": _depth_heldout,
     "depth-ablations": _depth_ablations,
+    "depth-memory": _depth_memory,
     "reward-study": _reward_study,
 }
 
