@@ -35,7 +35,7 @@ from morph_gym.files import atomic_path, write_json, write_text
 __all__ = ["DEFAULT_MODELS", "SUITE_CONTROLLERS", "CONTROLLER_OVERRIDES", "controller_env_kwargs",
            "RATIO_BINS", "SAVED_RUNS", "run_benchmark", "run_suite", "run_key",
            "saved_evaluation", "ControllerFailed", "write_report", "ratio_bins",
-           "SEED_GROUPS", "seed_spread",
+           "SEED_GROUPS", "seed_spread", "spread_cell",
            "write_suite_report", "main"]
 
 # what the tables' three rates count (both reports print it)
@@ -424,7 +424,9 @@ def seed_spread(per: dict[str, Any], name: str) -> dict[str, Any] | None:
     return out
 
 
-def _spread_cell(spread: dict[str, Any] | None) -> str:
+def spread_cell(spread: dict[str, Any] | None) -> str:
+    """A :func:`seed_spread` as a table cell (percent: ``N seeds: mean [min-max]`` of each of
+    :data:`SPREAD_KEYS`); empty for None."""
     if spread is None:
         return ""
     cells = [f"{100 * s['mean']:.1f} [{100 * s['min']:.1f}-{100 * s['max']:.1f}]"
@@ -473,7 +475,7 @@ def write_suite_report(results: dict[str, dict[str, Any]],
             lines.append(f"| {name} | {_rate(s, 'success_rate_passable')} | "
                          f"{_rate(s, 'success_rate_impassable')} | {_rate(s, 'collision_rate')} "
                          f"| {s['clearance_min']:.3f} | {s['compute_ms_mean']:.3f} | "
-                         f"{_spread_cell(seed_spread(per, name))} |")
+                         f"{spread_cell(spreads[tier].get(name))} |")
         lines.append("")
     if skipped:
         lines += ["Not evaluated:", ""] + [f"- {s}" for s in skipped] + [""]

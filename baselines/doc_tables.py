@@ -163,6 +163,8 @@ def _ppo_tiers() -> str:
     """PPO on the tier mix against PPO on the standard tier, held out (docs/results/suite.json):
     the published seed's passable success / safe stops / collisions, and the spread over its
     seeds (``SEED_GROUPS``)."""
+    from morph_gym_baselines.benchmark import spread_cell
+
     suite = _json("docs/results/suite.json")
     keys = ("success_rate_passable", "success_rate_impassable", "collision_rate")
     out = ["| tier | ppo_tiers (seed 0) | ppo_tiers over its seeds: passable / collisions, mean "
@@ -171,11 +173,8 @@ def _ppo_tiers() -> str:
         if "ppo_tiers" not in per:
             continue
         spread = (suite.get("seed_spread") or {}).get(tier, {}).get("ppo_tiers")
-        cells = ["-" if spread is None else f"{len(spread['seeds'])} seeds: " + " / ".join(
-            f"{_pct(spread[k]['mean'])} [{_pct(spread[k]['min'])}-{_pct(spread[k]['max'])}]"
-            for k in ("success_rate_passable", "collision_rate"))]
         out.append(f"| {tier} | " + " / ".join(_pct(per["ppo_tiers"][k]) for k in keys)
-                   + f" | {cells[0]} | "
+                   + f" | {spread_cell(spread) or '-'} | "
                    + (" / ".join(_pct(per["ppo"][k]) for k in keys) if "ppo" in per else "-")
                    + " |")
     return "\n".join(out) + "\n"

@@ -16,7 +16,7 @@ import math
 import os
 import tempfile
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Callable, Iterator
 
 __all__ = ["atomic_path", "write_text", "finite_json", "write_json", "read_json", "sha256_file",
            "write_digest", "verify_digest"]
@@ -63,33 +63,28 @@ def write_text(path: str | Path, text: str) -> Path:
     return Path(path)
 
 
-def finite_json(obj: Any) -> Any:
+def finite_json(obj: Any, default: Callable[[Any], Any] | None = None) -> Any:
     """``obj`` with every NaN and infinite float replaced by None (JSON has no NaN: a file with a
-    bare ``NaN`` token is not JSON to strict readers such as ``jq`` or a browser)."""
+    bare ``NaN`` token is not JSON to strict readers such as ``jq`` or a browser). ``default``
+    (``json.dumps``'s hook) turns any other object into JSON values first, which are then made
+    finite too."""
     if isinstance(obj, float):
         return obj if math.isfinite(obj) else None
     if isinstance(obj, dict):
-        return {k: finite_json(v) for k, v in obj.items()}
+        return {k: finite_json(v, default) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [finite_json(v) for v in obj]
-    return obj
+        return [finite_json(v, default) for v in obj]
+    if default is None or obj is None or isinstance(obj, (str, int, bool)):
+        return obj
+    return finite_json(default(obj), default)
 
 
 def write_json(path: str | Path, obj: Any, **dumps: Any) -> Path:
     """Write ``obj`` as JSON to ``path`` atomically, NaN and infinities as ``null``
-    (:func:`finite_json`; a ``default`` hook's floats too); ``dumps`` go to ``json.dumps``."""
-    hook = dumps.pop("default", None)
-    if hook is not None:               # apply the hook first, so its output is made finite too
-        def walk(x: Any) -> Any:
-            if isinstance(x, dict):
-                return {k: walk(v) for k, v in x.items()}
-            if isinstance(x, (list, tuple)):
-                return [walk(v) for v in x]
-            if x is None or isinstance(x, (str, int, float, bool)):
-                return x
-            return walk(hook(x))
-        obj = walk(obj)
-    return write_text(path, json.dumps(finite_json(obj), allow_nan=False, **dumps) + "\n")
+    (:func:`finite_json`, a ``default`` hook's output included); ``dumps`` go to
+    ``json.dumps``."""
+    obj = finite_json(obj, dumps.pop("default", None))
+    return write_text(path, json.dumps(obj, allow_nan=False, **dumps) + "\n")
 
 
 def read_json(path: str | Path) -> Any:
