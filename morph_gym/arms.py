@@ -16,7 +16,7 @@ from numba import njit
 from morph_gym.dynamics import P_ARM, P_H, P_L, P_PROP, P_W
 from morph_gym.params import VehicleParams
 
-__all__ = ["X_ANGLE", "H_ANGLE", "arm_tips", "lateral_widths", "body_to_world",
+__all__ = ["X_ANGLE", "H_ANGLE", "arm_tips", "lateral_widths", "body_to_world", "rotated_points", "quat_matrix",
            "vehicle_points", "vehicle_reach", "max_reach", "vehicle_widths", "SEGMENTS",
            "N_POINTS", "N_SEGMENTS", "N_BOX_EDGES", "ARM_POINT0"]
 
@@ -74,9 +74,11 @@ def body_to_world(X, Y, Z, px, py, pz, sphi, cphi, sth, cth):
 
 
 @njit(cache=True)
-def _to_world(bx, by, bz, px, py, pz, sphi, cphi, sth, cth):
-    # drawing (bx, by, bz) -> body frame (by, -bx, bz) -> world
-    return body_to_world(by, -bx, bz, px, py, pz, sphi, cphi, sth, cth)
+def quat_matrix(qx, qy, qz, qw):
+    """The rotation matrix of a unit quaternion (x, y, z, w), row by row (nine numbers)."""
+    return (1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw),
+            2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw),
+            2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy))
 
 
 def _segment_table() -> np.ndarray:
@@ -99,21 +101,35 @@ ARM_POINT0 = 8
 
 @njit(cache=True)
 def vehicle_points(px, py, pz, phi, theta, arms, p, out):
-    """Fill ``out`` (16 x 3) with the vehicle's points in the world (see ``SEGMENTS``)."""
-    w, l, h, a = p[P_W], p[P_L], p[P_H], p[P_ARM]
+    """Fill ``out`` (16 x 3) with the vehicle's points in the world (see ``SEGMENTS``), the body
+    turned by ``R = Ry(theta) Rx(phi)``."""
     sphi, cphi, sth, cth = np.sin(phi), np.cos(phi), np.sin(theta), np.cos(theta)
-    for i in range(8):
-        bx = w if i & 1 else -w
-        by = l if i & 2 else -l
-        bz = h if i & 4 else -h
-        out[i, 0], out[i, 1], out[i, 2] = _to_world(bx, by, bz, px, py, pz, sphi, cphi, sth, cth)
+    rotated_points(px, py, pz, cth, sth * sphi, sth * cphi, 0.0, cphi, -sphi, -sth, cth * sphi,
+                   cth * cphi, arms, p, out)
+
+
+@njit(cache=True)
+def rotated_points(px, py, pz, r00, r01, r02, r10, r11, r12, r20, r21, r22, arms, p, out):
+    """Fill ``out`` (16 x 3) with the vehicle's points in the world, the body turned by the
+    rotation matrix ``r`` (body x forward, y left, z up, to world) about its box's centre
+    ``(px, py, pz)``: any attitude, yaw included."""
+    w, l, h, a = p[P_W], p[P_L], p[P_H], p[P_ARM]
     tips = _tips(arms, w, l, a)
     roots = ((-w, l), (-w, -l), (w, -l), (w, l))
-    for m in range(4):
-        out[8 + m, 0], out[8 + m, 1], out[8 + m, 2] = _to_world(
-            roots[m][0], roots[m][1], 0.0, px, py, pz, sphi, cphi, sth, cth)
-        out[12 + m, 0], out[12 + m, 1], out[12 + m, 2] = _to_world(
-            tips[m][0], tips[m][1], 0.0, px, py, pz, sphi, cphi, sth, cth)
+    for i in range(N_POINTS):
+        if i < 8:
+            bx = w if i & 1 else -w
+            by = l if i & 2 else -l
+            bz = h if i & 4 else -h
+        elif i < 12:
+            bx, by, bz = roots[i - 8][0], roots[i - 8][1], 0.0
+        else:
+            bx, by, bz = tips[i - 12][0], tips[i - 12][1], 0.0
+        # drawing (bx, by, bz) -> body frame (by, -bx, bz) -> world
+        X, Y, Z = by, -bx, bz
+        out[i, 0] = px + (r00 * X + r01 * Y + r02 * Z)
+        out[i, 1] = py + (r10 * X + r11 * Y + r12 * Z)
+        out[i, 2] = pz + (r20 * X + r21 * Y + r22 * Z)
 
 
 @njit(cache=True)

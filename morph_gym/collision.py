@@ -29,12 +29,13 @@ import math
 import numpy as np
 from numba import njit
 
-from morph_gym.arms import (ARM_POINT0, N_BOX_EDGES, N_POINTS, N_SEGMENTS, SEGMENTS,
+from morph_gym.arms import (quat_matrix, rotated_points, ARM_POINT0, N_BOX_EDGES, N_POINTS, N_SEGMENTS, SEGMENTS,
                             max_reach, vehicle_points, vehicle_reach)
 from morph_gym.dynamics import P_ARM, P_H, P_L, P_PROP, P_TAU_P, P_TAU_R, P_W
 from morph_gym.entrances import (CYLINDER, E_A, E_B, E_FRAME, E_GENERAL, E_NV, E_T, E_TYPE,
                                  E_VY, E_VZ, E_X, E_Y, E_Z, MAX_VERTICES, N_ECOLS, POLYGON)
-from morph_gym.layout import S_ARMS, S_ATT, S_POS, S_VEL
+from morph_gym.layout import (PO_ARMS, PO_POS, PO_QUAT, PO_VEL, S_ARMS, S_ATT, S_POS,
+                              S_VEL)
 from morph_gym.polygon import (point_in_polygon, polygon_margin, segment_crossings,
                                segment_distance_2d, segment_distance_3d)
 
@@ -1025,3 +1026,165 @@ def vehicle_clearance(position, phi, theta, arms, vehicle_vec: np.ndarray, ents:
     ents = np.ascontiguousarray(np.atleast_2d(ents), dtype=float)
     return float(pose_clearance(pts, vehicle_vec[P_PROP], ents, len(ents), float(position[0]),
                                 vehicle_reach(arms, vehicle_vec), np.empty((N_POINTS, 3))))
+
+
+# A path pose's position and velocity sit where a state's do, so _path_near reads either.
+assert (PO_POS, PO_VEL) == (S_POS, S_VEL)
+
+
+@njit(cache=True)
+def _path_pose(t, path, h, p, arms, pts):
+    """The vehicle's points at time ``t`` of a sampled path (rows of
+    :data:`morph_gym.layout.POSE`, ``h`` apart): between two rows the box's centre on the cubic
+    Hermite curve of their positions and velocities, the attitude on the slerp of their
+    quaternions, the servo angles linear. Returns the centre's x."""
+    n = path.shape[0] - 1
+    j = min(int(t / h), n - 1)
+    s = min(max(t / h - j, 0.0), 1.0)
+    a, b = path[j], path[j + 1]
+    s2, s3 = s * s, s * s * s
+    h00, h10, h01, h11 = 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2
+    c = np.empty(3)
+    for k in range(3):
+        c[k] = (h00 * a[PO_POS + k] + h10 * h * a[PO_VEL + k] + h01 * b[PO_POS + k]
+                + h11 * h * b[PO_VEL + k])
+    dot = 0.0
+    for k in range(4):
+        dot += a[PO_QUAT + k] * b[PO_QUAT + k]
+    sign = 1.0 if dot >= 0.0 else -1.0
+    dot = abs(dot)
+    if dot > 1.0 - 1e-12:
+        wa, wb = 1.0 - s, sign * s
+    else:
+        om = math.acos(dot)
+        so = math.sin(om)
+        wa, wb = math.sin((1.0 - s) * om) / so, sign * math.sin(s * om) / so
+    q = np.empty(4)
+    nq = 0.0
+    for k in range(4):
+        q[k] = wa * a[PO_QUAT + k] + wb * b[PO_QUAT + k]
+        nq += q[k] * q[k]
+    nq = math.sqrt(nq)
+    r = quat_matrix(q[0] / nq, q[1] / nq, q[2] / nq, q[3] / nq)
+    for m in range(4):
+        arms[m] = a[PO_ARMS + m] + s * (b[PO_ARMS + m] - a[PO_ARMS + m])
+    rotated_points(c[0], c[1], c[2], r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], arms,
+                   p, pts)
+    return c[0]
+
+
+@njit(cache=True)
+def path_speed(path, h, p):
+    """An upper bound (m/s) on the speed of every vehicle point along :func:`_path_pose`'s
+    path: per piece, the centre's Hermite velocity (in the hull of its quadratic Bezier control
+    points), plus the slerp's constant turn rate times the vehicle's reach, plus the servo
+    angles' rate times the arm length."""
+    reach = max_reach(p)
+    best = 0.0
+    for j in range(path.shape[0] - 1):
+        a, b = path[j], path[j + 1]
+        v0 = v1 = vm = 0.0
+        for k in range(3):
+            m = 3.0 * (b[PO_POS + k] - a[PO_POS + k]) / h - a[PO_VEL + k] - b[PO_VEL + k]
+            v0 += a[PO_VEL + k] ** 2
+            v1 += b[PO_VEL + k] ** 2
+            vm += m * m
+        dot = 0.0
+        for k in range(4):
+            dot += a[PO_QUAT + k] * b[PO_QUAT + k]
+        turn = (2.0 * math.acos(min(abs(dot), 1.0)) + 1e-6) / h
+        rate = 0.0
+        for m in range(4):
+            rate = max(rate, abs(b[PO_ARMS + m] - a[PO_ARMS + m]) / h)
+        best = max(best, math.sqrt(max(v0, v1, vm)) + turn * reach + rate * p[P_ARM])
+    return best
+
+
+@njit(cache=True)
+def sweep_path(path, dt, p, ents, n_ent, tol, pts0, pts1, geo, out):
+    """Check the motion along a sampled path over one control period ``dt`` (``path``: rows of
+    :data:`morph_gym.layout.POSE` at equal times from the start to the end, the rigid-body
+    model's substeps; :func:`_path_pose` between them). ``out`` as :func:`sweep_clearance`'s:
+    near a wall, conservative advancement at :func:`path_speed` from the start (a contact missed
+    between two checks is shallower than ``tol / 2``) and :data:`REFINE_PROBES` golden-section
+    probes around the closest pose; the end pose always."""
+    prop = p[P_PROP]
+    reach = max_reach(p)
+    n = path.shape[0] - 1
+    h = dt / n
+    arms = np.empty(4)
+    cx = _path_pose(dt, path, h, p, arms, pts1)
+    _widths(pts1, prop, out)
+    near = False
+    for j in range(n):
+        a, b = path[j], path[j + 1]
+        xs = (a[PO_POS], b[PO_POS], a[PO_POS] + h * a[PO_VEL] / 3.0,
+              b[PO_POS] - h * b[PO_VEL] / 3.0)
+        xlo, xhi = min(xs) - reach, max(xs) + reach
+        for k in range(n_ent):
+            half = 0.5 * ents[k, E_T]
+            if ents[k, E_GENERAL] != 0.0:
+                near = near or _path_near(a, b, h, ents[k], reach)
+            elif ents[k, E_X] + half >= xlo and ents[k, E_X] - half <= xhi:
+                near = True
+    end = pose_clearance(pts1, prop, ents, n_ent, cx, reach, geo)
+    if not near:
+        out[0] = end
+        out[1] = _lowest_z(pts1, prop)
+        out[2] = 1.0
+        return
+    speed = path_speed(path, h, p)
+    cx = _path_pose(0.0, path, h, p, arms, pts0)
+    d = pose_clearance(pts0, prop, ents, n_ent, cx, reach, geo)
+    best = d
+    low = min(_lowest_z(pts0, prop), _lowest_z(pts1, prop))
+    checks = 2
+    t = 0.0
+    t_lo, t_best, t_hi = 0.0, 0.0, -1.0
+    while t < dt:
+        if speed > 0.0:
+            if d >= 0.0:
+                c = max(0.0, min(d - ACCURACY_ABS - ACCURACY_REL * d, ACCURACY_RANGE))
+                t_new = t + max(d - c, tol) / speed
+            else:
+                t_new = t + max(-d, CONTACT_STEP) / speed
+        else:
+            t_new = dt
+        if t_new >= dt:
+            t_new = dt
+            d = end
+        else:
+            cx = _path_pose(t_new, path, h, p, arms, pts0)
+            d = pose_clearance(pts0, prop, ents, n_ent, cx, reach, geo)
+            low = min(low, _lowest_z(pts0, prop))
+            checks += 1
+        if d < best:
+            best = d
+            t_lo, t_best, t_hi = t, t_new, -1.0
+        elif t_hi < 0.0:
+            t_hi = t_new
+        t = t_new
+    if t_hi < 0.0:
+        t_hi = t_best
+    a_, m_, b_ = t_lo, t_best, t_hi
+    for _ in range(REFINE_PROBES if best < ACCURACY_RANGE else 0):
+        if b_ - a_ <= 1e-9 * dt:
+            break
+        x = m_ - _GOLD * (m_ - a_) if m_ - a_ > b_ - m_ else m_ + _GOLD * (b_ - m_)
+        cx = _path_pose(x, path, h, p, arms, pts0)
+        f = pose_clearance(pts0, prop, ents, n_ent, cx, reach, geo)
+        low = min(low, _lowest_z(pts0, prop))
+        checks += 1
+        if f < best:
+            if x < m_:
+                b_ = m_
+            else:
+                a_ = m_
+            m_, best = x, f
+        elif x < m_:
+            a_ = x
+        else:
+            b_ = x
+    out[0] = best
+    out[1] = low
+    out[2] = float(checks)

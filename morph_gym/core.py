@@ -21,7 +21,7 @@ import numpy as np
 from numba import njit, prange
 
 from morph_gym.arms import N_POINTS, max_reach
-from morph_gym.collision import pose_check, sweep_clearance
+from morph_gym.collision import pose_check, sweep_clearance, sweep_path
 from morph_gym.dynamics import (P_ARM, P_G, P_H, P_L, P_PROP, P_TAU_P, P_TAU_R, P_W, P_SERVO,
                                 rk4_step, vehicle_param_vector)
 from morph_gym.entrances import (E_A, E_B, E_FRAME, E_GENERAL, E_NV, E_PASSABLE, E_RATIO, E_T,
@@ -30,6 +30,12 @@ from morph_gym.entrances import (E_A, E_B, E_FRAME, E_GENERAL, E_NV, E_PASSABLE,
                                  openings_vector, pack_entrances, pack_goals, randomization_vector,
                                  sample_into, sample_irregular_into, scenario_from_arrays,
                                  start_speed)
+from morph_gym.dynamics.rigid_body import Q_SR as RB_Q_SR
+from morph_gym.dynamics.rigid_body import Q_TP as RB_Q_TP
+from morph_gym.dynamics.rigid_body import Q_TR as RB_Q_TR
+from morph_gym.dynamics.rigid_body import N_STATE as RB_STATE_DIM
+from morph_gym.dynamics.rigid_body import euler_angles, param_vector, rest_state
+from morph_gym.dynamics.rigid_body import step_path as rb_step_path
 from morph_gym.kernel_cache import cold_kernels, drop_stale_kernel_cache
 from morph_gym.layout import (A_ARMS, A_PITCH, A_ROLL, A_THRUST, ACTION_DIM, I_CLEARANCE,
                               I_COLLISION, I_DENT, I_DGOAL, I_GOAL, I_GROUND, I_HELD, I_OUT,
@@ -38,7 +44,8 @@ from morph_gym.layout import (A_ARMS, A_PITCH, A_ROLL, A_THRUST, ACTION_DIM, I_C
                               I_SUCCESS, I_WF, I_WR, INFO_KERNEL, INFO_TYPES, N_INFO, O_ARMS, O_ATT, O_CMD,
                               O_ENT, O_GOAL, O_SIZE, O_THICK, O_TYPE, O_VEL, OBS, OBS_DIM,
                               OBS_HIGH, OBS_LOW, OBS_WALL_DIM, OBS_WALL_HIGH, OBS_WALL_LOW,
-                              OW_AXIS, OW_NORMAL, OW_NV, OW_POLYGON, OW_VERTS, POLYGON_VERTICES,
+                              OW_AXIS, OW_NORMAL, OW_NV, OW_POLYGON, OW_VERTS, PO_ARMS, PO_POS,
+                              PO_QUAT, PO_VEL, POLYGON_VERTICES, POSE_DIM,
                               S_ARMS, S_ATT, S_POS, S_VEL, ST_ARMS, ST_POS, ST_VEL, START,
                               STATE_DIM)
 from morph_gym.params import GOAL_SEQUENCING, EnvConfig, finite_number
@@ -335,9 +342,74 @@ def _evaluate(i, S, P, C, ents, n_ent, goals, n_goal, ent_idx, goal_idx, n_conta
 
 
 @njit(cache=True)
+def _commands(i, actions, C, g, cmd, a, servo):
+    """Env ``i``'s action clipped into ``a``, its commands with the paper's per-step rate bounds
+    on roll and pitch, and the servo targets into ``servo``; ``cmd`` (the observed command)
+    updated. Returns ``(thrust, phi_d, theta_d)``."""
+    for c in range(ACTION_DIM):
+        a[c] = min(max(actions[i, c], -1.0), 1.0)
+    thrust = _thrust_from_action(a[A_THRUST], g, C[C_TMIN], C[C_TMAX])
+    prev_phi = cmd[i, A_ROLL] * C[C_RMAX]
+    prev_theta = cmd[i, A_PITCH] * C[C_PMAX]
+    phi_d = min(max(a[A_ROLL] * C[C_RMAX], prev_phi - C[C_RSTEP]), prev_phi + C[C_RSTEP])
+    theta_d = min(max(a[A_PITCH] * C[C_PMAX], prev_theta - C[C_PSTEP]),
+                  prev_theta + C[C_PSTEP])
+    for m in range(4):
+        target = min(max(_QUARTER * (1.0 + a[A_ARMS + m]), C[C_ALO]), C[C_AHI])
+        servo[m] = target
+        cmd[i, A_ARMS + m] = target / _QUARTER - 1.0
+    cmd[i, A_THRUST] = a[A_THRUST]
+    cmd[i, A_ROLL] = phi_d / C[C_RMAX]
+    cmd[i, A_PITCH] = theta_d / C[C_PMAX]
+    return thrust, phi_d, theta_d
+
+
+@njit(cache=True)
+def _finish(i, s1, a, sweep, tgt, P, C, S, cmd, last_action, ents, n_ent, goals, n_goal,
+            ent_idx, goal_idx, n_contact, active, obs, reward, terminated, info):
+    """Env ``i`` moved to state ``s1`` (its motion checked into ``sweep``): flags, the reward
+    and its terms, termination and the observation."""
+    _target(i, S, P, C, ents, n_ent, goals, n_goal, ent_idx, goal_idx, tgt)
+    d0 = _dist(S, i, tgt)
+    for c in range(STATE_DIM):
+        S[i, c] = s1[c]
+    d1 = _dist(S, i, tgt)
+    passed, reached, failed, ends, held = _evaluate(i, S, P, C, ents, n_ent, goals, n_goal,
+                                                    ent_idx, goal_idx, n_contact, sweep, info)
+    morph = 0.0
+    for m in range(4):
+        morph += (s1[S_ARMS + m] - _QUARTER) ** 2
+    effort = 0.0
+    smooth = 0.0
+    for c in range(ACTION_DIM):
+        effort += a[c] * a[c]
+        smooth += (a[c] - last_action[i, c]) ** 2
+        last_action[i, c] = a[c]
+    # the reward's terms (info), then their sum
+    info[i, I_R_PROGRESS] = C[W_PROGRESS] * (d0 - d1)
+    info[i, I_R_PASS] = C[W_PASS] * passed
+    info[i, I_R_GOAL] = C[W_GOAL] if reached else 0.0
+    info[i, I_R_COLLISION] = -C[W_COLLISION] if failed else 0.0
+    info[i, I_R_HOLD] = C[W_HOLD] if held else 0.0
+    info[i, I_R_MORPH] = -C[W_MORPH] * morph / 4.0
+    info[i, I_R_EFFORT] = -C[W_EFFORT] * effort / ACTION_DIM
+    info[i, I_R_SMOOTH] = -C[W_SMOOTH] * smooth / ACTION_DIM
+    # the terms in the historical order; adding a zero or a negated term is exact, so the
+    # total is the same float as term-by-term accumulation
+    reward[i] = (info[i, I_R_PROGRESS] + info[i, I_R_PASS] + info[i, I_R_GOAL]
+                 + info[i, I_R_COLLISION] + info[i, I_R_HOLD]
+                 + (info[i, I_R_MORPH] + info[i, I_R_EFFORT] + info[i, I_R_SMOOTH]))
+    terminated[i] = ends or reached
+    if terminated[i]:
+        active[i] = False
+    _observe(i, S, C, cmd, ents, n_ent, goals, n_goal, ent_idx, goal_idx, obs)
+
+
+@njit(cache=True)
 def _step_range(lo, hi, P, C, S, cmd, last_action, ents, n_ent, goals, n_goal, ent_idx,
                 goal_idx, n_contact, active, actions, obs, reward, terminated, info):
-    """Step envs ``lo..hi-1`` (scratch allocated once per call, nothing per env)."""
+    """Step envs ``lo..hi-1`` on the paper model (scratch allocated once per call, nothing per
+    env)."""
     s0 = np.empty(STATE_DIM)
     s1 = np.empty(STATE_DIM)
     pts0 = np.empty((N_POINTS, 3))
@@ -353,16 +425,7 @@ def _step_range(lo, hi, P, C, S, cmd, last_action, ents, n_ent, goals, n_goal, e
         if not active[i]:
             continue
         p = P[i]
-        g = p[P_G]
-        for c in range(ACTION_DIM):
-            a[c] = min(max(actions[i, c], -1.0), 1.0)
-        # commands with the paper's per-step rate bounds on roll/pitch and the servo slew rate
-        thrust = _thrust_from_action(a[A_THRUST], g, C[C_TMIN], C[C_TMAX])
-        prev_phi = cmd[i, A_ROLL] * C[C_RMAX]
-        prev_theta = cmd[i, A_PITCH] * C[C_PMAX]
-        phi_d = min(max(a[A_ROLL] * C[C_RMAX], prev_phi - C[C_RSTEP]), prev_phi + C[C_RSTEP])
-        theta_d = min(max(a[A_PITCH] * C[C_PMAX], prev_theta - C[C_PSTEP]),
-                      prev_theta + C[C_PSTEP])
+        thrust, phi_d, theta_d = _commands(i, actions, C, p[P_G], cmd, a, servo)
         for c in range(STATE_DIM):
             s0[c] = S[i, c]
         rk4_step(s0[:S_ARMS], thrust, phi_d, theta_d, p, dt, s1[:S_ARMS], work)
@@ -370,50 +433,102 @@ def _step_range(lo, hi, P, C, S, cmd, last_action, ents, n_ent, goals, n_goal, e
         # closer than servo_rate * dt); the sweep follows the same path
         max_move = p[P_SERVO] * dt
         for m in range(4):
-            target = min(max(_QUARTER * (1.0 + a[A_ARMS + m]), C[C_ALO]), C[C_AHI])
-            servo[m] = target
-            s1[S_ARMS + m] = s0[S_ARMS + m] + min(max(target - s0[S_ARMS + m], -max_move),
+            s1[S_ARMS + m] = s0[S_ARMS + m] + min(max(servo[m] - s0[S_ARMS + m], -max_move),
                                                   max_move)
-            cmd[i, A_ARMS + m] = target / _QUARTER - 1.0
-        cmd[i, A_THRUST] = a[A_THRUST]
-        cmd[i, A_ROLL] = phi_d / C[C_RMAX]
-        cmd[i, A_PITCH] = theta_d / C[C_PMAX]
         sweep_clearance(s0, s1, servo, dt, p, ents[i], n_ent[i], p[P_SERVO], C[C_CTOL],
                         pts0, pts1, geo, sweep)
-        _target(i, S, P, C, ents, n_ent, goals, n_goal, ent_idx, goal_idx, tgt)
-        d0 = _dist(S, i, tgt)
-        for c in range(STATE_DIM):
-            S[i, c] = s1[c]
-        d1 = _dist(S, i, tgt)
-        passed, reached, failed, ends, held = _evaluate(i, S, P, C, ents, n_ent, goals, n_goal,
-                                                        ent_idx, goal_idx, n_contact, sweep, info)
-        morph = 0.0
+        _finish(i, s1, a, sweep, tgt, P, C, S, cmd, last_action, ents, n_ent, goals, n_goal,
+                ent_idx, goal_idx, n_contact, active, obs, reward, terminated, info)
+
+
+@njit(cache=True)
+def _step_range_rigid(lo, hi, P, Q, C, S, X, delay, cmd, last_action, ents, n_ent, goals,
+                      n_goal, ent_idx, goal_idx, n_contact, active, actions, obs, reward,
+                      terminated, info, latency, servo_delay, substeps):
+    """Step envs ``lo..hi-1`` on the rigid-body model: the commands through the actuation delay
+    (``delay[i]``, newest first), ``substeps`` physics steps of ``X[i]``, the collision sweep
+    along their poses, then the state the rest of the env reads (the box's centre, its
+    velocity, roll and pitch, the servo angles)."""
+    s1 = np.empty(STATE_DIM)
+    pts0 = np.empty((N_POINTS, 3))
+    pts1 = np.empty((N_POINTS, 3))
+    geo = np.empty((N_POINTS, 3))
+    sweep = np.empty(5)
+    tgt = np.empty(3)
+    servo = np.empty(4)
+    a = np.empty(ACTION_DIM)
+    applied = np.empty(ACTION_DIM)
+    path = np.empty((substeps + 1, POSE_DIM))
+    dt = C[C_DT]
+    for i in range(lo, hi):
+        if not active[i]:
+            continue
+        p = P[i]
+        thrust, phi_d, theta_d = _commands(i, actions, C, p[P_G], cmd, a, servo)
+        for r in range(delay.shape[1] - 1, 0, -1):
+            for c in range(ACTION_DIM):
+                delay[i, r, c] = delay[i, r - 1, c]
+        delay[i, 0, 0], delay[i, 0, 1], delay[i, 0, 2] = thrust, phi_d, theta_d
         for m in range(4):
-            morph += (s1[S_ARMS + m] - _QUARTER) ** 2
-        effort = 0.0
-        smooth = 0.0
-        for c in range(ACTION_DIM):
-            effort += a[c] * a[c]
-            smooth += (a[c] - last_action[i, c]) ** 2
-            last_action[i, c] = a[c]
-        # the reward's terms (info), then their sum
-        info[i, I_R_PROGRESS] = C[W_PROGRESS] * (d0 - d1)
-        info[i, I_R_PASS] = C[W_PASS] * passed
-        info[i, I_R_GOAL] = C[W_GOAL] if reached else 0.0
-        info[i, I_R_COLLISION] = -C[W_COLLISION] if failed else 0.0
-        info[i, I_R_HOLD] = C[W_HOLD] if held else 0.0
-        info[i, I_R_MORPH] = -C[W_MORPH] * morph / 4.0
-        info[i, I_R_EFFORT] = -C[W_EFFORT] * effort / ACTION_DIM
-        info[i, I_R_SMOOTH] = -C[W_SMOOTH] * smooth / ACTION_DIM
-        # the terms in the historical order; adding a zero or a negated term is exact, so the
-        # total is the same float as term-by-term accumulation
-        reward[i] = (info[i, I_R_PROGRESS] + info[i, I_R_PASS] + info[i, I_R_GOAL]
-                     + info[i, I_R_COLLISION] + info[i, I_R_HOLD]
-                     + (info[i, I_R_MORPH] + info[i, I_R_EFFORT] + info[i, I_R_SMOOTH]))
-        terminated[i] = ends or reached
-        if terminated[i]:
-            active[i] = False
-        _observe(i, S, C, cmd, ents, n_ent, goals, n_goal, ent_idx, goal_idx, obs)
+            delay[i, 0, 3 + m] = servo[m]
+        for c in range(3):
+            applied[c] = delay[i, latency, c]
+        for m in range(4):
+            applied[3 + m] = delay[i, latency + servo_delay, 3 + m]
+        rb_step_path(X[i], applied, Q[i], dt, substeps, path)
+        sweep_path(path, dt, p, ents[i], n_ent[i], C[C_CTOL], pts0, pts1, geo, sweep)
+        end = path[substeps]
+        for c in range(3):
+            s1[S_POS + c] = end[PO_POS + c]
+            s1[S_VEL + c] = end[PO_VEL + c]
+        phi, theta, _ = euler_angles(end[PO_QUAT], end[PO_QUAT + 1], end[PO_QUAT + 2],
+                                     end[PO_QUAT + 3])
+        s1[S_ATT], s1[S_ATT + 1] = phi, theta
+        for m in range(4):
+            s1[S_ARMS + m] = end[PO_ARMS + m]
+        _finish(i, s1, a, sweep, tgt, P, C, S, cmd, last_action, ents, n_ent, goals, n_goal,
+                ent_idx, goal_idx, n_contact, active, obs, reward, terminated, info)
+
+
+@njit(cache=True)
+def _step_rigid_serial(P, Q, C, S, X, delay, cmd, last_action, ents, n_ent, goals, n_goal,
+                       ent_idx, goal_idx, n_contact, active, actions, obs, reward, terminated,
+                       info, latency, servo_delay, substeps):
+    _step_range_rigid(0, S.shape[0], P, Q, C, S, X, delay, cmd, last_action, ents, n_ent, goals,
+                      n_goal, ent_idx, goal_idx, n_contact, active, actions, obs, reward,
+                      terminated, info, latency, servo_delay, substeps)
+
+
+@njit(cache=True, parallel=True)
+def _step_rigid_parallel(P, Q, C, S, X, delay, cmd, last_action, ents, n_ent, goals, n_goal,
+                         ent_idx, goal_idx, n_contact, active, actions, obs, reward, terminated,
+                         info, latency, servo_delay, substeps, n_chunks):
+    n = S.shape[0]
+    for k in prange(n_chunks):
+        _step_range_rigid(k * n // n_chunks, (k + 1) * n // n_chunks, P, Q, C, S, X, delay, cmd,
+                          last_action, ents, n_ent, goals, n_goal, ent_idx, goal_idx, n_contact,
+                          active, actions, obs, reward, terminated, info, latency, servo_delay,
+                          substeps)
+
+
+@njit(cache=True)
+def _place_rigid(idx, start, SCALE, base_q, g, Q, X, delay):
+    """The rigid-body part of a (re)start of envs ``idx`` (each with its row of ``SCALE``): the
+    parameters, a level vehicle held by its rotors at the start, and a command path holding the
+    hover command."""
+    for j in range(idx.shape[0]):
+        i = idx[j]
+        for c in range(base_q.shape[0]):
+            Q[i, c] = base_q[c]
+        Q[i, RB_Q_TR] *= SCALE[j, 0]
+        Q[i, RB_Q_TP] *= SCALE[j, 1]
+        Q[i, RB_Q_SR] *= SCALE[j, 2]
+        rest_state(start[i, ST_POS:ST_POS + 3], start[i, ST_VEL:ST_VEL + 3],
+                   start[i, ST_ARMS:ST_ARMS + 4], Q[i], X[i])
+        for r in range(delay.shape[1]):
+            delay[i, r, 0], delay[i, r, 1], delay[i, r, 2] = g, 0.0, 0.0
+            for m in range(4):
+                delay[i, r, 3 + m] = start[i, ST_ARMS + m]
 
 
 @njit(cache=True)
@@ -574,7 +689,7 @@ _SCALE_COLUMNS = (P_TAU_R, P_TAU_P, P_SERVO)
 # actuator noise, the opening tier and its observation). Not ``randomization`` (it shapes only the
 # scenarios drawn at later resets, and the curriculum changes its difficulty during training), nor
 # ``observation`` and ``sensors`` (what the env shows of the state, not the state).
-SIM_CONFIG_SECTIONS = ("vehicle", "limits", "sim", "reward", "noise", "openings")
+SIM_CONFIG_SECTIONS = ("vehicle", "limits", "sim", "reward", "noise", "openings", "dynamics")
 
 
 def config_hash(cfg: EnvConfig, sections: tuple[str, ...] | None = None,
@@ -583,7 +698,8 @@ def config_hash(cfg: EnvConfig, sections: tuple[str, ...] | None = None,
     ``sections`` (all by default) without the ``(section, key)`` entries in ``drop``."""
     d = cfg.to_dict()
     if sections is not None:
-        d = {k: d[k] for k in sections}
+        # an optional section at its default is not in the dict: it leaves the hash as it is
+        d = {k: d[k] for k in sections if k in d}
     for sec, key in drop:
         d[sec] = {k: v for k, v in d[sec].items() if k != key}
     blob = json.dumps(d, sort_keys=True, default=repr).encode()
@@ -595,7 +711,7 @@ def config_hash(cfg: EnvConfig, sections: tuple[str, ...] | None = None,
 _ROW_KINDS = {"P": "f", "S": "f", "start": "f", "cmd": "f", "last_action": "f", "ents": "x",
               "n_ent": "i", "goals": "x", "n_goal": "i", "ent_idx": "i", "goal_idx": "i",
               "n_contact": "i", "active": "b", "obs": "f", "reward": "f", "terminated": "b",
-              "info": "x", "config_hash": "i"}
+              "info": "x", "config_hash": "i", "Q": "f", "X": "f", "delay": "f"}
 
 
 def _typed(name: str, kind: str, v: Any) -> np.ndarray:
@@ -676,6 +792,17 @@ class Simulator:
         # only into a simulator of the same one
         self.config_hash = np.full(num_envs, config_hash(cfg, SIM_CONFIG_SECTIONS), np.int64)
         self._scenarios: list[Scenario | None] = [None] * num_envs
+        self.rigid = cfg.dynamics.model == "rigid_body"
+        if self.rigid:
+            # the rigid body's parameters (per env: the episode scales), state and command path
+            rb = cfg.dynamics.rigid_body
+            self.base_q = param_vector(rb, cfg.vehicle, cfg.limits.servo_rate)
+            self.Q = np.tile(self.base_q, (num_envs, 1))
+            self.X = np.zeros((num_envs, RB_STATE_DIM))
+            self.delay = np.zeros((num_envs, rb.latency_steps + rb.servo_delay_steps + 1,
+                                   ACTION_DIM))
+            self.STATE_ARRAYS = Simulator.STATE_ARRAYS + ("Q", "X", "delay")
+            self._rigid_args = (rb.latency_steps, rb.servo_delay_steps, rb.substeps)
 
     # every per-env array that defines an episode's state (parameters, scenario, vehicle, flags,
     # the config it runs under)
@@ -770,6 +897,17 @@ class Simulator:
             j = first(bad)
             raise ValueError(f"{name('P', j)}: not this env's vehicle parameters (only the "
                              f"scales {EPISODE_SCALES} may differ, > 0): another config?")
+        if "Q" in out:
+            cols = [RB_Q_TR, RB_Q_TP, RB_Q_SR]
+            keep = np.ones(self.base_q.shape[0], dtype=np.bool_)
+            keep[cols] = False
+            Q = out["Q"]
+            bad = ((Q[:, keep] != self.base_q[keep]).any(axis=1)
+                   | ~(Q[:, cols] / self.base_q[cols] > 0.0).all(axis=1))
+            if bad.any():
+                j = first(bad)
+                raise ValueError(f"{name('Q', j)}: not this env's rigid-body parameters (only the "
+                                 f"scales {EPISODE_SCALES} may differ, > 0): another config?")
         ents = out["ents"]
         for j in range(n):
             head = ents[j, :n_ent[j]]
@@ -859,9 +997,11 @@ class Simulator:
         self.start[i, START["position"]] = st.position
         self.start[i, START["velocity"]] = st.velocity
         self.start[i, START["arms"]] = st.arms
-        _place(i, self.base_params, _scales(scales, 1)[0], self.start[i], self.P,
+        scales = _scales(scales, 1)
+        _place(i, self.base_params, scales[0], self.start[i], self.P,
                self.S, self.cmd, self.last_action, self.ent_idx, self.goal_idx, self.n_contact,
                self.active, self.terminated, self.reward)
+        self._place_rigid(np.array([i]), scales)
         _reset_eval(i, self.P, self.C, self.S, self.cmd, self.ents, self.n_ent, self.goals,
                     self.n_goal, self.ent_idx, self.goal_idx, self.n_contact, self.obs, self.info)
         if self.info[i, I_CLEARANCE] < 0.0 or self.info[i, I_GROUND] or self.info[i, I_OUT]:
@@ -876,7 +1016,8 @@ class Simulator:
         """Place envs ``idx`` in random scenarios drawn from rows of ``uniforms`` (len(idx) x
         ``self.draws``), with parameter scales ``scales`` (len(idx) x 3, see set_scenario)."""
         idx = np.ascontiguousarray(idx, dtype=np.int64)
-        args = (idx, uniforms, _scales(scales, len(idx)), self.R, self.RO, self.LIM,
+        scales = _scales(scales, len(idx))
+        args = (idx, uniforms, scales, self.R, self.RO, self.LIM,
                 self.base_params, self.C, self.P, self.S, self.start, self.cmd, self.last_action,
                 self.ents, self.n_ent, self.goals, self.n_goal, self.ent_idx, self.goal_idx,
                 self.n_contact, self.active, self.terminated, self.reward, self.obs, self.info)
@@ -889,21 +1030,33 @@ class Simulator:
                 _reset_sampled_parallel(*args, min(len(idx), 16 * threads))
             else:
                 _reset_sampled(*args)
+        self._place_rigid(idx, scales)
         for i in idx:
             self._scenarios[i] = None
 
     def step(self, actions: np.ndarray) -> None:
         """Advance every active env by one control period; results land in the arrays."""
-        args = (self.P, self.C, self.S, self.cmd, self.last_action, self.ents, self.n_ent,
-                self.goals, self.n_goal, self.ent_idx, self.goal_idx, self.n_contact, self.active,
-                actions, self.obs, self.reward, self.terminated, self.info)
+        tail = (self.cmd, self.last_action, self.ents, self.n_ent, self.goals, self.n_goal,
+                self.ent_idx, self.goal_idx, self.n_contact, self.active, actions, self.obs,
+                self.reward, self.terminated, self.info)
+        if self.rigid:
+            serial, parallel = _step_rigid_serial, _step_rigid_parallel
+            args = (self.P, self.Q, self.C, self.S, self.X, self.delay) + tail + self._rigid_args
+        else:
+            serial, parallel = _step_serial, _step_parallel
+            args = (self.P, self.C, self.S) + tail
         if self.num_envs < PARALLEL_MIN_ENVS:
-            _step_serial(*args)
+            serial(*args)
             return
         choice = getattr(self, "_threads", None)   # this simulator's serial/parallel times
         if choice is None:
             choice = self._threads = ThreadChoice(PROBE_EVERY)
-        choice.run(_step_serial, _step_parallel, args)
+        choice.run(serial, parallel, args)
+
+    def _place_rigid(self, idx: np.ndarray, scales: np.ndarray) -> None:
+        if self.rigid:
+            _place_rigid(np.ascontiguousarray(idx, dtype=np.int64), self.start, scales,
+                         self.base_q, self.cfg.vehicle.gravity, self.Q, self.X, self.delay)
 
     def info_dict(self, i: int) -> dict[str, Any]:
         """The info of env ``i``: every key of :data:`morph_gym.layout.INFO`, numpy-typed

@@ -17,7 +17,7 @@ from typing import Iterator
 
 import numpy as np
 
-__all__ = ["Field", "Layout", "OBS", "ACTION", "STATE", "START", "INFO", "INFO_KERNEL", "INFO_TYPES",
+__all__ = ["Field", "Layout", "OBS", "ACTION", "STATE", "POSE", "START", "INFO", "INFO_KERNEL", "INFO_TYPES",
            "OBS_STATE", "OBS_STATE_INDEX", "OBS_STATE_DIM", "OBS_STATE_LOW", "OBS_STATE_HIGH",
            "OBS_LOW", "OBS_HIGH", "OBS_WALL", "OBS_WALL_DIM", "OBS_WALL_LOW", "OBS_WALL_HIGH",
            "POLYGON_VERTICES", "obs_layout", "mirror_obs", "mirror_action"]
@@ -112,6 +112,17 @@ STATE = Layout("state", (
 ))
 S_POS, S_VEL, S_ATT, S_ARMS = (STATE.start(n) for n in STATE.names)
 STATE_DIM = STATE.dim
+
+# One pose of a sampled path (the rigid-body model's physics substeps), as the collision sweep
+# reads it: the body box's centre and its velocity, the attitude with yaw, the servo angles.
+POSE = Layout("pose", (
+    ("position", 3, "world-frame position of the body box's centre (m), z up"),
+    ("velocity", 3, "its world-frame velocity (m/s)"),
+    ("quaternion", 4, "body-to-world attitude (x, y, z, w)"),
+    ("arms", 4, "servo angles ths1..ths4 (rad)"),
+))
+PO_POS, PO_VEL, PO_QUAT, PO_ARMS = (POSE.start(n) for n in POSE.names)
+POSE_DIM = POSE.dim
 
 # A scenario's start as the simulator stores it (attitude starts level).
 START = Layout("start", (

@@ -7,6 +7,7 @@ environment and the NMPC expert all read the same :class:`EnvConfig` object.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -36,6 +37,8 @@ __all__ = [
     "load_config",
     "RigidBodyParams",
     "load_rigid_body",
+    "Dynamics",
+    "DYNAMICS_MODELS",
     "rigid_body_config_path",
     "default_config_path",
     "env_config_path",
@@ -591,6 +594,8 @@ _SECTIONS: dict[str, type[_Section]] = {
     "observation": ObservationParams,
     "sensors": Sensors,
 }
+# Sections a config may leave out, each with its default (``_OPTIONAL[k]()``).
+_OPTIONAL: dict[str, Any] = {}
 
 
 @dataclass(frozen=True)
@@ -606,6 +611,7 @@ class EnvConfig:
     openings: Openings
     observation: ObservationParams
     sensors: Sensors
+    dynamics: "Dynamics"
     source: str = field(default="", compare=False)
 
     @classmethod
@@ -615,12 +621,14 @@ class EnvConfig:
         unknown = sorted(set(data) - set(_SECTIONS))
         if unknown:
             raise ValueError(f"{unknown[0]}: unknown config section (expected {sorted(_SECTIONS)})")
-        missing = sorted(set(_SECTIONS) - set(data))
+        missing = sorted(set(_SECTIONS) - set(data) - set(_OPTIONAL))
         if missing:
             raise ValueError(f"{missing[0]}: missing config section")
-        sections = {k: t.from_dict(data[k], where=k) for k, t in _SECTIONS.items()}
+        sections = {k: t.from_dict(data[k], where=k) if k in data else _OPTIONAL[k]()
+                    for k, t in _SECTIONS.items()}
         cfg = cls(**sections, source=source)
         cfg._check_ranges_in_flight_box()
+        cfg.dynamics.check(cfg)
         return cfg
 
     def _check_ranges_in_flight_box(self) -> None:
@@ -639,12 +647,17 @@ class EnvConfig:
                              f"flight box ({y_lo}, {y_hi})")
 
     def to_dict(self) -> dict[str, Any]:
-        return {k: getattr(self, k).to_dict() for k in _SECTIONS}
+        """Every section; an optional one (``dynamics``) only when it differs from its default,
+        so a paper-model config's dict and fingerprint (``core.config_hash``) do not depend on
+        parameters it never reads."""
+        return {k: getattr(self, k).to_dict() for k in _SECTIONS
+                if k not in _OPTIONAL or getattr(self, k) != _OPTIONAL[k]()}
 
     def replace(self, **overrides: Any) -> "EnvConfig":
         """A copy with nested overrides, e.g. ``cfg.replace(sim={"dt": 0.02})`` (strict deep
         merge: an unknown key raises naming its dotted path)."""
-        return EnvConfig.from_dict(deep_merge(self.to_dict(), overrides), source=self.source)
+        full = {k: getattr(self, k).to_dict() for k in _SECTIONS}
+        return EnvConfig.from_dict(deep_merge(full, overrides), source=self.source)
 
 
 def env_config_path(name: str = "default") -> Path:
@@ -670,7 +683,7 @@ def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | N
     so a user file may hold only what it changes and a typo cannot pass silently.
     """
     base_path = default_config_path()
-    data = load_layered(base_path)
+    data = _with_dynamics(load_layered(base_path))
     source = str(base_path)
     if path is not None:
         p = _resolve_env_file(path)
@@ -740,3 +753,61 @@ def load_rigid_body(path: str | Path | None = None, overrides: Mapping[str, Any]
     if overrides is not None:
         data = deep_merge(data, overrides)
     return RigidBodyParams.from_dict(data, where="dynamics.rigid_body")
+
+
+DYNAMICS_MODELS = ("paper", "rigid_body")
+
+
+@dataclass(frozen=True)
+class Dynamics(_Section):
+    """Which vehicle model the simulator flies (``dynamics.model``): ``paper`` (the default, the
+    NMPC's own model) or ``rigid_body`` (:mod:`morph_gym.dynamics.rigid_body`), whose parameters
+    are the packaged ``configs/dynamics/rigid_body.yaml`` with ``dynamics.rigid_body``'s entries
+    merged over it (strict)."""
+
+    model: str
+    rigid_body: RigidBodyParams
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], where: str = "dynamics") -> "Dynamics":
+        if not isinstance(data, Mapping):
+            raise ValueError(f"{where}: expected a mapping, got {type(data).__name__}")
+        unknown = sorted(set(data) - {"model", "rigid_body"})
+        if unknown:
+            raise ValueError(f"{where}.{unknown[0]}: unknown key (expected one of "
+                             "['model', 'rigid_body'])")
+        model = data.get("model", "paper")
+        if model not in DYNAMICS_MODELS:
+            raise ValueError(f"{where}.model: {model!r} is not a dynamics model (expected one "
+                             f"of {list(DYNAMICS_MODELS)})")
+        rb = data.get("rigid_body", {})
+        if not isinstance(rb, (Mapping, RigidBodyParams)):
+            raise ValueError(f"{where}.rigid_body: expected a mapping, got {type(rb).__name__}")
+        if isinstance(rb, Mapping):
+            rb = load_rigid_body(overrides=rb)
+        return cls(model=model, rigid_body=rb)
+
+    def check(self, cfg: "EnvConfig") -> None:
+        """The rigid-body parameters against the task (``ValueError`` naming the field), when
+        that model is flown."""
+        if self.model == "rigid_body":
+            from morph_gym.dynamics.rigid_body import check_params   # it imports this module
+            check_params(self.rigid_body, cfg)
+
+
+@functools.lru_cache(maxsize=1)
+def _default_dynamics() -> Dynamics:
+    return Dynamics(model="paper", rigid_body=load_rigid_body())
+
+
+def _with_dynamics(data: Mapping[str, Any]) -> dict[str, Any]:
+    """``data`` with its ``dynamics`` section complete (the default's entries under what it
+    gives), so that a file or overrides merged over it may name any rigid-body parameter."""
+    out = dict(data)
+    given = out.get("dynamics", {})
+    out["dynamics"] = deep_merge(_default_dynamics().to_dict(), given, "dynamics.")
+    return out
+
+
+_SECTIONS["dynamics"] = Dynamics
+_OPTIONAL["dynamics"] = _default_dynamics

@@ -45,12 +45,15 @@ import math
 import numpy as np
 from numba import njit
 
+from morph_gym.arms import quat_matrix
+from morph_gym.layout import PO_ARMS, PO_POS, PO_QUAT, PO_VEL, POSE_DIM
 from morph_gym.params import EnvConfig, RigidBodyParams, VehicleParams
 
 __all__ = ["N_STATE", "X_POS", "X_VEL", "X_QUAT", "X_RATE", "X_ROTOR", "X_ARM", "X_ARM_RATE",
            "SPIN", "param_vector", "mass_properties", "arm_momentum", "derivative",
            "controller", "step", "hover_state", "hover_rotor_thrusts", "rotation", "euler",
-           "rotor_positions", "world_momentum", "N_Q", "ActuationDelay", "check_params"]
+           "rotor_positions", "world_momentum", "N_Q", "ActuationDelay", "check_params", "step_path",
+           "pose", "rest_state", "quat_rotation", "euler_angles"]
 
 X_POS, X_VEL, X_QUAT, X_RATE, X_ROTOR, X_ARM, X_ARM_RATE = 0, 3, 6, 10, 13, 17, 21
 N_STATE = 25
@@ -230,16 +233,12 @@ def _point_rate(m, rho, rhod, out):
 def _rot(qx, qy, qz, qw):
     """Body-to-world rotation matrix of a unit quaternion (x, y, z, w)."""
     R = np.empty((3, 3))
-    R[0, 0] = 1 - 2 * (qy * qy + qz * qz)
-    R[0, 1] = 2 * (qx * qy - qz * qw)
-    R[0, 2] = 2 * (qx * qz + qy * qw)
-    R[1, 0] = 2 * (qx * qy + qz * qw)
-    R[1, 1] = 1 - 2 * (qx * qx + qz * qz)
-    R[1, 2] = 2 * (qy * qz - qx * qw)
-    R[2, 0] = 2 * (qx * qz - qy * qw)
-    R[2, 1] = 2 * (qy * qz + qx * qw)
-    R[2, 2] = 1 - 2 * (qx * qx + qy * qy)
+    (R[0, 0], R[0, 1], R[0, 2], R[1, 0], R[1, 1], R[1, 2], R[2, 0], R[2, 1],
+     R[2, 2]) = quat_matrix(qx, qy, qz, qw)
     return R
+
+
+quat_rotation = _rot
 
 
 @njit(cache=True)
@@ -306,6 +305,9 @@ def _euler(qx, qy, qz, qw):
     return phi, theta, psi
 
 
+euler_angles = _euler
+
+
 @njit(cache=True)
 def _thrusts(motors, total, tau, q):
     """The four rotor thrusts (N) that give the total thrust ``total`` (N) and the body torque
@@ -353,23 +355,83 @@ def _controller(x, thrust_T, phi_d, theta_d, q, out):
 def _step(x, cmd, q, dt, substeps, out):
     """One control step: ``cmd`` = (T, phi_d, theta_d, ths_cmd 1..4) held, ``substeps``
     inner-loop and RK4 steps."""
+    path = np.empty((substeps + 1, POSE_DIM))
+    y = x.copy()
+    step_path(y, cmd, q, dt, substeps, path)
+    out[:] = y
+
+
+@njit(cache=True)
+def step_path(y, cmd, q, dt, substeps, path):
+    """:func:`_step` in place on ``y``, writing the pose (:data:`morph_gym.layout.POSE`) before
+    and after every substep into ``path`` (``substeps + 1`` rows): the path the collision sweep
+    follows."""
     h = dt / substeps
     rotor = np.empty(4)
     ths_cmd = cmd[3:7].copy()
-    y = x.copy()
     k1, k2, k3, k4 = np.empty(N_STATE), np.empty(N_STATE), np.empty(N_STATE), np.empty(N_STATE)
-    for _ in range(substeps):
+    pose(y, q, path[0])
+    for j in range(substeps):
         _controller(y, cmd[0], cmd[1], cmd[2], q, rotor)
         _derivative(y, rotor, ths_cmd, q, k1)
         _derivative(y + 0.5 * h * k1, rotor, ths_cmd, q, k2)
         _derivative(y + 0.5 * h * k2, rotor, ths_cmd, q, k3)
         _derivative(y + h * k3, rotor, ths_cmd, q, k4)
-        y = y + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        y[:] = y + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         n = math.sqrt(y[X_QUAT] ** 2 + y[X_QUAT + 1] ** 2 + y[X_QUAT + 2] ** 2
                       + y[X_QUAT + 3] ** 2)
         for k in range(4):
             y[X_QUAT + k] /= n
-    out[:] = y
+        pose(y, q, path[j + 1])
+
+
+@njit(cache=True)
+def pose(x, q, out):
+    """The pose (:data:`morph_gym.layout.POSE`) of state ``x``: the body box's centre
+    ``o = p - R c`` and its velocity ``v - (R w) x (R c) - R dc/dt``, the quaternion and the
+    servo angles."""
+    ths, ths_dot = x[X_ARM:X_ARM + 4], x[X_ARM_RATE:X_ARM_RATE + 4]
+    zero = np.zeros(4)
+    d, dp, r, rd, rdd = _arms(ths, ths_dot, zero, q)
+    M = q[Q_MB] + 4.0 * (q[Q_MA] + q[Q_MM])
+    c = np.zeros(3)
+    cd = np.zeros(3)
+    for k, m in enumerate((q[Q_MA], q[Q_MM])):
+        for i in range(4):
+            c += m * r[k, i]
+            cd += m * rd[k, i]
+    c /= M
+    cd /= M
+    R = _rot(x[X_QUAT], x[X_QUAT + 1], x[X_QUAT + 2], x[X_QUAT + 3])
+    rc = _mv(R, c)
+    wc = _cross(_mv(R, x[X_RATE:X_RATE + 3].copy()), rc)
+    rcd = _mv(R, cd)
+    for k in range(3):
+        out[PO_POS + k] = x[X_POS + k] - rc[k]
+        out[PO_VEL + k] = x[X_VEL + k] - wc[k] - rcd[k]
+    for k in range(4):
+        out[PO_QUAT + k] = x[X_QUAT + k]
+        out[PO_ARMS + k] = ths[k]
+
+
+@njit(cache=True)
+def rest_state(position, velocity, ths, q, out):
+    """A level state (yaw 0, still arms at ``ths``) whose body box's centre is at ``position``
+    and moves at ``velocity``, the rotors at the speeds that hold it (the vehicle's start)."""
+    for k in range(N_STATE):
+        out[k] = 0.0
+    zero = np.zeros(4)
+    M, c, J, Jd, h, hd, motors = _mass(ths, zero, zero, q)
+    for k in range(3):
+        out[X_POS + k] = position[k] + c[k]
+        out[X_VEL + k] = velocity[k]
+    out[X_QUAT + 3] = 1.0
+    for i in range(4):
+        out[X_ARM + i] = ths[i]
+    speeds = np.empty(4)
+    _allocate(M, J, motors, M * q[Q_G], np.zeros(3), q, speeds)
+    for i in range(4):
+        out[X_ROTOR + i] = speeds[i]
 
 
 # --- numpy entry points (tests, tools) ---------------------------------------------------------
@@ -474,6 +536,9 @@ def check_params(rb: RigidBodyParams, cfg: EnvConfig) -> None:
     """``ValueError`` naming the field when ``rb`` cannot fly ``cfg``'s task: rotors that cannot
     hover the vehicle (in X or in H: the thrust split depends on the shape) or reach
     ``limits.thrust``'s top, or a latency as long as the episode."""
+    if rb.arm_height != 0.0:
+        raise ValueError(f"dynamics.rigid_body.arm_height: {rb.arm_height} m; the collision "
+                         "geometry's arms lie in the body's mid plane, so only 0 can be flown")
     lo, hi = rb.rotor_speed
     f_lo, f_hi = rb.k_thrust * lo * lo, rb.k_thrust * hi * hi
     for shape, ths in (("X", math.pi / 4), ("H", math.pi / 2)):
