@@ -48,6 +48,9 @@ OUTCOMES = ("Success on passable episodes: every entrance passed and the final g
 # controller -> (policy kind, checkpoint); None: needs none
 DEFAULT_MODELS: dict[str, tuple[str, str | None]] = {
     "nmpc": ("nmpc", None),
+    # the expert for the rigid-body vehicle: it plans from its state predicted over the
+    # commands in flight (configs/nmpc/rigid_body.yaml; docs/model.md, the rigid-body model)
+    "nmpc_rigid": ("nmpc", "configs/nmpc/rigid_body.yaml"),
     "dagger": ("dagger", "checkpoints/dagger"),
     "dagger_seed1": ("dagger", "checkpoints/dagger_seed1"),
     "dagger_seed2": ("dagger", "checkpoints/dagger_seed2"),

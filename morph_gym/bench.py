@@ -38,11 +38,12 @@ import numpy as np
 
 import morph_gym  # noqa: F401  (registers the ids)
 from morph_gym.layout import A_ARMS, A_PITCH, A_ROLL, A_THRUST
+from morph_gym.params import DYNAMICS_MODELS
 from morph_gym.system import TorchThreadGuard, machine_description, thread_description
 from morph_gym.files import write_json
 
 __all__ = ["bench_single", "bench_vector", "bench_render", "busy_neighbour", "one_numba_thread",
-           "sensor_markdown", "sim_markdown", "main"]
+           "sensor_markdown", "sim_markdown", "dynamics_markdown", "main"]
 
 RENDER_TARGET = 5.0     # MorphEntrance-v0's frame at most this many times CartPole-v1's
 
@@ -200,8 +201,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sizes", type=int, nargs="+", default=[1, 64, 1024])
     ap.add_argument("--render-frames", type=int, default=1000,
                     help="frames per render run (MorphEntrance-v0 and CartPole-v1)")
-    ap.add_argument("--only", choices=("sim", "sensors", "render"),
-                    help="run only the step-throughput part, the sensor part or the render part")
+    ap.add_argument("--only", choices=("sim", "sensors", "render", "dynamics"),
+                    help="run only the step-throughput part, the sensor part, the render part or "
+                         "the dynamics models' part")
     ap.add_argument("--output", type=Path, help="write the results as JSON here")
     args = ap.parse_args(argv)
     if args.render_frames < 1:
@@ -216,6 +218,8 @@ def main(argv: list[str] | None = None) -> int:
         result["sensors"] = _sensor_section(args)
     if args.only in (None, "render"):
         result["render_ms_per_frame"] = _render_section(args.render_frames)
+    if args.only in (None, "dynamics"):
+        result["dynamics"] = _dynamics_section(args)
     if args.output:
         write_json(args.output, result, indent=2)
     return 0
@@ -325,6 +329,41 @@ def _sensor_section(args: argparse.Namespace) -> list[dict]:
           "the resets' cost; the targets are judged on the random and forward workloads)")
     return [{"env": e, "mode": m, "num_envs": k, "workload": w, "steps_per_s": r,
              "pendulum_steps_per_s": pend} for e, m, k, w, r in rows]
+
+
+DYNAMICS_TARGET = 0.5   # the rigid-body vector env at least this share of the paper model's
+
+
+def _dynamics_section(args: argparse.Namespace) -> list[dict]:
+    """The vector env on each dynamics model (``dynamics.model``) at the largest size, in the
+    same run."""
+    n = max(args.sizes)
+    rows = []
+    for model in DYNAMICS_MODELS:
+        # the rigid body is far slower: a fixed share of the paper model's budget
+        steps = args.vector_steps if model == "paper" else max(args.vector_steps // 50, 20 * n)
+        rate = bench_vector(n, steps, overrides={"dynamics": {"model": model}})
+        rows.append({"model": model, "num_envs": n, "steps_per_s": rate})
+        print(f"dynamics {model:12s} {n:6d} envs {rate:12,.0f} env-steps/s")
+    ratio = rows[1]["steps_per_s"] / rows[0]["steps_per_s"]
+    print(f"target rigid_body >= {DYNAMICS_TARGET}x paper: "
+          f"{'met' if ratio >= DYNAMICS_TARGET else 'MISSED'} ({ratio:.4f}x)")
+    return rows
+
+
+def dynamics_markdown(result: dict[str, Any]) -> str:
+    """The dynamics rows of a saved bench result (``--output`` JSON) as a Markdown table."""
+    rows = result["dynamics"]
+    paper = rows[0]["steps_per_s"]
+    out = [f"Machine: {result['machine']}; {result['threads']}.", "",
+           "| dynamics.model | envs | env-steps/s | x paper |", "|---|---:|---:|---:|"]
+    for r in rows:
+        out.append(f"| {r['model']} | {r['num_envs']} | {r['steps_per_s']:,.0f} | "
+                   f"{r['steps_per_s'] / paper:.4f} |")
+    ratio = rows[-1]["steps_per_s"] / paper
+    out += ["", f"- rigid_body >= {DYNAMICS_TARGET}x paper: "
+                f"{'met' if ratio >= DYNAMICS_TARGET else 'missed'} ({ratio:.4f}x)"]
+    return "\n".join(out) + "\n"
 
 
 def sim_markdown(result: dict[str, Any]) -> str:

@@ -69,6 +69,7 @@ PAPER_CONFIG = {
                 "regularization": 1e-6, "soft": 100.0, "soft2": 100.0}},
     "timeout": 1.0, "warm_start": True, "warm_start_duals": True, "codegen": True,
     "accept_feasible": True, "feasibility_tol": 1e-6, "new_episode_on_command": True,
+    "latency_steps": 0,
 }
 
 

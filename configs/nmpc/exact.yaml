@@ -100,4 +100,7 @@ new_episode_on_command: true # an observed last command other than the one sent 
                              #   episode (plan and warm start dropped); false for a labeller whose
                              #   states another policy flies (DART, DAgger): it keeps its warm
                              #   start (a velocity jump still starts a new episode)
+latency_steps: 0             # control steps between an action and the vehicle acting on it: the
+                             #   expert plans from its state predicted that far ahead under the
+                             #   commands still in flight (rigid_body.yaml: the rigid body's 1)
 codegen: true                # compile the problem's functions to C (cached on disk by content)

@@ -131,16 +131,6 @@ def _cross(a, b):
 
 
 @njit(cache=True)
-def _point_inertia(m, r):
-    """``m (|r|^2 I - r r^T)``."""
-    out = -m * np.outer(r, r)
-    s = m * (r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
-    for k in range(3):
-        out[k, k] += s
-    return out
-
-
-@njit(cache=True)
 def _arms(ths, ths_dot, ths_dd, q):
     """Per arm: direction d, its derivative in ths, the corner, and the positions, velocities
     and accelerations (body frame, relative to the body's centre) of the rod's centre and of the
@@ -171,62 +161,113 @@ def _arms(ths, ths_dot, ths_dd, q):
 def _mass(ths, ths_dot, ths_dd, q):
     """Mass, centre of mass c (body frame), inertia J about it, dJ/dt, the arms' own angular
     momentum h and dh/dt, and the motors' positions relative to c."""
-    mb, ma, mm, a = q[Q_MB], q[Q_MA], q[Q_MM], q[Q_ARM]
-    M = mb + 4.0 * (ma + mm)
-    d, dp, r, rd, rdd = _arms(ths, ths_dot, ths_dd, q)
-    masses = (ma, mm)
-    c = np.zeros(3)
-    cd = np.zeros(3)
-    cdd = np.zeros(3)
-    for k in range(2):
-        for i in range(4):
-            c += masses[k] * r[k, i]
-            cd += masses[k] * rd[k, i]
-            cdd += masses[k] * rdd[k, i]
-    c /= M
-    cd /= M
-    cdd /= M
-    bl, bw, bh = q[Q_BL], q[Q_BW], q[Q_BH]
-    J = np.zeros((3, 3))
-    J[0, 0] = mb / 12.0 * (bw * bw + bh * bh)
-    J[1, 1] = mb / 12.0 * (bl * bl + bh * bh)
-    J[2, 2] = mb / 12.0 * (bl * bl + bw * bw)
-    # the box as a point at the origin relative to c
-    J += _point_inertia(mb, -c)
-    Jd = np.zeros((3, 3))
-    h = _cross(-c, -cd) * mb
-    hd = _cross(-c, -cdd) * mb
-    _point_rate(mb, -c, -cd, Jd)
-    rod = ma * a * a / 12.0
-    for i in range(4):
-        for k in range(2):
-            rho = r[k, i] - c
-            rhod = rd[k, i] - cd
-            rhodd = rdd[k, i] - cdd
-            J += _point_inertia(masses[k], rho)
-            _point_rate(masses[k], rho, rhod, Jd)
-            h += masses[k] * _cross(rho, rhod)
-            hd += masses[k] * _cross(rho, rhodd)
-        # the rod's own inertia, rod (I - d d^T), and its spin about z, -SX SY ths_dot
-        J -= rod * np.outer(d[i], d[i])
-        for k in range(3):
-            J[k, k] += rod
-        Jd -= rod * ths_dot[i] * (np.outer(dp[i], d[i]) + np.outer(d[i], dp[i]))
-        h[2] += rod * (-SX[i] * SY[i]) * ths_dot[i]
-        hd[2] += rod * (-SX[i] * SY[i]) * ths_dd[i]
+    c, h, hd = np.empty(3), np.empty(3), np.empty(3)
+    J, Jd = np.empty((3, 3)), np.empty((3, 3))
     motors = np.empty((4, 3))
-    for i in range(4):
-        motors[i] = r[1, i] - c
+    M = _mass_into(ths, ths_dot, ths_dd, q, c, J, Jd, h, hd, motors)
     return M, c, J, Jd, h, hd, motors
 
 
 @njit(cache=True)
-def _point_rate(m, rho, rhod, out):
-    """Adds ``d/dt m (|rho|^2 I - rho rho^T) = m (2 rho.rhod I - rhod rho^T - rho rhod^T)``."""
-    s = 2.0 * m * (rho[0] * rhod[0] + rho[1] * rhod[1] + rho[2] * rhod[2])
-    out -= m * (np.outer(rhod, rho) + np.outer(rho, rhod))
+def _add_point_inertia(m, r0, r1, r2, J):
+    """``J += m (|r|^2 I - r r^T)``."""
+    r = (r0, r1, r2)
+    s = m * (r0 * r0 + r1 * r1 + r2 * r2)
+    for a in range(3):
+        for b in range(3):
+            t = -m * (r[a] * r[b])
+            if a == b:
+                t = t + s
+            J[a, b] += t
+
+
+@njit(cache=True)
+def _add_point_rate(m, r0, r1, r2, v0, v1, v2, Jd):
+    """``Jd += d/dt m (|rho|^2 I - rho rho^T) = m (2 rho.rhod I - rhod rho^T - rho rhod^T)``."""
+    r = (r0, r1, r2)
+    v = (v0, v1, v2)
+    s = 2.0 * m * (r0 * v0 + r1 * v1 + r2 * v2)
+    for a in range(3):
+        for b in range(3):
+            Jd[a, b] = Jd[a, b] - m * (v[a] * r[b] + r[a] * v[b])
     for k in range(3):
-        out[k, k] += s
+        Jd[k, k] += s
+
+
+@njit(cache=True)
+def _mass_into(ths, ths_dot, ths_dd, q, c, J, Jd, h, hd, motors):
+    """:func:`_mass` into the arrays given (no allocation but :func:`_arms`'); returns the
+    mass."""
+    mb, ma, mm, a = q[Q_MB], q[Q_MA], q[Q_MM], q[Q_ARM]
+    M = mb + 4.0 * (ma + mm)
+    d, dp, r, rd, rdd = _arms(ths, ths_dot, ths_dd, q)
+    masses = (ma, mm)
+    cd = np.zeros(3)
+    cdd = np.zeros(3)
+    for j in range(3):
+        c[j] = 0.0
+    for k in range(2):
+        for i in range(4):
+            for j in range(3):
+                c[j] += masses[k] * r[k, i, j]
+                cd[j] += masses[k] * rd[k, i, j]
+                cdd[j] += masses[k] * rdd[k, i, j]
+    for j in range(3):
+        c[j] /= M
+        cd[j] /= M
+        cdd[j] /= M
+    bl, bw, bh = q[Q_BL], q[Q_BW], q[Q_BH]
+    for x in range(3):
+        for y in range(3):
+            J[x, y] = 0.0
+            Jd[x, y] = 0.0
+    J[0, 0] = mb / 12.0 * (bw * bw + bh * bh)
+    J[1, 1] = mb / 12.0 * (bl * bl + bh * bh)
+    J[2, 2] = mb / 12.0 * (bl * bl + bw * bw)
+    # the box as a point at the origin relative to c
+    _add_point_inertia(mb, -c[0], -c[1], -c[2], J)
+    _cross_into(-c[0], -c[1], -c[2], -cd[0], -cd[1], -cd[2], mb, h)
+    _cross_into(-c[0], -c[1], -c[2], -cdd[0], -cdd[1], -cdd[2], mb, hd)
+    _add_point_rate(mb, -c[0], -c[1], -c[2], -cd[0], -cd[1], -cd[2], Jd)
+    rod = ma * a * a / 12.0
+    for i in range(4):
+        for k in range(2):
+            m = masses[k]
+            p0, p1, p2 = r[k, i, 0] - c[0], r[k, i, 1] - c[1], r[k, i, 2] - c[2]
+            v0, v1, v2 = rd[k, i, 0] - cd[0], rd[k, i, 1] - cd[1], rd[k, i, 2] - cd[2]
+            w0, w1, w2 = rdd[k, i, 0] - cdd[0], rdd[k, i, 1] - cdd[1], rdd[k, i, 2] - cdd[2]
+            _add_point_inertia(m, p0, p1, p2, J)
+            _add_point_rate(m, p0, p1, p2, v0, v1, v2, Jd)
+            h[0] += m * (p1 * v2 - p2 * v1)
+            h[1] += m * (p2 * v0 - p0 * v2)
+            h[2] += m * (p0 * v1 - p1 * v0)
+            hd[0] += m * (p1 * w2 - p2 * w1)
+            hd[1] += m * (p2 * w0 - p0 * w2)
+            hd[2] += m * (p0 * w1 - p1 * w0)
+        # the rod's own inertia, rod (I - d d^T), and its spin about z, -SX SY ths_dot
+        for x in range(3):
+            for y in range(3):
+                J[x, y] -= rod * (d[i, x] * d[i, y])
+        for x in range(3):
+            J[x, x] += rod
+        f = rod * ths_dot[i]
+        for x in range(3):
+            for y in range(3):
+                Jd[x, y] -= f * (dp[i, x] * d[i, y] + d[i, x] * dp[i, y])
+        h[2] += rod * (-SX[i] * SY[i]) * ths_dot[i]
+        hd[2] += rod * (-SX[i] * SY[i]) * ths_dd[i]
+    for i in range(4):
+        for j in range(3):
+            motors[i, j] = r[1, i, j] - c[j]
+    return M
+
+
+@njit(cache=True)
+def _cross_into(a0, a1, a2, b0, b1, b2, m, out):
+    """``out = (a x b) * m``."""
+    out[0] = (a1 * b2 - a2 * b1) * m
+    out[1] = (a2 * b0 - a0 * b2) * m
+    out[2] = (a0 * b1 - a1 * b0) * m
 
 
 @njit(cache=True)

@@ -16,6 +16,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, Mapping
 
+import numpy as np
+
 from morph_gym.config import deep_merge, load_layered, packaged_config, resolve_config_file
 from morph_gym.nmpc.estimator import ObservationFilter
 
@@ -56,7 +58,7 @@ UNSUPPORTED: dict[tuple[str, str], str] = {
 _WHAT = "NMPC config"
 _KEYS = ("formulation", "solver", "horizon", "ts", "weights", "paper", "exact", "solver_options",
          "timeout", "warm_start", "warm_start_duals", "codegen", "accept_feasible",
-         "feasibility_tol", "new_episode_on_command")
+         "feasibility_tol", "new_episode_on_command", "latency_steps")
 
 
 def nmpc_config_path(name: str = "exact") -> Path:
@@ -156,6 +158,7 @@ class NMPCConfig:
     accept_feasible: bool
     feasibility_tol: float
     new_episode_on_command: bool
+    latency_steps: int
     source: str = field(default="", compare=False)
 
     @classmethod
@@ -190,6 +193,10 @@ class NMPCConfig:
             raise ValueError(f"exact.noise_margin: must be >= 0, got "
                              f"{d['exact']['noise_margin']}")
         ObservationFilter(d["exact"]["filter"])         # raises naming exact.filter.<key>
+        lat = d["latency_steps"]
+        if isinstance(lat, bool) or not isinstance(lat, (int, np.integer)) or lat < 0:
+            raise ValueError(f"latency_steps: expected an integer >= 0, got {lat!r}")
+        lat = int(lat)
         if not float(d["timeout"]) > 0:
             raise ValueError(f"timeout: must be positive, got {d['timeout']}")
         return cls(formulation=d["formulation"], solver=d["solver"], horizon=int(n), ts=ts,
@@ -200,6 +207,7 @@ class NMPCConfig:
                    accept_feasible=bool(d["accept_feasible"]),
                    feasibility_tol=float(d["feasibility_tol"]),
                    new_episode_on_command=bool(d["new_episode_on_command"]),
+                   latency_steps=lat,
                    codegen=bool(d["codegen"]), source=source)
 
     def to_dict(self) -> dict[str, Any]:
@@ -210,7 +218,8 @@ class NMPCConfig:
                 "warm_start": self.warm_start, "warm_start_duals": self.warm_start_duals,
                 "codegen": self.codegen, "accept_feasible": self.accept_feasible,
                 "feasibility_tol": self.feasibility_tol,
-                "new_episode_on_command": self.new_episode_on_command}
+                "new_episode_on_command": self.new_episode_on_command,
+                "latency_steps": self.latency_steps}
 
     def replace(self, **overrides: Any) -> "NMPCConfig":
         """A copy with (nested, strictly merged) overrides, e.g. ``cfg.replace(solver="ipopt")``;

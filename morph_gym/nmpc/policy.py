@@ -28,7 +28,7 @@ from morph_gym.env import privileged_view, real_array
 from morph_gym.layout import O_THICK, OBS, OBS_DIM, OBS_WALL, Layout
 from morph_gym.nmpc.config import NMPCConfig, load_nmpc_config
 from morph_gym.nmpc.estimator import ObservationFilter
-from morph_gym.nmpc.model import (NMPC_INPUT, NMPC_PARAMS, NMPC_STATE, NO_ENTRANCE, NPS, NX,
+from morph_gym.nmpc.model import (NMPC_INPUT, NMPC_PARAMS, NMPC_STATE, NO_ENTRANCE, NPS, NU, NX,
                                   PS_A, PS_ARM, PS_B, PS_CENTRE, PS_CYL, PS_HT, PS_QC, R_ARMS,
                                   R_PITCH, R_ROLL, U_ARMS, U_PITCH, U_ROLL, U_THRUST, X_CMD, X_POS,
                                   build_ocp)
@@ -262,6 +262,7 @@ class NMPCPolicy:
         self._seed: SolveResult | None = None
         self._seed_age = 0
         self._last_action: np.ndarray | None = None
+        self._in_flight: list[np.ndarray] | None = None   # commands sent, not yet acted on
         if getattr(self, "filter", None) is not None:
             self.filter.reset()
         if not hasattr(self, "_times"):
@@ -446,6 +447,20 @@ class NMPCPolicy:
             if collecting:
                 gc.enable()
 
+    def _ahead(self, x0: np.ndarray) -> np.ndarray:
+        """The state ``latency_steps`` control steps after ``x0`` under the commands still in
+        flight (at an episode's start the command it holds), the model's prediction of where the
+        vehicle is when the action chosen now reaches it."""
+        if self._in_flight is None:
+            held = np.empty(NU)
+            held[:3] = x0[X_CMD:X_CMD + 3]
+            held[NMPC_INPUT["arms"]] = x0[NMPC_STATE["arms"]]
+            self._in_flight = [held] * self.cfg.latency_steps
+        x = x0
+        for u in self._in_flight:
+            x = np.asarray(self.ocp.F(x, u)).ravel()
+        return x
+
     def _act(self, obs: np.ndarray, episode_start: Any) -> tuple[np.ndarray, None]:
         """:meth:`predict` for one checked observation."""
         if episode_start is not None and bool(np.any(episode_start)):
@@ -459,6 +474,9 @@ class NMPCPolicy:
             obs = np.concatenate([std, obs[OBS_DIM:]]) if self.walls is not None else std
         self._seed_age += 1
         x0, ps = self.problem(obs)
+        x_seen = x0
+        if self.cfg.latency_steps:
+            x0 = self._ahead(x0)
         try:
             guesses = [self._guess(x0)]
             if self.fold_horizon and self._horizon_reaches_ball(guesses[0][0], ps):
@@ -508,8 +526,12 @@ class NMPCPolicy:
         action = np.clip(command_to_action(np.clip(u, self.ocp.u_lb, self.ocp.u_ub),
                                            self.env_cfg), -1.0, 1.0).astype(np.float32)
         self._last_action = action.astype(float)
+        applied = action_to_command(action, self.env_cfg)
+        if self._in_flight is not None:
+            self._in_flight = self._in_flight[1:] + [applied]
+            applied = self._in_flight[0]
         if self.filter is not None:
-            x1 = np.asarray(self.ocp.F(x0, action_to_command(action, self.env_cfg))).ravel()
+            x1 = np.asarray(self.ocp.F(x_seen, applied)).ravel()
             self.filter.predict(self._last_action, x1[NMPC_STATE["position"]],
                                 x1[NMPC_STATE["velocity"]], x1[NMPC_STATE["attitude"]],
                                 x1[NMPC_STATE["arms"]])
