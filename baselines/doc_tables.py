@@ -215,6 +215,70 @@ def _paper_random() -> str:
     return compare_table(_json("docs/paper/random.json")) + "\n"
 
 
+# the rigid-body expert's validation: latency_steps tried, the tiers it was chosen on
+RIGID_LATENCIES = (0, 1, 2, 3)
+RIGID_VALIDATION_TIERS = ("MorphEntrance-v0", "MorphEntranceTight-v0", "MorphEntranceNoisy-v0")
+RIGID_VALIDATION = "docs/results/rigid_body/validation/nmpc_latency{L}_{env_id}.json"
+
+
+def _rate_cell(r: dict) -> str:
+    return " / ".join(_pct(r[k]) for k in ("success_rate_passable", "success_rate_impassable",
+                                          "collision_rate"))
+
+
+def _rigid_latency() -> str:
+    """The expert on the rigid body with each latency compensation, on the validation seeds of
+    the tiers it was chosen on (passable success / safe stops / collisions, %), and pooled."""
+    out = ["| NMPC `latency_steps` | " + " | ".join(f"`{t}`" for t in RIGID_VALIDATION_TIERS)
+           + " | pooled: passable / safe stops / collisions |",
+           "|---:|" + "---|" * (len(RIGID_VALIDATION_TIERS) + 1)]
+    for L in RIGID_LATENCIES:
+        runs = [_json(RIGID_VALIDATION.format(L=L, env_id=t)) for t in RIGID_VALIDATION_TIERS]
+        npass = sum(r["passable_episodes"] for r in runs)
+        nimp = sum(r["impassable_episodes"] for r in runs)
+        pooled = {"success_rate_passable": sum(r["success_rate_passable"] * r["passable_episodes"]
+                                               for r in runs) / npass,
+                  "success_rate_impassable": sum(r["success_rate_impassable"]
+                                                 * r["impassable_episodes"] for r in runs) / nimp,
+                  "collision_rate": sum(r["collision_rate"] * r["episodes"] for r in runs)
+                  / sum(r["episodes"] for r in runs)}
+        out.append(f"| {L} | " + " | ".join(_rate_cell(r) for r in runs) + f" | "
+                   f"{_rate_cell(pooled)} |")
+    return "\n".join(out) + "\n"
+
+
+# the model-gap table's controllers (those of the rigid-body suite), in order
+MODEL_GAP_CONTROLLERS = ("nmpc", "nmpc_rigid", "dagger", "dagger_tiers", "dagger_tiers_single",
+                         "bc", "bc_tiers", "ppo", "ppo_from_dagger", "ppo_tiers", "sac", "td3",
+                         "random")
+
+
+def _model_gap() -> str:
+    """Every controller on every tier on the paper model (docs/results/suite.json) and on the
+    rigid body (docs/results/rigid_body/suite.json): passable success / safe stops / collisions
+    (%), paper -> rigid body."""
+    paper = _json("docs/results/suite.json")["results"]
+    rigid = _json("docs/results/rigid_body/suite.json")["results"]
+    tiers = list(rigid)
+    out = ["| controller | " + " | ".join(tiers) + " |", "|---|" + "---|" * len(tiers)]
+    for name in MODEL_GAP_CONTROLLERS:
+        if not any(name in rigid[t] for t in tiers):
+            continue
+        cells = []
+        for t in tiers:
+            a = _rate_cell(paper[t][name]) if name in paper.get(t, {}) else "-"
+            b = _rate_cell(rigid[t][name]) if name in rigid[t] else "-"
+            cells.append(f"{a} → **{b}**")
+        out.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(out) + "\n"
+
+
+def _bench_dynamics() -> str:
+    from morph_gym.bench import dynamics_markdown
+
+    return dynamics_markdown(_json("docs/results/rigid_body/bench.json"))
+
+
 # table name -> the function rendering it (Markdown, ending in a newline) from results files
 TABLES: dict[str, Callable[[], str]] = {
     "sensors-bench": _sensors_bench,
@@ -227,6 +291,9 @@ TABLES: dict[str, Callable[[], str]] = {
     "depth-memory": _depth_memory,
     "ppo-tiers": _ppo_tiers,
     "reward-study": _reward_study,
+    "rigid-latency": _rigid_latency,
+    "model-gap": _model_gap,
+    "bench-dynamics": _bench_dynamics,
 }
 
 

@@ -112,23 +112,31 @@ def test_motor_step_time_constant(q):
     np.testing.assert_allclose(frac, 1 - math.exp(-1), rtol=1e-9)
 
 
-def test_servo_step_with_delay(q, params):
-    """An X -> H step of the arm targets: nothing moves for latency + servo_delay control steps,
-    then the arms slew at most at limits.servo_rate and settle at H."""
-    delay = rb.ActuationDelay(latency=1, servo_delay=2)
-    x = rb.hover_state(X, q)
-    g = q[rb.Q_G]
-    delay.reset([g, 0, 0, *X])
-    dt, rate = 0.05, q[rb.Q_SR]
+def test_servo_step_with_delay():
+    """An X -> H step of the arm targets through the env's command path: nothing moves for
+    latency + servo_delay control steps, then the arms slew at most at limits.servo_rate and
+    settle at H."""
+    import gymnasium as gym
+
+    import morph_gym  # noqa: F401
+
+    env = gym.make("MorphEntrance-v0", scenario={
+        "start": [0.0, 0.0, 1.5], "goals": [[6.0, 0.0, 1.5]], "entrances": []},
+        overrides={"dynamics": {"model": "rigid_body",
+                                "rigid_body": {"latency_steps": 1, "servo_delay_steps": 2}}})
+    env.reset(seed=0)
+    sim = env.unwrapped.sim
+    rate = sim.Q[0, rb.Q_SR]
+    action = np.zeros(7)
+    action[3:] = 1.0                                   # H
     angles = []
     for _ in range(30):
-        cmd = delay.push([g, 0, 0, *H])
-        x = rb.step(x, cmd, q, dt, 10)
-        angles.append(x[rb.X_ARM])
+        env.step(action)
+        angles.append(sim.X[0, rb.X_ARM])
     angles = np.array(angles)
     assert np.all(angles[:3] == math.pi / 4)           # three steps of delay: still X
     assert angles[3] > math.pi / 4
-    assert np.all(np.diff(np.r_[math.pi / 4, angles]) <= rate * dt + 1e-9)
+    assert np.all(np.diff(np.r_[math.pi / 4, angles]) <= rate * 0.05 + 1e-9)
     assert angles[-1] == pytest.approx(math.pi / 2, abs=1e-3)
     assert angles.max() < math.pi / 2 + 0.01 * math.pi / 4     # overshoot under 1 % of the travel
 

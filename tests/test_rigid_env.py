@@ -244,8 +244,8 @@ def test_state_reads_the_box_centre_roll_and_pitch():
 
 
 def test_the_latency_compensated_expert_plans_from_the_predicted_state(monkeypatch):
-    """With ``latency_steps: 1`` the expert solves from the model's state one step ahead under
-    the command in flight: at an episode's start the held one, then the one it sent last."""
+    """With ``latency_steps`` the expert solves from the model's state that many steps ahead under
+    the commands in flight: at an episode's start the held one, then the ones it sent."""
     from morph_gym.nmpc import NMPCPolicy, load_nmpc_config   # noqa: PLC0415
     from morph_gym.nmpc.model import NMPC_STATE                # noqa: PLC0415
 
@@ -253,20 +253,26 @@ def test_the_latency_compensated_expert_plans_from_the_predicted_state(monkeypat
         load_nmpc_config(latency_steps=-1)
     env = make()
     policy = NMPCPolicy.from_config("rigid_body", env)
-    assert policy.cfg.latency_steps == 1
+    assert policy.cfg.latency_steps == 3
     seen = []
     solve = policy.backend.solve
     monkeypatch.setattr(policy.backend, "solve",
                         lambda x0, ps, guess: seen.append(np.array(x0)) or solve(x0, ps, guess))
+    from morph_gym.core import action_to_command                # noqa: PLC0415
+
+    def ahead(x, commands):
+        for u in commands:
+            x = np.ravel(policy.ocp.F(x, u))
+        return x
+
     obs, _ = env.reset(seed=3)
     policy.reset()
     x_obs, _ = policy.problem(obs)
     a0, _ = policy.predict(obs)
     held = np.concatenate([x_obs[NMPC_STATE["last_command"]], x_obs[NMPC_STATE["arms"]]])
-    np.testing.assert_allclose(seen[0], np.ravel(policy.ocp.F(x_obs, held)), atol=1e-12)
+    np.testing.assert_allclose(seen[0], ahead(x_obs, [held] * 3), atol=1e-12)
     obs, *_ = env.step(a0)
     x_obs, _ = policy.problem(obs)
     policy.predict(obs)
-    from morph_gym.core import action_to_command                # noqa: PLC0415
     sent = action_to_command(a0, env.unwrapped.cfg)
-    np.testing.assert_allclose(seen[-1], np.ravel(policy.ocp.F(x_obs, sent)), atol=1e-12)
+    np.testing.assert_allclose(seen[-1], ahead(x_obs, [held, held, sent]), atol=1e-12)

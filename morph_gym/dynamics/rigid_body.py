@@ -52,7 +52,7 @@ from morph_gym.params import EnvConfig, RigidBodyParams, VehicleParams
 __all__ = ["N_STATE", "X_POS", "X_VEL", "X_QUAT", "X_RATE", "X_ROTOR", "X_ARM", "X_ARM_RATE",
            "SPIN", "param_vector", "mass_properties", "arm_momentum", "derivative",
            "controller", "step", "hover_state", "hover_rotor_thrusts", "rotation", "euler",
-           "rotor_positions", "world_momentum", "N_Q", "ActuationDelay", "check_params", "step_path",
+           "rotor_positions", "world_momentum", "N_Q", "check_params", "step_path",
            "pose", "rest_state", "quat_rotation", "euler_angles"]
 
 X_POS, X_VEL, X_QUAT, X_RATE, X_ROTOR, X_ARM, X_ARM_RATE = 0, 3, 6, 10, 13, 17, 21
@@ -598,29 +598,3 @@ def check_params(rb: RigidBodyParams, cfg: EnvConfig) -> None:
         if getattr(rb, name) >= steps:
             raise ValueError(f"dynamics.rigid_body.{name}: {getattr(rb, name)} control steps is "
                              f"not shorter than the episode ({steps} steps)")
-
-
-class ActuationDelay:
-    """The command path's delays, in control steps: the onboard controller acts on the command of
-    ``latency`` steps ago (``dynamics.rigid_body.latency_steps``), the servos on the arm targets
-    of ``latency + servo_delay`` steps ago. :meth:`reset` fills the path with the command the
-    vehicle starts holding."""
-
-    def __init__(self, latency: int, servo_delay: int):
-        if latency < 0 or servo_delay < 0:
-            raise ValueError(f"latency, servo_delay: must be >= 0, got {latency}, {servo_delay}")
-        self.latency, self.servo_delay = int(latency), int(servo_delay)
-        self._buf: list[np.ndarray] | None = None
-
-    def reset(self, command) -> None:
-        """Start holding ``command`` (T, phi_d, theta_d, ths_cmd 1..4)."""
-        self._buf = [_f64(command, 7, "command")] * (self.latency + self.servo_delay + 1)
-
-    def push(self, command) -> np.ndarray:
-        """The command the vehicle acts on this step, once ``command`` was given."""
-        if self._buf is None:
-            raise RuntimeError("ActuationDelay: call reset(command) first")
-        self._buf = [_f64(command, 7, "command")] + self._buf[:-1]
-        out = self._buf[self.latency].copy()
-        out[3:] = self._buf[self.latency + self.servo_delay][3:]
-        return out
