@@ -911,6 +911,46 @@ def _pose_at(t, s0, s1, tgt, dt, p, servo_rate, den_r, den_p, arms, pts):
 
 
 @njit(cache=True)
+def _accuracy_floor(d):
+    """The clearance ``c`` a check at clearance ``d >= 0`` guarantees until the next: >= 0
+    (safety), and within ACCURACY_ABS + ACCURACY_REL * d of ``d`` up to ACCURACY_RANGE
+    (accuracy)."""
+    return max(0.0, min(d - ACCURACY_ABS - ACCURACY_REL * d, ACCURACY_RANGE))
+
+
+@njit(cache=True)
+def _closest(d, t, t_new, best, t_lo, t_best, t_hi):
+    """The closest checked pose and its neighbours in time, after a check at ``t_new``
+    (clearance ``d``; the previous check at ``t``): ``(best, t_lo, t_best, t_hi)``, ``t_hi < 0``
+    until a check after the closest one."""
+    if d < best:
+        return d, t, t_new, -1.0
+    if t_hi < 0.0:
+        return best, t_lo, t_best, t_new
+    return best, t_lo, t_best, t_hi
+
+
+@njit(cache=True)
+def _golden_next(a, m, b):
+    """The next golden-section probe in the bracket ``a < m < b``, in its larger part."""
+    return m - _GOLD * (m - a) if m - a > b - m else m + _GOLD * (b - m)
+
+
+@njit(cache=True)
+def _golden_keep(x, f, a, m, b, best):
+    """The bracket ``(a, m, b)`` and its least value after a probe at ``x`` of value ``f``."""
+    if f < best:
+        if x < m:
+            b = m
+        else:
+            a = m
+        return a, x, b, f
+    if x < m:
+        return x, m, b, best
+    return a, m, x, best
+
+
+@njit(cache=True)
 def sweep_clearance(s0, s1, tgt, dt, p, ents, n_ent, servo_rate, tol, pts0, pts1, geo, out):
     """Check the motion from state ``s0`` to ``s1`` (12-vectors, :data:`morph_gym.layout.STATE`)
     over one control period ``dt``, the servos slewing at ``servo_rate`` towards ``tgt``.
@@ -961,7 +1001,7 @@ def sweep_clearance(s0, s1, tgt, dt, p, ents, n_ent, servo_rate, tol, pts0, pts1
             # (accuracy); at least tol / speed, so that a contact missed in between is shallower
             # than tol / 2
             if d >= 0.0:
-                c = max(0.0, min(d - ACCURACY_ABS - ACCURACY_REL * d, ACCURACY_RANGE))
+                c = _accuracy_floor(d)
                 step = max(d - c, tol) / speed
                 if t + step < dt:
                     step = max(step, _hold(pts0, prop, ents, n_ent, cx, reach, geo, vx, vyz,
@@ -980,11 +1020,7 @@ def sweep_clearance(s0, s1, tgt, dt, p, ents, n_ent, servo_rate, tol, pts0, pts1
             d = pose_clearance(pts0, prop, ents, n_ent, cx, reach, geo)
             low = min(low, _lowest_z(pts0, prop))
         n += 1
-        if d < best:
-            best = d
-            t_lo, t_best, t_hi = t, t_new, -1.0
-        elif t_hi < 0.0:
-            t_hi = t_new
+        best, t_lo, t_best, t_hi = _closest(d, t, t_new, best, t_lo, t_best, t_hi)
         t = t_new
     if t_hi < 0.0:
         t_hi = t_best
@@ -993,24 +1029,12 @@ def sweep_clearance(s0, s1, tgt, dt, p, ents, n_ent, servo_rate, tol, pts0, pts1
     for _ in range(REFINE_PROBES if best < ACCURACY_RANGE else 0):
         if b - a <= 1e-9 * dt:
             break
-        if m - a > b - m:
-            x = m - _GOLD * (m - a)
-        else:
-            x = m + _GOLD * (b - m)
+        x = _golden_next(a, m, b)
         cx = _pose_at(x, s0, s1, tgt, dt, p, servo_rate, den_r, den_p, arms, pts0)
         f = pose_clearance(pts0, prop, ents, n_ent, cx, reach, geo)
         low = min(low, _lowest_z(pts0, prop))
         n += 1
-        if f < best:
-            if x < m:
-                b = m
-            else:
-                a = m
-            m, best = x, f
-        elif x < m:
-            a = x
-        else:
-            b = x
+        a, m, b, best = _golden_keep(x, f, a, m, b, best)
     out[0] = best
     out[1] = low
     out[2] = float(n)
@@ -1117,14 +1141,14 @@ def sweep_path(path, dt, p, ents, n_ent, tol, pts0, pts1, geo, out):
     _widths(pts1, prop, out)
     near = False
     for j in range(n):
-        a, b = path[j], path[j + 1]
-        xs = (a[PO_POS], b[PO_POS], a[PO_POS] + h * a[PO_VEL] / 3.0,
-              b[PO_POS] - h * b[PO_VEL] / 3.0)
+        pa, pb = path[j], path[j + 1]
+        xs = (pa[PO_POS], pb[PO_POS], pa[PO_POS] + h * pa[PO_VEL] / 3.0,
+              pb[PO_POS] - h * pb[PO_VEL] / 3.0)
         xlo, xhi = min(xs) - reach, max(xs) + reach
         for k in range(n_ent):
             half = 0.5 * ents[k, E_T]
             if ents[k, E_GENERAL] != 0.0:
-                near = near or _path_near(a, b, h, ents[k], reach)
+                near = near or _path_near(pa, pb, h, ents[k], reach)
             elif ents[k, E_X] + half >= xlo and ents[k, E_X] - half <= xhi:
                 near = True
     end = pose_clearance(pts1, prop, ents, n_ent, cx, reach, geo)
@@ -1144,8 +1168,7 @@ def sweep_path(path, dt, p, ents, n_ent, tol, pts0, pts1, geo, out):
     while t < dt:
         if speed > 0.0:
             if d >= 0.0:
-                c = max(0.0, min(d - ACCURACY_ABS - ACCURACY_REL * d, ACCURACY_RANGE))
-                t_new = t + max(d - c, tol) / speed
+                t_new = t + max(d - _accuracy_floor(d), tol) / speed
             else:
                 t_new = t + max(-d, CONTACT_STEP) / speed
         else:
@@ -1158,33 +1181,20 @@ def sweep_path(path, dt, p, ents, n_ent, tol, pts0, pts1, geo, out):
             d = pose_clearance(pts0, prop, ents, n_ent, cx, reach, geo)
             low = min(low, _lowest_z(pts0, prop))
             checks += 1
-        if d < best:
-            best = d
-            t_lo, t_best, t_hi = t, t_new, -1.0
-        elif t_hi < 0.0:
-            t_hi = t_new
+        best, t_lo, t_best, t_hi = _closest(d, t, t_new, best, t_lo, t_best, t_hi)
         t = t_new
     if t_hi < 0.0:
         t_hi = t_best
-    a_, m_, b_ = t_lo, t_best, t_hi
+    a, m, b = t_lo, t_best, t_hi
     for _ in range(REFINE_PROBES if best < ACCURACY_RANGE else 0):
-        if b_ - a_ <= 1e-9 * dt:
+        if b - a <= 1e-9 * dt:
             break
-        x = m_ - _GOLD * (m_ - a_) if m_ - a_ > b_ - m_ else m_ + _GOLD * (b_ - m_)
+        x = _golden_next(a, m, b)
         cx = _path_pose(x, path, h, p, arms, pts0)
         f = pose_clearance(pts0, prop, ents, n_ent, cx, reach, geo)
         low = min(low, _lowest_z(pts0, prop))
         checks += 1
-        if f < best:
-            if x < m_:
-                b_ = m_
-            else:
-                a_ = m_
-            m_, best = x, f
-        elif x < m_:
-            a_ = x
-        else:
-            b_ = x
+        a, m, b, best = _golden_keep(x, f, a, m, b, best)
     out[0] = best
     out[1] = low
     out[2] = float(checks)

@@ -406,19 +406,20 @@ def _finish(i, s1, a, sweep, tgt, P, C, S, cmd, last_action, ents, n_ent, goals,
 
 
 @njit(cache=True)
+def _step_scratch():
+    """A step's scratch: the new state, the sweep's points and results, the progress target,
+    the servo targets and the clipped action."""
+    return (np.empty(STATE_DIM), np.empty((N_POINTS, 3)), np.empty((N_POINTS, 3)),
+            np.empty((N_POINTS, 3)), np.empty(5), np.empty(3), np.empty(4), np.empty(ACTION_DIM))
+
+
+@njit(cache=True)
 def _step_range(lo, hi, P, C, S, cmd, last_action, ents, n_ent, goals, n_goal, ent_idx,
                 goal_idx, n_contact, active, actions, obs, reward, terminated, info):
     """Step envs ``lo..hi-1`` on the paper model (scratch allocated once per call, nothing per
     env)."""
     s0 = np.empty(STATE_DIM)
-    s1 = np.empty(STATE_DIM)
-    pts0 = np.empty((N_POINTS, 3))
-    pts1 = np.empty((N_POINTS, 3))
-    geo = np.empty((N_POINTS, 3))
-    sweep = np.empty(5)
-    tgt = np.empty(3)
-    servo = np.empty(4)
-    a = np.empty(ACTION_DIM)
+    s1, pts0, pts1, geo, sweep, tgt, servo, a = _step_scratch()
     work = np.empty((5, 8))
     dt = C[C_DT]
     for i in range(lo, hi):
@@ -449,14 +450,7 @@ def _step_range_rigid(lo, hi, P, Q, C, S, X, delay, cmd, last_action, ents, n_en
     (``delay[i]``, newest first), ``substeps`` physics steps of ``X[i]``, the collision sweep
     along their poses, then the state the rest of the env reads (the box's centre, its
     velocity, roll and pitch, the servo angles)."""
-    s1 = np.empty(STATE_DIM)
-    pts0 = np.empty((N_POINTS, 3))
-    pts1 = np.empty((N_POINTS, 3))
-    geo = np.empty((N_POINTS, 3))
-    sweep = np.empty(5)
-    tgt = np.empty(3)
-    servo = np.empty(4)
-    a = np.empty(ACTION_DIM)
+    s1, pts0, pts1, geo, sweep, tgt, servo, a = _step_scratch()
     applied = np.empty(ACTION_DIM)
     path = np.empty((substeps + 1, POSE_DIM))
     dt = C[C_DT]
