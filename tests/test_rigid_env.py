@@ -276,3 +276,18 @@ def test_the_latency_compensated_expert_plans_from_the_predicted_state(monkeypat
     policy.predict(obs)
     sent = action_to_command(a0, env.unwrapped.cfg)
     np.testing.assert_allclose(seen[-1], ahead(x_obs, [held, held, sent]), atol=1e-12)
+
+
+def test_the_dynamics_bench_runs_both_models_and_renders(tmp_path, capsys):
+    from morph_gym import bench                                 # noqa: PLC0415
+
+    out = tmp_path / "bench.json"
+    assert bench.main(["--only", "dynamics", "--sizes", "64", "--vector-steps", "2560",
+                       "--output", str(out)]) == 0
+    assert "target rigid_body >= 0.5x paper" in capsys.readouterr().out
+    import json                                                 # noqa: PLC0415
+    result = json.loads(out.read_text())
+    assert [r["model"] for r in result["dynamics"]] == ["paper", "rigid_body"]
+    assert all(r["steps_per_s"] > 0 for r in result["dynamics"])
+    table = bench.dynamics_markdown(result)
+    assert "| rigid_body | 64 |" in table and "rigid_body >= 0.5x paper" in table
