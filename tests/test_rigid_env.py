@@ -20,7 +20,7 @@ from morph_gym.core import SIM_CONFIG_SECTIONS, config_hash
 from morph_gym.dynamics import P_PROP, vehicle_param_vector
 from morph_gym.dynamics import rigid_body as rb
 from morph_gym.entrances import N_ECOLS, Scenario, pack_entrances
-from morph_gym.layout import PO_ARMS, PO_POS, PO_QUAT, PO_VEL, POSE_DIM, STATE
+from morph_gym.layout import OBS, PO_ARMS, PO_POS, PO_QUAT, PO_VEL, POSE_DIM, STATE
 
 RIGID = {"dynamics": {"model": "rigid_body"}}
 
@@ -252,7 +252,8 @@ def test_the_latency_compensated_expert_plans_from_the_predicted_state(monkeypat
     with pytest.raises(ValueError, match="latency_steps"):
         load_nmpc_config(latency_steps=-1)
     env = make()
-    policy = NMPCPolicy.from_config("rigid_body", env)
+    policy = NMPCPolicy.from_config("rigid_body", env, verbose=False,
+                                    new_episode_on_command=False)
     assert policy.cfg.latency_steps == 3
     seen = []
     solve = policy.backend.solve
@@ -276,6 +277,15 @@ def test_the_latency_compensated_expert_plans_from_the_predicted_state(monkeypat
     policy.predict(obs)
     sent = action_to_command(a0, env.unwrapped.cfg)
     np.testing.assert_allclose(seen[-1], ahead(x_obs, [held, held, sent]), atol=1e-12)
+    # another policy flies (DAgger, whose labeller keeps its episode: new_episode_on_command
+    # false): the command in flight is the one observed, not the label
+    other = np.zeros(7, dtype=np.float32)
+    other[3:] = 0.5
+    obs, *_ = env.step(other)
+    x_obs, _ = policy.problem(obs)
+    policy.predict(obs)
+    given = action_to_command(obs[OBS["last_command"]], env.unwrapped.cfg)
+    np.testing.assert_allclose(seen[-1], ahead(x_obs, [held, sent, given]), atol=1e-12)
 
 
 def test_the_dynamics_bench_runs_both_models_and_renders(tmp_path, capsys):

@@ -262,7 +262,7 @@ class NMPCPolicy:
         self._seed: SolveResult | None = None
         self._seed_age = 0
         self._last_action: np.ndarray | None = None
-        self._in_flight: list[np.ndarray] | None = None   # commands sent, not yet acted on
+        self._in_flight: list[np.ndarray] | None = None   # commands applied, not yet acted on
         if getattr(self, "filter", None) is not None:
             self.filter.reset()
         if not hasattr(self, "_times"):
@@ -447,15 +447,26 @@ class NMPCPolicy:
             if collecting:
                 gc.enable()
 
-    def _ahead(self, x0: np.ndarray) -> np.ndarray:
-        """The state ``latency_steps`` control steps after ``x0`` under the commands still in
-        flight (at an episode's start the command it holds), the model's prediction of where the
-        vehicle is when the action chosen now reaches it."""
+    def _ahead(self, x0: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        """The state ``latency_steps`` control steps after ``x0`` under the commands in flight,
+        the model's prediction of where the vehicle is when the action chosen now reaches it.
+
+        The commands in flight are the last ``latency_steps`` commands the vehicle was given: at
+        an episode's start the one it holds; then each step the observed last command, or, when
+        that is the expert's own last action (within the observation's precision), that action
+        exactly. So the prediction also holds when the expert labels another policy's states
+        (DAgger)."""
         if self._in_flight is None:
             held = np.empty(NU)
             held[:3] = x0[X_CMD:X_CMD + 3]
             held[NMPC_INPUT["arms"]] = x0[NMPC_STATE["arms"]]
             self._in_flight = [held] * self.cfg.latency_steps
+        else:
+            seen = obs[OBS["last_command"]]
+            own = self._last_action
+            mine = own is not None and np.max(np.abs(seen - own)) <= self.command_tol
+            last = action_to_command(own if mine else seen, self.env_cfg)
+            self._in_flight = self._in_flight[1:] + [last]
         x = x0
         for u in self._in_flight:
             x = np.asarray(self.ocp.F(x, u)).ravel()
@@ -476,7 +487,7 @@ class NMPCPolicy:
         x0, ps = self.problem(obs)
         x_seen = x0
         if self.cfg.latency_steps:
-            x0 = self._ahead(x0)
+            x0 = self._ahead(x0, obs)
         try:
             guesses = [self._guess(x0)]
             if self.fold_horizon and self._horizon_reaches_ball(guesses[0][0], ps):
@@ -526,10 +537,9 @@ class NMPCPolicy:
         action = np.clip(command_to_action(np.clip(u, self.ocp.u_lb, self.ocp.u_ub),
                                            self.env_cfg), -1.0, 1.0).astype(np.float32)
         self._last_action = action.astype(float)
-        applied = action_to_command(action, self.env_cfg)
-        if self._in_flight is not None:
-            self._in_flight = self._in_flight[1:] + [applied]
-            applied = self._in_flight[0]
+        # what the vehicle acts on next: this action, or with a latency the oldest in flight
+        applied = action_to_command(action, self.env_cfg) if self._in_flight is None else \
+            (self._in_flight[1:] + [action_to_command(action, self.env_cfg)])[0]
         if self.filter is not None:
             x1 = np.asarray(self.ocp.F(x_seen, applied)).ravel()
             self.filter.predict(self._last_action, x1[NMPC_STATE["position"]],
