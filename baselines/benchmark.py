@@ -65,6 +65,7 @@ DEFAULT_MODELS: dict[str, tuple[str, str | None]] = {
     "ppo_tiers_seed1": ("ppo", "checkpoints/ppo_tiers_seed1"),
     "ppo_tiers_seed2": ("ppo", "checkpoints/ppo_tiers_seed2"),
     "sac": ("sac", "checkpoints/sac"),
+    "sac_prior": ("sac", "checkpoints/sac_prior"),
     "sac_seed1": ("sac", "checkpoints/sac_seed1"),
     "sac_seed2": ("sac", "checkpoints/sac_seed2"),
     "td3": ("td3", "checkpoints/td3"),
@@ -72,6 +73,8 @@ DEFAULT_MODELS: dict[str, tuple[str, str | None]] = {
     "td3_seed2": ("td3", "checkpoints/td3_seed2"),
     "dagger_tiers": ("dagger", "checkpoints/dagger_tiers"),
     "dagger_tiers_single": ("dagger", "checkpoints/dagger_tiers_single"),
+    # the all-tier student corrected on the rigid body (configs/train/dagger_tiers_rigid.yaml)
+    "dagger_tiers_rigid": ("dagger", "checkpoints/dagger_tiers_rigid"),
     "bc_tiers": ("bc", "checkpoints/bc_tiers"),
     "dagger_depth": ("dagger", "checkpoints/dagger_depth"),
     "dagger_depth_nomemory": ("dagger", "checkpoints/dagger_depth_nomemory"),

@@ -249,8 +249,9 @@ def _rigid_latency() -> str:
 
 # the model-gap table's controllers (those of the rigid-body suite), in order
 MODEL_GAP_CONTROLLERS = ("nmpc", "nmpc_rigid", "dagger", "dagger_tiers", "dagger_tiers_single",
-                         "bc", "bc_tiers", "ppo", "ppo_from_dagger", "ppo_tiers", "sac", "td3",
-                         "random")
+                         "dagger_tiers_rigid", "bc", "bc_tiers", "ppo", "ppo_from_dagger",
+                         "ppo_tiers", "sac", "td3", "dagger_depth", "ppo_depth", "dagger_tof",
+                         "dagger_blind", "random")
 
 
 def _model_gap() -> str:
