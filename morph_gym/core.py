@@ -34,6 +34,7 @@ from morph_gym.dynamics.rigid_body import Q_SR as RB_Q_SR
 from morph_gym.dynamics.rigid_body import Q_TP as RB_Q_TP
 from morph_gym.dynamics.rigid_body import Q_TR as RB_Q_TR
 from morph_gym.dynamics.rigid_body import N_STATE as RB_STATE_DIM
+from morph_gym.dynamics.rigid_body import check_params as check_rigid_body
 from morph_gym.dynamics.rigid_body import euler_angles, param_vector, rest_state
 from morph_gym.dynamics.rigid_body import step_path as rb_step_path
 from morph_gym.kernel_cache import cold_kernels, drop_stale_kernel_cache
@@ -790,6 +791,7 @@ class Simulator:
         if self.rigid:
             # the rigid body's parameters (per env: the episode scales), state and command path
             rb = cfg.dynamics.rigid_body
+            check_rigid_body(rb, cfg)
             self.base_q = param_vector(rb, cfg.vehicle, cfg.limits.servo_rate)
             self.Q = np.tile(self.base_q, (num_envs, 1))
             self.X = np.zeros((num_envs, RB_STATE_DIM))

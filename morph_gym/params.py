@@ -628,7 +628,6 @@ class EnvConfig:
                     for k, t in _SECTIONS.items()}
         cfg = cls(**sections, source=source)
         cfg._check_ranges_in_flight_box()
-        cfg.dynamics.check(cfg)
         return cfg
 
     def _check_ranges_in_flight_box(self) -> None:
@@ -763,7 +762,9 @@ class Dynamics(_Section):
     """Which vehicle model the simulator flies (``dynamics.model``): ``paper`` (the default, the
     NMPC's own model) or ``rigid_body`` (:mod:`morph_gym.dynamics.rigid_body`), whose parameters
     are the packaged ``configs/dynamics/rigid_body.yaml`` with ``dynamics.rigid_body``'s entries
-    merged over it (strict)."""
+    merged over it (strict). Their ranges are checked here; whether they can fly the task (hover
+    in X and H, a latency shorter than the episode) when the simulator is built
+    (:func:`morph_gym.dynamics.rigid_body.check_params`)."""
 
     model: str
     rigid_body: RigidBodyParams
@@ -786,13 +787,6 @@ class Dynamics(_Section):
         if isinstance(rb, Mapping):
             rb = load_rigid_body(overrides=rb)
         return cls(model=model, rigid_body=rb)
-
-    def check(self, cfg: "EnvConfig") -> None:
-        """The rigid-body parameters against the task (``ValueError`` naming the field), when
-        that model is flown."""
-        if self.model == "rigid_body":
-            from morph_gym.dynamics.rigid_body import check_params   # it imports this module
-            check_params(self.rigid_body, cfg)
 
 
 @functools.lru_cache(maxsize=1)

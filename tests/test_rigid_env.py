@@ -219,11 +219,16 @@ def test_bad_dynamics_input_names_the_field():
     with pytest.raises(ValueError, match="dynamics.model"):
         gym.make("MorphEntrance-v0", overrides={"dynamics": {"model": "quadrotor"}})
     for bad, field in (({"motor_tau": 0.0}, "motor_tau"), ({"body_mass": -1.0}, "body_mass"),
-                       ({"rotor_speed": [0.0, 300.0]}, "rotor_speed"),
-                       ({"latency_steps": 500}, "latency_steps"),
-                       ({"arm_height": 0.02}, "arm_height"), ({"mass": 1.0}, "mass")):
+                       ({"mass": 1.0}, "mass")):
         with pytest.raises(ValueError, match=f"dynamics.rigid_body.{field}"):
             load_config(overrides={"dynamics": {"model": "rigid_body", "rigid_body": bad}})
+    # what the task asks of them, when an env is built on them
+    for bad, field in (({"rotor_speed": [0.0, 300.0]}, "rotor_speed"),
+                       ({"latency_steps": 500}, "latency_steps"),
+                       ({"arm_height": 0.02}, "arm_height")):
+        with pytest.raises(ValueError, match=f"dynamics.rigid_body.{field}"):
+            gym.make("MorphEntrance-v0",
+                     overrides={"dynamics": {"model": "rigid_body", "rigid_body": bad}})
 
 
 def test_state_reads_the_box_centre_roll_and_pitch():
