@@ -98,7 +98,7 @@ CONTROLLER_OVERRIDES: dict[str, dict[str, Any]] = {
 # the suite's default controllers: the tracked checkpoints (missing ones are listed as skipped)
 SUITE_CONTROLLERS = ("nmpc", "dagger", "dagger_tiers", "dagger_tiers_single", "bc", "bc_tiers",
                      "ppo", "ppo_from_dagger", "ppo_tiers", "ppo_tiers_seed1", "ppo_tiers_seed2",
-                     "sac", "td3", "dagger_depth", "ppo_depth", "dagger_tof", "dagger_blind",
+                     "sac", "sac_prior", "td3", "dagger_depth", "ppo_depth", "dagger_tof", "dagger_blind",
                      "random")
 
 # a controller trained with several seeds: the published (chosen) seed's name -> the others'. The

@@ -1,6 +1,6 @@
 # SAC with the expert's demonstrations in its replay, in the spirit of RLPD (Ball et al., ICML
 # 2023): `morph-gym train sac --config configs/train/sac_prior.yaml --seeds 0 1 2 --out
-# runs/sac_prior` (docs/rl.md). No published checkpoint yet.
+# runs/sac_prior` (docs/rl.md); seed 0 is checkpoints/sac_prior.
 # Against sac.yaml: the all-tier student's four tiers at once (tiers), half of every batch drawn
 # from the shipped expert datasets of those tiers (prior_data, symmetric sampling; the expert is
 # never queried while training: baselines/prior_replay.py), 16 gradient steps per vector step
