@@ -202,20 +202,8 @@ def _mass_into(ths, ths_dot, ths_dd, q, c, J, Jd, h, hd, motors):
     M = mb + 4.0 * (ma + mm)
     d, dp, r, rd, rdd = _arms(ths, ths_dot, ths_dd, q)
     masses = (ma, mm)
-    cd = np.zeros(3)
-    cdd = np.zeros(3)
-    for j in range(3):
-        c[j] = 0.0
-    for k in range(2):
-        for i in range(4):
-            for j in range(3):
-                c[j] += masses[k] * r[k, i, j]
-                cd[j] += masses[k] * rd[k, i, j]
-                cdd[j] += masses[k] * rdd[k, i, j]
-    for j in range(3):
-        c[j] /= M
-        cd[j] /= M
-        cdd[j] /= M
+    cd, cdd = np.empty(3), np.empty(3)
+    _centre_of_mass(r, rd, rdd, q, c, cd, cdd)
     bl, bw, bh = q[Q_BL], q[Q_BW], q[Q_BH]
     for x in range(3):
         for y in range(3):
@@ -260,6 +248,28 @@ def _mass_into(ths, ths_dot, ths_dd, q, c, J, Jd, h, hd, motors):
         for j in range(3):
             motors[i, j] = r[1, i, j] - c[j]
     return M
+
+
+@njit(cache=True)
+def _centre_of_mass(r, rd, rdd, q, c, cd, cdd):
+    """The centre of mass (body frame) and its first two rates into ``c``, ``cd``, ``cdd``, from
+    :func:`_arms`' rod centres and motors (the box's centre is the origin)."""
+    M = q[Q_MB] + 4.0 * (q[Q_MA] + q[Q_MM])
+    masses = (q[Q_MA], q[Q_MM])
+    for j in range(3):
+        c[j] = 0.0
+        cd[j] = 0.0
+        cdd[j] = 0.0
+    for k in range(2):
+        for i in range(4):
+            for j in range(3):
+                c[j] += masses[k] * r[k, i, j]
+                cd[j] += masses[k] * rd[k, i, j]
+                cdd[j] += masses[k] * rdd[k, i, j]
+    for j in range(3):
+        c[j] /= M
+        cd[j] /= M
+        cdd[j] /= M
 
 
 @njit(cache=True)
@@ -434,15 +444,8 @@ def pose(x, q, out):
     ths, ths_dot = x[X_ARM:X_ARM + 4], x[X_ARM_RATE:X_ARM_RATE + 4]
     zero = np.zeros(4)
     d, dp, r, rd, rdd = _arms(ths, ths_dot, zero, q)
-    M = q[Q_MB] + 4.0 * (q[Q_MA] + q[Q_MM])
-    c = np.zeros(3)
-    cd = np.zeros(3)
-    for k, m in enumerate((q[Q_MA], q[Q_MM])):
-        for i in range(4):
-            c += m * r[k, i]
-            cd += m * rd[k, i]
-    c /= M
-    cd /= M
+    c, cd, cdd = np.empty(3), np.empty(3), np.empty(3)
+    _centre_of_mass(r, rd, rdd, q, c, cd, cdd)
     R = _rot(x[X_QUAT], x[X_QUAT + 1], x[X_QUAT + 2], x[X_QUAT + 3])
     rc = _mv(R, c)
     wc = _cross(_mv(R, x[X_RATE:X_RATE + 3].copy()), rc)
