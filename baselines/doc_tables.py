@@ -228,10 +228,13 @@ def _rate_cell(r: dict) -> str:
 
 def _rigid_latency() -> str:
     """The expert on the rigid body with each latency compensation, on the validation seeds of
-    the tiers it was chosen on (passable success / safe stops / collisions, %), and pooled."""
+    the tiers it was chosen on (passable success / safe stops / collisions, %), pooled, and the
+    pooled validation score that chose it (the one DAgger keeps its iterates by)."""
+    from morph_gym_baselines.imitation import validation_score
+
     out = ["| NMPC `latency_steps` | " + " | ".join(f"`{t}`" for t in RIGID_VALIDATION_TIERS)
-           + " | pooled: passable / safe stops / collisions |",
-           "|---:|" + "---|" * (len(RIGID_VALIDATION_TIERS) + 1)]
+           + " | pooled: passable / safe stops / collisions | pooled score |",
+           "|---:|" + "---|" * (len(RIGID_VALIDATION_TIERS) + 1) + "---:|"]
     for L in RIGID_LATENCIES:
         runs = [_json(RIGID_VALIDATION.format(L=L, env_id=t)) for t in RIGID_VALIDATION_TIERS]
         npass = sum(r["passable_episodes"] for r in runs)
@@ -243,7 +246,7 @@ def _rigid_latency() -> str:
                   "collision_rate": sum(r["collision_rate"] * r["episodes"] for r in runs)
                   / sum(r["episodes"] for r in runs)}
         out.append(f"| {L} | " + " | ".join(_rate_cell(r) for r in runs) + f" | "
-                   f"{_rate_cell(pooled)} |")
+                   f"{_rate_cell(pooled)} | {validation_score(pooled):.3f} |")
     return "\n".join(out) + "\n"
 
 

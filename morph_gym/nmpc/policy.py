@@ -537,9 +537,10 @@ class NMPCPolicy:
         action = np.clip(command_to_action(np.clip(u, self.ocp.u_lb, self.ocp.u_ub),
                                            self.env_cfg), -1.0, 1.0).astype(np.float32)
         self._last_action = action.astype(float)
-        # what the vehicle acts on next: this action, or with a latency the oldest in flight
-        applied = action_to_command(action, self.env_cfg) if self._in_flight is None else \
-            (self._in_flight[1:] + [action_to_command(action, self.env_cfg)])[0]
+        # what the vehicle acts on during this step: this action, or with a latency the oldest
+        # command in flight (the one _ahead applied first)
+        applied = self._in_flight[0] if self._in_flight else \
+            action_to_command(action, self.env_cfg)
         if self.filter is not None:
             x1 = np.asarray(self.ocp.F(x_seen, applied)).ravel()
             self.filter.predict(self._last_action, x1[NMPC_STATE["position"]],
