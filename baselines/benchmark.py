@@ -28,6 +28,7 @@ from typing import Any
 import morph_gym
 from morph_gym.evaluate import (check_output_path, evaluate, make_env, make_policy, merge_results,
                                 read_results, wilson, write_results)
+from morph_gym.core import config_hash
 from morph_gym.rollout import EpisodeResult
 from morph_gym.system import machine_description, pin_torch_threads
 from morph_gym.files import atomic_path, write_json, write_text
@@ -159,14 +160,37 @@ def _model_digest(model: str | None) -> str | None:
     return h.hexdigest()
 
 
+def _env_fingerprint(env_id: str, env_kwargs: dict[str, Any]) -> int:
+    """The resolved env config's :func:`morph_gym.core.config_hash`: a tier whose config file
+    changed is another task, even under the same id and overrides."""
+    env = make_env(env_id, **env_kwargs)
+    try:
+        return config_hash(env.unwrapped.cfg)
+    finally:
+        env.close()
+
+
+def _nmpc_digest(model: str | None) -> str:
+    """SHA-256 of the expert's resolved NMPC config (a file that ``extends`` another changes with
+    it)."""
+    from morph_gym.nmpc.config import load_nmpc_config   # noqa: PLC0415  (casadi: only here)
+
+    text = json.dumps(load_nmpc_config(model if model else None).to_dict(), sort_keys=True,
+                      default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
 def run_key(name: str, kind: str, model: str | None, env_id: str,
             env_kwargs: dict[str, Any] | None, episodes: int, seed: int) -> dict[str, Any]:
-    """What makes a saved evaluation reusable: the controller, its checkpoint's content, the
-    task (id, overrides, time limit) and the episodes."""
+    """What makes a saved evaluation reusable: the controller, its checkpoint's content (the
+    expert's: its resolved config), the task (id, overrides, time limit, the resolved config's
+    fingerprint) and the episodes."""
     kw = env_kwargs or {}
-    return {"controller": name, "policy": kind, "model": model,
-            "model_sha256": _model_digest(model) if model and Path(model).exists() else None,
+    digest = (_nmpc_digest(model) if kind == "nmpc"
+              else _model_digest(model) if model and Path(model).exists() else None)
+    return {"controller": name, "policy": kind, "model": model, "model_sha256": digest,
             "env_id": env_id, "overrides": kw.get("overrides"),
+            "env_config": _env_fingerprint(env_id, kw),
             "max_episode_steps": kw.get("max_episode_steps"), "seed": seed, "episodes": episodes}
 
 

@@ -219,6 +219,11 @@ def _paper_random() -> str:
 RIGID_LATENCIES = (0, 1, 2, 3)
 RIGID_VALIDATION_TIERS = ("MorphEntrance-v0", "MorphEntranceTight-v0", "MorphEntranceNoisy-v0")
 RIGID_VALIDATION = "docs/results/rigid_body/validation/nmpc_latency{L}_{env_id}.json"
+# then its thrust adaptation: the gains tried at each of the two best latencies (gain 0: the
+# latency table's runs)
+RIGID_ADAPTATION = {3: ("0", "0.02", "0.05", "0.1", "0.2", "0.3", "0.5"),
+                    2: ("0", "0.05", "0.1", "0.2")}
+RIGID_ADAPTED = "docs/results/rigid_body/validation/nmpc_latency{L}_adapt{g}_{env_id}.json"
 
 
 def _rate_cell(r: dict) -> str:
@@ -226,17 +231,17 @@ def _rate_cell(r: dict) -> str:
                                           "collision_rate"))
 
 
-def _rigid_latency() -> str:
-    """The expert on the rigid body with each latency compensation, on the validation seeds of
-    the tiers it was chosen on (passable success / safe stops / collisions, %), pooled, and the
-    pooled validation score that chose it (the one DAgger keeps its iterates by)."""
+def _validation_table(label: str, rows: list[tuple[str, list[str]]]) -> str:
+    """One row per setting: its validation runs on :data:`RIGID_VALIDATION_TIERS` (passable
+    success / safe stops / collisions, %), pooled, and the pooled validation score (the one
+    DAgger keeps its iterates by) that chose among them."""
     from morph_gym_baselines.imitation import validation_score
 
-    out = ["| NMPC `latency_steps` | " + " | ".join(f"`{t}`" for t in RIGID_VALIDATION_TIERS)
+    out = [f"| {label} | " + " | ".join(f"`{t}`" for t in RIGID_VALIDATION_TIERS)
            + " | pooled: passable / safe stops / collisions | pooled score |",
            "|---:|" + "---|" * (len(RIGID_VALIDATION_TIERS) + 1) + "---:|"]
-    for L in RIGID_LATENCIES:
-        runs = [_json(RIGID_VALIDATION.format(L=L, env_id=t)) for t in RIGID_VALIDATION_TIERS]
+    for setting, files in rows:
+        runs = [_json(f) for f in files]
         npass = sum(r["passable_episodes"] for r in runs)
         nimp = sum(r["impassable_episodes"] for r in runs)
         pooled = {"success_rate_passable": sum(r["success_rate_passable"] * r["passable_episodes"]
@@ -245,9 +250,27 @@ def _rigid_latency() -> str:
                                                  * r["impassable_episodes"] for r in runs) / nimp,
                   "collision_rate": sum(r["collision_rate"] * r["episodes"] for r in runs)
                   / sum(r["episodes"] for r in runs)}
-        out.append(f"| {L} | " + " | ".join(_rate_cell(r) for r in runs) + f" | "
+        out.append(f"| {setting} | " + " | ".join(_rate_cell(r) for r in runs) + f" | "
                    f"{_rate_cell(pooled)} | {validation_score(pooled):.3f} |")
     return "\n".join(out) + "\n"
+
+
+def _rigid_latency() -> str:
+    """The expert on the rigid body with each latency compensation, on the validation seeds."""
+    return _validation_table("NMPC `latency_steps`", [
+        (str(L), [RIGID_VALIDATION.format(L=L, env_id=t) for t in RIGID_VALIDATION_TIERS])
+        for L in RIGID_LATENCIES])
+
+
+def _rigid_adaptation() -> str:
+    """The expert with each latency compensation and thrust-adaptation gain tried, on the
+    validation seeds."""
+    def files(L: int, g: str) -> list[str]:
+        return [RIGID_VALIDATION.format(L=L, env_id=t) if g == "0" else
+                RIGID_ADAPTED.format(L=L, g=g, env_id=t) for t in RIGID_VALIDATION_TIERS]
+
+    return _validation_table("NMPC `latency_steps`, `thrust_adaptation`", [
+        (f"{L}, {g}", files(L, g)) for L, gains in RIGID_ADAPTATION.items() for g in gains])
 
 
 # the model-gap table's controllers (those of the rigid-body suite), in order
@@ -296,6 +319,7 @@ TABLES: dict[str, Callable[[], str]] = {
     "ppo-tiers": _ppo_tiers,
     "reward-study": _reward_study,
     "rigid-latency": _rigid_latency,
+    "rigid-adaptation": _rigid_adaptation,
     "model-gap": _model_gap,
     "bench-dynamics": _bench_dynamics,
 }

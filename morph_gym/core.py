@@ -30,12 +30,19 @@ from morph_gym.entrances import (E_A, E_B, E_FRAME, E_GENERAL, E_NV, E_PASSABLE,
                                  openings_vector, pack_entrances, pack_goals, randomization_vector,
                                  sample_into, sample_irregular_into, scenario_from_arrays,
                                  start_speed)
+from morph_gym.dynamics.rigid_body import PLANT_SCALES as RB_PLANT_SCALES
+from morph_gym.dynamics.rigid_body import Q_LAT as RB_Q_LAT
+from morph_gym.dynamics.rigid_body import Q_SJ as RB_Q_SJ
+from morph_gym.dynamics.rigid_body import Q_SKF as RB_Q_SKF
+from morph_gym.dynamics.rigid_body import Q_SMA as RB_Q_SMA
+from morph_gym.dynamics.rigid_body import Q_SMB as RB_Q_SMB
+from morph_gym.dynamics.rigid_body import Q_SMM as RB_Q_SMM
 from morph_gym.dynamics.rigid_body import Q_SR as RB_Q_SR
 from morph_gym.dynamics.rigid_body import Q_TP as RB_Q_TP
 from morph_gym.dynamics.rigid_body import Q_TR as RB_Q_TR
 from morph_gym.dynamics.rigid_body import N_STATE as RB_STATE_DIM
 from morph_gym.dynamics.rigid_body import check_params as check_rigid_body
-from morph_gym.dynamics.rigid_body import euler_angles, param_vector, rest_state
+from morph_gym.dynamics.rigid_body import euler_angles, latency_range, param_vector, rest_state
 from morph_gym.dynamics.rigid_body import step_path as rb_step_path
 from morph_gym.kernel_cache import cold_kernels, drop_stale_kernel_cache
 from morph_gym.layout import (A_ARMS, A_PITCH, A_ROLL, A_THRUST, ACTION_DIM, I_CLEARANCE,
@@ -446,9 +453,10 @@ def _step_range(lo, hi, P, C, S, cmd, last_action, ents, n_ent, goals, n_goal, e
 @njit(cache=True)
 def _step_range_rigid(lo, hi, P, Q, C, S, X, delay, cmd, last_action, ents, n_ent, goals,
                       n_goal, ent_idx, goal_idx, n_contact, active, actions, obs, reward,
-                      terminated, info, latency, servo_delay, substeps):
+                      terminated, info, servo_delay, substeps):
     """Step envs ``lo..hi-1`` on the rigid-body model: the commands through the actuation delay
-    (``delay[i]``, newest first), ``substeps`` physics steps of ``X[i]``, the collision sweep
+    (``delay[i]``, newest first; the env's latency ``Q[i, Q_LAT]`` steps, then the servos'
+    ``servo_delay``), ``substeps`` physics steps of ``X[i]``, the collision sweep
     along their poses, then the state the rest of the env reads (the box's centre, its
     velocity, roll and pitch, the servo angles)."""
     s1, pts0, pts1, geo, sweep, tgt, servo, a = _step_scratch()
@@ -466,6 +474,7 @@ def _step_range_rigid(lo, hi, P, Q, C, S, X, delay, cmd, last_action, ents, n_en
         delay[i, 0, 0], delay[i, 0, 1], delay[i, 0, 2] = thrust, phi_d, theta_d
         for m in range(4):
             delay[i, 0, 3 + m] = servo[m]
+        latency = int(Q[i, RB_Q_LAT])
         for c in range(3):
             applied[c] = delay[i, latency, c]
         for m in range(4):
@@ -488,29 +497,28 @@ def _step_range_rigid(lo, hi, P, Q, C, S, X, delay, cmd, last_action, ents, n_en
 @njit(cache=True)
 def _step_rigid_serial(P, Q, C, S, X, delay, cmd, last_action, ents, n_ent, goals, n_goal,
                        ent_idx, goal_idx, n_contact, active, actions, obs, reward, terminated,
-                       info, latency, servo_delay, substeps):
+                       info, servo_delay, substeps):
     _step_range_rigid(0, S.shape[0], P, Q, C, S, X, delay, cmd, last_action, ents, n_ent, goals,
                       n_goal, ent_idx, goal_idx, n_contact, active, actions, obs, reward,
-                      terminated, info, latency, servo_delay, substeps)
+                      terminated, info, servo_delay, substeps)
 
 
 @njit(cache=True, parallel=True)
 def _step_rigid_parallel(P, Q, C, S, X, delay, cmd, last_action, ents, n_ent, goals, n_goal,
                          ent_idx, goal_idx, n_contact, active, actions, obs, reward, terminated,
-                         info, latency, servo_delay, substeps, n_chunks):
+                         info, servo_delay, substeps, n_chunks):
     n = S.shape[0]
     for k in prange(n_chunks):
         _step_range_rigid(k * n // n_chunks, (k + 1) * n // n_chunks, P, Q, C, S, X, delay, cmd,
                           last_action, ents, n_ent, goals, n_goal, ent_idx, goal_idx, n_contact,
-                          active, actions, obs, reward, terminated, info, latency, servo_delay,
-                          substeps)
+                          active, actions, obs, reward, terminated, info, servo_delay, substeps)
 
 
 @njit(cache=True)
-def _place_rigid(idx, start, SCALE, base_q, g, Q, X, delay):
-    """The rigid-body part of a (re)start of envs ``idx`` (each with its row of ``SCALE``): the
-    parameters, a level vehicle held by its rotors at the start, and a command path holding the
-    hover command."""
+def _place_rigid(idx, start, SCALE, LAT, base_q, g, Q, X, delay):
+    """The rigid-body part of a (re)start of envs ``idx`` (each with its row of ``SCALE`` and
+    its latency ``LAT``): the parameters, a level vehicle held by its rotors at the start, and a
+    command path holding the hover command."""
     for j in range(idx.shape[0]):
         i = idx[j]
         for c in range(base_q.shape[0]):
@@ -518,6 +526,12 @@ def _place_rigid(idx, start, SCALE, base_q, g, Q, X, delay):
         Q[i, RB_Q_TR] *= SCALE[j, 0]
         Q[i, RB_Q_TP] *= SCALE[j, 1]
         Q[i, RB_Q_SR] *= SCALE[j, 2]
+        Q[i, RB_Q_SMB] = SCALE[j, 3]
+        Q[i, RB_Q_SMA] = SCALE[j, 4]
+        Q[i, RB_Q_SMM] = SCALE[j, 5]
+        Q[i, RB_Q_SJ] = SCALE[j, 6]
+        Q[i, RB_Q_SKF] = SCALE[j, 7]
+        Q[i, RB_Q_LAT] = LAT[j]
         rest_state(start[i, ST_POS:ST_POS + 3], start[i, ST_VEL:ST_VEL + 3],
                    start[i, ST_ARMS:ST_ARMS + 4], Q[i], X[i])
         for r in range(delay.shape[1]):
@@ -675,8 +689,11 @@ def ensure_compiled(cfg: EnvConfig) -> None:
           flush=True)
 
 
-# The per-episode parameter scales a reset takes, in this order (1 each: the nominal vehicle).
-EPISODE_SCALES = ("tau_roll", "tau_pitch", "servo_rate")
+# The per-episode parameter scales a reset takes, in this order (1 each: the nominal vehicle);
+# the masses, inertia and motor constant only in the rigid-body model (its plant scales).
+EPISODE_SCALES = ("tau_roll", "tau_pitch", "servo_rate", "body_mass", "arm_mass", "motor_mass",
+                  "inertia", "motor_constant")
+_RIGID_SCALES = EPISODE_SCALES[3:]
 _SCALE_COLUMNS = (P_TAU_R, P_TAU_P, P_SERVO)
 
 
@@ -735,12 +752,18 @@ def _typed(name: str, kind: str, v: Any) -> np.ndarray:
     return a
 
 
-def _scales(scales: Any, n: int) -> np.ndarray:
+def _scales(scales: Any, n: int, rigid: bool) -> np.ndarray:
+    """``scales`` (None: the nominal vehicle) as ``n`` checked rows of :data:`EPISODE_SCALES`."""
+    if scales is None:
+        return np.ones((n, len(EPISODE_SCALES)))
     s = np.asarray(scales, dtype=float)
     s = s.reshape(n, -1) if s.size == n * len(EPISODE_SCALES) else s.reshape(0, 0)
-    if s.shape != (n, len(EPISODE_SCALES)) or not np.all(s > 0.0):
+    if s.shape != (n, len(EPISODE_SCALES)) or not np.all(s > 0.0) or not np.isfinite(s).all():
         raise ValueError(f"scales: expected {n} rows of {len(EPISODE_SCALES)} positive scales "
                          f"{EPISODE_SCALES}, got {np.asarray(scales).tolist()}")
+    if not rigid and (s[:, 3:] != 1.0).any():
+        raise ValueError(f"scales: {_RIGID_SCALES} must be 1 with dynamics.model: paper (the "
+                         f"paper model has no masses, inertia or rotors), got {s.tolist()}")
     return s
 
 
@@ -795,10 +818,12 @@ class Simulator:
             self.base_q = param_vector(rb, cfg.vehicle, cfg.limits.servo_rate)
             self.Q = np.tile(self.base_q, (num_envs, 1))
             self.X = np.zeros((num_envs, RB_STATE_DIM))
-            self.delay = np.zeros((num_envs, rb.latency_steps + rb.servo_delay_steps + 1,
+            # the latencies an episode may draw (noise.latency_spread); the path holds the longest
+            self.latency_range = latency_range(rb, cfg.noise)
+            self.delay = np.zeros((num_envs, self.latency_range[1] + rb.servo_delay_steps + 1,
                                    ACTION_DIM))
             self.STATE_ARRAYS = Simulator.STATE_ARRAYS + ("Q", "X", "delay")
-            self._rigid_args = (rb.latency_steps, rb.servo_delay_steps, rb.substeps)
+            self._rigid_args = (rb.servo_delay_steps, rb.substeps)
 
     # every per-env array that defines an episode's state (parameters, scenario, vehicle, flags,
     # the config it runs under)
@@ -894,16 +919,20 @@ class Simulator:
             raise ValueError(f"{name('P', j)}: not this env's vehicle parameters (only the "
                              f"scales {EPISODE_SCALES} may differ, > 0): another config?")
         if "Q" in out:
-            cols = [RB_Q_TR, RB_Q_TP, RB_Q_SR]
+            cols = [RB_Q_TR, RB_Q_TP, RB_Q_SR] + list(RB_PLANT_SCALES)
             keep = np.ones(self.base_q.shape[0], dtype=np.bool_)
-            keep[cols] = False
+            keep[cols + [RB_Q_LAT]] = False
             Q = out["Q"]
+            lo, hi = self.latency_range
+            lat = Q[:, RB_Q_LAT]
             bad = ((Q[:, keep] != self.base_q[keep]).any(axis=1)
-                   | ~(Q[:, cols] / self.base_q[cols] > 0.0).all(axis=1))
+                   | ~(Q[:, cols] / self.base_q[cols] > 0.0).all(axis=1)
+                   | ~((lat >= lo) & (lat <= hi) & (lat == np.round(lat))))
             if bad.any():
                 j = first(bad)
                 raise ValueError(f"{name('Q', j)}: not this env's rigid-body parameters (only the "
-                                 f"scales {EPISODE_SCALES} may differ, > 0): another config?")
+                                 f"scales {EPISODE_SCALES} may differ, > 0, and the latency, "
+                                 f"{lo}..{hi} steps): another config?")
         ents = out["ents"]
         for j in range(n):
             head = ents[j, :n_ent[j]]
@@ -977,13 +1006,17 @@ class Simulator:
                                  f"entrances[{k - 1}] inside the flight box {list(lo)} .. "
                                  f"{list(hi)} (turned walls must not cross there)")
 
-    def set_scenario(self, i: int, sc: Scenario, scales=(1.0, 1.0, 1.0)) -> None:
-        """Place env ``i`` at the start of ``sc``; ``scales`` multiply its roll and pitch lags
-        and its servo rate (:data:`EPISODE_SCALES`).
+    def set_scenario(self, i: int, sc: Scenario, scales=None, latency=None) -> None:
+        """Place env ``i`` at the start of ``sc``; ``scales`` (:data:`EPISODE_SCALES`; None: all
+        1) multiply its roll and pitch lags, its servo rate and, in the rigid-body model, the
+        real vehicle's masses, inertia and motor constant; ``latency`` (rigid body only; None:
+        ``latency_steps``) is its latency in control steps.
 
         A start in collision or outside the flight box raises ``ValueError`` and leaves env ``i``
         as it was.
         """
+        scales = _scales(scales, 1, self.rigid)
+        latency = self._latencies(latency, 1)
         self.check_scenario(sc)
         before = self.snapshot(i)
         scenario_before = self._scenarios[i]
@@ -993,11 +1026,10 @@ class Simulator:
         self.start[i, START["position"]] = st.position
         self.start[i, START["velocity"]] = st.velocity
         self.start[i, START["arms"]] = st.arms
-        scales = _scales(scales, 1)
         _place(i, self.base_params, scales[0], self.start[i], self.P,
                self.S, self.cmd, self.last_action, self.ent_idx, self.goal_idx, self.n_contact,
                self.active, self.terminated, self.reward)
-        self._place_rigid(np.array([i]), scales)
+        self._place_rigid(np.array([i]), scales, latency)
         _reset_eval(i, self.P, self.C, self.S, self.cmd, self.ents, self.n_ent, self.goals,
                     self.n_goal, self.ent_idx, self.goal_idx, self.n_contact, self.obs, self.info)
         if self.info[i, I_CLEARANCE] < 0.0 or self.info[i, I_GROUND] or self.info[i, I_OUT]:
@@ -1008,11 +1040,14 @@ class Simulator:
                              f"(clearance {clearance:.3f} m) or outside the flight box")
         self._scenarios[i] = sc
 
-    def reset_random(self, idx: np.ndarray, uniforms: np.ndarray, scales: np.ndarray) -> None:
+    def reset_random(self, idx: np.ndarray, uniforms: np.ndarray, scales: np.ndarray | None = None,
+                     latency: np.ndarray | None = None) -> None:
         """Place envs ``idx`` in random scenarios drawn from rows of ``uniforms`` (len(idx) x
-        ``self.draws``), with parameter scales ``scales`` (len(idx) x 3, see set_scenario)."""
+        ``self.draws``), with parameter scales ``scales`` (len(idx) rows, see set_scenario) and
+        latencies ``latency`` (len(idx); rigid body only)."""
         idx = np.ascontiguousarray(idx, dtype=np.int64)
-        scales = _scales(scales, len(idx))
+        scales = _scales(scales, len(idx), self.rigid)
+        latency = self._latencies(latency, len(idx))
         args = (idx, uniforms, scales, self.R, self.RO, self.LIM,
                 self.base_params, self.C, self.P, self.S, self.start, self.cmd, self.last_action,
                 self.ents, self.n_ent, self.goals, self.n_goal, self.ent_idx, self.goal_idx,
@@ -1026,7 +1061,7 @@ class Simulator:
                 _reset_sampled_parallel(*args, min(len(idx), 16 * threads))
             else:
                 _reset_sampled(*args)
-        self._place_rigid(idx, scales)
+        self._place_rigid(idx, scales, latency)
         for i in idx:
             self._scenarios[i] = None
 
@@ -1049,9 +1084,25 @@ class Simulator:
             choice = self._threads = ThreadChoice(PROBE_EVERY)
         choice.run(serial, parallel, args)
 
-    def _place_rigid(self, idx: np.ndarray, scales: np.ndarray) -> None:
+    def _latencies(self, latency: Any, n: int) -> np.ndarray | None:
+        """``latency`` (None: the nominal) as ``n`` checked control-step counts."""
+        if latency is None:
+            return None
+        if not self.rigid:
+            raise ValueError("latency: only dynamics.model: rigid_body has an actuation latency")
+        lat = np.asarray(latency)
+        lo, hi = self.latency_range
+        if lat.size != n or lat.dtype.kind not in "iu" or (lat < lo).any() or (lat > hi).any():
+            raise ValueError(f"latency: expected {n} integers in {lo}..{hi} control steps "
+                             f"(latency_steps +- noise.latency_spread), got {lat.tolist()}")
+        return lat.reshape(n).astype(np.float64)
+
+    def _place_rigid(self, idx: np.ndarray, scales: np.ndarray, latency: np.ndarray | None
+                     ) -> None:
         if self.rigid:
-            _place_rigid(np.ascontiguousarray(idx, dtype=np.int64), self.start, scales,
+            lat = (np.full(len(idx), float(self.cfg.dynamics.rigid_body.latency_steps))
+                   if latency is None else latency)
+            _place_rigid(np.ascontiguousarray(idx, dtype=np.int64), self.start, scales, lat,
                          self.base_q, self.cfg.vehicle.gravity, self.Q, self.X, self.delay)
 
     def info_dict(self, i: int) -> dict[str, Any]:

@@ -52,10 +52,11 @@ import numpy as np
 from gymnasium import spaces
 
 from morph_gym.core import EPISODE_SCALES, Simulator, config_hash
+from morph_gym.dynamics.rigid_body import latency_range
 from morph_gym.entrances import Scenario, resolve_scenario
 from morph_gym.layout import (ACTION_DIM, OBS_STATE_HIGH, OBS_STATE_INDEX, OBS_STATE_LOW,
                               OBS_WALL_HIGH, OBS_WALL_LOW, STATE)
-from morph_gym.params import EnvConfig, Noise, load_config
+from morph_gym.params import EnvConfig, load_config
 from morph_gym.sensors import SENSOR_KEYS, SensorRig, frame_shape, sensor_config
 
 __all__ = ["MorphEntranceEnv", "resolve_config", "check_action", "real_array", "check_seed", "check_options",
@@ -141,30 +142,45 @@ def check_seed(seed: Any) -> int | None:
     return int(seed)
 
 
-def episode_draws(rng: np.random.Generator, n_uniforms: int, noise: Noise, fixed: bool
-                  ) -> tuple[np.ndarray | None, np.ndarray]:
+def episode_draws(rng: np.random.Generator, n_uniforms: int, cfg: EnvConfig, fixed: bool
+                  ) -> tuple[np.ndarray | None, np.ndarray, int | None]:
     """The random numbers of a new episode, drawn from ``rng`` in one fixed order shared by the
     single and the vector env: the scenario's uniforms (none for a fixed scenario), the
-    attitude-lag scales (only with ``noise.tau_spread``), then the servo-rate scale (only with
-    ``noise.servo_rate_spread``). A spread of 0 draws nothing, so configs without it keep their
-    episodes."""
+    attitude-lag scales (only with ``noise.tau_spread``), the servo-rate scale (only with
+    ``noise.servo_rate_spread``), then, in the rigid-body model only, the body, arm and motor
+    mass scales, the inertia scale, the motor-constant scale and the latency, each only with its
+    spread (:data:`morph_gym.params.RIGID_BODY_SPREADS`). A spread of 0 draws nothing, so configs
+    without it keep their episodes. Returns the uniforms, the :data:`EPISODE_SCALES` and the
+    latency (None: the nominal)."""
+    noise = cfg.noise
     u = None if fixed else rng.random(n_uniforms)
     scales = np.ones(len(EPISODE_SCALES))
     if noise.tau_spread > 0.0:
         scales[:2] = rng.uniform(1.0 - noise.tau_spread, 1.0 + noise.tau_spread, size=2)
     if noise.servo_rate_spread > 0.0:
         scales[2] = rng.uniform(1.0 - noise.servo_rate_spread, 1.0 + noise.servo_rate_spread)
-    return u, scales
+    latency = None
+    if cfg.dynamics.model == "rigid_body":
+        if noise.mass_spread > 0.0:
+            scales[3:6] = rng.uniform(1.0 - noise.mass_spread, 1.0 + noise.mass_spread, size=3)
+        for k, spread in ((6, noise.inertia_spread), (7, noise.motor_constant_spread)):
+            if spread > 0.0:
+                scales[k] = rng.uniform(1.0 - spread, 1.0 + spread)
+        if noise.latency_spread > 0:
+            lo, hi = latency_range(cfg.dynamics.rigid_body, noise)
+            latency = int(rng.integers(lo, hi + 1))
+    return u, scales, latency
 
 
 def start_episode(sim: Simulator, i: int, rng: np.random.Generator, cfg: EnvConfig,
                   fixed: Scenario | None) -> None:
     """Start a new episode of env ``i``: ``fixed`` or a random scenario (see episode_draws)."""
-    u, scales = episode_draws(rng, sim.draws, cfg.noise, fixed is not None)
+    u, scales, latency = episode_draws(rng, sim.draws, cfg, fixed is not None)
     if u is None:
-        sim.set_scenario(i, fixed, scales)
+        sim.set_scenario(i, fixed, scales, latency)
     else:
-        sim.reset_random(np.array([i]), u[None, :], scales[None, :])
+        sim.reset_random(np.array([i]), u[None, :], scales[None, :],
+                         None if latency is None else np.array([latency]))
 
 
 def observation_space(cfg: EnvConfig, obs_dim: int) -> spaces.Space:

@@ -24,6 +24,7 @@ __all__ = [
     "RewardWeights",
     "Randomization",
     "Noise",
+    "RIGID_BODY_SPREADS",
     "Openings",
     "ObservationParams",
     "DepthNoise",
@@ -339,22 +340,51 @@ class Randomization(_Section):
 
 @dataclass(frozen=True)
 class Noise(_Section):
-    """Optional observation noise and per-episode actuator randomisation (off by default)."""
+    """Optional observation noise and per-episode parameter randomisation (off by default).
+
+    Both models read ``observation_std``, ``tau_spread`` and ``servo_rate_spread``. The
+    rigid-body spreads (:data:`RIGID_BODY_SPREADS`: the three masses, the inertia, the motor
+    constant, the latency) exist only in ``dynamics.model: rigid_body``; the paper model (no
+    masses, rotors or latency) draws nothing for them, and a paper config's dict leaves them out
+    (:meth:`EnvConfig.to_dict`). A config may omit them (0: off)."""
 
     observation_std: float
     tau_spread: float
     servo_rate_spread: float
+    mass_spread: float = 0.0
+    inertia_spread: float = 0.0
+    motor_constant_spread: float = 0.0
+    latency_spread: int = 0
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], where: str = "") -> "Noise":
+        if isinstance(data, Mapping):
+            data = {**{k: 0 if k == "latency_spread" else 0.0 for k in RIGID_BODY_SPREADS},
+                    **data}
+        return super().from_dict(data, where)
 
     def _validated(self, prefix: str) -> "Noise":
         _positive(prefix, self, "observation_std", "tau_spread", "servo_rate_spread",
-                  allow_zero=True)
+                  "mass_spread", "inertia_spread", "motor_constant_spread", allow_zero=True)
         if self.observation_std > MAX_OBSERVATION_STD:
             raise ValueError(f"{prefix}observation_std: {self.observation_std} exceeds "
                              f"{MAX_OBSERVATION_STD} (observation units)")
-        for n in ("tau_spread", "servo_rate_spread"):
+        for n in ("tau_spread", "servo_rate_spread", "mass_spread", "inertia_spread",
+                  "motor_constant_spread"):
             if getattr(self, n) >= 1.0:
                 raise ValueError(f"{prefix}{n}: must be < 1, got {getattr(self, n)}")
+        v = self.latency_spread
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)) or v < 0:
+            raise ValueError(f"{prefix}latency_spread: expected an integer >= 0 (control steps), "
+                             f"got {v!r}")
+        object.__setattr__(self, "latency_spread", int(v))
         return self
+
+
+# The noise entries only the rigid-body model reads: each episode draws its body, arm and motor
+# masses (each in m * [1 - s, 1 + s]), an inertia scale, a motor constant scale (k_f and k_m) and
+# a latency in latency_steps +- latency_spread control steps (at least 0).
+RIGID_BODY_SPREADS = ("mass_spread", "inertia_spread", "motor_constant_spread", "latency_spread")
 
 
 SHAPES = ("slot", "L", "T", "cross", "U", "polygon")
@@ -647,10 +677,15 @@ class EnvConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """Every section; an optional one (``dynamics``) only when it differs from its default,
-        so a paper-model config's dict and fingerprint (``core.config_hash``) do not depend on
-        parameters it never reads."""
-        return {k: getattr(self, k).to_dict() for k in _SECTIONS
-                if k not in _OPTIONAL or getattr(self, k) != _OPTIONAL[k]()}
+        and the rigid-body noise entries (:data:`RIGID_BODY_SPREADS`) only with the rigid-body
+        model, so a paper-model config's dict and fingerprint (``core.config_hash``) do not
+        depend on parameters it never reads."""
+        out = {k: getattr(self, k).to_dict() for k in _SECTIONS
+               if k not in _OPTIONAL or getattr(self, k) != _OPTIONAL[k]()}
+        if self.dynamics.model == "paper":
+            for k in RIGID_BODY_SPREADS:
+                del out["noise"][k]
+        return out
 
     def replace(self, **overrides: Any) -> "EnvConfig":
         """A copy with nested overrides, e.g. ``cfg.replace(sim={"dt": 0.02})`` (strict deep

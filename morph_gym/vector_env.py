@@ -132,14 +132,15 @@ class MorphEntranceVectorEnv(VectorEnv):
         compiled placement for the random ones."""
         if len(idx) == 0:
             return
-        draws = [episode_draws(self._rngs[i], self.sim.draws, self.cfg.noise, scenario is not None)
+        draws = [episode_draws(self._rngs[i], self.sim.draws, self.cfg, scenario is not None)
                  for i in idx]
         if scenario is not None:
-            for i, (_, scales) in zip(idx, draws):
-                self.sim.set_scenario(int(i), scenario, scales)
+            for i, (_, scales, latency) in zip(idx, draws):
+                self.sim.set_scenario(int(i), scenario, scales, latency)
         else:
-            self.sim.reset_random(idx, np.stack([u for u, _ in draws]),
-                                  np.stack([scales for _, scales in draws]))
+            latency = None if draws[0][2] is None else np.array([d[2] for d in draws])
+            self.sim.reset_random(idx, np.stack([d[0] for d in draws]),
+                                  np.stack([d[1] for d in draws]), latency)
         self._steps[idx] = 0
         self._done[idx] = False
         if self.sensor is not None:

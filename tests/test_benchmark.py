@@ -151,6 +151,28 @@ def test_a_broken_controller_is_reported_while_the_others_finish_and_saved_runs_
     assert "reusing" in capsys.readouterr().err
 
 
+def test_a_saved_run_is_stale_once_its_task_or_expert_config_changes(tmp_path):
+    """The run key fingerprints the resolved env config and the expert's resolved NMPC config:
+    editing a file that the task or the expert ``extends`` makes the saved evaluation another
+    run, with the same id, overrides and model path."""
+    import morph_gym_baselines.benchmark as bm
+
+    task = tmp_path / "task.yaml"
+    base = tmp_path / "base.yaml"
+    (tmp_path / "expert.yaml").write_text("extends: base.yaml\n")
+    key = {}
+    for noise in (0.0, 0.01):
+        task.write_text(f"noise: {{observation_std: {noise}}}\n")
+        base.write_text(f"extends: {ROOT / 'configs' / 'nmpc' / 'exact.yaml'}\n"
+                        f"timeout: {0.05 + noise}\n")
+        key[noise] = bm.run_key("nmpc", "nmpc", str(tmp_path / "expert.yaml"), "MorphEntrance-v0",
+                                {"config": str(task)}, 2, 0)
+    assert key[0.0]["env_config"] != key[0.01]["env_config"]
+    assert key[0.0]["model_sha256"] != key[0.01]["model_sha256"]
+    assert {k: v for k, v in key[0.0].items() if k not in ("env_config", "model_sha256")} == \
+        {k: v for k, v in key[0.01].items() if k not in ("env_config", "model_sha256")}
+
+
 def test_outputs_are_checked_before_any_work(tmp_path, monkeypatch):
     import morph_gym_baselines.benchmark as bm
 

@@ -258,8 +258,9 @@ def test_the_latency_compensated_expert_plans_from_the_predicted_state(monkeypat
         load_nmpc_config(latency_steps=-1)
     env = make()
     policy = NMPCPolicy.from_config("rigid_body", env, verbose=False,
-                                    new_episode_on_command=False)
-    assert policy.cfg.latency_steps == 3
+                                    new_episode_on_command=False, thrust_adaptation=0.0)
+    L = policy.cfg.latency_steps
+    assert L == 2
     seen = []
     solve = policy.backend.solve
     monkeypatch.setattr(policy.backend, "solve",
@@ -276,12 +277,12 @@ def test_the_latency_compensated_expert_plans_from_the_predicted_state(monkeypat
     x_obs, _ = policy.problem(obs)
     a0, _ = policy.predict(obs)
     held = np.concatenate([x_obs[NMPC_STATE["last_command"]], x_obs[NMPC_STATE["arms"]]])
-    np.testing.assert_allclose(seen[0], ahead(x_obs, [held] * 3), atol=1e-12)
+    np.testing.assert_allclose(seen[0], ahead(x_obs, [held] * L), atol=1e-12)
     obs, *_ = env.step(a0)
     x_obs, _ = policy.problem(obs)
     policy.predict(obs)
     sent = action_to_command(a0, env.unwrapped.cfg)
-    np.testing.assert_allclose(seen[-1], ahead(x_obs, [held, held, sent]), atol=1e-12)
+    np.testing.assert_allclose(seen[-1], ahead(x_obs, [held] * (L - 1) + [sent]), atol=1e-12)
     # another policy flies (DAgger, whose labeller keeps its episode: new_episode_on_command
     # false): the command in flight is the one observed, not the label
     other = np.zeros(7, dtype=np.float32)
@@ -290,7 +291,8 @@ def test_the_latency_compensated_expert_plans_from_the_predicted_state(monkeypat
     x_obs, _ = policy.problem(obs)
     policy.predict(obs)
     given = action_to_command(obs[OBS["last_command"]], env.unwrapped.cfg)
-    np.testing.assert_allclose(seen[-1], ahead(x_obs, [held, sent, given]), atol=1e-12)
+    np.testing.assert_allclose(seen[-1], ahead(x_obs, ([held] * L + [sent, given])[-L:]),
+                               atol=1e-12)
 
 
 def test_the_dynamics_bench_runs_both_models_and_renders(tmp_path, capsys):

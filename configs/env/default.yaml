@@ -85,6 +85,11 @@ noise:
   observation_std: 0.0          # Gaussian noise (in observation units) added to every observation entry
   tau_spread: 0.0               # attitude time constants drawn in tau * [1 - s, 1 + s] at each reset
   servo_rate_spread: 0.0        # servo slew rate drawn in servo_rate * [1 - s, 1 + s] at each reset
+  # read only by dynamics.model: rigid_body (the paper model has no masses, rotors or latency):
+  mass_spread: 0.0              # body, arm and motor masses, each drawn in m * [1 - s, 1 + s]
+  inertia_spread: 0.0           # the inertia tensor (and the arms' own momentum) scaled by [1 - s, 1 + s]
+  motor_constant_spread: 0.0    # the rotors' k_f and k_m scaled by one draw in [1 - s, 1 + s]
+  latency_spread: 0             # latency drawn in latency_steps +- this many control steps (>= 0)
 
 openings:                       # irregular and tilted openings (MorphEntranceIrregular-v0; off here)
   enabled: false                # true: draw the shapes below instead of cylinders and rectangles

@@ -103,4 +103,8 @@ new_episode_on_command: true # an observed last command other than the one sent 
 latency_steps: 0             # control steps between an action and the vehicle acting on it: the
                              #   expert plans from its state predicted that far ahead under the
                              #   commands still in flight (rigid_body.yaml: the rigid body's 1)
+thrust_adaptation: 0.0       # gain of the thrust-efficiency estimate (0: off): each step the
+                             #   vertical velocity's prediction error corrects the estimated ratio
+                             #   of the vehicle's acceleration to the thrust command, and the
+                             #   commands sent are divided by it (rigid_body.yaml)
 codegen: true                # compile the problem's functions to C (cached on disk by content)

@@ -40,6 +40,8 @@ The formula functions are numba-compiled and read one flat parameter vector
 
 from __future__ import annotations
 
+import dataclasses
+import itertools
 import math
 
 import numpy as np
@@ -53,7 +55,8 @@ __all__ = ["N_STATE", "X_POS", "X_VEL", "X_QUAT", "X_RATE", "X_ROTOR", "X_ARM", 
            "SPIN", "param_vector", "mass_properties", "arm_momentum", "derivative",
            "controller", "step", "hover_state", "hover_rotor_thrusts", "rotation", "euler",
            "rotor_positions", "world_momentum", "N_Q", "check_params", "step_path",
-           "pose", "rest_state", "quat_rotation", "euler_angles"]
+           "pose", "rest_state", "quat_rotation", "euler_angles", "plant", "PLANT_SCALES",
+           "latency_range"]
 
 X_POS, X_VEL, X_QUAT, X_RATE, X_ROTOR, X_ARM, X_ARM_RATE = 0, 3, 6, 10, 13, 17, 21
 N_STATE = 25
@@ -67,7 +70,14 @@ SPIN = np.array([1.0, -1.0, 1.0, -1.0])
 
 (Q_MB, Q_MA, Q_MM, Q_ZA, Q_KF, Q_KM, Q_TM, Q_WLO, Q_WHI, Q_SG, Q_SD, Q_SR, Q_KX, Q_KY, Q_KZ,
  Q_TY, Q_BL, Q_BW, Q_BH, Q_ARM, Q_G, Q_DX, Q_DY, Q_DZ, Q_TR, Q_TP, Q_GR, Q_GP) = range(28)
-N_Q = 28
+# An env's row holds the parameters the onboard controller assumes (the values above) and, for
+# domain randomisation, how the real vehicle differs: scales of the body, arm and motor masses,
+# of the inertia and of the motor constant (k_f and k_m), 1 for the nominal vehicle
+# (:func:`plant`), the inertia factor the mass properties apply (1 in a row; the plant's
+# ``Q_SJ``) and the latency in control steps that the env's command path reads.
+Q_SMB, Q_SMA, Q_SMM, Q_SJ, Q_SKF, Q_JS, Q_LAT = range(28, 35)
+N_Q = 35
+PLANT_SCALES = (Q_SMB, Q_SMA, Q_SMM, Q_SJ, Q_SKF)
 
 
 def param_vector(rb: RigidBodyParams, vehicle: VehicleParams, servo_rate: float) -> np.ndarray:
@@ -84,7 +94,35 @@ def param_vector(rb: RigidBodyParams, vehicle: VehicleParams, servo_rate: float)
     q[Q_DX], q[Q_DY], q[Q_DZ] = vehicle.drag
     q[Q_TR], q[Q_TP] = vehicle.tau_roll, vehicle.tau_pitch
     q[Q_GR], q[Q_GP] = vehicle.gain_roll, vehicle.gain_pitch
+    for k in PLANT_SCALES:
+        q[k] = 1.0
+    q[Q_JS] = 1.0
+    q[Q_LAT] = rb.latency_steps
     return q
+
+
+@njit(cache=True)
+def _plant_into(q, out):
+    """The real vehicle's parameters into ``out``: ``q`` with its masses, inertia and motor
+    constant scaled by its plant scales (the scales then 1, so a plant's plant is itself)."""
+    for k in range(q.shape[0]):
+        out[k] = q[k]
+    out[Q_MB] = q[Q_MB] * q[Q_SMB]
+    out[Q_MA] = q[Q_MA] * q[Q_SMA]
+    out[Q_MM] = q[Q_MM] * q[Q_SMM]
+    out[Q_JS] = q[Q_JS] * q[Q_SJ]
+    out[Q_KF] = q[Q_KF] * q[Q_SKF]
+    out[Q_KM] = q[Q_KM] * q[Q_SKF]
+    for k in PLANT_SCALES:
+        out[k] = 1.0
+
+
+def plant(q: np.ndarray) -> np.ndarray:
+    """The parameters of the vehicle a row ``q`` flies (its plant scales applied); the onboard
+    controller computes with ``q`` itself."""
+    out = np.empty(N_Q)
+    _plant_into(np.asarray(q, dtype=np.float64), out)
+    return out
 
 
 @njit(cache=True)
@@ -247,6 +285,16 @@ def _mass_into(ths, ths_dot, ths_dd, q, c, J, Jd, h, hd, motors):
     for i in range(4):
         for j in range(3):
             motors[i, j] = r[1, i, j] - c[j]
+    s = q[Q_JS]
+    if s != 1.0:
+        # an inertia other than the point-mass model's: the whole tensor, its rate and the arms'
+        # own momentum alike (so the angular momentum stays conserved)
+        for x in range(3):
+            h[x] *= s
+            hd[x] *= s
+            for y in range(3):
+                J[x, y] *= s
+                Jd[x, y] *= s
     return M
 
 
@@ -421,26 +469,28 @@ def step_path(y, cmd, q, dt, substeps, path):
     rotor = np.empty(4)
     ths_cmd = cmd[3:7].copy()
     k1, k2, k3, k4 = np.empty(N_STATE), np.empty(N_STATE), np.empty(N_STATE), np.empty(N_STATE)
-    pose(y, q, path[0])
+    qp = np.empty(q.shape[0])
+    _plant_into(q, qp)
+    pose(y, qp, path[0])
     for j in range(substeps):
         _controller(y, cmd[0], cmd[1], cmd[2], q, rotor)
-        _derivative(y, rotor, ths_cmd, q, k1)
-        _derivative(y + 0.5 * h * k1, rotor, ths_cmd, q, k2)
-        _derivative(y + 0.5 * h * k2, rotor, ths_cmd, q, k3)
-        _derivative(y + h * k3, rotor, ths_cmd, q, k4)
+        _derivative(y, rotor, ths_cmd, qp, k1)
+        _derivative(y + 0.5 * h * k1, rotor, ths_cmd, qp, k2)
+        _derivative(y + 0.5 * h * k2, rotor, ths_cmd, qp, k3)
+        _derivative(y + h * k3, rotor, ths_cmd, qp, k4)
         y[:] = y + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         n = math.sqrt(y[X_QUAT] ** 2 + y[X_QUAT + 1] ** 2 + y[X_QUAT + 2] ** 2
                       + y[X_QUAT + 3] ** 2)
         for k in range(4):
             y[X_QUAT + k] /= n
-        pose(y, q, path[j + 1])
+        pose(y, qp, path[j + 1])
 
 
 @njit(cache=True)
 def pose(x, q, out):
     """The pose (:data:`morph_gym.layout.POSE`) of state ``x``: the body box's centre
     ``o = p - R c`` and its velocity ``v - (R w) x (R c) - R dc/dt``, the quaternion and the
-    servo angles."""
+    servo angles; ``q`` the vehicle's own parameters (a :func:`plant` row)."""
     ths, ths_dot = x[X_ARM:X_ARM + 4], x[X_ARM_RATE:X_ARM_RATE + 4]
     zero = np.zeros(4)
     d, dp, r, rd, rdd = _arms(ths, ths_dot, zero, q)
@@ -461,10 +511,14 @@ def pose(x, q, out):
 @njit(cache=True)
 def rest_state(position, velocity, ths, q, out):
     """A level state (yaw 0, still arms at ``ths``) whose body box's centre is at ``position``
-    and moves at ``velocity``, the rotors at the speeds that hold it (the vehicle's start)."""
+    and moves at ``velocity``, the rotors at the speeds that hold it (the vehicle's start: the
+    real vehicle of row ``q``, its plant scales applied)."""
     for k in range(N_STATE):
         out[k] = 0.0
     zero = np.zeros(4)
+    qp = np.empty(q.shape[0])
+    _plant_into(q, qp)
+    q = qp
     M, c, J, Jd, h, hd, motors = _mass(ths, zero, zero, q)
     for k in range(3):
         out[X_POS + k] = position[k] + c[k]
@@ -492,22 +546,24 @@ def _f64(x, n: int, name: str) -> np.ndarray:
 
 def mass_properties(ths, q: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
     """Mass (kg), centre of mass (body frame, m) and inertia about it (kg m^2) at servo angles
-    ``ths``."""
+    ``ths``. These numpy functions describe the vehicle row ``q`` flies (its :func:`plant`) but
+    :func:`controller`, which computes with the nominal row."""
     z = np.zeros(4)
-    M, c, J, _, _, _, _ = _mass(_f64(ths, 4, "ths"), z, z, q)
+    M, c, J, _, _, _, _ = _mass(_f64(ths, 4, "ths"), z, z, plant(q))
     return float(M), c, J
 
 
 def arm_momentum(ths, ths_dot, q: np.ndarray) -> np.ndarray:
     """The arms' own angular momentum about the centre of mass (body frame) at ``ths_dot``."""
-    _, _, _, _, h, _, _ = _mass(_f64(ths, 4, "ths"), _f64(ths_dot, 4, "ths_dot"), np.zeros(4), q)
+    _, _, _, _, h, _, _ = _mass(_f64(ths, 4, "ths"), _f64(ths_dot, 4, "ths_dot"), np.zeros(4),
+                                plant(q))
     return h
 
 
 def rotor_positions(ths, q: np.ndarray) -> np.ndarray:
     """The rotors' positions (4, 3) relative to the centre of mass (body frame)."""
     z = np.zeros(4)
-    return _mass(_f64(ths, 4, "ths"), z, z, q)[6]
+    return _mass(_f64(ths, 4, "ths"), z, z, plant(q))[6]
 
 
 def rotation(quat) -> np.ndarray:
@@ -526,7 +582,7 @@ def derivative(x, rotor_cmd, ths_cmd, q: np.ndarray) -> np.ndarray:
     ``ths_cmd``."""
     out = np.empty(N_STATE)
     _derivative(_f64(x, N_STATE, "x"), _f64(rotor_cmd, 4, "rotor_cmd"),
-                _f64(ths_cmd, 4, "ths_cmd"), q, out)
+                _f64(ths_cmd, 4, "ths_cmd"), plant(q), out)
     return out
 
 
@@ -563,7 +619,7 @@ def hover_state(ths, q: np.ndarray, position=(0.0, 0.0, 1.0)) -> np.ndarray:
     x[X_ARM:X_ARM + 4] = _f64(ths, 4, "ths")
     M, _, J = mass_properties(ths, q)
     speeds = np.empty(4)
-    _allocate(M, J, rotor_positions(ths, q), M * q[Q_G], np.zeros(3), q, speeds)
+    _allocate(M, J, rotor_positions(ths, q), M * q[Q_G], np.zeros(3), plant(q), speeds)
     x[X_ROTOR:X_ROTOR + 4] = speeds
     return x
 
@@ -572,25 +628,37 @@ def world_momentum(x, q: np.ndarray) -> np.ndarray:
     """The angular momentum about the centre of mass in the world frame, ``R (J w + h)``."""
     x = _f64(x, N_STATE, "x")
     ths, ths_dot = x[X_ARM:X_ARM + 4], x[X_ARM_RATE:X_ARM_RATE + 4]
-    M, c, J, _, h, _, _ = _mass(ths, ths_dot, np.zeros(4), q)
+    M, c, J, _, h, _, _ = _mass(ths, ths_dot, np.zeros(4), plant(q))
     return rotation(x[X_QUAT:X_QUAT + 4]) @ (J @ x[X_RATE:X_RATE + 3] + h)
 
 
 def check_params(rb: RigidBodyParams, cfg: EnvConfig) -> None:
     """``ValueError`` naming the field when ``rb`` cannot fly ``cfg``'s task: rotors that cannot
-    hover the vehicle (in X or in H: the thrust split depends on the shape) or reach
-    ``limits.thrust``'s top, or a latency as long as the episode."""
+    hover the vehicle (in X or in H: the thrust split depends on the shape; with ``noise``'s
+    rigid-body spreads, at every corner of the masses and motor constant drawn) or reach
+    ``limits.thrust``'s top, or a latency (with its spread) as long as the episode."""
     if rb.arm_height != 0.0:
         raise ValueError(f"dynamics.rigid_body.arm_height: {rb.arm_height} m; the collision "
                          "geometry's arms lie in the body's mid plane, so only 0 can be flown")
+    noise = cfg.noise
     lo, hi = rb.rotor_speed
-    f_lo, f_hi = rb.k_thrust * lo * lo, rb.k_thrust * hi * hi
-    for shape, ths in (("X", math.pi / 4), ("H", math.pi / 2)):
-        f = hover_rotor_thrusts(rb, cfg.vehicle, [ths] * 4)
-        if f.max() > f_hi or f.min() < f_lo:
-            raise ValueError(f"dynamics.rigid_body.rotor_speed: {[lo, hi]} rad/s cannot hover the "
-                             f"vehicle in {shape} (rotor thrusts {np.round(f, 3).tolist()} N, the "
-                             f"range gives [{f_lo:.3f}, {f_hi:.3f}] N)")
+    sm, sk = noise.mass_spread, noise.motor_constant_spread
+    for k in (1.0 - sk, 1.0 + sk) if sk > 0.0 else (1.0,):
+        f_lo, f_hi = k * rb.k_thrust * lo * lo, k * rb.k_thrust * hi * hi
+        for scales in itertools.product(*[(1.0 - sm, 1.0 + sm) if sm > 0.0 else (1.0,)] * 3):
+            drawn = dataclasses.replace(rb, body_mass=rb.body_mass * scales[0],
+                                        arm_mass=rb.arm_mass * scales[1],
+                                        motor_mass=rb.motor_mass * scales[2])
+            for shape, ths in (("X", math.pi / 4), ("H", math.pi / 2)):
+                f = hover_rotor_thrusts(drawn, cfg.vehicle, [ths] * 4)
+                if f.max() > f_hi or f.min() < f_lo:
+                    what = (f" (with noise.mass_spread {sm} and noise.motor_constant_spread "
+                            f"{sk}: masses x {list(scales)}, k_f x {k})" if sm or sk else "")
+                    raise ValueError(f"dynamics.rigid_body.rotor_speed: {[lo, hi]} rad/s cannot "
+                                     f"hover the vehicle in {shape}{what} (rotor thrusts "
+                                     f"{np.round(f, 3).tolist()} N, the range gives "
+                                     f"[{f_lo:.3f}, {f_hi:.3f}] N)")
+    f_hi = rb.k_thrust * hi * hi
     top = rb.mass * cfg.limits.thrust[1] / 4.0
     if top > f_hi:
         raise ValueError(f"dynamics.rigid_body.rotor_speed: the top {hi} rad/s gives {f_hi:.3f} N "
@@ -601,3 +669,13 @@ def check_params(rb: RigidBodyParams, cfg: EnvConfig) -> None:
         if getattr(rb, name) >= steps:
             raise ValueError(f"dynamics.rigid_body.{name}: {getattr(rb, name)} control steps is "
                              f"not shorter than the episode ({steps} steps)")
+    if rb.latency_steps + noise.latency_spread >= steps:
+        raise ValueError(f"noise.latency_spread: latency_steps {rb.latency_steps} + "
+                         f"{noise.latency_spread} control steps is not shorter than the episode "
+                         f"({steps} steps)")
+
+
+def latency_range(rb: RigidBodyParams, noise) -> tuple[int, int]:
+    """The latencies (control steps) an episode may draw: ``latency_steps +- latency_spread``,
+    at least 0."""
+    return max(rb.latency_steps - noise.latency_spread, 0), rb.latency_steps + noise.latency_spread

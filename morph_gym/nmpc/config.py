@@ -58,7 +58,7 @@ UNSUPPORTED: dict[tuple[str, str], str] = {
 _WHAT = "NMPC config"
 _KEYS = ("formulation", "solver", "horizon", "ts", "weights", "paper", "exact", "solver_options",
          "timeout", "warm_start", "warm_start_duals", "codegen", "accept_feasible",
-         "feasibility_tol", "new_episode_on_command", "latency_steps")
+         "feasibility_tol", "new_episode_on_command", "latency_steps", "thrust_adaptation")
 
 
 def nmpc_config_path(name: str = "exact") -> Path:
@@ -159,11 +159,14 @@ class NMPCConfig:
     feasibility_tol: float
     new_episode_on_command: bool
     latency_steps: int
+    thrust_adaptation: float = 0.0
     source: str = field(default="", compare=False)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], source: str = "") -> "NMPCConfig":
         """Validate a complete mapping (as :func:`load_nmpc_config` builds it)."""
+        # a config recorded before the thrust adaptation existed: off
+        d = {"thrust_adaptation": 0.0, **d}
         missing = [k for k in _KEYS if k not in d]
         if missing:
             raise ValueError(f"{_WHAT}: missing keys {missing}")
@@ -197,6 +200,10 @@ class NMPCConfig:
         if isinstance(lat, bool) or not isinstance(lat, (int, np.integer)) or lat < 0:
             raise ValueError(f"latency_steps: expected an integer >= 0, got {lat!r}")
         lat = int(lat)
+        gain = d["thrust_adaptation"]
+        if isinstance(gain, bool) or not isinstance(gain, (int, float)) \
+                or not 0.0 <= float(gain) < 1.0:
+            raise ValueError(f"thrust_adaptation: expected a gain in [0, 1), got {gain!r}")
         if not float(d["timeout"]) > 0:
             raise ValueError(f"timeout: must be positive, got {d['timeout']}")
         return cls(formulation=d["formulation"], solver=d["solver"], horizon=int(n), ts=ts,
@@ -207,7 +214,7 @@ class NMPCConfig:
                    accept_feasible=bool(d["accept_feasible"]),
                    feasibility_tol=float(d["feasibility_tol"]),
                    new_episode_on_command=bool(d["new_episode_on_command"]),
-                   latency_steps=lat,
+                   latency_steps=lat, thrust_adaptation=float(gain),
                    codegen=bool(d["codegen"]), source=source)
 
     def to_dict(self) -> dict[str, Any]:
@@ -219,7 +226,8 @@ class NMPCConfig:
                 "codegen": self.codegen, "accept_feasible": self.accept_feasible,
                 "feasibility_tol": self.feasibility_tol,
                 "new_episode_on_command": self.new_episode_on_command,
-                "latency_steps": self.latency_steps}
+                "latency_steps": self.latency_steps,
+                "thrust_adaptation": self.thrust_adaptation}
 
     def replace(self, **overrides: Any) -> "NMPCConfig":
         """A copy with (nested, strictly merged) overrides, e.g. ``cfg.replace(solver="ipopt")``;

@@ -40,6 +40,10 @@ __all__ = ["NMPCPolicy", "obs_to_problem", "opening_shape", "check_obs", "clear_
 
 _BACKENDS: dict[str, Backend] = {}
 
+# the thrust efficiencies the adaptation may estimate (thrust_adaptation): a vehicle from half to
+# twice the model's vertical acceleration per unit of thrust command
+THRUST_EFFICIENCY = (0.5, 2.0)
+
 
 def clear_backend_cache() -> None:
     """Forget the solvers built in this process (the on-disk cache stays)."""
@@ -263,6 +267,10 @@ class NMPCPolicy:
         self._seed_age = 0
         self._last_action: np.ndarray | None = None
         self._in_flight: list[np.ndarray] | None = None   # commands applied, not yet acted on
+        # the thrust efficiency (thrust_adaptation): the vehicle's vertical acceleration per unit
+        # of thrust command as the model has it, and the prediction it is checked against
+        self._eff = 1.0
+        self._check: tuple[float, float] | None = None
         if getattr(self, "filter", None) is not None:
             self.filter.reset()
         if not hasattr(self, "_times"):
@@ -459,6 +467,7 @@ class NMPCPolicy:
         if self._in_flight is None:
             held = np.empty(NU)
             held[:3] = x0[X_CMD:X_CMD + 3]
+            held[U_THRUST] /= self._eff
             held[NMPC_INPUT["arms"]] = x0[NMPC_STATE["arms"]]
             self._in_flight = [held] * self.cfg.latency_steps
         else:
@@ -469,8 +478,28 @@ class NMPCPolicy:
             self._in_flight = self._in_flight[1:] + [last]
         x = x0
         for u in self._in_flight:
-            x = np.asarray(self.ocp.F(x, u)).ravel()
+            x = np.asarray(self.ocp.F(x, self._effective(u))).ravel()
         return x
+
+    def _effective(self, u: np.ndarray) -> np.ndarray:
+        """A command as sent to the vehicle, in the model's terms: its thrust times the estimated
+        thrust efficiency."""
+        if self._eff == 1.0:
+            return u
+        u = u.copy()
+        u[U_THRUST] *= self._eff
+        return u
+
+    def _adapt(self, raw: np.ndarray) -> None:
+        """Correct the thrust efficiency by the vertical velocity's prediction error: with the
+        efficiency off by ``de``, the vehicle gains ``de T cos(phi) cos(theta) ts`` more vertical
+        speed in a step than predicted (``T`` the thrust acting)."""
+        if self._check is None:
+            return
+        v_pred, per_unit = self._check
+        err = float(raw[OBS["velocity"]][2]) - v_pred
+        self._eff = float(np.clip(self._eff + self.cfg.thrust_adaptation * err / per_unit,
+                                  *THRUST_EFFICIENCY))
 
     def _act(self, obs: np.ndarray, episode_start: Any) -> tuple[np.ndarray, None]:
         """:meth:`predict` for one checked observation."""
@@ -479,12 +508,15 @@ class NMPCPolicy:
         elif self._is_new_episode(obs):
             self.reset()
         self._age += 1
+        if self.cfg.thrust_adaptation:
+            self._adapt(obs)
         if self.filter is not None:
             # the filter reads the standard entries; a wall observation keeps its wall part
             std = self.filter.update(obs[:OBS_DIM], command_tol=self.command_tol)
             obs = np.concatenate([std, obs[OBS_DIM:]]) if self.walls is not None else std
         self._seed_age += 1
         x0, ps = self.problem(obs)
+        x0[X_CMD + U_THRUST] *= self._eff              # the observed command, in the model's terms
         x_seen = x0
         if self.cfg.latency_steps:
             x0 = self._ahead(x0, obs)
@@ -534,6 +566,9 @@ class NMPCPolicy:
             rb = self.ocp.rate_bound
             for ui, ri in ((U_ROLL, R_ROLL), (U_PITCH, R_PITCH)):
                 u[ui] = np.clip(u[ui], x0[X_CMD + ui] - rb[ri], x0[X_CMD + ui] + rb[ri])
+        if self._eff != 1.0:
+            u = u.copy()
+            u[U_THRUST] /= self._eff                     # the command that gives the model's thrust
         action = np.clip(command_to_action(np.clip(u, self.ocp.u_lb, self.ocp.u_ub),
                                            self.env_cfg), -1.0, 1.0).astype(np.float32)
         self._last_action = action.astype(float)
@@ -541,8 +576,13 @@ class NMPCPolicy:
         # command in flight (the one _ahead applied first)
         applied = self._in_flight[0] if self._in_flight else \
             action_to_command(action, self.env_cfg)
+        if self.filter is not None or self.cfg.thrust_adaptation:
+            x1 = np.asarray(self.ocp.F(x_seen, self._effective(applied))).ravel()
+        if self.cfg.thrust_adaptation:
+            phi, theta = x_seen[NMPC_STATE["attitude"]]
+            per_unit = max(applied[U_THRUST] * math.cos(phi) * math.cos(theta), 1.0) * self.cfg.ts
+            self._check = (float(x1[NMPC_STATE["velocity"]][2]), per_unit)
         if self.filter is not None:
-            x1 = np.asarray(self.ocp.F(x_seen, applied)).ravel()
             self.filter.predict(self._last_action, x1[NMPC_STATE["position"]],
                                 x1[NMPC_STATE["velocity"]], x1[NMPC_STATE["attitude"]],
                                 x1[NMPC_STATE["arms"]])
