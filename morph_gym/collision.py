@@ -969,16 +969,19 @@ def sweep_clearance(s0, s1, tgt, dt, p, ents, n_ent, servo_rate, tol, pts0, pts1
     # the centre's x stays in the hull of the Hermite curve's Bezier control points
     xa, xb = s0[S_POS], s1[S_POS]
     xm, xn = xa + dt * s0[S_VEL] / 3.0, xb - dt * s1[S_VEL] / 3.0
-    xlo = min(min(xa, xb), min(xm, xn)) - reach
-    xhi = max(max(xa, xb), max(xm, xn)) + reach
+    far = reach + ACCURACY_RANGE
+    xlo = min(min(xa, xb), min(xm, xn)) - far
+    xhi = max(max(xa, xb), max(xm, xn)) + far
     near = False
     for k in range(n_ent):
         half = 0.5 * ents[k, E_T]
         if ents[k, E_GENERAL] != 0.0:
-            near = near or _path_near(s0, s1, dt, ents[k], reach)
+            near = near or _path_near(s0, s1, dt, ents[k], far)
         elif ents[k, E_X] + half >= xlo and ents[k, E_X] - half <= xhi:
             near = True
-    if not near:                          # no wall within reach: the end pose says it all
+    if not near:
+        # every point stays ACCURACY_RANGE or more from every wall all step: the end pose's
+        # clearance is reported, and the true minimum is certainly above the accuracy bound
         out[0] = pose_clearance(pts1, prop, ents, n_ent, s1[S_POS], reach, geo)
         out[1] = _lowest_z(pts1, prop)
         out[2] = 1.0
@@ -1139,16 +1142,17 @@ def sweep_path(path, dt, p, ents, n_ent, tol, pts0, pts1, geo, out):
     arms = np.empty(4)
     cx = _path_pose(dt, path, h, p, arms, pts1)
     _widths(pts1, prop, out)
+    far = reach + ACCURACY_RANGE          # as in sweep_clearance
     near = False
     for j in range(n):
         pa, pb = path[j], path[j + 1]
         xs = (pa[PO_POS], pb[PO_POS], pa[PO_POS] + h * pa[PO_VEL] / 3.0,
               pb[PO_POS] - h * pb[PO_VEL] / 3.0)
-        xlo, xhi = min(xs) - reach, max(xs) + reach
+        xlo, xhi = min(xs) - far, max(xs) + far
         for k in range(n_ent):
             half = 0.5 * ents[k, E_T]
             if ents[k, E_GENERAL] != 0.0:
-                near = near or _path_near(pa, pb, h, ents[k], reach)
+                near = near or _path_near(pa, pb, h, ents[k], far)
             elif ents[k, E_X] + half >= xlo and ents[k, E_X] - half <= xhi:
                 near = True
     end = pose_clearance(pts1, prop, ents, n_ent, cx, reach, geo)

@@ -238,3 +238,51 @@ def test_segment_clearance_exact_against_dense_sampling():
         dense = min(point_clearance(x, y, z, e) for x, y, z in q)
         step = np.linalg.norm(b - a) / (len(s) - 1)
         assert exact <= dense + 1e-12 and exact >= dense - step
+
+
+@pytest.mark.parametrize("yaw", [0.0, math.pi / 4])
+def test_a_step_leaving_a_wall_reports_its_closest_pose(cfg, yaw):
+    """The vehicle in X, an arm tip pointing along the wall's normal (a 45-degree turned wall
+    lets it reach its full ``max_reach`` that way), starts 1 cm clear and leaves at 10 m/s. The
+    reported clearance is the closest pose's, not the far end pose's: a step is judged by its end
+    pose alone only when every point stays ACCURACY_RANGE or more from every wall."""
+    from morph_gym.arms import max_reach
+    from morph_gym.collision import ACCURACY_RANGE
+
+    p = vehicle_param_vector(cfg.vehicle)
+    # the opening is 1.5 m above the vehicle's path: it faces solid wall
+    wall = {"type": "rectangle", "center": [0.0, 0.0, 2.5], "width": 0.5, "height": 0.5,
+            "thickness": 0.1}
+    if yaw:
+        wall["orientation"] = {"yaw": yaw}
+    sc = Scenario.from_dict({"start": [-3.0, 0.0, 1.0], "goals": [[5.0, 0.0, 1.0]],
+                             "entrances": [wall]})
+    ents = np.zeros((1, N_ECOLS))
+    pack_entrances(sc, cfg.vehicle, ents, cfg.limits)
+    n = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+    pts = np.empty((N_POINTS, 3))
+    vehicle_points(0.0, 0.0, 1.0, 0.0, 0.0, np.full(4, X_ANGLE), p, pts)
+    # how far the vehicle reaches along n (the propeller disc's radius beyond the tip)
+    ext = float(np.max(pts @ n)) + cfg.vehicle.prop_radius
+    if yaw:
+        assert ext == pytest.approx(max_reach(p), abs=1e-9)
+    face = np.array([0.0, 0.0, 1.0]) - 0.05 * n
+    centre = face - n * (ext + 0.01)
+    v = -10.0 * n
+    s0 = vehicle_state(*centre, arms=X_ANGLE)
+    s0[3:6] = v
+    s1 = s0.copy()
+    s1[0:3] = centre + 0.05 * v
+    out = sweep(cfg, s0, s1, ents)
+    still = s0.copy()
+    still[3:6] = 0.0
+    start = sweep(cfg, still, still, ents)[0]
+    assert start == pytest.approx(0.01, abs=1e-3)
+    assert out[0] <= start + 1e-12 and out[2] > 1
+    # leaving with the centre farther than max_reach + ACCURACY_RANGE, the end pose alone decides
+    far0 = vehicle_state(*(face - n * (max_reach(p) + ACCURACY_RANGE + 0.01)), arms=X_ANGLE)
+    far0[3:6] = v
+    far1 = far0.copy()
+    far1[0:3] = far0[0:3] + 0.05 * v
+    out = sweep(cfg, far0, far1, ents)
+    assert out[2] == 1 and out[0] > ACCURACY_RANGE
