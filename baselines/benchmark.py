@@ -615,6 +615,10 @@ def _reused_results(items: list[str], seed: int, episodes: int, ap: argparse.Arg
             if got[field] != expected:
                 ap.error(f"--results: {files[0]} was evaluated with {field} {got[field]!r}, "
                          f"the benchmark's is {expected!r}")
+        if "env_config" in run and run["env_config"] != _env_fingerprint(want, own):
+            ap.error(f"--results: {files[0]} was evaluated on another config of {want} (its "
+                     f"fingerprint {run['env_config']}, today's "
+                     f"{_env_fingerprint(want, own)}): the tier changed since")
         for k in ("machine", "policy", "model", "env_id"):
             if k in meta and k not in data:
                 data[k] = meta[k]

@@ -173,6 +173,26 @@ def test_a_saved_run_is_stale_once_its_task_or_expert_config_changes(tmp_path):
         {k: v for k, v in key[0.01].items() if k not in ("env_config", "model_sha256")}
 
 
+def test_results_from_another_config_of_the_tier_are_refused(tmp_path, capsys):
+    """A saved evaluation records its task's fingerprint; reused with ``--results`` after the
+    tier's config changed, it is refused naming the file."""
+    import morph_gym_baselines.benchmark as bm
+    from morph_gym.files import read_json, write_json
+
+    out = tmp_path / "out"
+    assert benchmark_main(["--episodes", "2", "--controllers", "random", "--out", str(out)]) == 0
+    saved = out / bm.SAVED_RUNS / "MorphEntrance-v0" / "random.json"
+    args = ["--episodes", "2", "--controllers", "random", "--results", f"random={saved}",
+            "--out", str(tmp_path / "again")]
+    assert benchmark_main(args) == 0                              # the same task: reused
+    data = read_json(saved)
+    data["run_key"]["env_config"] += 1
+    write_json(saved, data)
+    with pytest.raises(SystemExit):
+        benchmark_main(args[:-1] + [str(tmp_path / "third")])
+    assert "another config of MorphEntrance-v0" in capsys.readouterr().err
+
+
 def test_outputs_are_checked_before_any_work(tmp_path, monkeypatch):
     import morph_gym_baselines.benchmark as bm
 
