@@ -276,8 +276,8 @@ def _rigid_adaptation() -> str:
 # the model-gap table's controllers (those of the rigid-body suite), in order
 MODEL_GAP_CONTROLLERS = ("nmpc", "nmpc_rigid", "dagger", "dagger_tiers", "dagger_tiers_single",
                          "dagger_tiers_rigid", "bc", "bc_tiers", "ppo", "ppo_from_dagger",
-                         "ppo_tiers", "sac", "td3", "dagger_depth", "ppo_depth", "dagger_tof",
-                         "dagger_blind", "random")
+                         "ppo_tiers", "sac", "sac_prior", "td3", "dagger_depth", "ppo_depth",
+                         "dagger_tof", "dagger_blind", "random")
 
 
 def _model_gap() -> str:

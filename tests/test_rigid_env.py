@@ -308,3 +308,28 @@ def test_the_dynamics_bench_runs_both_models_and_renders(tmp_path, capsys):
     assert all(r["steps_per_s"] > 0 for r in result["dynamics"])
     table = bench.dynamics_markdown(result)
     assert "| rigid_body | 64 |" in table and "rigid_body >= 0.5x paper" in table
+
+
+def test_the_depth_camera_turns_with_the_rigid_bodys_yaw():
+    """The sensors read the rigid body's attitude, yaw included: yawed by psi in front of a
+    closed stretch of wall (its opening 3.5 m to the right), every pixel's depth (along the optical axis) is the plane's,
+    ``(x_face - o_x) / (cos psi - sin psi * r_y)`` with ``r_y`` the pixel ray's left slope."""
+    wall_x, t = 3.0, 0.1
+    env = gym.make("MorphEntrance-v0", overrides={**RIGID, "observation": {"mode": "depth"}},
+                   scenario={"start": [1.0, 0.0, 1.5], "goals": [[6.0, 0.0, 1.5]],
+                             "entrances": [{"type": "cylinder", "center": [wall_x, -3.5, 1.5],
+                                            "radius": 0.3, "thickness": t}]})
+    env.reset(seed=0)
+    u = env.unwrapped
+    rig, sim = u.sensor, u.sim
+    frames = {}
+    for yaw in (0.0, 0.3):
+        sim.X[0, rb.X_QUAT:rb.X_QUAT + 4] = (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
+        rig.capture(sim, np.array([0]), np.array([True]), np.array([True]))
+        frames[yaw] = rig.out[0, 0].astype(float).ravel()
+        ox = sim.S[0, 0] + rig.mount[0] * math.cos(yaw)
+        want = (wall_x - t / 2 - ox) / (math.cos(yaw) - math.sin(yaw) * rig.ry)
+        wall = sim.S[0, 2] + want * rig.rz > 0.05          # the rays that meet the wall first
+        assert wall.mean() > 0.9
+        np.testing.assert_allclose(frames[yaw][wall], want[wall], atol=1.5e-3)   # 1 mm units
+    assert np.abs(frames[0.3] - frames[0.0]).max() > 0.1

@@ -19,12 +19,12 @@ import math
 import numpy as np
 from numba import njit
 
-from morph_gym.arms import body_to_world
+from morph_gym.arms import body_to_world, quat_matrix
 from morph_gym.entrances import (CYLINDER, E_A, E_B, E_FRAME, E_GENERAL, E_NV, E_T, E_TYPE, E_VY,
                                  E_VZ, E_X, MAX_VERTICES, RECTANGLE)
 from morph_gym.layout import S_ATT, S_POS
 
-__all__ = ["pinhole_rays", "camera_pose", "cast_rays", "focal_length"]
+__all__ = ["pinhole_rays", "camera_pose", "camera_pose_quat", "cast_rays", "focal_length"]
 
 # |d . n| below this is a ray parallel to the wall (its slab interval is then all or nothing)
 _PARALLEL = 1e-12
@@ -62,6 +62,18 @@ def camera_pose(state, mount, origin, axes):
         axes[r, 0], axes[r, 1], axes[r, 2] = body_to_world(
             1.0 if r == 0 else 0.0, 1.0 if r == 1 else 0.0, 1.0 if r == 2 else 0.0,
             0.0, 0.0, 0.0, sphi, cphi, sth, cth)
+
+
+@njit(cache=True)
+def camera_pose_quat(state, quat, mount, origin, axes):
+    """:func:`camera_pose` for a vehicle turned by the unit quaternion ``quat`` (x, y, z, w; body
+    to world, yaw included: the rigid-body model's attitude) at ``state``'s position."""
+    R = quat_matrix(quat[0], quat[1], quat[2], quat[3])
+    for r in range(3):
+        origin[r] = state[S_POS + r] + R[3 * r] * mount[0] + R[3 * r + 1] * mount[1] \
+            + R[3 * r + 2] * mount[2]
+        for c in range(3):
+            axes[r, c] = R[3 * c + r]      # row r: the body's axis r in the world
 
 
 @njit(cache=True)

@@ -23,7 +23,8 @@ from morph_gym.params import EnvConfig
 from morph_gym.sensors.depth import depth_rays, depth_shape
 from morph_gym.sensors.noise import (DEPTH_NOISE_FIELDS, TOF_NOISE_FIELDS, depth_noise,
                                      draw_key, noise_vector, tof_noise)
-from morph_gym.sensors.raycast import camera_pose, cast_rays
+from morph_gym.dynamics.rigid_body import X_QUAT as RB_X_QUAT
+from morph_gym.sensors.raycast import camera_pose, camera_pose_quat, cast_rays
 from morph_gym.sensors.tof import tof_rays, tof_shape
 from morph_gym.system import ThreadChoice
 
@@ -84,10 +85,15 @@ def _captures(k, per_step):
 
 
 @njit(cache=True)
-def _render(kind, state, ents, n_ent, mount, ry, rz, rng_scale, group, lo, hi, noisy, prm, key,
-            step, h, w, best, flag, todo, clean, origin, axes, dst):
-    """One frame of one env into ``dst`` (flat): cast, then the sensor's values, then noise."""
-    camera_pose(state, mount, origin, axes)
+def _render(kind, state, quat, ents, n_ent, mount, ry, rz, rng_scale, group, lo, hi, noisy, prm,
+            key, step, h, w, best, flag, todo, clean, origin, axes, dst):
+    """One frame of one env into ``dst`` (flat): cast, then the sensor's values, then noise. The
+    attitude is ``quat``'s (the rigid body's, yaw included) when it has 4 entries, else
+    ``state``'s roll and pitch (the paper model's)."""
+    if quat.shape[0] == 4:
+        camera_pose_quat(state, quat, mount, origin, axes)
+    else:
+        camera_pose(state, mount, origin, axes)
     cast_rays(origin, axes, ry, rz, ents, n_ent, best, flag, todo)
     if kind == _DEPTH:
         for p in range(best.shape[0]):
@@ -112,8 +118,8 @@ def _render(kind, state, ents, n_ent, mount, ry, rz, rng_scale, group, lo, hi, n
 
 
 @njit(cache=True)
-def _capture_range(a, b, kind, S, ents, n_ent, touch, fresh, steps, keys, per_step, mount, ry,
-                   rz, rng_scale, group, lo, hi, noisy, prm, h, w, ring, out):
+def _capture_range(a, b, kind, S, quats, ents, n_ent, touch, fresh, steps, keys, per_step, mount,
+                   ry, rz, rng_scale, group, lo, hi, noisy, prm, h, w, ring, out):
     best = np.empty(ry.shape[0])
     flag = np.empty(ry.shape[0], dtype=np.uint8)
     todo = np.empty(ry.shape[0], dtype=np.int64)
@@ -127,8 +133,8 @@ def _capture_range(a, b, kind, S, ents, n_ent, touch, fresh, steps, keys, per_st
         k = steps[i]
         slot = k % slots
         if fresh[i] or _captures(k, per_step):
-            _render(kind, S[i], ents[i], n_ent[i], mount, ry, rz, rng_scale, group, lo, hi,
-                    noisy, prm, keys[i], k, h, w, best, flag, todo, clean,
+            _render(kind, S[i], quats[i], ents[i], n_ent[i], mount, ry, rz, rng_scale, group, lo,
+                    hi, noisy, prm, keys[i], k, h, w, best, flag, todo, clean,
                     origin, axes, ring[i, slot])
             if fresh[i]:
                 for s in range(slots):
@@ -140,20 +146,20 @@ def _capture_range(a, b, kind, S, ents, n_ent, touch, fresh, steps, keys, per_st
 
 
 @njit(cache=True)
-def _capture_serial(kind, S, ents, n_ent, touch, fresh, steps, keys, per_step, mount, ry, rz,
-                    rng_scale, group, lo, hi, noisy, prm, h, w, ring, out):
-    _capture_range(0, S.shape[0], kind, S, ents, n_ent, touch, fresh, steps, keys, per_step,
-                   mount, ry, rz, rng_scale, group, lo, hi, noisy, prm, h, w, ring, out)
+def _capture_serial(kind, S, quats, ents, n_ent, touch, fresh, steps, keys, per_step, mount, ry,
+                    rz, rng_scale, group, lo, hi, noisy, prm, h, w, ring, out):
+    _capture_range(0, S.shape[0], kind, S, quats, ents, n_ent, touch, fresh, steps, keys,
+                   per_step, mount, ry, rz, rng_scale, group, lo, hi, noisy, prm, h, w, ring, out)
 
 
 @njit(cache=True, parallel=True)
-def _capture_parallel(kind, S, ents, n_ent, touch, fresh, steps, keys, per_step, mount, ry, rz,
-                      rng_scale, group, lo, hi, noisy, prm, h, w, ring, out, n_chunks):
+def _capture_parallel(kind, S, quats, ents, n_ent, touch, fresh, steps, keys, per_step, mount,
+                      ry, rz, rng_scale, group, lo, hi, noisy, prm, h, w, ring, out, n_chunks):
     n = S.shape[0]
     for c in prange(n_chunks):
-        _capture_range(c * n // n_chunks, (c + 1) * n // n_chunks, kind, S, ents, n_ent, touch,
-                       fresh, steps, keys, per_step, mount, ry, rz, rng_scale, group, lo, hi,
-                       noisy, prm, h, w, ring, out)
+        _capture_range(c * n // n_chunks, (c + 1) * n // n_chunks, kind, S, quats, ents, n_ent,
+                       touch, fresh, steps, keys, per_step, mount, ry, rz, rng_scale, group, lo,
+                       hi, noisy, prm, h, w, ring, out)
 
 
 def _announce_compilation() -> None:
@@ -205,6 +211,7 @@ class SensorRig:
         self.out = self.flat.reshape((num_envs,) + self.shape)
         self.keys = np.zeros(num_envs, dtype=np.uint64)
         self._none = np.zeros(num_envs, dtype=np.bool_)
+        self._no_quats = np.zeros((num_envs, 0))
         self._threads = ThreadChoice(PROBE_EVERY)      # serial or parallel capture, by time
 
     def new_key(self, i: int, rng: np.random.Generator) -> None:
@@ -218,7 +225,10 @@ class SensorRig:
         """Capture the frames of envs ``touch`` at episode steps ``steps`` from the simulator's
         current state; ``fresh`` envs start an episode (their whole ring is the new frame)."""
         fresh = self._none if fresh is None else fresh
-        args = (self.kind, sim.S, sim.ents, sim.n_ent, touch, fresh,
+        # the rigid body's attitude is its quaternion (yaw included); the paper model's, S's
+        quats = (np.ascontiguousarray(sim.X[:, RB_X_QUAT:RB_X_QUAT + 4]) if sim.rigid
+                 else self._no_quats)
+        args = (self.kind, sim.S, quats, sim.ents, sim.n_ent, touch, fresh,
                 np.ascontiguousarray(steps, dtype=np.int64), self.keys, self.per_step,
                 self.mount, self.ry, self.rz, self.rng_scale, self.group,
                 self.low, self.high, self.noisy, self.prm, self.h, self.w,
