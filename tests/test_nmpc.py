@@ -70,6 +70,7 @@ PAPER_CONFIG = {
     "timeout": 1.0, "warm_start": True, "warm_start_duals": True, "codegen": True,
     "accept_feasible": True, "feasibility_tol": 1e-6, "new_episode_on_command": True,
     "latency_steps": 0,
+    "thrust_adaptation": 0.0,
 }
 
 
