@@ -141,10 +141,16 @@ def test_servo_step_with_delay():
     assert angles.max() < math.pi / 2 + 0.01 * math.pi / 4     # overshoot under 1 % of the travel
 
 
-def test_angular_momentum_kept_while_folding(q):
+@pytest.mark.parametrize("plant", [{}, {rb.Q_SJ: 1.3, rb.Q_SMB: 0.85, rb.Q_SMM: 1.15}],
+                         ids=["nominal", "randomised"])
+def test_angular_momentum_kept_while_folding(q, plant):
     """No gravity, drag or thrust: folding from X to H while tumbling, the world-frame angular
-    momentum about the centre of mass stays put (the body's rates change as the inertia does)."""
+    momentum about the centre of mass stays put (the body's rates change as the inertia does),
+    also for a randomised vehicle: its inertia scale acts on J, dJ/dt and the arms' own
+    momentum alike."""
     qq = q.copy()
+    for k, v in plant.items():
+        qq[k] = v
     qq[rb.Q_G] = 0.0
     qq[rb.Q_DX] = qq[rb.Q_DY] = qq[rb.Q_DZ] = 0.0
     x = rb.hover_state(X, qq)

@@ -1,7 +1,8 @@
 """Domain randomisation of the rigid-body vehicle (``noise.mass_spread``, ``inertia_spread``,
 ``motor_constant_spread``, ``latency_spread``; the noisy tier's rigid-body variant): the plant
 against hand-computed answers while the onboard controller keeps the nominal values, seeded
-draws, the latency in effect, the paper model untouched, and bad input."""
+draws, the latency in effect, the paper model untouched, and bad input (angular momentum with
+a scaled inertia: tests/test_rigid_body.py)."""
 
 from __future__ import annotations
 
@@ -73,27 +74,6 @@ def test_the_nominal_controller_on_a_heavier_plant_sinks_by_hand(q, s):
     assert dx[rb.X_VEL + 2] == pytest.approx(q[rb.Q_G] * (s - 1.0), rel=1e-9)
     # the controller reads the nominal row: its speeds do not depend on the plant scales
     np.testing.assert_array_equal(rb.controller(x, [q[rb.Q_G], 0.0, 0.0], heavy), speeds)
-
-
-def test_angular_momentum_kept_with_a_scaled_inertia(q):
-    """The inertia scale acts on J, dJ/dt and the arms' own momentum alike, so folding with no
-    external torque still keeps the world-frame angular momentum."""
-    qq = scaled(q, inertia=1.3, body_mass=0.85, motor_mass=1.15)
-    qq[rb.Q_G] = 0.0
-    qq[rb.Q_DX] = qq[rb.Q_DY] = qq[rb.Q_DZ] = 0.0
-    x = rb.hover_state(X, qq)
-    x[rb.X_ROTOR:rb.X_ROTOR + 4] = 0.0
-    x[rb.X_RATE:rb.X_RATE + 3] = [0.8, -0.5, 1.2]
-    L0 = rb.world_momentum(x, qq)
-    zero, h = np.zeros(4), 1e-4
-    for _ in range(3000):
-        k1 = rb.derivative(x, zero, H, qq)
-        k2 = rb.derivative(x + 0.5 * h * k1, zero, H, qq)
-        k3 = rb.derivative(x + 0.5 * h * k2, zero, H, qq)
-        k4 = rb.derivative(x + h * k3, zero, H, qq)
-        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    assert x[rb.X_ARM] > math.pi / 4 + 0.3
-    np.testing.assert_allclose(rb.world_momentum(x, qq), L0, rtol=1e-9, atol=1e-12)
 
 
 def _rows(env_id: str, seed: int, n: int = 1) -> np.ndarray:
