@@ -40,6 +40,7 @@ from torch import nn
 
 from morph_gym.layout import ACTION_DIM, OBS, OBS_STATE_DIM, OBS_STATE_INDEX, mirror_obs
 from morph_gym.env import real_array
+from morph_gym_baselines.history import episode_firsts
 from morph_gym_baselines.normalizer import OBS_CLIP, Normalizer
 
 __all__ = ["DEPTH_DEFAULTS", "SENSOR_STUDENTS", "POOL", "FRAME_H", "FRAME_W", "MIN_DEPTH",
@@ -178,9 +179,7 @@ class _StackedInputs:
     def __init__(self, frames: np.ndarray | None, state: np.ndarray, ep_ids: np.ndarray,
                  lags: np.ndarray):
         self.frames, self.state, self.lags = frames, torch.from_numpy(state), lags
-        ep = np.asarray(ep_ids)
-        starts = np.flatnonzero(np.r_[True, ep[1:] != ep[:-1]])
-        self.first = np.repeat(starts, np.diff(np.r_[starts, len(ep)]))   # each row's episode start
+        self.first = episode_firsts(ep_ids)
 
     def __len__(self) -> int:
         return len(self.state)

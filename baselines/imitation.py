@@ -85,6 +85,7 @@ from morph_gym_baselines.dataset import (TRAINING_SEED_LIMIT, EpisodeRecorder, c
                                          dataset_exists, expert_view, make_expert, open_dataset,
                                          outcomes, record_episodes, stack_observations, summary,
                                          transitions)
+from morph_gym_baselines.history import HISTORY_FIELDS, ObsHistory
 from morph_gym_baselines.normalizer import OBS_CLIP, Normalizer
 from morph_gym_baselines.depth import (SENSOR_STUDENTS, DepthPolicy, compact, from_checkpoint,
                                        mirror_compact)
@@ -116,6 +117,9 @@ DEFAULTS: dict[str, Any] = {
                 "depth": {"frame_lags": [0, 5, 10], "channels": [8, 16, 16], "encoding": 64,
                           "state_hidden": 64},
                 "wall_features": False, "plan_features": False,
+                # memory of an mlp student (morph_gym_baselines.history): these fields of the
+                # observations `lags` steps back as extra inputs; lags [] none
+                "history": {"lags": [], "fields": list(HISTORY_FIELDS)},
                 # networks the policy averages, trained alike on the same data; network k
                 # initialised and fitted with seed + k
                 "members": 1},
@@ -236,6 +240,7 @@ def resolve_config(config: dict[str, Any] | None) -> dict[str, Any]:
                                  ("network.activation", net["activation"] != "elu"),
                                  ("network.wall_features", bool(net["wall_features"])),
                                  ("network.plan_features", bool(net["plan_features"])),
+                                 ("network.history.lags", bool(net["history"]["lags"])),
                                  ("network.drop_fields", bool(net["drop_fields"])),
                                  ("training.near_entrance.gain",
                                   float(t["near_entrance"]["gain"]) != 0.0),
@@ -265,10 +270,17 @@ def resolve_config(config: dict[str, Any] | None) -> dict[str, Any]:
             raise ValueError(f"dagger.tier_weights: expected a mapping of names listed in tiers "
                              f"({tiers!r}) to integers >= 1, got {weights!r}")
     field_mask(cfg["network"]["drop_fields"])
+    _history(cfg["network"])
     if cfg["network"]["activation"] not in _ACTIVATIONS:
         raise ValueError(f"network.activation: expected one of {sorted(_ACTIVATIONS)}, got "
                          f"{cfg['network']['activation']!r}")
     return cfg
+
+
+def _history(network: dict[str, Any]) -> ObsHistory | None:
+    """The memory ``network.history`` describes (checked), or None without lags."""
+    h = network["history"]
+    return ObsHistory(h["lags"], h["fields"]) if h["lags"] else None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -335,12 +347,17 @@ class ImitationPolicy:
     (:class:`~morph_gym_baselines.inference.Int8Weights`: int8 weights, one scale per output,
     within half a step of the float weights; the layer input in int16 steps); the trained float
     weights stay what is saved.
+    ``history``: the student's memory (:class:`~morph_gym_baselines.history.ObsHistory`), its
+    extra inputs after the other features; the policy then keeps the episode's recent observations
+    (``reset()``, or ``episode_start`` for rows of a batch, starts over), and one ``predict`` call
+    is one control step.
     """
 
     def __init__(self, model: MLP, obs_norm: Normalizer, act_norm: Normalizer,
                  drop_fields: list[str] | tuple[str, ...] = (), members: list[MLP] | None = None,
                  compiled: bool = True, wall_frame: bool = False,
-                 plan: PlanFeatures | None = None, weights: str = "float32"):
+                 plan: PlanFeatures | None = None, weights: str = "float32",
+                 history: ObsHistory | None = None):
         if weights not in WEIGHT_FORMATS:
             raise ValueError(f"weights: expected one of {WEIGHT_FORMATS}, got {weights!r}")
         self.weights = weights
@@ -351,12 +368,15 @@ class ImitationPolicy:
         self.drop_fields = list(drop_fields)
         self.wall_frame = bool(wall_frame)          # wall_features() before the network
         self.plan = plan                            # and the plan's features after them
-        extra = (WALL_FEATURES if self.wall_frame else 0) + (PLAN.dim if plan is not None else 0)
+        self.history = history                      # and the memory's inputs last
+        extra = ((WALL_FEATURES if self.wall_frame else 0) + (PLAN.dim if plan is not None else 0)
+                 + (history.dim if history is not None else 0))
         self.obs_dim = int(self.obs_norm.mean.size) - extra
         self.mask = np.concatenate([field_mask(self.drop_fields, obs_layout(self.obs_dim)),
                                     np.ones(extra, np.float32)])
         # a wall observation with both feature sets: one compiled call computes them
-        self._fused = self.wall_frame and plan is not None and self.obs_dim == OBS_WALL.dim
+        self._fused = (self.wall_frame and plan is not None and self.obs_dim == OBS_WALL.dim
+                       and history is None)
         self.refresh()
 
     @property
@@ -414,19 +434,32 @@ class ImitationPolicy:
                       self.model.activation)
         return ImitationPolicy(net, self.obs_norm, self.act_norm, self.drop_fields,
                                compiled=self.compiled, wall_frame=self.wall_frame, plan=self.plan,
-                               weights=self.weights)
+                               weights=self.weights,
+                               history=None if self.history is None else self.history.fresh())
 
     def reset(self) -> None:
-        """Stateless; present for the policy protocol."""
+        """Forget the episode's observations (a policy with ``history``; else nothing)."""
+        if self.history is not None:
+            self.history.reset()
 
     def expand(self, obs: np.ndarray) -> np.ndarray:
         """The observation(s) ``(n, d)`` as the normalisation sees them (with
         :func:`wall_features` when ``wall_frame``, then the :class:`PlanFeatures`)."""
         return expand_features(obs, self.wall_frame, self.plan)
 
-    def features(self, obs: np.ndarray) -> np.ndarray:
-        """The network input: standardised, clipped observation with dropped fields zeroed."""
-        return self.obs_norm.normalize(self.expand(obs)) * self.mask
+    def features(self, obs: np.ndarray, ep_ids: np.ndarray | None = None) -> np.ndarray:
+        """The network input of rows ``obs``: standardised, clipped observation with dropped
+        fields zeroed; with ``history``, its inputs from the rows' episodes (``ep_ids``)."""
+        x = self.expand(obs)
+        if self.history is not None:
+            if ep_ids is None:
+                raise ValueError("ep_ids: a policy with history needs the rows' episodes")
+            x = np.concatenate([x, self.history.training(obs, ep_ids)], axis=1)
+        return self.obs_norm.normalize(x) * self.mask
+
+    def training_inputs(self, obs: np.ndarray, ep_ids: np.ndarray) -> torch.Tensor:
+        """:meth:`features` of training rows, as the tensor :func:`fit_bc` indexes."""
+        return torch.from_numpy(self.features(obs, ep_ids))
 
     def predict(self, obs: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[np.ndarray, None]:
@@ -441,10 +474,13 @@ class ImitationPolicy:
             if not expand_wall_row(o, self.plan, self._fast.input):
                 raise ValueError("obs: non-finite values")
             return self._fast.run(), None
-        if self.wall_frame or self.plan is not None:
+        if self.wall_frame or self.plan is not None or self.history is not None:
             if not np.isfinite(o).all():
                 raise ValueError("obs: non-finite values")
-            o = self.expand(o.reshape(-1, d))
+            raw = o.reshape(-1, d)
+            o = self.expand(raw)
+            if self.history is not None:
+                o = np.concatenate([o, self.history.step(raw, episode_start)], axis=1)
             o = o[0] if single else o
         if single and self.compiled and self._compiled_forward():
             return self._fast(o), None
@@ -501,8 +537,7 @@ def fit_bc(policy: ImitationPolicy, obs: np.ndarray, act: np.ndarray, ep_ids: np
         tr, va = np.concatenate([tr, tr + n]), np.concatenate([va, va + n])
         ep_ids = np.concatenate([ep_ids, ep_ids + int(ep_ids.max()) + 1])   # episodes of their own
     # x[j]: the network input of rows j (a tensor, or the student's own indexable inputs)
-    x = (policy.training_inputs(obs, ep_ids) if hasattr(policy, "training_inputs")
-         else torch.from_numpy(policy.features(obs)))
+    x = policy.training_inputs(obs, ep_ids)
     y = torch.from_numpy(policy.act_norm.normalize(act))
     w = (torch.ones(len(act), 1) if float(t["near_entrance"]["gain"]) == 0.0 else
          torch.from_numpy(label_weights(obs, t["near_entrance"]).astype(np.float32))[:, None])
@@ -672,18 +707,22 @@ def expand_features(obs: np.ndarray, wall: bool, plan: PlanFeatures | None) -> n
     return x if plan is None else np.concatenate([x, plan(o)], axis=1)
 
 
-def _new_policy(obs: np.ndarray, act: np.ndarray, network: dict[str, Any],
+def _new_policy(obs: np.ndarray, act: np.ndarray, ep_ids: np.ndarray, network: dict[str, Any],
                 training: dict[str, Any], env_cfg: Any = None,
                 exact: dict[str, Any] | None = None) -> Any:
     if network.get("type", "mlp") in SENSOR_STUDENTS:
         return DepthPolicy.create(obs, act, network, training)
     wall = bool(network.get("wall_features", False))
     plan = PlanFeatures(env_cfg, exact) if network.get("plan_features", False) else None
+    history = _history(network)
     x = expand_features(obs, wall, plan)
+    if history is not None:
+        x = np.concatenate([x, history.training(obs, ep_ids)], axis=1)
     model = MLP(x.shape[1], ACTION_DIM, list(network["hidden"]), network["activation"])
     return ImitationPolicy(model, Normalizer.fit(x, clip=OBS_CLIP),
                            Normalizer.fit(act, eps=float(training["action_std_floor"])),
-                           network.get("drop_fields", []), wall_frame=wall, plan=plan)
+                           network.get("drop_fields", []), wall_frame=wall, plan=plan,
+                           history=history)
 
 
 def _continued_policy(path: str | Path, network: dict[str, Any], n_in: int) -> ImitationPolicy:
@@ -691,11 +730,13 @@ def _continued_policy(path: str | Path, network: dict[str, Any], n_in: int) -> I
     policy = load("dagger", path)
     found = {"hidden": policy.model.hidden, "activation": policy.model.activation,
              "members": len(policy.networks), "wall_features": policy.wall_frame,
-             "plan_features": policy.plan is not None}
+             "plan_features": policy.plan is not None,
+             "history": None if policy.history is None else policy.history.spec()}
     want = {"hidden": [int(h) for h in network["hidden"]], "activation": network["activation"],
             "members": int(network["members"]),
             "wall_features": bool(network.get("wall_features", False)),
-            "plan_features": bool(network.get("plan_features", False))}
+            "plan_features": bool(network.get("plan_features", False)),
+            "history": None if _history(network) is None else _history(network).spec()}
     wrong = {k: v for k, v in found.items() if v != want[k]}
     if wrong:
         raise ValueError(f"dagger.init: {path} holds {wrong}; the config's network has "
@@ -887,6 +928,7 @@ def _save_mlp(kind: str, policy: ImitationPolicy, cfg: dict[str, Any], path: Pat
                 "activation": cfg["network"]["activation"],
                 "drop_fields": list(policy.drop_fields), "wall_frame": policy.wall_frame,
                 "plan": None if policy.plan is None else policy.plan.spec(),
+                "history": None if policy.history is None else policy.history.spec(),
                 "weights": policy.weights}, path)
 
 
@@ -956,7 +998,7 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
         learners = [policy] + [policy.sibling(net) for net in policy.members]
     else:
         torch.manual_seed(seed)                   # the initial weights follow the seed too
-        policy = _new_policy(obs, act, cfg["network"], cfg["training"], env.unwrapped.cfg,
+        policy = _new_policy(obs, act, ep, cfg["network"], cfg["training"], env.unwrapped.cfg,
                              cfg["expert_options"].get("exact"))
         learners = [policy]                       # one per network the policy averages
         for k in range(1, int(cfg["network"]["members"])):
@@ -1189,7 +1231,9 @@ def load(kind: Kind, path: str | Path, env: gym.Env | None = None) -> ImitationP
                              ck.get("drop_fields", []), members=nets[1:],
                              wall_frame=bool(ck.get("wall_frame", False)),
                              plan=None if ck.get("plan") is None else PlanFeatures(**ck["plan"]),
-                             weights=ck.get("weights", "float32"))
+                             weights=ck.get("weights", "float32"),
+                             history=None if ck.get("history") is None
+                             else ObsHistory(**ck["history"]))
     policy._compiled_forward()       # build it now, not inside the first timed predict()
     if policy.plan is not None:
         policy.plan.warm()           # likewise the features' kernels
@@ -1207,8 +1251,9 @@ def ensemble(paths: list[str | Path], out: str | Path, kind: Kind = "dagger") ->
         for key in ("obs_mean", "obs_std", "act_mean", "act_std"):
             if not torch.equal(ck[key], first[key]):
                 raise ValueError(f"{p}: its {key} differs from {paths[0]}'s (not one run)")
-        if ck["hidden"] != first["hidden"] or ck["activation"] != first["activation"]:
-            raise ValueError(f"{p}: another network shape than {paths[0]}")
+        if (ck["hidden"] != first["hidden"] or ck["activation"] != first["activation"]
+                or ck.get("history") != first.get("history")):
+            raise ValueError(f"{p}: another network shape or memory than {paths[0]}")
     members = [sd for ck in cks for sd in [ck["state_dict"]] + list(ck.get("members", []))]
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -205,6 +205,9 @@ def student_policy_kwargs(student: str | Path, log_std_init: float,
     pol = load_student("dagger", student)
     if pol.members:
         raise ValueError(f"init.student: {student} is an ensemble; PPO starts from one network")
+    if pol.history is not None:
+        raise ValueError(f"init.student: {student} has a memory of past observations "
+                         f"(network.history); the PPO actor reads one observation")
     hidden = [int(w.shape[-1]) for w in pol._w[:-1]]
     kwargs = {"net_arch": {"pi": hidden, "vf": list(critic or hidden)},
               "activation_fn": _ACTIVATIONS[pol.model.activation],
