@@ -162,10 +162,17 @@ def _capture_parallel(kind, S, quats, ents, n_ent, touch, fresh, steps, keys, pe
                        hi, noisy, prm, h, w, ring, out)
 
 
+_announced = False
+
+
 def _announce_compilation() -> None:
-    """One line on stderr when the sensor kernels are not in numba's disk cache yet."""
+    """One line on stderr, once per process, when the sensor kernels are not in numba's disk
+    cache yet (they compile at the first capture, so several rigs made before it would each
+    find them cold)."""
+    global _announced
     drop_stale_kernel_cache()
-    if cold_kernels([_capture_serial, _capture_parallel]):
+    if not _announced and cold_kernels([_capture_serial, _capture_parallel]):
+        _announced = True
         print("morph-gym: compiling the sensor kernels (first run only, cached on disk) ...",
               file=sys.stderr, flush=True)
 
