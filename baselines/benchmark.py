@@ -76,9 +76,12 @@ DEFAULT_MODELS: dict[str, tuple[str, str | None]] = {
     "dagger_tiers_single": ("dagger", "checkpoints/dagger_tiers_single"),
     # the all-tier student corrected on the rigid body (configs/train/dagger_tiers_rigid.yaml)
     "dagger_tiers_rigid": ("dagger", "checkpoints/dagger_tiers_rigid"),
+    # the same with a memory of its recent observations (dagger_tiers_rigid_history.yaml)
+    "dagger_tiers_rigid_history": ("dagger", "checkpoints/dagger_tiers_rigid_history"),
     "bc_tiers": ("bc", "checkpoints/bc_tiers"),
     "dagger_depth": ("dagger", "checkpoints/dagger_depth"),
     "dagger_depth_nomemory": ("dagger", "checkpoints/dagger_depth_nomemory"),
+    "dagger_depth_clean": ("dagger", "checkpoints/dagger_depth_clean"),
     "dagger_tof": ("dagger", "checkpoints/dagger_tof"),
     "dagger_blind": ("dagger", "checkpoints/dagger_blind"),
     "ppo_depth": ("ppo", "checkpoints/ppo_depth"),
@@ -91,6 +94,7 @@ DEFAULT_MODELS: dict[str, tuple[str, str | None]] = {
 CONTROLLER_OVERRIDES: dict[str, dict[str, Any]] = {
     "dagger_depth": {"observation": {"mode": "depth"}},
     "dagger_depth_nomemory": {"observation": {"mode": "depth"}},
+    "dagger_depth_clean": {"observation": {"mode": "depth"}},
     "ppo_depth": {"observation": {"mode": "depth"}},
     "dagger_tof": {"observation": {"mode": "tof"}},
     "dagger_blind": {"observation": {"mode": "tof"}},

@@ -109,6 +109,7 @@ def _depth_ablations() -> str:
                + " | ".join(cell(first[t]["expert"]) for t in tiers) + " |")
     names = {"dagger_depth": "depth student", "ppo_depth": "asymmetric PPO (depth)",
              "dagger_depth_nomemory": "depth student, no frame history",
+             "dagger_depth_clean": "depth student trained on clean frames",
              "dagger_tof": "ToF student", "dagger_blind": "blind student (state only)"}
     for condition, label in (("clean", "tier's own"), ("noise", "on")):
         for name, rows in results.get(condition, {}).items():
@@ -275,9 +276,9 @@ def _rigid_adaptation() -> str:
 
 # the model-gap table's controllers (those of the rigid-body suite), in order
 MODEL_GAP_CONTROLLERS = ("nmpc", "nmpc_rigid", "dagger", "dagger_tiers", "dagger_tiers_single",
-                         "dagger_tiers_rigid", "bc", "bc_tiers", "ppo", "ppo_from_dagger",
-                         "ppo_tiers", "sac", "sac_prior", "td3", "dagger_depth", "ppo_depth",
-                         "dagger_tof", "dagger_blind", "random")
+                         "dagger_tiers_rigid", "dagger_tiers_rigid_history", "bc", "bc_tiers",
+                         "ppo", "ppo_from_dagger", "ppo_tiers", "sac", "sac_prior", "td3",
+                         "dagger_depth", "ppo_depth", "dagger_tof", "dagger_blind", "random")
 
 
 def _model_gap() -> str:
