@@ -2,11 +2,12 @@
 
 ``python -m morph_gym_baselines.depth_report`` flies each sensor student
 (:data:`STUDENTS`: the depth student, the asymmetric PPO from it, the depth student without frame
-history, the ToF student and the blind one) on every tier (:data:`morph_gym.TIERS`), held-out
+history, the depth student trained on clean frames, the ToF student and the blind one) on every tier (:data:`morph_gym.TIERS`), held-out
 seeds 10000.., in two conditions:
 
 - ``clean``: each tier's own config (the sensor noise is on only on the noisy tier);
-- ``noise``: the student's sensor noise on in every tier (the condition it was trained in).
+- ``noise``: the student's sensor noise on in every tier (the condition the students were
+  trained in, except the one trained on clean frames).
 
 Each evaluation is saved as it completes (``docs/results/depth/runs/<condition>/<env id>/
 <student>.json``, the benchmark's format; a re-run reuses what matches) and
@@ -30,7 +31,8 @@ from morph_gym_baselines.benchmark import (CONTROLLER_OVERRIDES, DEFAULT_MODELS,
 
 __all__ = ["STUDENTS", "CONDITIONS", "OUT", "run", "summary", "main"]
 
-STUDENTS = ("dagger_depth", "ppo_depth", "dagger_depth_nomemory", "dagger_tof", "dagger_blind")
+STUDENTS = ("dagger_depth", "ppo_depth", "dagger_depth_nomemory", "dagger_depth_clean",
+            "dagger_tof", "dagger_blind")
 BLIND = "dagger_blind"
 OUT = Path("docs/results/depth")
 # condition -> the overrides it adds (the student's own sensor section's noise switched on)
