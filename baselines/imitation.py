@@ -279,8 +279,8 @@ def resolve_config(config: dict[str, Any] | None) -> dict[str, Any]:
 
 def _history(network: dict[str, Any]) -> ObsHistory | None:
     """The memory ``network.history`` describes (checked), or None without lags."""
-    h = network["history"]
-    return ObsHistory(h["lags"], h["fields"]) if h["lags"] else None
+    h = network.get("history") or {}
+    return ObsHistory(h["lags"], h.get("fields", HISTORY_FIELDS)) if h.get("lags") else None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -707,9 +707,11 @@ def expand_features(obs: np.ndarray, wall: bool, plan: PlanFeatures | None) -> n
     return x if plan is None else np.concatenate([x, plan(o)], axis=1)
 
 
-def _new_policy(obs: np.ndarray, act: np.ndarray, ep_ids: np.ndarray, network: dict[str, Any],
+def _new_policy(obs: np.ndarray, act: np.ndarray, network: dict[str, Any],
                 training: dict[str, Any], env_cfg: Any = None,
-                exact: dict[str, Any] | None = None) -> Any:
+                exact: dict[str, Any] | None = None, ep_ids: np.ndarray | None = None) -> Any:
+    """A fresh student for the data ``(obs, act)`` (``ep_ids``: the rows' episodes, which a
+    student with ``network.history`` needs), its normalisation fitted on it."""
     if network.get("type", "mlp") in SENSOR_STUDENTS:
         return DepthPolicy.create(obs, act, network, training)
     wall = bool(network.get("wall_features", False))
@@ -717,6 +719,8 @@ def _new_policy(obs: np.ndarray, act: np.ndarray, ep_ids: np.ndarray, network: d
     history = _history(network)
     x = expand_features(obs, wall, plan)
     if history is not None:
+        if ep_ids is None:
+            raise ValueError("ep_ids: a student with network.history needs the rows' episodes")
         x = np.concatenate([x, history.training(obs, ep_ids)], axis=1)
     model = MLP(x.shape[1], ACTION_DIM, list(network["hidden"]), network["activation"])
     return ImitationPolicy(model, Normalizer.fit(x, clip=OBS_CLIP),
@@ -998,8 +1002,8 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
         learners = [policy] + [policy.sibling(net) for net in policy.members]
     else:
         torch.manual_seed(seed)                   # the initial weights follow the seed too
-        policy = _new_policy(obs, act, ep, cfg["network"], cfg["training"], env.unwrapped.cfg,
-                             cfg["expert_options"].get("exact"))
+        policy = _new_policy(obs, act, cfg["network"], cfg["training"], env.unwrapped.cfg,
+                             cfg["expert_options"].get("exact"), ep_ids=ep)
         learners = [policy]                       # one per network the policy averages
         for k in range(1, int(cfg["network"]["members"])):
             torch.manual_seed(seed + k)

@@ -145,6 +145,9 @@ def test_fallback_hands_control_to_the_expert(env, expert):
         def __init__(self):
             pass
 
+        def reset(self):
+            pass
+
         def predict(self, obs, state=None, episode_start=None, deterministic=True):
             return np.array([1, 1, 0, 0, 0, 0, 0], np.float32), None
 
