@@ -183,19 +183,22 @@ def _ppo_tiers() -> str:
 
 # the memory ablation's students: (label, checkpoint directory)
 DEPTH_MEMORY = (("frame stack", "checkpoints/dagger_depth"),
-                ("no frame history", "checkpoints/dagger_depth_nomemory"))
+                ("no frame history", "checkpoints/dagger_depth_nomemory"),
+                ("frame stack", "checkpoints/dagger_depth_clean"))
 
 
 def _depth_memory() -> str:
-    """The depth students with and without frame history on the validation seeds (what chose
-    between them): the per-iteration validation score over the run, and the kept iterate's score
-    on 40 validation episodes of each tier (both runs chose it by ``imitation reselect``)."""
+    """The depth students with and without frame history, and trained on noisy or clean
+    frames, on the validation seeds (what chose between them): the per-iteration validation
+    score over the run, and the kept iterate's score on 40 validation episodes of each tier
+    (every run chose it by ``imitation reselect``)."""
     from morph_gym_baselines.imitation import validation_score
 
-    out = ["| memory | frame lags | iterations | per-iteration validation score (10 episodes per "
+    out = ["| memory | frame lags | training frames | iterations | per-iteration validation "
+           "score (10 episodes per "
            "tier, pooled; at most 2): mean [min, max] | kept iterate | its score on 40 validation "
            "episodes per tier (summed over the tiers; at most 10) |",
-           "|---|---|---:|---|---:|---:|"]
+           "|---|---|---|---:|---|---:|---:|"]
     for label, path in DEPTH_MEMORY:
         meta = _json(f"{path}/dagger.json")
         r = meta["result"]
@@ -203,7 +206,10 @@ def _depth_memory() -> str:
         v = [validation_score(row) for row in rows]
         lags = meta["config"]["network"]["depth"]["frame_lags"]
         kept = r["kept_iteration"]
-        out.append(f"| {label} | {', '.join(map(str, lags))} | {len(rows)} | "
+        depth_noise = (((meta["config"].get("env") or {}).get("overrides") or {})
+                       .get("sensors", {}).get("depth", {}).get("noise", {}).get("enabled"))
+        frames = "clean" if depth_noise is False else "noisy"
+        out.append(f"| {label} | {', '.join(map(str, lags))} | {frames} | {len(rows)} | "
                    f"{sum(v) / len(v):.2f} [{min(v):.2f}, {max(v):.2f}] | {kept} | "
                    f"{r['candidates_validation'][str(kept)]:.2f} |")
     return "\n".join(out) + "\n"
