@@ -450,11 +450,7 @@ class ImitationPolicy:
     def features(self, obs: np.ndarray, ep_ids: np.ndarray | None = None) -> np.ndarray:
         """The network input of rows ``obs``: standardised, clipped observation with dropped
         fields zeroed; with ``history``, its inputs from the rows' episodes (``ep_ids``)."""
-        x = self.expand(obs)
-        if self.history is not None:
-            if ep_ids is None:
-                raise ValueError("ep_ids: a policy with history needs the rows' episodes")
-            x = np.concatenate([x, self.history.training(obs, ep_ids)], axis=1)
+        x = training_features(obs, self.wall_frame, self.plan, self.history, ep_ids)
         return self.obs_norm.normalize(x) * self.mask
 
     def training_inputs(self, obs: np.ndarray, ep_ids: np.ndarray) -> torch.Tensor:
@@ -707,6 +703,18 @@ def expand_features(obs: np.ndarray, wall: bool, plan: PlanFeatures | None) -> n
     return x if plan is None else np.concatenate([x, plan(o)], axis=1)
 
 
+def training_features(obs: np.ndarray, wall: bool, plan: PlanFeatures | None,
+                      history: ObsHistory | None, ep_ids: np.ndarray | None) -> np.ndarray:
+    """Training rows ``(n, d)`` as the normalisation sees them: :func:`expand_features`, then
+    the memory's inputs from the rows' episodes (``ep_ids``, needed with a ``history``)."""
+    x = expand_features(obs, wall, plan)
+    if history is None:
+        return x
+    if ep_ids is None:
+        raise ValueError("ep_ids: a student with network.history needs the rows' episodes")
+    return np.concatenate([x, history.training(obs, ep_ids)], axis=1)
+
+
 def _new_policy(obs: np.ndarray, act: np.ndarray, network: dict[str, Any],
                 training: dict[str, Any], env_cfg: Any = None,
                 exact: dict[str, Any] | None = None, ep_ids: np.ndarray | None = None) -> Any:
@@ -717,11 +725,7 @@ def _new_policy(obs: np.ndarray, act: np.ndarray, network: dict[str, Any],
     wall = bool(network.get("wall_features", False))
     plan = PlanFeatures(env_cfg, exact) if network.get("plan_features", False) else None
     history = _history(network)
-    x = expand_features(obs, wall, plan)
-    if history is not None:
-        if ep_ids is None:
-            raise ValueError("ep_ids: a student with network.history needs the rows' episodes")
-        x = np.concatenate([x, history.training(obs, ep_ids)], axis=1)
+    x = training_features(obs, wall, plan, history, ep_ids)
     model = MLP(x.shape[1], ACTION_DIM, list(network["hidden"]), network["activation"])
     return ImitationPolicy(model, Normalizer.fit(x, clip=OBS_CLIP),
                            Normalizer.fit(act, eps=float(training["action_std_floor"])),
@@ -732,6 +736,7 @@ def _new_policy(obs: np.ndarray, act: np.ndarray, network: dict[str, Any],
 def _continued_policy(path: str | Path, network: dict[str, Any], n_in: int) -> ImitationPolicy:
     """The checkpoint ``dagger.init`` names, checked against the config's network and data."""
     policy = load("dagger", path)
+    history = _history(network)
     found = {"hidden": policy.model.hidden, "activation": policy.model.activation,
              "members": len(policy.networks), "wall_features": policy.wall_frame,
              "plan_features": policy.plan is not None,
@@ -740,7 +745,7 @@ def _continued_policy(path: str | Path, network: dict[str, Any], n_in: int) -> I
             "members": int(network["members"]),
             "wall_features": bool(network.get("wall_features", False)),
             "plan_features": bool(network.get("plan_features", False)),
-            "history": None if _history(network) is None else _history(network).spec()}
+            "history": None if history is None else history.spec()}
     wrong = {k: v for k, v in found.items() if v != want[k]}
     if wrong:
         raise ValueError(f"dagger.init: {path} holds {wrong}; the config's network has "
