@@ -40,6 +40,7 @@ from morph_gym.rollout import rollout_batch
 from morph_gym.system import machine_description
 from morph_gym.vector_env import MorphEntranceVectorEnv
 from morph_gym.files import atomic_path, verify_digest, write_digest, write_json, write_text
+from morph_gym_baselines.critics import policy_class
 from morph_gym_baselines.sb3_env import MorphSB3VecEnv, TierMixVecEnv, registered_kwargs
 
 __all__ = ["MorphSB3VecEnv", "CurriculumCallback", "ValidationCallback", "StudentFeatures",
@@ -463,7 +464,8 @@ def train(algo: str, config: dict[str, Any], out_dir: Path, seed: int,
         else:
             policy_kwargs, student = student_policy_kwargs(
                 init["student"], float(init.get("log_std_init", -1.5)), init.get("critic"))
-    policy = asymmetric.AsymmetricPolicy if sensor is not None else cfg.get("policy", "MlpPolicy")
+    policy = (asymmetric.AsymmetricPolicy if sensor is not None
+              else policy_class(cfg.get("policy", "MlpPolicy"), algo))
     model = ALGOS[algo](policy, venv, seed=seed, verbose=0, policy_kwargs=policy_kwargs,
                         device="cpu", **hyper)
     if sensor is not None:
