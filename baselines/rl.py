@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import time
 from pathlib import Path
 from typing import Any
@@ -40,7 +41,7 @@ from morph_gym.rollout import rollout_batch
 from morph_gym.system import machine_description
 from morph_gym.vector_env import MorphEntranceVectorEnv
 from morph_gym.files import atomic_path, verify_digest, write_digest, write_json, write_text
-from morph_gym_baselines.critics import policy_class
+from morph_gym_baselines.critics import POLICIES, policy_class
 from morph_gym_baselines.sb3_env import MorphSB3VecEnv, TierMixVecEnv, registered_kwargs
 
 __all__ = ["MorphSB3VecEnv", "CurriculumCallback", "ValidationCallback", "StudentFeatures",
@@ -586,12 +587,15 @@ def load(algo: str, path: str | Path, env: gym.Env | None = None) -> SB3Policy:
             data = json.loads(zf.read("data"))
     except (zipfile.BadZipFile, KeyError, ValueError, OSError) as e:
         raise ValueError(f"--model: {model_path} is not a readable SB3 model ({e})") from None
-    # SB3 stores the policy class, whose name tells the algorithm family
-    policy_init = str(data.get("policy_class", {}).get("__init__", ""))
+    # SB3 stores the policy class's own methods ("<function SACPolicy.__init__ ...>"), whose
+    # class names tell the algorithm family; a subclass shows only the methods it overrides
+    methods = " ".join(str(v) for v in data.get("policy_class", {}).values())
     expected = {"ppo": ("ActorCriticPolicy", "AsymmetricPolicy"), "sac": ("SACPolicy",),
                 "td3": ("TD3Policy",)}[algo]
-    if not any(f"{e}.__init__" in policy_init for e in expected):
-        found = policy_init.split()[1].split(".")[0] if policy_init.count(" ") > 1 else "?"
+    expected += tuple(c[algo].__name__ for c in POLICIES.values() if algo in c)
+    defining = re.findall(r"<function (\w+)\.", methods)
+    if not set(defining) & set(expected):
+        found = defining[0] if defining else "?"
         raise ValueError(f"--model: {model_path} is not a {algo} model (its policy is {found})")
     model = ALGOS[algo].load(model_path, device="cpu")
     for name, p in model.policy.named_parameters():

@@ -58,5 +58,9 @@ def test_config_names_the_policy(tmp_path):
                              "buffer_size": 500}}
     path = rl.train("sac", small, tmp_path, seed=0, progress=False)
     assert isinstance(rl.SAC.load(path, device="cpu").policy, LayerNormSACPolicy)
+    assert isinstance(rl.load("sac", path).model.policy, LayerNormSACPolicy)   # as evaluate does
+    for wrong in ("td3", "ppo"):
+        with pytest.raises(ValueError, match=f"not a {wrong} model .its policy is LayerNormSAC"):
+            rl.load(wrong, path)
     with pytest.raises(ValueError, match="policy"):
         rl.train("ppo", {**small, "algo": "ppo"}, tmp_path, seed=0, progress=False)
