@@ -57,7 +57,8 @@ def load_policy(kind: str, path: str | Path, env: Any = None):
 # imitation trainer its sections against its DEFAULTS (so a child file may set a default the base
 # file leaves out).
 _OPEN_KEYS = frozenset({"", "hyperparams", "policy_kwargs", "env", "eval", "eval.env",
-                        "expert_options", "training", "network", "dataset", "dagger"})
+                        "expert_options", "training", "network", "network.depth", "dataset",
+                        "dagger"})
 
 
 def load_training_config(path: str | Path) -> dict[str, Any]:

@@ -18,7 +18,9 @@ leaves the field of view (in the last metre) is still in the stack for half a se
 ``channels``), a linear layer to an ``encoding``, an MLP layer on the standardised state, both
 concatenated into an MLP head (``hidden``) to the standardised action; ELU activations. The
 action is de-standardised and clipped to [-1, 1], as :class:`~morph_gym_baselines.imitation.
-ImitationPolicy`.
+ImitationPolicy`. With ``network.depth.aux_weight > 0`` an auxiliary linear head on the frames'
+encoding alone learns the next opening's passability and clearance ratio (:data:`AUX_INFO`, the
+env's info of each labelled state) beside the action; acting never reads it.
 
 **Inference**: torch, one thread; a single observation costs one pooled frame, a shift of the
 frame history and one forward pass. ``predict`` also takes a batch (one history per row;
@@ -44,8 +46,8 @@ from morph_gym_baselines.history import episode_firsts
 from morph_gym_baselines.normalizer import OBS_CLIP, Normalizer
 
 __all__ = ["DEPTH_DEFAULTS", "SENSOR_STUDENTS", "POOL", "FRAME_H", "FRAME_W", "MIN_DEPTH",
-           "pool_frames", "push_frames", "compact", "mirror_compact", "DepthNet", "DepthPolicy",
-           "from_checkpoint"]
+           "AUX_INFO", "AUX_KEY", "pool_frames", "push_frames", "compact", "mirror_compact",
+           "aux_targets", "aux_loss", "aux_metrics", "DepthNet", "DepthPolicy", "from_checkpoint"]
 
 POOL = 2                        # 48 x 64 -> 24 x 32
 FRAME_H, FRAME_W = 48 // POOL, 64 // POOL
@@ -57,8 +59,17 @@ MIN_DEPTH = 0.2                 # m: the camera's min_range; inverse depth is MI
 SENSOR_STUDENTS: dict[str, tuple[str | None, int]] = {"depth": ("depth", POOL), "tof": ("tof", 1),
                                                       "blind": (None, 1)}
 
+# aux_weight > 0: an auxiliary head on the frames' encoding predicts the next opening's
+# passability and clearance ratio (AUX_INFO), its loss weighted by aux_weight beside the action's
 DEPTH_DEFAULTS: dict[str, Any] = {"frame_lags": [0, 5, 10], "channels": [8, 16, 16],
-                                  "encoding": 64, "state_hidden": 64}
+                                  "encoding": 64, "state_hidden": 64, "aux_weight": 0.0}
+
+# The auxiliary head's targets: the env's info of the state each label was taken in, kept beside
+# the frames under AUX_KEY. The ratio is capped: past AUX_RATIO_CAP (and with no opening left,
+# where it is inf) every opening is alike wide.
+AUX_INFO = ("passable", "clearance_ratio")
+AUX_KEY = "aux"
+AUX_RATIO_CAP = 2.0
 
 
 def _sensor(kind: str) -> tuple[str | None, int]:
@@ -87,7 +98,8 @@ def compact(obs: dict[str, np.ndarray], kind: str = "depth") -> dict[str, np.nda
     """Stacked Dict observations (``"depth"`` (n, 1, 48, 64) or ``"tof"`` (n, 1, 8, 8), and
     ``"state"`` (n, 19)) as the ``kind`` student's training data: ``"frames"`` float16 pooled
     inverse depth (none for the blind student) and ``"state"`` float32; every other key is
-    dropped. Already compact data passes through."""
+    dropped but the auxiliary targets (``"aux"``, :func:`aux_targets`). Already compact data passes
+    through."""
     key, pool = _sensor(kind)
     if "frames" in obs:
         return obs
@@ -98,6 +110,8 @@ def compact(obs: dict[str, np.ndarray], kind: str = "depth") -> dict[str, np.nda
     out = {"state": np.asarray(obs["state"], np.float32).reshape(-1, OBS_STATE_DIM)}
     if key is not None:
         out["frames"] = pool_frames(obs[key], pool).astype(np.float16)
+    if AUX_KEY in obs:
+        out[AUX_KEY] = np.asarray(obs[AUX_KEY], np.float32)
     return out
 
 
@@ -111,7 +125,35 @@ def mirror_compact(data: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     out = {"state": mirror_obs(full)[:, OBS_STATE_INDEX]}
     if "frames" in data:
         out["frames"] = np.ascontiguousarray(data["frames"][:, :, ::-1])
+    if AUX_KEY in data:                 # an opening's passability and ratio have no side
+        out[AUX_KEY] = data[AUX_KEY]
     return out
+
+
+def aux_targets(infos: dict[str, Any], n: int) -> np.ndarray:
+    """The auxiliary head's targets of the first ``n`` states of an episode's ``infos`` (lists
+    or arrays per key, :data:`AUX_INFO` among them): ``(n, 2)`` float32, passable as 0/1 and the
+    clearance ratio clipped to [0, AUX_RATIO_CAP]."""
+    passable = np.asarray(infos["passable"][:n], np.float32)
+    ratio = np.clip(np.nan_to_num(np.asarray(infos["clearance_ratio"][:n], np.float64),
+                                  nan=0.0, posinf=AUX_RATIO_CAP), 0.0, AUX_RATIO_CAP)
+    return np.stack([passable, ratio.astype(np.float32)], axis=1)
+
+
+def aux_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Per-row loss of the auxiliary head ``(b, 2)`` against :func:`aux_targets` rows:
+    cross-entropy of the passability logit plus the squared error of the ratio."""
+    bce = nn.functional.binary_cross_entropy_with_logits(pred[:, 0], target[:, 0],
+                                                         reduction="none")
+    return bce + (pred[:, 1] - target[:, 1]) ** 2
+
+
+def aux_metrics(pred: torch.Tensor, target: torch.Tensor) -> dict[str, float]:
+    """How well the head reads the opening: the share of rows whose passability it gets right
+    and the mean absolute error of the capped ratio."""
+    right = ((pred[:, 0] > 0) == (target[:, 0] > 0.5)).float().mean()
+    return {"aux_passable_accuracy": float(right),
+            "aux_ratio_mae": float((pred[:, 1] - target[:, 1]).abs().mean())}
 
 
 def push_frames(history: np.ndarray | None, frames: np.ndarray, depth: int,
@@ -135,13 +177,18 @@ def push_frames(history: np.ndarray | None, frames: np.ndarray, depth: int,
 class DepthNet(nn.Module):
     """Frame stack ``(b, k, h, w)`` (default 24 x 32) and standardised state ``(b, 19)`` ->
     standardised action ``(b, 7)``; ``forward`` takes the pair as one tuple. With ``frames=0``
-    there is no encoder and the frames are ignored (the blind student)."""
+    there is no encoder and the frames are ignored (the blind student). ``aux > 0`` adds a linear
+    head of that many outputs on the frames' encoding alone (:meth:`forward_aux`), which training
+    reads and acting never does."""
 
     def __init__(self, frames: int, state_dim: int = OBS_STATE_DIM,
                  channels: list[int] | tuple[int, ...] = (8, 16, 16), encoding: int = 64,
                  state_hidden: int = 64, hidden: list[int] | tuple[int, ...] = (128, 128),
-                 frame_shape: list[int] | tuple[int, int] = (FRAME_H, FRAME_W)):
+                 frame_shape: list[int] | tuple[int, int] = (FRAME_H, FRAME_W), aux: int = 0):
         super().__init__()
+        if int(aux) > 0 and int(frames) == 0:
+            raise ValueError("network.depth.aux_weight: the blind student has no frames for an "
+                             "auxiliary head to read")
         self.encoder: nn.Module | None = None
         if int(frames) > 0:
             layers: list[nn.Module] = []
@@ -159,17 +206,27 @@ class DepthNet(nn.Module):
             last = int(n)
         head.append(nn.Linear(last, ACTION_DIM))
         self.head = nn.Sequential(*head)
+        self.aux_head = nn.Linear(int(encoding), int(aux)) if int(aux) > 0 else None
         self.spec = {"frames": int(frames), "state_dim": int(state_dim),
                      "channels": [int(c) for c in channels], "encoding": int(encoding),
                      "state_hidden": int(state_hidden), "hidden": [int(n) for n in hidden],
                      "frame_shape": [int(frame_shape[0]), int(frame_shape[1])]}
+        if self.aux_head is not None:       # (the spec of a student without it stays as it was)
+            self.spec["aux"] = int(aux)
         self.hidden = self.spec["hidden"]
 
     def forward(self, inputs: tuple[torch.Tensor, torch.Tensor]) -> torch.Tensor:
+        return self.forward_aux(inputs)[0]
+
+    def forward_aux(self, inputs: tuple[torch.Tensor, torch.Tensor]
+                    ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """The action and the auxiliary head's outputs (None without one)."""
         frames, state = inputs
         if self.encoder is None:
-            return self.head(self.state(state))
-        return self.head(torch.cat([self.encoder(frames), self.state(state)], dim=1))
+            return self.head(self.state(state)), None
+        code = self.encoder(frames)
+        action = self.head(torch.cat([code, self.state(state)], dim=1))
+        return action, (self.aux_head(code) if self.aux_head is not None else None)
 
 
 class _StackedInputs:
@@ -201,8 +258,9 @@ class DepthPolicy:
     :func:`morph_gym.rollout.rollout` does)."""
 
     def __init__(self, model: DepthNet, state_norm: Any, act_norm: Any, frame_lags: list[int],
-                 kind: str = "depth"):
+                 kind: str = "depth", aux_weight: float = 0.0):
         self.model = model
+        self.aux_weight = float(aux_weight)     # the auxiliary loss's weight while training
         self.members: list[nn.Module] = []          # (the trainer's protocol; one network)
         self.state_norm, self.act_norm = state_norm, act_norm
         self.kind = kind
@@ -233,6 +291,17 @@ class DepthPolicy:
         data = compact(obs, self.kind)
         return _StackedInputs(data.get("frames") if self.key else None,
                               self.state_norm.normalize(data["state"]), ep_ids, self.lags)
+
+    def aux_targets(self, obs: dict[str, np.ndarray]) -> torch.Tensor | None:
+        """The auxiliary head's targets of the rows of :func:`compact` data, or None when this
+        student trains without the head; ``ValueError`` when the data carries none."""
+        if self.aux_weight <= 0.0:
+            return None
+        if AUX_KEY not in obs:
+            raise ValueError("network.depth.aux_weight: the training data carries no auxiliary "
+                             "targets (they are kept for episodes recorded while training, not "
+                             "read from a Minari dataset)")
+        return torch.from_numpy(np.asarray(obs[AUX_KEY], np.float32))
 
     def _push(self, frames: np.ndarray, episode_start: Any) -> np.ndarray:
         self._history = push_frames(self._history, frames, int(self.lags.max()) + 1,
@@ -271,7 +340,8 @@ class DepthPolicy:
                 "state_mean": torch.from_numpy(self.state_norm.mean),
                 "state_std": torch.from_numpy(self.state_norm.std),
                 "act_mean": torch.from_numpy(self.act_norm.mean),
-                "act_std": torch.from_numpy(self.act_norm.std), "members": []}
+                "act_std": torch.from_numpy(self.act_norm.std), "members": [],
+                "aux_weight": self.aux_weight}
 
     @classmethod
     def create(cls, obs: dict[str, np.ndarray], act: np.ndarray, network: dict[str, Any],
@@ -281,12 +351,14 @@ class DepthPolicy:
         kind = network.get("type", "depth")
         data = compact(obs, kind)
         frames = data.get("frames")
+        aux_weight = float(cfg["aux_weight"])        # (checked by the trainer's config)
         model = DepthNet(0 if frames is None else len(cfg["frame_lags"]), data["state"].shape[1],
                          cfg["channels"], cfg["encoding"], cfg["state_hidden"], network["hidden"],
-                         (FRAME_H, FRAME_W) if frames is None else frames.shape[1:])
+                         (FRAME_H, FRAME_W) if frames is None else frames.shape[1:],
+                         len(AUX_INFO) if aux_weight > 0.0 else 0)
         return cls(model, Normalizer.fit(data["state"], clip=OBS_CLIP),
                    Normalizer.fit(act, eps=float(training["action_std_floor"])),
-                   cfg["frame_lags"], kind)
+                   cfg["frame_lags"], kind, aux_weight)
 
 
 def from_checkpoint(ck: dict[str, Any]) -> DepthPolicy:
@@ -297,7 +369,7 @@ def from_checkpoint(ck: dict[str, Any]) -> DepthPolicy:
     return DepthPolicy(model, Normalizer(ck["state_mean"].numpy(), ck["state_std"].numpy(),
                                          clip=OBS_CLIP),
                        Normalizer(ck["act_mean"].numpy(), ck["act_std"].numpy()),
-                       ck["frame_lags"], ck["network_type"])
+                       ck["frame_lags"], ck["network_type"], float(ck.get("aux_weight", 0.0)))
 
 
 def bench(model: str, env_id: str = "MorphEntranceDepth-v0", episodes: int = 5,

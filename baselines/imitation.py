@@ -87,8 +87,9 @@ from morph_gym_baselines.dataset import (TRAINING_SEED_LIMIT, EpisodeRecorder, c
                                          transitions)
 from morph_gym_baselines.history import HISTORY_FIELDS, ObsHistory
 from morph_gym_baselines.normalizer import OBS_CLIP, Normalizer
-from morph_gym_baselines.depth import (SENSOR_STUDENTS, DepthPolicy, compact, from_checkpoint,
-                                       mirror_compact)
+from morph_gym_baselines.depth import (AUX_KEY, DEPTH_DEFAULTS, SENSOR_STUDENTS, DepthPolicy,
+                                       aux_loss, aux_metrics, aux_targets, compact,
+                                       from_checkpoint, mirror_compact)
 
 __all__ = ["Normalizer", "MLP", "mirror", "field_mask", "wall_features", "ImitationPolicy",
            "fit_bc", "elementwise_loss", "label_weights", "LOSSES", "tier_cycle",
@@ -114,8 +115,7 @@ DEFAULTS: dict[str, Any] = {
     # observation.mode depth: morph_gym_baselines.depth; hidden: its head; depth: its encoder)
     # | tof (obs["tof"] + obs["state"], observation.mode tof) | blind (obs["state"] alone)
     "network": {"type": "mlp", "hidden": [256, 256], "activation": "tanh", "drop_fields": [],
-                "depth": {"frame_lags": [0, 5, 10], "channels": [8, 16, 16], "encoding": 64,
-                          "state_hidden": 64},
+                "depth": dict(DEPTH_DEFAULTS),
                 "wall_features": False, "plan_features": False,
                 # memory of an mlp student (morph_gym_baselines.history): these fields of the
                 # observations `lags` steps back as extra inputs; lags [] none
@@ -249,6 +249,13 @@ def resolve_config(config: dict[str, Any] | None) -> dict[str, Any]:
         if bad:
             raise ValueError(f"network.type: {net['type']}: {', '.join(bad)} not available for "
                              f"the sensor students (their defaults only)")
+        aux_weight = float(net["depth"]["aux_weight"])
+        if not (math.isfinite(aux_weight) and aux_weight >= 0.0):
+            raise ValueError(f"network.depth.aux_weight: expected a finite weight >= 0, got "
+                             f"{net['depth']['aux_weight']!r}")
+        if aux_weight > 0.0 and SENSOR_STUDENTS[net["type"]][0] is None:
+            raise ValueError("network.depth.aux_weight: the blind student has no frames for an "
+                             "auxiliary head to read")
     if d["max_labels"] is not None and int(d["max_labels"]) < 1:
         raise ValueError(f"dagger.max_labels: must be >= 1 or null, got {d['max_labels']}")
     tiers = cfg["tiers"]
@@ -518,7 +525,9 @@ def fit_bc(policy: ImitationPolicy, obs: np.ndarray, act: np.ndarray, ep_ids: np
     ``training.loss`` (MSE or Huber) in standardised action units, each label weighted by
     ``training.near_entrance``, Adam, early stopping after ``patience`` epochs without a better
     validation loss (the best weights are restored). Appends one row per epoch to ``curve``.
-    Returns ``{"train_loss", "val_loss", "epochs", "best_epoch"}``. Keys ``training`` lacks take
+    Returns ``{"train_loss", "val_loss", "epochs", "best_epoch"}`` (and for a sensor student with
+    an auxiliary head that epoch's ``aux_*`` metrics, :func:`~morph_gym_baselines.depth.
+    aux_metrics`, on the validation split). Keys ``training`` lacks take
     their :data:`DEFAULTS`.
     """
     t = {**DEFAULTS["training"], **training}
@@ -537,6 +546,10 @@ def fit_bc(policy: ImitationPolicy, obs: np.ndarray, act: np.ndarray, ep_ids: np
     y = torch.from_numpy(policy.act_norm.normalize(act))
     w = (torch.ones(len(act), 1) if float(t["near_entrance"]["gain"]) == 0.0 else
          torch.from_numpy(label_weights(obs, t["near_entrance"]).astype(np.float32))[:, None])
+    # a sensor student's auxiliary head: its loss joins the action's in training; validation and
+    # early stopping see the action's alone, so they compare with a student without the head
+    aux_y = policy.aux_targets(obs) if hasattr(policy, "aux_targets") else None
+    aux_w = float(getattr(policy, "aux_weight", 0.0))
     model = policy.model
     opt = torch.optim.Adam(model.parameters(), lr=float(t["lr"]),
                            weight_decay=float(t["weight_decay"]))
@@ -545,14 +558,23 @@ def fit_bc(policy: ImitationPolicy, obs: np.ndarray, act: np.ndarray, ep_ids: np
     patience = int(t["patience"])
     best, best_state, best_epoch, since = math.inf, None, 0, 0
     tr_loss = va_loss = math.nan
+    aux_va: dict[str, float] = {}
     loss_fn = elementwise_loss(t)
 
-    def loss_on(idx: np.ndarray) -> float:
+    def loss_on(idx: np.ndarray) -> tuple[float, dict[str, float]]:
         model.eval()
+        total, aux_rows = 0.0, []
         with torch.no_grad():
-            out = sum(float((w[j] * loss_fn(model(x[j]), y[j])).sum())
-                      for j in np.array_split(idx, max(1, len(idx) // 8192)))
-        return out / (float(w[idx].sum()) * ACTION_DIM)
+            for j in np.array_split(idx, max(1, len(idx) // 8192)):
+                if aux_y is None:
+                    pred = model(x[j])
+                else:
+                    pred, aux_pred = model.forward_aux(x[j])
+                    aux_rows.append((aux_pred, aux_y[j]))
+                total += float((w[j] * loss_fn(pred, y[j])).sum())
+        metrics = (aux_metrics(torch.cat([a for a, _ in aux_rows]),
+                               torch.cat([b for _, b in aux_rows])) if aux_rows else {})
+        return total / (float(w[idx].sum()) * ACTION_DIM), metrics
 
     bar = tqdm(range(1, n_epochs + 1), desc=desc, unit="epoch", disable=not progress,
                leave=False)
@@ -562,18 +584,24 @@ def fit_bc(policy: ImitationPolicy, obs: np.ndarray, act: np.ndarray, ep_ids: np
         total = 0.0
         for s in range(0, len(perm), bs):
             j = torch.from_numpy(perm[s:s + bs])
-            loss = (w[j] * loss_fn(model(x[j]), y[j])).sum() / (w[j].sum() * ACTION_DIM)
+            if aux_y is None:
+                pred = model(x[j])
+            else:
+                pred, aux_pred = model.forward_aux(x[j])
+            loss = (w[j] * loss_fn(pred, y[j])).sum() / (w[j].sum() * ACTION_DIM)
+            if aux_y is not None:
+                loss = loss + aux_w * aux_loss(aux_pred, aux_y[j]).mean()
             opt.zero_grad()
             loss.backward()
             opt.step()
             total += float(loss.detach()) * len(j)
         tr_loss = total / max(1, len(perm))
-        va_loss = loss_on(va) if len(va) else tr_loss
+        va_loss, va_aux = loss_on(va) if len(va) else (tr_loss, {})
         if curve is not None:
             curve.append({**(extra or {}), "epoch": epoch, "train_loss": tr_loss,
-                          "val_loss": va_loss})
+                          "val_loss": va_loss, **va_aux})
         if va_loss < best - 1e-6:
-            best, best_epoch, since = va_loss, epoch, 0
+            best, best_epoch, since, aux_va = va_loss, epoch, 0, va_aux
             best_state = copy.deepcopy(model.state_dict())
         else:
             since += 1
@@ -583,7 +611,8 @@ def fit_bc(policy: ImitationPolicy, obs: np.ndarray, act: np.ndarray, ep_ids: np
     if best_state is not None:
         model.load_state_dict(best_state)
     policy.refresh()
-    return {"train_loss": tr_loss, "val_loss": best, "epochs": epoch, "best_epoch": best_epoch}
+    return {"train_loss": tr_loss, "val_loss": best, "epochs": epoch, "best_epoch": best_epoch,
+            **aux_va}
 
 
 def beta_schedule(iteration: int, beta: dict[str, Any], iterations: int) -> float:
@@ -684,6 +713,8 @@ def dagger_rollout(env: gym.Env, learner: ImitationPolicy, expert: Any, seed: in
         episodes.append(rec.buffer(None, seed, A, extra))
     keep = ~(np.asarray(failed_l, bool) & drop_failed)
     obs = stack_observations(rec.obs[:-1])
+    if isinstance(obs, dict):          # a sensor student's auxiliary targets, from the infos
+        obs[AUX_KEY] = aux_targets(rec.infos, len(A))
     obs = {k: v[keep] for k, v in obs.items()} if isinstance(obs, dict) else obs[keep]
     return obs, np.asarray(A, np.float32)[keep], st
 
@@ -811,6 +842,8 @@ def _expert_dataset(cfg: dict[str, Any], env: gym.Env, expert: Callable[..., Any
             and isinstance(source[0].observations, dict)):
         # episode by episode, each shrunk (the tiers' privileged vectors differ in size)
         parts = [transitions([b]) for b in source[:want]]
+        for b, p in zip(source, parts):      # a sensor student's auxiliary targets, from the infos
+            p[0][AUX_KEY] = aux_targets(b.infos, len(p[1]))
         obs = _concat([shrink(p[0]) for p in parts])
         act = np.concatenate([p[1] for p in parts])
         ep = np.concatenate([np.full(len(p[1]), k, np.int64) for k, p in enumerate(parts)])
@@ -869,6 +902,12 @@ def _evaluate(policy: ImitationPolicy, envs: dict[str | None, gym.Env], ev: dict
     if len(envs) == 1:
         return next(iter(per.values()))
     return {**summarize(episodes), "per_tier": {t: _rates(s) for t, s in per.items()}}
+
+
+def _fit_row(fit: dict[str, Any]) -> dict[str, Any]:
+    """What an iteration's row of the DAgger log keeps of its fit: the validation loss, and a
+    sensor student's auxiliary-head metrics when it has the head."""
+    return {"val_loss": fit["val_loss"], **{k: v for k, v in fit.items() if k.startswith("aux_")}}
 
 
 def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
@@ -1049,7 +1088,7 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
                  "dataset_transitions": len(act), "fallback_steps": 0, "expert_steps": 0,
                  "rollout_success": math.nan, "rollout_collision": math.nan,
                  "expert_ms_per_query": data["expert_compute_ms_mean"],
-                 "val_loss": fit["val_loss"], **_rates(ev)}]
+                 **_fit_row(fit), **_rates(ev)}]
         O, A, E = [obs], [act], [ep]
         next_ep = int(ep.max()) + 1
         keep = int(d["ensemble_last"])
@@ -1098,7 +1137,7 @@ def train(kind: Kind, config: dict[str, Any], out_dir: Path, seed: int, expert: 
                          "rollout_collision": float(np.mean([st["collision"] for st in stats])),
                          "expert_ms_per_query": sum(st["expert_ms"] for st in stats)
                          / max(1, sum(st["queries"] for st in stats)),
-                         "val_loss": fit["val_loss"], **_rates(ev)})
+                         **_fit_row(fit), **_rates(ev)})
             if validation_score(rows[-1]) > best[0]:
                 best = (validation_score(rows[-1]), it, states())
             bar.set_postfix(beta=f"{beta:.2f}", q=queries,

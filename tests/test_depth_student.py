@@ -20,6 +20,7 @@ import torch
 import morph_gym
 from morph_gym_baselines import depth as dp
 from morph_gym_baselines import imitation as il
+from morph_gym_baselines.dataset import ScriptedExpert
 from conftest import mirror_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -229,11 +230,11 @@ def test_sensor_ablation_students(kind, tmp_path):
             policy.predict({"state": obs["state"]})
 
 
-@pytest.mark.parametrize("name", ["dagger_depth", "dagger_tof", "dagger_blind"])
+@pytest.mark.parametrize("name", ["dagger_depth", "dagger_depth_aux", "dagger_tof", "dagger_blind"])
 def test_shipped_sensor_student_configs_resolve(name):
-    from morph_gym.config import load_file
+    from morph_gym_baselines import load_training_config
 
-    cfg = il.resolve_config(load_file(ROOT / "configs" / "train" / f"{name}.yaml"))
+    cfg = il.resolve_config(load_training_config(ROOT / "configs" / "train" / f"{name}.yaml"))
     assert cfg["network"]["type"] == name.split("_")[1]
     assert cfg["tiers"] == ["standard", "sequence", "tight", "noisy", "irregular"]
 
@@ -290,3 +291,63 @@ def test_reselect_keeps_the_best_iterate_on_more_validation(tmp_path):
     (bare / "dagger.json").write_bytes(path.with_suffix(".json").read_bytes())
     with pytest.raises(ValueError, match="no saved iterates"):
         il.reselect(bare, progress=False)
+
+
+def test_aux_targets_from_infos():
+    infos = {"passable": [True, False, True, True, False],
+             "clearance_ratio": [np.inf, 0.5, 3.0, np.nan, 0.9]}
+    t = dp.aux_targets(infos, 4)                   # the final state took no action: not kept
+    np.testing.assert_array_equal(t, np.array([[1, 2.0], [0, 0.5], [1, 2.0], [1, 0.0]],
+                                              np.float32))
+    pred = torch.tensor([[3.0, 1.9], [-1.0, 0.5], [-2.0, 2.0], [1.0, 0.0]])
+    m = dp.aux_metrics(pred, torch.from_numpy(t))
+    assert m["aux_passable_accuracy"] == 0.75 and m["aux_ratio_mae"] == pytest.approx(0.1 / 4)
+    assert dp.aux_loss(pred, torch.from_numpy(t)).shape == (4,)
+
+
+def test_dagger_rollout_keeps_the_states_passability(tmp_path):
+    """Every recorded state carries its own info's passability and ratio (the first one the
+    reset's), mirrored data the same, and nothing of it reaches the student's inputs."""
+    env = gym.make(morph_gym.TIERS["tight"], overrides=DEPTH)
+    expert = ScriptedExpert(env)
+
+    class Follower:                                 # a learner that repeats the expert
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            return expert.predict(il.expert_view(obs))
+
+    rng = np.random.default_rng(0)
+    obs, act, st = il.dagger_rollout(env, Follower(), expert, 9200, 1.0, rng, {})
+    _, info = env.reset(seed=9200)
+    assert obs["aux"].shape == (len(act), 2)
+    np.testing.assert_array_equal(obs["aux"][0], dp.aux_targets(
+        {k: [info[k]] for k in dp.AUX_INFO}, 1)[0])
+    data = dp.compact(obs)
+    assert set(data) == {"frames", "state", "aux"}
+    np.testing.assert_array_equal(dp.mirror_compact(data)["aux"], data["aux"])
+
+
+def test_depth_student_with_an_auxiliary_head(tmp_path):
+    """aux_weight > 0: the head trains beside the action (its metrics logged per iteration), is
+    saved and loaded, and acting never reads it; the blind student refuses one."""
+    small = depth_config()["network"]["depth"]
+    cfg = depth_config(network={"depth": {**small, "aux_weight": 1.0}})
+    path = il.train("dagger", cfg, tmp_path, seed=0, progress=False)
+    ck = torch.load(path, weights_only=True)
+    assert ck["net"]["aux"] == 2 and ck["aux_weight"] == 1.0
+    assert ck["state_dict"]["aux_head.weight"].shape == (2, 16)
+    rows = json.loads(path.with_suffix(".json").read_text())["result"]["iterations"]
+    assert all(0.0 <= r["aux_passable_accuracy"] <= 1.0 and r["aux_ratio_mae"] >= 0 for r in rows)
+    env = gym.make("MorphEntranceDepth-v0")
+    policy = il.load("dagger", path, env)
+    assert policy.model.aux_head is not None
+    obs, _ = env.reset(seed=9300)
+    a, _ = policy.predict(obs)
+    policy.model.aux_head = None                    # acting does not go through the head
+    policy.reset()
+    np.testing.assert_array_equal(policy.predict(obs)[0], a)
+    with pytest.raises(ValueError, match="aux_weight"):
+        dp.DepthNet(0, aux=2)
+    for kind, weight in (("depth", -1.0), ("depth", float("nan")), ("blind", 1.0)):
+        with pytest.raises(ValueError, match="network.depth.aux_weight"):
+            il.resolve_config(depth_config(network={"type": kind,
+                                                    "depth": {**small, "aux_weight": weight}}))
