@@ -19,8 +19,8 @@ leaves the field of view (in the last metre) is still in the stack for half a se
 concatenated into an MLP head (``hidden``) to the standardised action; ELU activations. The
 action is de-standardised and clipped to [-1, 1], as :class:`~morph_gym_baselines.imitation.
 ImitationPolicy`. With ``network.depth.aux_weight > 0`` an auxiliary linear head on the frames'
-encoding alone learns the next opening's passability and clearance ratio (:data:`AUX_INFO`, the
-env's info of each labelled state) beside the action; acting never reads it.
+encoding alone learns the next opening's passability, clearance ratio and offset (:data:`AUX`,
+from each labelled state's info and privileged vector) beside the action; acting never reads it.
 
 **Inference**: torch, one thread; a single observation costs one pooled frame, a shift of the
 frame history and one forward pass. ``predict`` also takes a batch (one history per row;
@@ -40,14 +40,15 @@ import numpy as np
 import torch
 from torch import nn
 
-from morph_gym.layout import ACTION_DIM, OBS, OBS_STATE_DIM, OBS_STATE_INDEX, mirror_obs
+from morph_gym.layout import (ACTION_DIM, OBS, OBS_STATE_DIM, OBS_STATE_INDEX, Layout,
+                              mirror_obs)
 from morph_gym.env import real_array
 from morph_gym_baselines.history import episode_firsts
 from morph_gym_baselines.normalizer import OBS_CLIP, Normalizer
 
 __all__ = ["DEPTH_DEFAULTS", "SENSOR_STUDENTS", "POOL", "FRAME_H", "FRAME_W", "MIN_DEPTH",
-           "AUX_INFO", "AUX_KEY", "pool_frames", "push_frames", "compact", "mirror_compact",
-           "aux_targets", "aux_loss", "aux_metrics", "DepthNet", "DepthPolicy", "from_checkpoint"]
+           "AUX", "AUX_KEY", "pool_frames", "push_frames", "compact", "mirror_compact",
+           "aux_targets", "mirror_aux", "aux_loss", "aux_metrics", "DepthNet", "DepthPolicy", "from_checkpoint"]
 
 POOL = 2                        # 48 x 64 -> 24 x 32
 FRAME_H, FRAME_W = 48 // POOL, 64 // POOL
@@ -60,16 +61,23 @@ SENSOR_STUDENTS: dict[str, tuple[str | None, int]] = {"depth": ("depth", POOL), 
                                                       "blind": (None, 1)}
 
 # aux_weight > 0: an auxiliary head on the frames' encoding predicts the next opening's
-# passability and clearance ratio (AUX_INFO), its loss weighted by aux_weight beside the action's
+# passability, clearance ratio and offset (AUX), its loss weighted by aux_weight beside the action's
 DEPTH_DEFAULTS: dict[str, Any] = {"frame_lags": [0, 5, 10], "channels": [8, 16, 16],
                                   "encoding": 64, "state_hidden": 64, "aux_weight": 0.0}
 
-# The auxiliary head's targets: the env's info of the state each label was taken in, kept beside
-# the frames under AUX_KEY. The ratio is capped: past AUX_RATIO_CAP (and with no opening left,
-# where it is inf) every opening is alike wide.
-AUX_INFO = ("passable", "clearance_ratio")
+# The auxiliary head's targets, kept beside the frames under AUX_KEY: the next opening's
+# passability and clearance ratio (the env's info of the state each label was taken in; the
+# ratio capped, as past AUX_RATIO_CAP, and with no opening left, where it is inf, every opening is
+# alike wide) and where its centre is (the privileged vector's entrance offset, in units of
+# AUX_OFFSET_UNIT so that a few centimetres' error weighs like a wrong passability).
+AUX = Layout("auxiliary targets", (
+    ("passable", 1, "1 when the next opening fits the H cross-section (info['passable'])"),
+    ("clearance_ratio", 1, "info['clearance_ratio'], clipped to [0, AUX_RATIO_CAP]"),
+    ("entrance_offset", 3, "the next entrance's centre minus the position, / AUX_OFFSET_UNIT"),
+))
 AUX_KEY = "aux"
 AUX_RATIO_CAP = 2.0
+AUX_OFFSET_UNIT = 0.1            # m
 
 
 def _sensor(kind: str) -> tuple[str | None, int]:
@@ -125,35 +133,55 @@ def mirror_compact(data: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     out = {"state": mirror_obs(full)[:, OBS_STATE_INDEX]}
     if "frames" in data:
         out["frames"] = np.ascontiguousarray(data["frames"][:, :, ::-1])
-    if AUX_KEY in data:                 # an opening's passability and ratio have no side
-        out[AUX_KEY] = data[AUX_KEY]
+    if AUX_KEY in data:
+        out[AUX_KEY] = mirror_aux(data[AUX_KEY])
     return out
 
 
-def aux_targets(infos: dict[str, Any], n: int) -> np.ndarray:
-    """The auxiliary head's targets of the first ``n`` states of an episode's ``infos`` (lists
-    or arrays per key, :data:`AUX_INFO` among them): ``(n, 2)`` float32, passable as 0/1 and the
-    clearance ratio clipped to [0, AUX_RATIO_CAP]."""
-    passable = np.asarray(infos["passable"][:n], np.float32)
-    ratio = np.clip(np.nan_to_num(np.asarray(infos["clearance_ratio"][:n], np.float64),
-                                  nan=0.0, posinf=AUX_RATIO_CAP), 0.0, AUX_RATIO_CAP)
-    return np.stack([passable, ratio.astype(np.float32)], axis=1)
+def aux_targets(infos: dict[str, Any], privileged: np.ndarray) -> np.ndarray:
+    """The auxiliary head's targets (:data:`AUX`) of the states whose privileged vectors are
+    ``privileged`` ``(n, d)`` and whose infos are the first ``n`` rows of ``infos`` (lists or
+    arrays per key): ``(n, AUX.dim)`` float32."""
+    priv = np.asarray(privileged, np.float64).reshape(len(privileged), -1)
+    n = len(priv)
+    out = np.empty((n, AUX.dim), np.float32)
+    out[:, AUX["passable"]] = np.asarray(infos["passable"][:n], np.float32)[:, None]
+    ratio = np.nan_to_num(np.asarray(infos["clearance_ratio"][:n], np.float64), nan=0.0,
+                          posinf=AUX_RATIO_CAP)
+    out[:, AUX["clearance_ratio"]] = np.clip(ratio, 0.0, AUX_RATIO_CAP)[:, None]
+    out[:, AUX["entrance_offset"]] = priv[:, OBS["entrance_offset"]] / AUX_OFFSET_UNIT
+    return out
+
+
+def mirror_aux(aux: np.ndarray) -> np.ndarray:
+    """The targets of the mirror image (y -> -y): the offset's y changes sign, the rest has no
+    side."""
+    out = np.array(aux, np.float32, copy=True)
+    out[:, AUX.start("entrance_offset") + 1] *= -1.0
+    return out
 
 
 def aux_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    """Per-row loss of the auxiliary head ``(b, 2)`` against :func:`aux_targets` rows:
-    cross-entropy of the passability logit plus the squared error of the ratio."""
-    bce = nn.functional.binary_cross_entropy_with_logits(pred[:, 0], target[:, 0],
-                                                         reduction="none")
-    return bce + (pred[:, 1] - target[:, 1]) ** 2
+    """Per-row loss of the auxiliary head ``(b, AUX.dim)`` against :func:`aux_targets` rows:
+    cross-entropy of the passability logit plus the squared errors of the ratio and the offset."""
+    p = AUX["passable"]
+    bce = nn.functional.binary_cross_entropy_with_logits(pred[:, p], target[:, p],
+                                                         reduction="none").sum(dim=1)
+    rest = slice(AUX["clearance_ratio"].start, AUX.dim)
+    return bce + ((pred[:, rest] - target[:, rest]) ** 2).sum(dim=1)
 
 
 def aux_metrics(pred: torch.Tensor, target: torch.Tensor) -> dict[str, float]:
-    """How well the head reads the opening: the share of rows whose passability it gets right
-    and the mean absolute error of the capped ratio."""
-    right = ((pred[:, 0] > 0) == (target[:, 0] > 0.5)).float().mean()
+    """How well the head reads the opening: the share of rows whose passability it gets right,
+    the mean absolute error of the capped ratio and of the offset's lateral and vertical
+    components (m)."""
+    p, r, o = AUX["passable"], AUX["clearance_ratio"], AUX["entrance_offset"]
+    right = ((pred[:, p] > 0) == (target[:, p] > 0.5)).float().mean()
+    yz = slice(o.start + 1, o.stop)
     return {"aux_passable_accuracy": float(right),
-            "aux_ratio_mae": float((pred[:, 1] - target[:, 1]).abs().mean())}
+            "aux_ratio_mae": float((pred[:, r] - target[:, r]).abs().mean()),
+            "aux_offset_mae_m": float((pred[:, yz] - target[:, yz]).abs().mean())
+            * AUX_OFFSET_UNIT}
 
 
 def push_frames(history: np.ndarray | None, frames: np.ndarray, depth: int,
@@ -355,7 +383,7 @@ class DepthPolicy:
         model = DepthNet(0 if frames is None else len(cfg["frame_lags"]), data["state"].shape[1],
                          cfg["channels"], cfg["encoding"], cfg["state_hidden"], network["hidden"],
                          (FRAME_H, FRAME_W) if frames is None else frames.shape[1:],
-                         len(AUX_INFO) if aux_weight > 0.0 else 0)
+                         AUX.dim if aux_weight > 0.0 else 0)
         return cls(model, Normalizer.fit(data["state"], clip=OBS_CLIP),
                    Normalizer.fit(act, eps=float(training["action_std_floor"])),
                    cfg["frame_lags"], kind, aux_weight)

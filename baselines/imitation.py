@@ -713,8 +713,8 @@ def dagger_rollout(env: gym.Env, learner: ImitationPolicy, expert: Any, seed: in
         episodes.append(rec.buffer(None, seed, A, extra))
     keep = ~(np.asarray(failed_l, bool) & drop_failed)
     obs = stack_observations(rec.obs[:-1])
-    if isinstance(obs, dict):          # a sensor student's auxiliary targets, from the infos
-        obs[AUX_KEY] = aux_targets(rec.infos, len(A))
+    if isinstance(obs, dict) and "privileged" in obs:    # a sensor student's auxiliary targets
+        obs[AUX_KEY] = aux_targets(rec.infos, obs["privileged"])
     obs = {k: v[keep] for k, v in obs.items()} if isinstance(obs, dict) else obs[keep]
     return obs, np.asarray(A, np.float32)[keep], st
 
@@ -842,8 +842,9 @@ def _expert_dataset(cfg: dict[str, Any], env: gym.Env, expert: Callable[..., Any
             and isinstance(source[0].observations, dict)):
         # episode by episode, each shrunk (the tiers' privileged vectors differ in size)
         parts = [transitions([b]) for b in source[:want]]
-        for b, p in zip(source, parts):      # a sensor student's auxiliary targets, from the infos
-            p[0][AUX_KEY] = aux_targets(b.infos, len(p[1]))
+        for b, p in zip(source, parts):      # a sensor student's auxiliary targets
+            if "privileged" in p[0]:
+                p[0][AUX_KEY] = aux_targets(b.infos, p[0]["privileged"])
         obs = _concat([shrink(p[0]) for p in parts])
         act = np.concatenate([p[1] for p in parts])
         ep = np.concatenate([np.full(len(p[1]), k, np.int64) for k, p in enumerate(parts)])

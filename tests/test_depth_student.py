@@ -296,12 +296,21 @@ def test_reselect_keeps_the_best_iterate_on_more_validation(tmp_path):
 def test_aux_targets_from_infos():
     infos = {"passable": [True, False, True, True, False],
              "clearance_ratio": [np.inf, 0.5, 3.0, np.nan, 0.9]}
-    t = dp.aux_targets(infos, 4)                   # the final state took no action: not kept
-    np.testing.assert_array_equal(t, np.array([[1, 2.0], [0, 0.5], [1, 2.0], [1, 0.0]],
-                                              np.float32))
-    pred = torch.tensor([[3.0, 1.9], [-1.0, 0.5], [-2.0, 2.0], [1.0, 0.0]])
+    priv = np.zeros((4, 27), np.float32)               # the final state took no action: not kept
+    priv[:, 12:15] = [[1.0, 0.2, -0.1], [0.5, 0.0, 0.0], [0, 0, 0], [2.0, -0.05, 0.3]]
+    t = dp.aux_targets(infos, priv)
+    np.testing.assert_allclose(t, np.array([[1, 2.0, 10, 2, -1], [0, 0.5, 5, 0, 0],
+                                            [1, 2.0, 0, 0, 0], [1, 0.0, 20, -0.5, 3]]),
+                               rtol=1e-6)
+    m = dp.mirror_aux(t)
+    np.testing.assert_array_equal(m[:, 3], -t[:, 3])
+    np.testing.assert_array_equal(np.delete(m, 3, axis=1), np.delete(t, 3, axis=1))
+    pred = torch.from_numpy(t.copy())
+    pred[:, 0] = torch.tensor([3.0, -1.0, -2.0, 1.0])    # the third passability wrong
+    pred[:, 4] += 1.0                                      # 0.1 m off vertically
     m = dp.aux_metrics(pred, torch.from_numpy(t))
-    assert m["aux_passable_accuracy"] == 0.75 and m["aux_ratio_mae"] == pytest.approx(0.1 / 4)
+    assert m["aux_passable_accuracy"] == 0.75 and m["aux_ratio_mae"] == 0.0
+    assert m["aux_offset_mae_m"] == pytest.approx(0.05)
     assert dp.aux_loss(pred, torch.from_numpy(t)).shape == (4,)
 
 
@@ -318,12 +327,13 @@ def test_dagger_rollout_keeps_the_states_passability(tmp_path):
     rng = np.random.default_rng(0)
     obs, act, st = il.dagger_rollout(env, Follower(), expert, 9200, 1.0, rng, {})
     _, info = env.reset(seed=9200)
-    assert obs["aux"].shape == (len(act), 2)
+    first, _ = env.reset(seed=9200)
     np.testing.assert_array_equal(obs["aux"][0], dp.aux_targets(
-        {k: [info[k]] for k in dp.AUX_INFO}, 1)[0])
+        {k: [info[k]] for k in ("passable", "clearance_ratio")}, first["privileged"][None])[0])
+    assert obs["aux"].shape == (len(act), dp.AUX.dim) and obs["aux"][0, 1] > 1.0
     data = dp.compact(obs)
     assert set(data) == {"frames", "state", "aux"}
-    np.testing.assert_array_equal(dp.mirror_compact(data)["aux"], data["aux"])
+    np.testing.assert_array_equal(dp.mirror_compact(data)["aux"], dp.mirror_aux(data["aux"]))
 
 
 def test_depth_student_with_an_auxiliary_head(tmp_path):
@@ -333,10 +343,11 @@ def test_depth_student_with_an_auxiliary_head(tmp_path):
     cfg = depth_config(network={"depth": {**small, "aux_weight": 1.0}})
     path = il.train("dagger", cfg, tmp_path, seed=0, progress=False)
     ck = torch.load(path, weights_only=True)
-    assert ck["net"]["aux"] == 2 and ck["aux_weight"] == 1.0
-    assert ck["state_dict"]["aux_head.weight"].shape == (2, 16)
+    assert ck["net"]["aux"] == dp.AUX.dim and ck["aux_weight"] == 1.0
+    assert ck["state_dict"]["aux_head.weight"].shape == (dp.AUX.dim, 16)
     rows = json.loads(path.with_suffix(".json").read_text())["result"]["iterations"]
-    assert all(0.0 <= r["aux_passable_accuracy"] <= 1.0 and r["aux_ratio_mae"] >= 0 for r in rows)
+    assert all(0.0 <= r["aux_passable_accuracy"] <= 1.0 and r["aux_offset_mae_m"] >= 0
+               for r in rows)
     env = gym.make("MorphEntranceDepth-v0")
     policy = il.load("dagger", path, env)
     assert policy.model.aux_head is not None
