@@ -95,6 +95,37 @@ def _depth_heldout() -> str:
     return "\n".join(out) + "\n"
 
 
+DEPTH_NAMES = {"dagger_depth": "depth student", "ppo_depth": "asymmetric PPO (depth)",
+               "dagger_depth_nomemory": "depth student, no frame history",
+               "dagger_depth_clean": "depth student trained on clean frames",
+               "dagger_tof": "ToF student", "dagger_blind": "blind student (state only)"}
+# the students whose passable episodes' ends are broken down (depth-passable-outcomes)
+DEPTH_OUTCOME_STUDENTS = ("dagger_depth", "ppo_depth")
+
+
+def _depth_passable_outcomes() -> str:
+    """How the depth students' passable episodes end, tier by tier, in the tiers' own configs
+    (the per-episode results under docs/results/depth/runs/clean): through every opening, held
+    in front of one without contact until the time limit, or in contact with the first or a
+    later wall."""
+    results = _json("docs/results/depth/summary.json")["results"]["clean"]
+    out = ["| controller | tier | passable episodes | through every opening | stopped short, no "
+           "contact | collided at the first wall | collided at a later wall |",
+           "|---|---|---:|---:|---:|---:|---:|"]
+    for name in DEPTH_OUTCOME_STUDENTS:
+        for tier, row in results.get(name, {}).items():
+            eps = [e for e in _json(row["file"])["episode_results"] if e["passable"]]
+            n = len(eps)
+            counts = (sum(e["success"] for e in eps),
+                      sum(not e["success"] and not e["collision"] for e in eps),
+                      sum(e["collision"] and e["entrances_passed"] == 0 for e in eps),
+                      sum(e["collision"] and e["entrances_passed"] > 0 for e in eps))
+            out.append(f"| {DEPTH_NAMES.get(name, name)} | {tier} | {n} | "
+                       + " | ".join(f"{k} ({_pct(k / n) if n else '-'} %)" for k in counts)
+                       + " |")
+    return "\n".join(out) + "\n"
+
+
 def _depth_ablations() -> str:
     """Every sensor student in every condition, tier by tier: passable success / safe stops /
     collisions (docs/results/depth/summary.json), the expert's row first."""
@@ -107,13 +138,9 @@ def _depth_ablations() -> str:
     cell = lambda r: " / ".join(f"{100 * r[k]:.0f}" for k in keys)  # noqa: E731
     out.append("| NMPC expert (privileged) | - | "
                + " | ".join(cell(first[t]["expert"]) for t in tiers) + " |")
-    names = {"dagger_depth": "depth student", "ppo_depth": "asymmetric PPO (depth)",
-             "dagger_depth_nomemory": "depth student, no frame history",
-             "dagger_depth_clean": "depth student trained on clean frames",
-             "dagger_tof": "ToF student", "dagger_blind": "blind student (state only)"}
     for condition, label in (("clean", "tier's own"), ("noise", "on")):
         for name, rows in results.get(condition, {}).items():
-            out.append(f"| {names.get(name, name)} | {label} | "
+            out.append(f"| {DEPTH_NAMES.get(name, name)} | {label} | "
                        + " | ".join(cell(rows[t]["student"]) if t in rows else "-"
                                     for t in tiers) + " |")
     return "\n".join(out) + "\n"
@@ -322,6 +349,7 @@ TABLES: dict[str, Callable[[], str]] = {
     "bench-rl": _bench_rl,
     "depth-heldout": _depth_heldout,
     "depth-ablations": _depth_ablations,
+    "depth-passable-outcomes": _depth_passable_outcomes,
     "depth-memory": _depth_memory,
     "ppo-tiers": _ppo_tiers,
     "reward-study": _reward_study,
