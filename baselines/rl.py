@@ -503,14 +503,25 @@ def train(algo: str, config: dict[str, Any], out_dir: Path, seed: int,
     write_text(out_dir / "config.yaml", yaml.safe_dump({"algo": algo, "seed": seed, **cfg},
                                                        sort_keys=False))
     t0 = time.time()
-    model.learn(total_timesteps=total, callback=CallbackList(callbacks), progress_bar=progress)
+    interrupted = False
+    try:
+        model.learn(total_timesteps=total, callback=CallbackList(callbacks), progress_bar=progress)
+    except KeyboardInterrupt:
+        # a stopped run keeps what it learnt: the model as it stands and a run.json that says so
+        # (best/ holds the best validated model so far), then the interrupt goes on
+        interrupted = True
     elapsed = time.time() - t0
     path = save_model(model, out_dir)
     write_json(out_dir / "run.json", {
         "algo": algo, "seed": seed, "total_timesteps": total,
         "total_timesteps_requested": requested, "n_envs": n_envs, "seconds": elapsed,
-        "machine": machine_description()}, indent=2)
+        "machine": machine_description(),
+        **({"interrupted_at_timesteps": int(model.num_timesteps)} if interrupted else {})},
+        indent=2)
     venv.close()
+    if interrupted:
+        raise KeyboardInterrupt(f"{algo} run stopped at {model.num_timesteps} env-steps; saved "
+                                f"{path} and {out_dir / 'run.json'}")
     return path
 
 

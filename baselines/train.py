@@ -5,6 +5,7 @@ runs the seeds as Ray tasks ($RAY_ADDRESS, else a local instance), each writing 
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -61,7 +62,16 @@ def main(argv: list[str] | None = None) -> int:
 
         models = map_ray(train_one, jobs, desc="train")
     else:
-        models = [train_one(*job) for job in jobs]
+        models = []
+        try:
+            for job in jobs:
+                models.append(train_one(*job))
+        except KeyboardInterrupt as e:
+            for m in models:
+                print(f"saved {m}")
+            print(f"train: interrupted. {e}" if str(e) else "train: interrupted",
+                  file=sys.stderr)
+            return 130
     for m in models:
         print(f"saved {m}")
     return 0

@@ -294,3 +294,36 @@ def test_the_sb3_adapter_takes_a_tier_or_an_id():
     assert noisy.venv.cfg.noise.observation_std == 0.02 and noisy.venv.cfg.noise.tau_spread == 0.3
     with pytest.raises(ValueError, match="env_id"):
         MorphSB3VecEnv(2, env_id="CartPole-v1")
+
+
+def test_an_interrupted_run_keeps_its_model(tmp_path, monkeypatch, capsys):
+    """Ctrl-C during training: the model as it stands and a run.json saying where it stopped are
+    saved, and `morph-gym train` exits with 130."""
+    import json
+
+    from morph_gym_baselines import rl
+    from morph_gym_baselines import train as train_cli
+
+    updates = []
+    real = rl.PPO.train
+
+    def update_then_stop(self):
+        updates.append(1)
+        if len(updates) == 2:
+            raise KeyboardInterrupt
+        return real(self)
+
+    monkeypatch.setattr(rl.PPO, "train", update_then_stop)
+    cfg = load_training_config(ROOT / "configs/train/ppo.yaml")
+    cfg.update(total_timesteps=2048, n_envs=4, eval={"freq": 0})
+    cfg["hyperparams"].update(n_steps=64, batch_size=64, n_epochs=1)
+    (tmp_path / "c.yaml").write_text(yaml.safe_dump(cfg))
+    out = tmp_path / "run"
+    code = train_cli.main(["ppo", "--config", str(tmp_path / "c.yaml"), "--out", str(out),
+                           "--no-progress"])
+    assert code == 130 and "interrupted" in capsys.readouterr().err
+    run = json.loads((out / "run.json").read_text())
+    assert run["interrupted_at_timesteps"] == 2 * 64 * 4 < run["total_timesteps"]
+    policy = load_policy("ppo", out)
+    a, _ = policy.predict(np.zeros(27, np.float32))
+    assert a.shape == (7,)
