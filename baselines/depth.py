@@ -48,7 +48,7 @@ from morph_gym_baselines.normalizer import OBS_CLIP, Normalizer
 
 __all__ = ["DEPTH_DEFAULTS", "SENSOR_STUDENTS", "POOL", "FRAME_H", "FRAME_W", "MIN_DEPTH",
            "AUX", "AUX_KEY", "pool_frames", "push_frames", "compact", "mirror_compact",
-           "aux_targets", "mirror_aux", "aux_loss", "aux_metrics", "DepthNet", "DepthPolicy", "from_checkpoint"]
+           "aux_targets", "mirror_aux", "aux_loss", "aux_metrics", "AUX_REGRESSED", "DepthNet", "DepthPolicy", "from_checkpoint"]
 
 POOL = 2                        # 48 x 64 -> 24 x 32
 FRAME_H, FRAME_W = 48 // POOL, 64 // POOL
@@ -68,16 +68,17 @@ DEPTH_DEFAULTS: dict[str, Any] = {"frame_lags": [0, 5, 10], "channels": [8, 16, 
 # The auxiliary head's targets, kept beside the frames under AUX_KEY: the next opening's
 # passability and clearance ratio (the env's info of the state each label was taken in; the
 # ratio capped, as past AUX_RATIO_CAP, and with no opening left, where it is inf, every opening is
-# alike wide) and where its centre is (the privileged vector's entrance offset, in units of
-# AUX_OFFSET_UNIT so that a few centimetres' error weighs like a wrong passability).
+# alike wide) and where its centre is (the privileged vector's entrance offset). The head learns
+# the passability as a logit and the rest standardised by the training data's statistics, so
+# that each weighs like one standardised action entry.
 AUX = Layout("auxiliary targets", (
     ("passable", 1, "1 when the next opening fits the H cross-section (info['passable'])"),
     ("clearance_ratio", 1, "info['clearance_ratio'], clipped to [0, AUX_RATIO_CAP]"),
-    ("entrance_offset", 3, "the next entrance's centre minus the position, / AUX_OFFSET_UNIT"),
+    ("entrance_offset", 3, "the next entrance's centre minus the position (m)"),
 ))
 AUX_KEY = "aux"
 AUX_RATIO_CAP = 2.0
-AUX_OFFSET_UNIT = 0.1            # m
+AUX_REGRESSED = slice(AUX.start("clearance_ratio"), AUX.dim)     # the standardised columns
 
 
 def _sensor(kind: str) -> tuple[str | None, int]:
@@ -149,7 +150,7 @@ def aux_targets(infos: dict[str, Any], privileged: np.ndarray) -> np.ndarray:
     ratio = np.nan_to_num(np.asarray(infos["clearance_ratio"][:n], np.float64), nan=0.0,
                           posinf=AUX_RATIO_CAP)
     out[:, AUX["clearance_ratio"]] = np.clip(ratio, 0.0, AUX_RATIO_CAP)[:, None]
-    out[:, AUX["entrance_offset"]] = priv[:, OBS["entrance_offset"]] / AUX_OFFSET_UNIT
+    out[:, AUX["entrance_offset"]] = priv[:, OBS["entrance_offset"]]
     return out
 
 
@@ -162,26 +163,25 @@ def mirror_aux(aux: np.ndarray) -> np.ndarray:
 
 
 def aux_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    """Per-row loss of the auxiliary head ``(b, AUX.dim)`` against :func:`aux_targets` rows:
-    cross-entropy of the passability logit plus the squared errors of the ratio and the offset."""
+    """Per-row loss of the auxiliary head ``(b, AUX.dim)`` against targets with the regressed
+    columns standardised (:meth:`DepthPolicy.aux_targets`): cross-entropy of the passability
+    logit plus the squared errors of the rest."""
     p = AUX["passable"]
     bce = nn.functional.binary_cross_entropy_with_logits(pred[:, p], target[:, p],
                                                          reduction="none").sum(dim=1)
-    rest = slice(AUX["clearance_ratio"].start, AUX.dim)
-    return bce + ((pred[:, rest] - target[:, rest]) ** 2).sum(dim=1)
+    return bce + ((pred[:, AUX_REGRESSED] - target[:, AUX_REGRESSED]) ** 2).sum(dim=1)
 
 
 def aux_metrics(pred: torch.Tensor, target: torch.Tensor) -> dict[str, float]:
-    """How well the head reads the opening: the share of rows whose passability it gets right,
-    the mean absolute error of the capped ratio and of the offset's lateral and vertical
-    components (m)."""
+    """How well the head reads the opening, from outputs and targets in the units of :data:`AUX`
+    (the passability a logit): the share of rows whose passability it gets right, the mean
+    absolute error of the capped ratio and of the offset's lateral and vertical components (m)."""
     p, r, o = AUX["passable"], AUX["clearance_ratio"], AUX["entrance_offset"]
     right = ((pred[:, p] > 0) == (target[:, p] > 0.5)).float().mean()
     yz = slice(o.start + 1, o.stop)
     return {"aux_passable_accuracy": float(right),
             "aux_ratio_mae": float((pred[:, r] - target[:, r]).abs().mean()),
-            "aux_offset_mae_m": float((pred[:, yz] - target[:, yz]).abs().mean())
-            * AUX_OFFSET_UNIT}
+            "aux_offset_mae_m": float((pred[:, yz] - target[:, yz]).abs().mean())}
 
 
 def push_frames(history: np.ndarray | None, frames: np.ndarray, depth: int,
@@ -286,9 +286,10 @@ class DepthPolicy:
     :func:`morph_gym.rollout.rollout` does)."""
 
     def __init__(self, model: DepthNet, state_norm: Any, act_norm: Any, frame_lags: list[int],
-                 kind: str = "depth", aux_weight: float = 0.0):
+                 kind: str = "depth", aux_weight: float = 0.0, aux_norm: Any = None):
         self.model = model
         self.aux_weight = float(aux_weight)     # the auxiliary loss's weight while training
+        self.aux_norm = aux_norm                # the regressed targets' statistics
         self.members: list[nn.Module] = []          # (the trainer's protocol; one network)
         self.state_norm, self.act_norm = state_norm, act_norm
         self.kind = kind
@@ -321,15 +322,23 @@ class DepthPolicy:
                               self.state_norm.normalize(data["state"]), ep_ids, self.lags)
 
     def aux_targets(self, obs: dict[str, np.ndarray]) -> torch.Tensor | None:
-        """The auxiliary head's targets of the rows of :func:`compact` data, or None when this
-        student trains without the head; ``ValueError`` when the data carries none."""
+        """The auxiliary head's targets of the rows of :func:`compact` data, the regressed
+        columns standardised, or None when this student trains without the head; ``ValueError``
+        when the data carries none."""
         if self.aux_weight <= 0.0:
             return None
-        if AUX_KEY not in obs:
-            raise ValueError("network.depth.aux_weight: the training data carries no auxiliary "
-                             "targets (they are kept for episodes recorded while training, not "
-                             "read from a Minari dataset)")
-        return torch.from_numpy(np.asarray(obs[AUX_KEY], np.float32))
+        out = np.array(_aux_rows(obs), np.float32, copy=True)
+        out[:, AUX_REGRESSED] = self.aux_norm.normalize(out[:, AUX_REGRESSED])
+        return torch.from_numpy(out)
+
+    def aux_metrics(self, pred: torch.Tensor, target: torch.Tensor) -> dict[str, float]:
+        """:func:`aux_metrics` of the head's outputs against :meth:`aux_targets` rows, both
+        taken back to the units of :data:`AUX`."""
+        mean, std = torch.from_numpy(self.aux_norm.mean), torch.from_numpy(self.aux_norm.std)
+        pred, target = pred.clone(), target.clone()
+        for t in (pred, target):
+            t[:, AUX_REGRESSED] = t[:, AUX_REGRESSED] * std + mean
+        return aux_metrics(pred, target)
 
     def _push(self, frames: np.ndarray, episode_start: Any) -> np.ndarray:
         self._history = push_frames(self._history, frames, int(self.lags.max()) + 1,
@@ -369,7 +378,9 @@ class DepthPolicy:
                 "state_std": torch.from_numpy(self.state_norm.std),
                 "act_mean": torch.from_numpy(self.act_norm.mean),
                 "act_std": torch.from_numpy(self.act_norm.std), "members": [],
-                "aux_weight": self.aux_weight}
+                "aux_weight": self.aux_weight,
+                **({"aux_mean": torch.from_numpy(self.aux_norm.mean),
+                    "aux_std": torch.from_numpy(self.aux_norm.std)} if self.aux_norm else {})}
 
     @classmethod
     def create(cls, obs: dict[str, np.ndarray], act: np.ndarray, network: dict[str, Any],
@@ -384,9 +395,19 @@ class DepthPolicy:
                          cfg["channels"], cfg["encoding"], cfg["state_hidden"], network["hidden"],
                          (FRAME_H, FRAME_W) if frames is None else frames.shape[1:],
                          AUX.dim if aux_weight > 0.0 else 0)
+        aux_norm = (Normalizer.fit(_aux_rows(data)[:, AUX_REGRESSED]) if aux_weight > 0.0
+                    else None)
         return cls(model, Normalizer.fit(data["state"], clip=OBS_CLIP),
                    Normalizer.fit(act, eps=float(training["action_std_floor"])),
-                   cfg["frame_lags"], kind, aux_weight)
+                   cfg["frame_lags"], kind, aux_weight, aux_norm)
+
+
+def _aux_rows(data: dict[str, np.ndarray]) -> np.ndarray:
+    if AUX_KEY not in data:
+        raise ValueError("network.depth.aux_weight: the training data carries no auxiliary "
+                         "targets (they are kept for episodes recorded while training, not read "
+                         "from a Minari dataset)")
+    return np.asarray(data[AUX_KEY], np.float32)
 
 
 def from_checkpoint(ck: dict[str, Any]) -> DepthPolicy:
@@ -397,7 +418,9 @@ def from_checkpoint(ck: dict[str, Any]) -> DepthPolicy:
     return DepthPolicy(model, Normalizer(ck["state_mean"].numpy(), ck["state_std"].numpy(),
                                          clip=OBS_CLIP),
                        Normalizer(ck["act_mean"].numpy(), ck["act_std"].numpy()),
-                       ck["frame_lags"], ck["network_type"], float(ck.get("aux_weight", 0.0)))
+                       ck["frame_lags"], ck["network_type"], float(ck.get("aux_weight", 0.0)),
+                       Normalizer(ck["aux_mean"].numpy(), ck["aux_std"].numpy())
+                       if "aux_mean" in ck else None)
 
 
 def bench(model: str, env_id: str = "MorphEntranceDepth-v0", episodes: int = 5,

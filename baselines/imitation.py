@@ -88,7 +88,7 @@ from morph_gym_baselines.dataset import (TRAINING_SEED_LIMIT, EpisodeRecorder, c
 from morph_gym_baselines.history import HISTORY_FIELDS, ObsHistory
 from morph_gym_baselines.normalizer import OBS_CLIP, Normalizer
 from morph_gym_baselines.depth import (AUX_KEY, DEPTH_DEFAULTS, SENSOR_STUDENTS, DepthPolicy,
-                                       aux_loss, aux_metrics, aux_targets, compact,
+                                       aux_loss, aux_targets, compact,
                                        from_checkpoint, mirror_compact)
 
 __all__ = ["Normalizer", "MLP", "mirror", "field_mask", "wall_features", "ImitationPolicy",
@@ -572,8 +572,8 @@ def fit_bc(policy: ImitationPolicy, obs: np.ndarray, act: np.ndarray, ep_ids: np
                     pred, aux_pred = model.forward_aux(x[j])
                     aux_rows.append((aux_pred, aux_y[j]))
                 total += float((w[j] * loss_fn(pred, y[j])).sum())
-        metrics = (aux_metrics(torch.cat([a for a, _ in aux_rows]),
-                               torch.cat([b for _, b in aux_rows])) if aux_rows else {})
+        metrics = (policy.aux_metrics(torch.cat([a for a, _ in aux_rows]),
+                                      torch.cat([b for _, b in aux_rows])) if aux_rows else {})
         return total / (float(w[idx].sum()) * ACTION_DIM), metrics
 
     bar = tqdm(range(1, n_epochs + 1), desc=desc, unit="epoch", disable=not progress,

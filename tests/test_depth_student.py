@@ -299,15 +299,15 @@ def test_aux_targets_from_infos():
     priv = np.zeros((4, 27), np.float32)               # the final state took no action: not kept
     priv[:, 12:15] = [[1.0, 0.2, -0.1], [0.5, 0.0, 0.0], [0, 0, 0], [2.0, -0.05, 0.3]]
     t = dp.aux_targets(infos, priv)
-    np.testing.assert_allclose(t, np.array([[1, 2.0, 10, 2, -1], [0, 0.5, 5, 0, 0],
-                                            [1, 2.0, 0, 0, 0], [1, 0.0, 20, -0.5, 3]]),
+    np.testing.assert_allclose(t, np.array([[1, 2.0, 1.0, 0.2, -0.1], [0, 0.5, 0.5, 0, 0],
+                                            [1, 2.0, 0, 0, 0], [1, 0.0, 2.0, -0.05, 0.3]]),
                                rtol=1e-6)
     m = dp.mirror_aux(t)
     np.testing.assert_array_equal(m[:, 3], -t[:, 3])
     np.testing.assert_array_equal(np.delete(m, 3, axis=1), np.delete(t, 3, axis=1))
     pred = torch.from_numpy(t.copy())
     pred[:, 0] = torch.tensor([3.0, -1.0, -2.0, 1.0])    # the third passability wrong
-    pred[:, 4] += 1.0                                      # 0.1 m off vertically
+    pred[:, 4] += 0.1                                      # 0.1 m off vertically
     m = dp.aux_metrics(pred, torch.from_numpy(t))
     assert m["aux_passable_accuracy"] == 0.75 and m["aux_ratio_mae"] == 0.0
     assert m["aux_offset_mae_m"] == pytest.approx(0.05)
@@ -345,6 +345,7 @@ def test_depth_student_with_an_auxiliary_head(tmp_path):
     ck = torch.load(path, weights_only=True)
     assert ck["net"]["aux"] == dp.AUX.dim and ck["aux_weight"] == 1.0
     assert ck["state_dict"]["aux_head.weight"].shape == (dp.AUX.dim, 16)
+    assert ck["aux_std"].shape == (dp.AUX.dim - 1,) and (ck["aux_std"] > 0).all()
     rows = json.loads(path.with_suffix(".json").read_text())["result"]["iterations"]
     assert all(0.0 <= r["aux_passable_accuracy"] <= 1.0 and r["aux_offset_mae_m"] >= 0
                for r in rows)
