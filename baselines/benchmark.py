@@ -65,6 +65,7 @@ DEFAULT_MODELS: dict[str, tuple[str, str | None]] = {
     "ppo_tiers": ("ppo", "checkpoints/ppo_tiers"),
     "ppo_tiers_seed1": ("ppo", "checkpoints/ppo_tiers_seed1"),
     "ppo_tiers_seed2": ("ppo", "checkpoints/ppo_tiers_seed2"),
+    "ppo_irregular": ("ppo", "checkpoints/ppo_irregular"),       # (the irregular tier's vector)
     "sac": ("sac", "checkpoints/sac"),
     "sac_prior": ("sac", "checkpoints/sac_prior"),
     "sac_seed1": ("sac", "checkpoints/sac_seed1"),

@@ -126,6 +126,27 @@ def _depth_passable_outcomes() -> str:
     return "\n".join(out) + "\n"
 
 
+# the irregular tier's held-out evaluations (docs/results/irregular/): (label, file)
+IRREGULAR_CONTROLLERS = (
+    ("NMPC expert", "nmpc.json"),
+    ("DAgger, `checkpoints/dagger_irregular` (imitation of the expert)", "dagger.json"),
+    ("PPO from scratch, `checkpoints/ppo_irregular` (seed 0)", "ppo_irregular.json"))
+
+
+def _irregular_rl() -> str:
+    """The irregular tier's controllers, held out: passable success, safe stops and
+    collisions with Wilson 95 % intervals (docs/results/irregular/*.json)."""
+    keys = ("success_rate_passable", "success_rate_impassable", "collision_rate")
+    out = ["| controller | passable success % [95 % CI] | safe stops % [95 % CI] | "
+           "collisions % [95 % CI] |", "|---|---|---|---|"]
+    for label, name in IRREGULAR_CONTROLLERS:
+        r = _json(f"docs/results/irregular/{name}")
+        out.append(f"| {label} | " + " | ".join(
+            f"{_pct(r[k])} [{_pct(r[f'{k}_ci95'][0])}, {_pct(r[f'{k}_ci95'][1])}]"
+            for k in keys) + " |")
+    return "\n".join(out) + "\n"
+
+
 def _depth_ablations() -> str:
     """Every sensor student in every condition, tier by tier: passable success / safe stops /
     collisions (docs/results/depth/summary.json), the expert's row first."""
@@ -352,6 +373,7 @@ TABLES: dict[str, Callable[[], str]] = {
     "depth-passable-outcomes": _depth_passable_outcomes,
     "depth-memory": _depth_memory,
     "ppo-tiers": _ppo_tiers,
+    "irregular-rl": _irregular_rl,
     "reward-study": _reward_study,
     "rigid-latency": _rigid_latency,
     "rigid-adaptation": _rigid_adaptation,
