@@ -17,6 +17,8 @@ from __future__ import annotations
 import json
 import math
 import re
+import signal
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -504,12 +506,19 @@ def train(algo: str, config: dict[str, Any], out_dir: Path, seed: int,
                                                        sort_keys=False))
     t0 = time.time()
     interrupted = False
+    # SIGTERM (a scheduler's stop, `kill`) stops the run as Ctrl-C does; a background job started
+    # from a script ignores SIGINT, so without this only SIGKILL's loss would be left to it
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminate_as_interrupt) if main else None
     try:
         model.learn(total_timesteps=total, callback=CallbackList(callbacks), progress_bar=progress)
     except KeyboardInterrupt:
         # a stopped run keeps what it learnt: the model as it stands and a run.json that says so
         # (best/ holds the best validated model so far), then the interrupt goes on
         interrupted = True
+    finally:
+        if main:
+            signal.signal(signal.SIGTERM, previous)
     elapsed = time.time() - t0
     path = save_model(model, out_dir)
     write_json(out_dir / "run.json", {
@@ -523,6 +532,10 @@ def train(algo: str, config: dict[str, Any], out_dir: Path, seed: int,
         raise KeyboardInterrupt(f"{algo} run stopped at {model.num_timesteps} env-steps; saved "
                                 f"{path} and {out_dir / 'run.json'}")
     return path
+
+
+def _terminate_as_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
 
 
 class SB3Policy:

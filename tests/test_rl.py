@@ -297,9 +297,11 @@ def test_the_sb3_adapter_takes_a_tier_or_an_id():
 
 
 def test_an_interrupted_run_keeps_its_model(tmp_path, monkeypatch, capsys):
-    """Ctrl-C during training: the model as it stands and a run.json saying where it stopped are
-    saved, and `morph-gym train` exits with 130."""
+    """SIGTERM (or Ctrl-C) during training: the model as it stands and a run.json saying where
+    it stopped are saved, `morph-gym train` exits with 130, and the handler is put back."""
     import json
+    import os
+    import signal
 
     from morph_gym_baselines import rl
     from morph_gym_baselines import train as train_cli
@@ -309,8 +311,8 @@ def test_an_interrupted_run_keeps_its_model(tmp_path, monkeypatch, capsys):
 
     def update_then_stop(self):
         updates.append(1)
-        if len(updates) == 2:
-            raise KeyboardInterrupt
+        if len(updates) == 2:           # as `kill` would: the handler turns it into a stop
+            os.kill(os.getpid(), signal.SIGTERM)
         return real(self)
 
     monkeypatch.setattr(rl.PPO, "train", update_then_stop)
@@ -322,6 +324,7 @@ def test_an_interrupted_run_keeps_its_model(tmp_path, monkeypatch, capsys):
     code = train_cli.main(["ppo", "--config", str(tmp_path / "c.yaml"), "--out", str(out),
                            "--no-progress"])
     assert code == 130 and "interrupted" in capsys.readouterr().err
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
     run = json.loads((out / "run.json").read_text())
     assert run["interrupted_at_timesteps"] == 2 * 64 * 4 < run["total_timesteps"]
     policy = load_policy("ppo", out)
