@@ -242,11 +242,11 @@ def _depth_memory() -> str:
     (every run chose it by ``imitation reselect``)."""
     from morph_gym_baselines.imitation import validation_score
 
-    out = ["| memory | frame lags | training frames | iterations | per-iteration validation "
-           "score (10 episodes per "
+    out = ["| memory | frame lags | training frames | auxiliary head (loss weight) | iterations | "
+           "per-iteration validation score (10 episodes per "
            "tier, pooled; at most 2): mean [min, max] | kept iterate | its score on 40 validation "
            "episodes per tier (summed over the tiers; at most 10) |",
-           "|---|---|---|---:|---|---:|---:|"]
+           "|---|---|---|---|---:|---|---:|---:|"]
     for label, path in DEPTH_MEMORY:
         meta = _json(f"{path}/dagger.json")
         r = meta["result"]
@@ -257,7 +257,9 @@ def _depth_memory() -> str:
         depth_noise = (((meta["config"].get("env") or {}).get("overrides") or {})
                        .get("sensors", {}).get("depth", {}).get("noise", {}).get("enabled"))
         frames = "clean" if depth_noise is False else "noisy"
-        out.append(f"| {label} | {', '.join(map(str, lags))} | {frames} | {len(rows)} | "
+        aux = float(meta["config"]["network"]["depth"].get("aux_weight", 0.0))
+        out.append(f"| {label} | {', '.join(map(str, lags))} | {frames} | "
+                   f"{f'yes ({aux:g})' if aux > 0 else 'no'} | {len(rows)} | "
                    f"{sum(v) / len(v):.2f} [{min(v):.2f}, {max(v):.2f}] | {kept} | "
                    f"{r['candidates_validation'][str(kept)]:.2f} |")
     return "\n".join(out) + "\n"
