@@ -249,7 +249,10 @@ def resolve_config(config: dict[str, Any] | None) -> dict[str, Any]:
         if bad:
             raise ValueError(f"network.type: {net['type']}: {', '.join(bad)} not available for "
                              f"the sensor students (their defaults only)")
-        aux_weight = float(net["depth"]["aux_weight"])
+        try:
+            aux_weight = float(net["depth"]["aux_weight"])
+        except (TypeError, ValueError):
+            aux_weight = math.nan
         if not (math.isfinite(aux_weight) and aux_weight >= 0.0):
             raise ValueError(f"network.depth.aux_weight: expected a finite weight >= 0, got "
                              f"{net['depth']['aux_weight']!r}")

@@ -359,7 +359,8 @@ def test_depth_student_with_an_auxiliary_head(tmp_path):
     np.testing.assert_array_equal(policy.predict(obs)[0], a)
     with pytest.raises(ValueError, match="aux_weight"):
         dp.DepthNet(0, aux=2)
-    for kind, weight in (("depth", -1.0), ("depth", float("nan")), ("blind", 1.0)):
+    for kind, weight in (("depth", -1.0), ("depth", float("nan")), ("depth", "heavy"),
+                         ("depth", None), ("blind", 1.0)):
         with pytest.raises(ValueError, match="network.depth.aux_weight"):
             il.resolve_config(depth_config(network={"type": kind,
                                                     "depth": {**small, "aux_weight": weight}}))
