@@ -98,9 +98,10 @@ def _depth_heldout() -> str:
 DEPTH_NAMES = {"dagger_depth": "depth student", "ppo_depth": "asymmetric PPO (depth)",
                "dagger_depth_nomemory": "depth student, no frame history",
                "dagger_depth_clean": "depth student trained on clean frames",
+               "dagger_depth_aux": "depth student with the auxiliary head",
                "dagger_tof": "ToF student", "dagger_blind": "blind student (state only)"}
 # the students whose passable episodes' ends are broken down (depth-passable-outcomes)
-DEPTH_OUTCOME_STUDENTS = ("dagger_depth", "ppo_depth")
+DEPTH_OUTCOME_STUDENTS = ("dagger_depth", "ppo_depth", "dagger_depth_aux")
 
 
 def _depth_passable_outcomes() -> str:
@@ -232,7 +233,8 @@ def _ppo_tiers() -> str:
 # the memory ablation's students: (label, checkpoint directory)
 DEPTH_MEMORY = (("frame stack", "checkpoints/dagger_depth"),
                 ("no frame history", "checkpoints/dagger_depth_nomemory"),
-                ("frame stack", "checkpoints/dagger_depth_clean"))
+                ("frame stack", "checkpoints/dagger_depth_clean"),
+                ("frame stack", "checkpoints/dagger_depth_aux"))
 
 
 def _depth_memory() -> str:
