@@ -321,10 +321,11 @@ def test_an_interrupted_run_keeps_its_model(tmp_path, monkeypatch, capsys):
     cfg["hyperparams"].update(n_steps=64, batch_size=64, n_epochs=1)
     (tmp_path / "c.yaml").write_text(yaml.safe_dump(cfg))
     out = tmp_path / "run"
+    before = signal.getsignal(signal.SIGTERM)        # (Ray, started by other tests, sets one)
     code = train_cli.main(["ppo", "--config", str(tmp_path / "c.yaml"), "--out", str(out),
                            "--no-progress"])
     assert code == 130 and "interrupted" in capsys.readouterr().err
-    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+    assert signal.getsignal(signal.SIGTERM) is before
     run = json.loads((out / "run.json").read_text())
     assert run["interrupted_at_timesteps"] == 2 * 64 * 4 < run["total_timesteps"]
     policy = load_policy("ppo", out)
