@@ -564,15 +564,17 @@ def fit_bc(policy: ImitationPolicy, obs: np.ndarray, act: np.ndarray, ep_ids: np
     aux_va: dict[str, float] = {}
     loss_fn = elementwise_loss(t)
 
+    def outputs(j: Any) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """The action and (with the head) the auxiliary outputs of rows ``j``."""
+        return (model(x[j]), None) if aux_y is None else model.forward_aux(x[j])
+
     def loss_on(idx: np.ndarray) -> tuple[float, dict[str, float]]:
         model.eval()
         total, aux_rows = 0.0, []
         with torch.no_grad():
             for j in np.array_split(idx, max(1, len(idx) // 8192)):
-                if aux_y is None:
-                    pred = model(x[j])
-                else:
-                    pred, aux_pred = model.forward_aux(x[j])
+                pred, aux_pred = outputs(j)
+                if aux_pred is not None:
                     aux_rows.append((aux_pred, aux_y[j]))
                 total += float((w[j] * loss_fn(pred, y[j])).sum())
         metrics = (policy.aux_metrics(torch.cat([a for a, _ in aux_rows]),
@@ -587,12 +589,9 @@ def fit_bc(policy: ImitationPolicy, obs: np.ndarray, act: np.ndarray, ep_ids: np
         total = 0.0
         for s in range(0, len(perm), bs):
             j = torch.from_numpy(perm[s:s + bs])
-            if aux_y is None:
-                pred = model(x[j])
-            else:
-                pred, aux_pred = model.forward_aux(x[j])
+            pred, aux_pred = outputs(j)
             loss = (w[j] * loss_fn(pred, y[j])).sum() / (w[j].sum() * ACTION_DIM)
-            if aux_y is not None:
+            if aux_pred is not None:
                 loss = loss + aux_w * aux_loss(aux_pred, aux_y[j]).mean()
             opt.zero_grad()
             loss.backward()
