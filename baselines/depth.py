@@ -47,8 +47,9 @@ from morph_gym_baselines.history import episode_firsts
 from morph_gym_baselines.normalizer import OBS_CLIP, Normalizer
 
 __all__ = ["DEPTH_DEFAULTS", "SENSOR_STUDENTS", "POOL", "FRAME_H", "FRAME_W", "MIN_DEPTH",
-           "AUX", "AUX_KEY", "pool_frames", "push_frames", "compact", "mirror_compact",
-           "aux_targets", "mirror_aux", "aux_loss", "aux_metrics", "AUX_REGRESSED", "DepthNet", "DepthPolicy", "from_checkpoint"]
+           "AUX", "AUX_KEY", "AUX_REGRESSED", "pool_frames", "push_frames", "compact",
+           "mirror_compact", "aux_targets", "with_aux_targets", "mirror_aux", "aux_loss",
+           "aux_metrics", "DepthNet", "DepthPolicy", "from_checkpoint"]
 
 POOL = 2                        # 48 x 64 -> 24 x 32
 FRAME_H, FRAME_W = 48 // POOL, 64 // POOL
@@ -152,6 +153,14 @@ def aux_targets(infos: dict[str, Any], privileged: np.ndarray) -> np.ndarray:
     out[:, AUX["clearance_ratio"]] = np.clip(ratio, 0.0, AUX_RATIO_CAP)[:, None]
     out[:, AUX["entrance_offset"]] = priv[:, OBS["entrance_offset"]]
     return out
+
+
+def with_aux_targets(obs: Any, infos: dict[str, Any]) -> Any:
+    """``obs`` (stacked observations of one episode) with its :func:`aux_targets` under
+    ``AUX_KEY`` when it is a sensor mode's Dict with the privileged vector, else as it is."""
+    if isinstance(obs, dict) and "privileged" in obs:
+        obs[AUX_KEY] = aux_targets(infos, obs["privileged"])
+    return obs
 
 
 def mirror_aux(aux: np.ndarray) -> np.ndarray:

@@ -87,9 +87,9 @@ from morph_gym_baselines.dataset import (TRAINING_SEED_LIMIT, EpisodeRecorder, c
                                          transitions)
 from morph_gym_baselines.history import HISTORY_FIELDS, ObsHistory
 from morph_gym_baselines.normalizer import OBS_CLIP, Normalizer
-from morph_gym_baselines.depth import (AUX_KEY, DEPTH_DEFAULTS, SENSOR_STUDENTS, DepthPolicy,
-                                       aux_loss, aux_targets, compact,
-                                       from_checkpoint, mirror_compact)
+from morph_gym_baselines.depth import (DEPTH_DEFAULTS, SENSOR_STUDENTS, DepthPolicy, aux_loss,
+                                       compact, from_checkpoint, mirror_compact,
+                                       with_aux_targets)
 
 __all__ = ["Normalizer", "MLP", "mirror", "field_mask", "wall_features", "ImitationPolicy",
            "fit_bc", "elementwise_loss", "label_weights", "LOSSES", "tier_cycle",
@@ -714,9 +714,7 @@ def dagger_rollout(env: gym.Env, learner: ImitationPolicy, expert: Any, seed: in
                  "executor": np.asarray(who + [-1], np.int64)}
         episodes.append(rec.buffer(None, seed, A, extra))
     keep = ~(np.asarray(failed_l, bool) & drop_failed)
-    obs = stack_observations(rec.obs[:-1])
-    if isinstance(obs, dict) and "privileged" in obs:    # a sensor student's auxiliary targets
-        obs[AUX_KEY] = aux_targets(rec.infos, obs["privileged"])
+    obs = with_aux_targets(stack_observations(rec.obs[:-1]), rec.infos)
     obs = {k: v[keep] for k, v in obs.items()} if isinstance(obs, dict) else obs[keep]
     return obs, np.asarray(A, np.float32)[keep], st
 
@@ -844,10 +842,7 @@ def _expert_dataset(cfg: dict[str, Any], env: gym.Env, expert: Callable[..., Any
             and isinstance(source[0].observations, dict)):
         # episode by episode, each shrunk (the tiers' privileged vectors differ in size)
         parts = [transitions([b]) for b in source[:want]]
-        for b, p in zip(source, parts):      # a sensor student's auxiliary targets
-            if "privileged" in p[0]:
-                p[0][AUX_KEY] = aux_targets(b.infos, p[0]["privileged"])
-        obs = _concat([shrink(p[0]) for p in parts])
+        obs = _concat([shrink(with_aux_targets(p[0], b.infos)) for b, p in zip(source, parts)])
         act = np.concatenate([p[1] for p in parts])
         ep = np.concatenate([np.full(len(p[1]), k, np.int64) for k, p in enumerate(parts)])
         seeds = np.concatenate([p[3] for p in parts])
