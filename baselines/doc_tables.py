@@ -36,6 +36,11 @@ def _sensors_bench() -> str:
     return sensor_markdown(_json("docs/results/sensors/bench.json"))
 
 
+# the three rates every outcome cell shows, in this order: passable success / safe stops /
+# collisions
+RATES = ("success_rate_passable", "success_rate_impassable", "collision_rate")
+
+
 def _pct(x: float) -> str:
     """A rate in percent, one decimal; 0 and 100 without one."""
     v = f"{100.0 * x:.1f}"
@@ -63,10 +68,7 @@ def _suite_tiers() -> str:
     out = ["| tier | " + " | ".join(README_SUITE_COLUMNS[n] for n in names) + " |",
            "|---|" + "---|" * len(names)]
     for tier, per in suite["results"].items():
-        cells = [" / ".join(_pct(per[n][k]) for k in ("success_rate_passable",
-                                                      "success_rate_impassable",
-                                                      "collision_rate"))
-                 if n in per else "-" for n in names]
+        cells = [_rate_cell(per[n]) if n in per else "-" for n in names]
         out.append(f"| {tier} | " + " | ".join(cells) + " |")
     return "\n".join(out) + "\n"
 
@@ -88,8 +90,7 @@ def _depth_heldout() -> str:
     for tier, r in rows.items():
         st, ci, ex = r["student"], r["student_ci95"], r["expert"]
         cells = [f"**{100 * st[k]:.1f}** [{100 * ci[k][0]:.1f}, {100 * ci[k][1]:.1f}] / "
-                 f"{100 * ex[k]:.1f}" for k in ("success_rate_passable",
-                                                "success_rate_impassable", "collision_rate")]
+                 f"{100 * ex[k]:.1f}" for k in RATES]
         out.append(f"| {tier} | {r['passable']} / {r['impassable']} | " + " | ".join(cells)
                    + " |")
     return "\n".join(out) + "\n"
@@ -137,14 +138,13 @@ IRREGULAR_CONTROLLERS = (
 def _irregular_rl() -> str:
     """The irregular tier's controllers, held out: passable success, safe stops and
     collisions with Wilson 95 % intervals (docs/results/irregular/*.json)."""
-    keys = ("success_rate_passable", "success_rate_impassable", "collision_rate")
     out = ["| controller | passable success % [95 % CI] | safe stops % [95 % CI] | "
            "collisions % [95 % CI] |", "|---|---|---|---|"]
     for label, name in IRREGULAR_CONTROLLERS:
         r = _json(f"docs/results/irregular/{name}")
         out.append(f"| {label} | " + " | ".join(
             f"{_pct(r[k])} [{_pct(r[f'{k}_ci95'][0])}, {_pct(r[f'{k}_ci95'][1])}]"
-            for k in keys) + " |")
+            for k in RATES) + " |")
     return "\n".join(out) + "\n"
 
 
@@ -154,10 +154,9 @@ def _depth_ablations() -> str:
     results = _json("docs/results/depth/summary.json")["results"]
     first = next(iter(next(iter(results.values())).values()))
     tiers = list(first)
-    keys = ("success_rate_passable", "success_rate_impassable", "collision_rate")
     out = ["| controller | sensor noise | " + " | ".join(tiers) + " |",
            "|---|---|" + "---|" * len(tiers)]
-    cell = lambda r: " / ".join(f"{100 * r[k]:.0f}" for k in keys)  # noqa: E731
+    cell = lambda r: " / ".join(f"{100 * r[k]:.0f}" for k in RATES)  # noqa: E731
     out.append("| NMPC expert (privileged) | - | "
                + " | ".join(cell(first[t]["expert"]) for t in tiers) + " |")
     for condition, label in (("clean", "tier's own"), ("noise", "on")):
@@ -216,16 +215,15 @@ def _ppo_tiers() -> str:
     from morph_gym_baselines.benchmark import spread_cell
 
     suite = _json("docs/results/suite.json")
-    keys = ("success_rate_passable", "success_rate_impassable", "collision_rate")
     out = ["| tier | ppo_tiers (seed 0) | ppo_tiers over its seeds: passable / collisions, mean "
            "[min-max] | ppo (standard tier only) |", "|---|---|---|---|"]
     for tier, per in suite["results"].items():
         if "ppo_tiers" not in per:
             continue
         spread = (suite.get("seed_spread") or {}).get(tier, {}).get("ppo_tiers")
-        out.append(f"| {tier} | " + " / ".join(_pct(per["ppo_tiers"][k]) for k in keys)
+        out.append(f"| {tier} | " + _rate_cell(per["ppo_tiers"])
                    + f" | {spread_cell(spread) or '-'} | "
-                   + (" / ".join(_pct(per["ppo"][k]) for k in keys) if "ppo" in per else "-")
+                   + (_rate_cell(per["ppo"]) if "ppo" in per else "-")
                    + " |")
     return "\n".join(out) + "\n"
 
@@ -286,8 +284,7 @@ RIGID_ADAPTED = "docs/results/rigid_body/validation/nmpc_latency{L}_adapt{g}_{en
 
 
 def _rate_cell(r: dict) -> str:
-    return " / ".join(_pct(r[k]) for k in ("success_rate_passable", "success_rate_impassable",
-                                          "collision_rate"))
+    return " / ".join(_pct(r[k]) for k in RATES)
 
 
 def _validation_table(label: str, rows: list[tuple[str, list[str]]]) -> str:
