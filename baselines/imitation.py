@@ -135,7 +135,11 @@ DEFAULTS: dict[str, Any] = {
                  "loss": "mse", "huber_delta": 1.0,
                  # labels within about `length` m of the next entrance's centre weigh up to
                  # 1 + gain times more (1 + gain * exp(-distance / length)); 0: all alike
-                 "near_entrance": {"gain": 0.0, "length": 0.5}},
+                 "near_entrance": {"gain": 0.0, "length": 0.5},
+                 # > 0: validation scores, and the fit keeps, an exponential moving average of the
+                 # weights (updated after every step with this decay), not the last step's
+                 # weights, so an iterate is not one noisy step's snapshot; 0: off
+                 "ema_decay": 0.0},
     "eval": {"episodes": 50, "seed": 9000},
     "dagger": {"iterations": 5, "episodes_per_iteration": 20, "seed": 1000,
                "epochs_per_iteration": 60, "drop_failed_labels": False,
@@ -204,6 +208,13 @@ def resolve_config(config: dict[str, Any] | None) -> dict[str, Any]:
     if not (float(t["near_entrance"]["gain"]) >= 0.0 and float(t["near_entrance"]["length"]) > 0.0):
         raise ValueError(f"training.near_entrance: gain must be >= 0 and length > 0, got "
                          f"{t['near_entrance']}")
+    try:
+        ema = float(t["ema_decay"])
+    except (TypeError, ValueError):
+        ema = math.nan
+    if not 0.0 <= ema < 1.0:
+        raise ValueError(f"training.ema_decay: expected a number in [0, 1), got "
+                         f"{t['ema_decay']!r}")
     if not 0.0 <= t["val_fraction"] < 1.0:
         raise ValueError(f"training.val_fraction: must be in [0, 1), got {t['val_fraction']}")
     for key, val in (("training.epochs", t["epochs"]), ("training.batch_size", t["batch_size"]),
@@ -527,7 +538,8 @@ def fit_bc(policy: ImitationPolicy, obs: np.ndarray, act: np.ndarray, ep_ids: np
 
     ``training.loss`` (MSE or Huber) in standardised action units, each label weighted by
     ``training.near_entrance``, Adam, early stopping after ``patience`` epochs without a better
-    validation loss (the best weights are restored). Appends one row per epoch to ``curve``.
+    validation loss (the best weights are restored; with ``training.ema_decay`` > 0 the weights
+    scored and restored are the moving average of the steps' weights). Appends one row per epoch to ``curve``.
     Returns ``{"train_loss", "val_loss", "epochs", "best_epoch"}`` (and for a sensor student with
     an auxiliary head that epoch's ``aux_*`` metrics, :func:`~morph_gym_baselines.depth.
     aux_metrics`, on the validation split). Keys ``training`` lacks take
@@ -554,6 +566,11 @@ def fit_bc(policy: ImitationPolicy, obs: np.ndarray, act: np.ndarray, ep_ids: np
     aux_y = policy.aux_targets(obs) if hasattr(policy, "aux_targets") else None
     aux_w = float(getattr(policy, "aux_weight", 0.0))
     model = policy.model
+    decay = float(t["ema_decay"])
+    ema = (torch.optim.swa_utils.AveragedModel(
+        model, multi_avg_fn=torch.optim.swa_utils.get_ema_multi_avg_fn(decay))
+        if decay > 0.0 else None)
+    scored = model if ema is None else ema.module   # what validation scores and the fit keeps
     opt = torch.optim.Adam(model.parameters(), lr=float(t["lr"]),
                            weight_decay=float(t["weight_decay"]))
     bs = int(t["batch_size"])
@@ -564,16 +581,16 @@ def fit_bc(policy: ImitationPolicy, obs: np.ndarray, act: np.ndarray, ep_ids: np
     aux_va: dict[str, float] = {}
     loss_fn = elementwise_loss(t)
 
-    def outputs(j: Any) -> tuple[torch.Tensor, torch.Tensor | None]:
-        """The action and (with the head) the auxiliary outputs of rows ``j``."""
-        return (model(x[j]), None) if aux_y is None else model.forward_aux(x[j])
+    def outputs(j: Any, net: torch.nn.Module = model) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """The action and (with the head) the auxiliary outputs of ``net`` on rows ``j``."""
+        return (net(x[j]), None) if aux_y is None else net.forward_aux(x[j])
 
     def loss_on(idx: np.ndarray) -> tuple[float, dict[str, float]]:
-        model.eval()
+        scored.eval()
         total, aux_rows = 0.0, []
         with torch.no_grad():
             for j in np.array_split(idx, max(1, len(idx) // 8192)):
-                pred, aux_pred = outputs(j)
+                pred, aux_pred = outputs(j, scored)
                 if aux_pred is not None:
                     aux_rows.append((aux_pred, aux_y[j]))
                 total += float((w[j] * loss_fn(pred, y[j])).sum())
@@ -596,6 +613,8 @@ def fit_bc(policy: ImitationPolicy, obs: np.ndarray, act: np.ndarray, ep_ids: np
             opt.zero_grad()
             loss.backward()
             opt.step()
+            if ema is not None:
+                ema.update_parameters(model)
             total += float(loss.detach()) * len(j)
         tr_loss = total / max(1, len(perm))
         va_loss, va_aux = loss_on(va) if len(va) else (tr_loss, {})
@@ -604,7 +623,7 @@ def fit_bc(policy: ImitationPolicy, obs: np.ndarray, act: np.ndarray, ep_ids: np
                           "val_loss": va_loss, **va_aux})
         if va_loss < best - 1e-6:
             best, best_epoch, since, aux_va = va_loss, epoch, 0, va_aux
-            best_state = copy.deepcopy(model.state_dict())
+            best_state = copy.deepcopy(scored.state_dict())
         else:
             since += 1
         bar.set_postfix(train=f"{tr_loss:.4f}", val=f"{va_loss:.4f}", best=best_epoch)
@@ -612,6 +631,8 @@ def fit_bc(policy: ImitationPolicy, obs: np.ndarray, act: np.ndarray, ep_ids: np
             break
     if best_state is not None:
         model.load_state_dict(best_state)
+    elif ema is not None:              # (no epoch ran) the average is the model itself
+        model.load_state_dict(scored.state_dict())
     policy.refresh()
     return {"train_loss": tr_loss, "val_loss": best, "epochs": epoch, "best_epoch": best_epoch,
             **aux_va}

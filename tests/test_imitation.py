@@ -345,6 +345,42 @@ def test_bc_learns_a_known_expert_to_low_loss():
     assert err < 0.02 * baseline
 
 
+def _known_expert_fit(ema_decay: float, epochs: int = 3) -> tuple[dict, dict]:
+    """A short fit on a smooth known expert: its result and its final weights."""
+    rng = np.random.default_rng(0)
+    obs = rng.normal(0, 1, size=(2000, 27)).astype(np.float32)
+    act = np.tanh(obs @ rng.normal(0, 0.3, size=(27, 7))).astype(np.float32)
+    torch.manual_seed(0)
+    pol = il.ImitationPolicy(il.MLP(27, 7, [32, 32], "tanh"),
+                             il.Normalizer.fit(obs), il.Normalizer.fit(act))
+    train = {"lr": 3e-3, "batch_size": 100, "epochs": epochs, "val_fraction": 0.2,
+             "patience": 10, "ema_decay": ema_decay}
+    fit = il.fit_bc(pol, obs, act, np.arange(len(obs)) // 100, train, seed=0, progress=False)
+    return fit, {k: v.clone() for k, v in pol.model.state_dict().items()}
+
+
+def test_ema_fit_keeps_the_moving_average_of_the_weights():
+    """With training.ema_decay the fit keeps an average of the steps' weights: a vanishing decay
+    is the plain fit, and a long one stays between the initial and the trained weights."""
+    plain_fit, plain = _known_expert_fit(0.0)
+    _, tiny = _known_expert_fit(1e-12)
+    assert all(torch.allclose(plain[k], tiny[k], atol=1e-6) for k in plain)
+    _, none_trained = _known_expert_fit(0.0, epochs=1)
+    torch.manual_seed(0)
+    init = il.MLP(27, 7, [32, 32], "tanh").state_dict()
+    slow_fit, slow = _known_expert_fit(0.999)     # 16 steps per epoch: the average barely moves
+    step = sum(float((none_trained[k] - init[k]).norm()) for k in init)
+    moved = sum(float((slow[k] - init[k]).norm()) for k in init)
+    assert 0.0 < moved < 0.2 * step
+    assert slow_fit["val_loss"] > plain_fit["val_loss"]
+
+
+@pytest.mark.parametrize("bad", [1.0, -0.1, "fast", float("nan"), None])
+def test_ema_decay_must_be_in_unit_interval(bad):
+    with pytest.raises(ValueError, match="training.ema_decay"):
+        il.resolve_config(tiny_config(training={"ema_decay": bad}))
+
+
 def test_bc_imitates_the_scripted_expert_in_closed_loop(tmp_path):
     """BC on 20 scripted episodes flies like the scripted expert on 20 unseen episodes (easy
     curriculum level 0.3, where plain BC is enough; on the full task it is not, see DAgger)."""
