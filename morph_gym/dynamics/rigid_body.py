@@ -130,8 +130,18 @@ def _solve(A, b):
     """``A^-1 b`` for a small square system, Gaussian elimination with partial pivoting (numba's
     own solve needs SciPy's LAPACK)."""
     n = b.shape[0]
-    M = A.copy()
-    x = b.copy()
+    x = np.empty(n)
+    _solve_into(A, b, n, np.empty((n, n)), x)
+    return x
+
+
+@njit(cache=True)
+def _solve_into(A, b, n, M, x):
+    """:func:`_solve` of the leading ``n`` x ``n`` system into ``x``, ``M`` its scratch."""
+    for i in range(n):
+        for j in range(n):
+            M[i, j] = A[i, j]
+        x[i] = b[i]
     for k in range(n):
         p = k
         for i in range(k + 1, n):
@@ -151,7 +161,6 @@ def _solve(A, b):
         for j in range(k + 1, n):
             s -= M[k, j] * x[j]
         x[k] = s / M[k, k]
-    return x
 
 
 @njit(cache=True)
@@ -160,6 +169,24 @@ def _mv(A, x):
     return np.array([A[0, 0] * x[0] + A[0, 1] * x[1] + A[0, 2] * x[2],
                      A[1, 0] * x[0] + A[1, 1] * x[1] + A[1, 2] * x[2],
                      A[2, 0] * x[0] + A[2, 1] * x[1] + A[2, 2] * x[2]])
+
+
+# the slots of a _scratch() tuple: the servo accelerations, zeros, the centre of mass and its
+# rates, the arms' momentum and its rate, the inertia and its rate, the rotors relative to
+# the centre of mass, _arms' outputs, and a linear solve's matrix and vector
+(W_THS_DD, W_ZERO, W_C, W_CD, W_CDD, W_H, W_HD, W_J, W_JD,
+ W_MOTORS, W_D, W_DP, W_R, W_RD, W_RDD, W_A, W_B) = range(17)
+
+
+@njit(cache=True)
+def _scratch():
+    """The scratch of one evaluation of the mass properties, the derivative, the controller or
+    the pose, allocated once per control step and indexed by the ``W_*`` slots; ``W_ZERO``
+    stays zero."""
+    return (np.empty(4), np.zeros(4), np.empty(3), np.empty(3), np.empty(3), np.empty(3),
+            np.empty(3), np.empty((3, 3)), np.empty((3, 3)), np.empty((4, 3)), np.empty((4, 3)),
+            np.empty((4, 3)), np.empty((2, 4, 3)), np.empty((2, 4, 3)), np.empty((2, 4, 3)),
+            np.empty((4, 4)), np.empty(4))
 
 
 @njit(cache=True)
@@ -173,13 +200,17 @@ def _arms(ths, ths_dot, ths_dd, q):
     """Per arm: direction d, its derivative in ths, the corner, and the positions, velocities
     and accelerations (body frame, relative to the body's centre) of the rod's centre and of the
     motor."""
+    d, dp = np.empty((4, 3)), np.empty((4, 3))
+    r, rd, rdd = np.empty((2, 4, 3)), np.empty((2, 4, 3)), np.empty((2, 4, 3))
+    _arms_into(ths, ths_dot, ths_dd, q, d, dp, r, rd, rdd)
+    return d, dp, r, rd, rdd
+
+
+@njit(cache=True)
+def _arms_into(ths, ths_dot, ths_dd, q, d, dp, r, rd, rdd):
+    """:func:`_arms` into the arrays given."""
     a, zc = q[Q_ARM], q[Q_ZA]
     l, w = 0.5 * q[Q_BL], 0.5 * q[Q_BW]
-    d = np.empty((4, 3))
-    dp = np.empty((4, 3))
-    r = np.empty((2, 4, 3))
-    rd = np.empty((2, 4, 3))
-    rdd = np.empty((2, 4, 3))
     for i in range(4):
         s, c = math.sin(ths[i]), math.cos(ths[i])
         d[i, 0], d[i, 1], d[i, 2] = SX[i] * s, SY[i] * c, 0.0
@@ -192,18 +223,15 @@ def _arms(ths, ths_dot, ths_dd, q):
             r[k, i, 0] += SX[i] * l
             r[k, i, 1] += SY[i] * w
             r[k, i, 2] += zc
-    return d, dp, r, rd, rdd
 
 
 @njit(cache=True)
 def _mass(ths, ths_dot, ths_dd, q):
     """Mass, centre of mass c (body frame), inertia J about it, dJ/dt, the arms' own angular
     momentum h and dh/dt, and the motors' positions relative to c."""
-    c, h, hd = np.empty(3), np.empty(3), np.empty(3)
-    J, Jd = np.empty((3, 3)), np.empty((3, 3))
-    motors = np.empty((4, 3))
-    M = _mass_into(ths, ths_dot, ths_dd, q, c, J, Jd, h, hd, motors)
-    return M, c, J, Jd, h, hd, motors
+    ws = _scratch()
+    M = _mass_into(ths, ths_dot, ths_dd, q, ws)
+    return M, ws[W_C], ws[W_J], ws[W_JD], ws[W_H], ws[W_HD], ws[W_MOTORS]
 
 
 @njit(cache=True)
@@ -233,14 +261,16 @@ def _add_point_rate(m, r0, r1, r2, v0, v1, v2, Jd):
 
 
 @njit(cache=True)
-def _mass_into(ths, ths_dot, ths_dd, q, c, J, Jd, h, hd, motors):
-    """:func:`_mass` into the arrays given (no allocation but :func:`_arms`'); returns the
-    mass."""
+def _mass_into(ths, ths_dot, ths_dd, q, ws):
+    """:func:`_mass` into the scratch ``ws`` (:func:`_scratch`: ``c``, ``J``, ``Jd``, ``h``,
+    ``hd`` and ``motors``; no allocation); returns the mass."""
+    c, cd, cdd, h, hd = ws[W_C], ws[W_CD], ws[W_CDD], ws[W_H], ws[W_HD]
+    J, Jd, motors = ws[W_J], ws[W_JD], ws[W_MOTORS]
+    d, dp, r, rd, rdd = ws[W_D], ws[W_DP], ws[W_R], ws[W_RD], ws[W_RDD]
     mb, ma, mm, a = q[Q_MB], q[Q_MA], q[Q_MM], q[Q_ARM]
     M = mb + 4.0 * (ma + mm)
-    d, dp, r, rd, rdd = _arms(ths, ths_dot, ths_dd, q)
+    _arms_into(ths, ths_dot, ths_dd, q, d, dp, r, rd, rdd)
     masses = (ma, mm)
-    cd, cdd = np.empty(3), np.empty(3)
     _centre_of_mass(r, rd, rdd, q, c, cd, cdd)
     bl, bw, bh = q[Q_BL], q[Q_BW], q[Q_BH]
     for x in range(3):
@@ -351,42 +381,55 @@ def _servo_accel(ths, ths_dot, ths_cmd, q, out):
 
 @njit(cache=True)
 def _derivative(x, rotor_cmd, ths_cmd, q, out):
+    _derivative_into(x, rotor_cmd, ths_cmd, q, out, _scratch())
+
+
+@njit(cache=True)
+def _derivative_into(x, rotor_cmd, ths_cmd, q, out, ws):
+    """:func:`derivative` into ``out``, ``ws`` its scratch (:func:`_scratch`)."""
     ths, ths_dot = x[X_ARM:X_ARM + 4], x[X_ARM_RATE:X_ARM_RATE + 4]
-    ths_dd = np.empty(4)
+    ths_dd = ws[W_THS_DD]
     _servo_accel(ths, ths_dot, ths_cmd, q, ths_dd)
-    M, c, J, Jd, h, hd, motors = _mass(ths, ths_dot, ths_dd, q)
+    M = _mass_into(ths, ths_dot, ths_dd, q, ws)
+    h, hd, J, Jd, motors = ws[W_H], ws[W_HD], ws[W_J], ws[W_JD], ws[W_MOTORS]
     qx, qy, qz, qw = x[X_QUAT], x[X_QUAT + 1], x[X_QUAT + 2], x[X_QUAT + 3]
-    R = _rot(qx, qy, qz, qw)
-    w = x[X_RATE:X_RATE + 3].copy()
-    v = x[X_VEL:X_VEL + 3].copy()
+    (r00, r01, r02, r10, r11, r12, r20, r21, r22) = quat_matrix(qx, qy, qz, qw)
+    w0, w1, w2 = x[X_RATE], x[X_RATE + 1], x[X_RATE + 2]
+    v0, v1, v2 = x[X_VEL], x[X_VEL + 1], x[X_VEL + 2]
     thrust = 0.0
-    tau = np.zeros(3)
+    t0 = t1 = t2 = 0.0
     for i in range(4):
         s2 = x[X_ROTOR + i] ** 2
         f = q[Q_KF] * s2
         thrust += f
-        tau[0] += motors[i, 1] * f
-        tau[1] -= motors[i, 0] * f
-        tau[2] += SPIN[i] * q[Q_KM] * s2
-    vb = _mv(R.T, v)
-    vb[0] *= q[Q_DX]
-    vb[1] *= q[Q_DY]
-    vb[2] *= q[Q_DZ]
-    drag = _mv(R, vb)
-    for k in range(3):
-        out[X_POS + k] = v[k]
-        out[X_VEL + k] = R[k, 2] * thrust / M - drag[k]
+        t0 += motors[i, 1] * f
+        t1 -= motors[i, 0] * f
+        t2 += SPIN[i] * q[Q_KM] * s2
+    # the drag, in the body frame: R^T v scaled per axis, then back to the world frame
+    b0 = (r00 * v0 + r10 * v1 + r20 * v2) * q[Q_DX]
+    b1 = (r01 * v0 + r11 * v1 + r21 * v2) * q[Q_DY]
+    b2 = (r02 * v0 + r12 * v1 + r22 * v2) * q[Q_DZ]
+    out[X_POS], out[X_POS + 1], out[X_POS + 2] = v0, v1, v2
+    out[X_VEL] = r02 * thrust / M - (r00 * b0 + r01 * b1 + r02 * b2)
+    out[X_VEL + 1] = r12 * thrust / M - (r10 * b0 + r11 * b1 + r12 * b2)
+    out[X_VEL + 2] = r22 * thrust / M - (r20 * b0 + r21 * b1 + r22 * b2)
     out[X_VEL + 2] -= q[Q_G]
     # quaternion kinematics dq/dt = q (x) (w, 0) / 2, (x, y, z, w) order
-    out[X_QUAT] = 0.5 * (qw * w[0] + qy * w[2] - qz * w[1])
-    out[X_QUAT + 1] = 0.5 * (qw * w[1] + qz * w[0] - qx * w[2])
-    out[X_QUAT + 2] = 0.5 * (qw * w[2] + qx * w[1] - qy * w[0])
-    out[X_QUAT + 3] = -0.5 * (qx * w[0] + qy * w[1] + qz * w[2])
-    Hb = _mv(J, w) + h
-    rhs = tau - _cross(w, Hb) - _mv(Jd, w) - hd
-    wd = _solve(J, rhs)
+    out[X_QUAT] = 0.5 * (qw * w0 + qy * w2 - qz * w1)
+    out[X_QUAT + 1] = 0.5 * (qw * w1 + qz * w0 - qx * w2)
+    out[X_QUAT + 2] = 0.5 * (qw * w2 + qx * w1 - qy * w0)
+    out[X_QUAT + 3] = -0.5 * (qx * w0 + qy * w1 + qz * w2)
+    # J dw/dt = tau - w x (J w + h) - (dJ/dt) w - dh/dt
+    H0 = (J[0, 0] * w0 + J[0, 1] * w1 + J[0, 2] * w2) + h[0]
+    H1 = (J[1, 0] * w0 + J[1, 1] * w1 + J[1, 2] * w2) + h[1]
+    H2 = (J[2, 0] * w0 + J[2, 1] * w1 + J[2, 2] * w2) + h[2]
+    rhs = ws[W_B]
+    rhs[0] = t0 - (w1 * H2 - w2 * H1) - (Jd[0, 0] * w0 + Jd[0, 1] * w1 + Jd[0, 2] * w2) - hd[0]
+    rhs[1] = t1 - (w2 * H0 - w0 * H2) - (Jd[1, 0] * w0 + Jd[1, 1] * w1 + Jd[1, 2] * w2) - hd[1]
+    rhs[2] = t2 - (w0 * H1 - w1 * H0) - (Jd[2, 0] * w0 + Jd[2, 1] * w1 + Jd[2, 2] * w2) - hd[2]
+    _solve_into(J, rhs, 3, ws[W_A], rhs)       # (in place: the copy reads rhs before the solve)
     for k in range(3):
-        out[X_RATE + k] = wd[k]
+        out[X_RATE + k] = rhs[k]
     for i in range(4):
         out[X_ROTOR + i] = (rotor_cmd[i] - x[X_ROTOR + i]) / q[Q_TM]
         out[X_ARM + i] = ths_dot[i]
@@ -411,43 +454,71 @@ euler_angles = _euler
 def _thrusts(motors, total, tau, q):
     """The four rotor thrusts (N) that give the total thrust ``total`` (N) and the body torque
     ``tau`` about the centre of mass, the rotors at ``motors``."""
-    A = np.empty((4, 4))
+    out = np.empty(4)
+    ws = _scratch()
+    _thrusts_into(motors, total, tau[0], tau[1], tau[2], q, out, ws[W_A], ws[W_B])
+    return out
+
+
+@njit(cache=True)
+def _thrusts_into(motors, total, tau0, tau1, tau2, q, out, A, b):
+    """:func:`_thrusts` into ``out``; ``A`` (4 x 4) and ``b`` (4) its scratch."""
     for i in range(4):
         A[0, i] = 1.0
         A[1, i] = motors[i, 1]
         A[2, i] = -motors[i, 0]
         A[3, i] = SPIN[i] * q[Q_KM] / q[Q_KF]
-    return _solve(A, np.array([total, tau[0], tau[1], tau[2]]))
+    b[0], b[1], b[2], b[3] = total, tau0, tau1, tau2
+    _solve_into(A, b, 4, A, out)       # (A is copied into itself: its scratch is no longer read)
 
 
 @njit(cache=True)
 def _allocate(M, J, motors, total, tau, q, out):
     """Rotor speed commands (the mixer): the speeds of :func:`_thrusts`, clipped to the motors'
     range."""
-    f = _thrusts(motors, total, tau, q)
+    ws = _scratch()
+    _allocate_into(motors, total, tau[0], tau[1], tau[2], q, out, ws)
+
+
+@njit(cache=True)
+def _allocate_into(motors, total, tau0, tau1, tau2, q, out, ws):
+    """:func:`_allocate` into ``out``, ``ws`` its scratch (:func:`_scratch`)."""
+    _thrusts_into(motors, total, tau0, tau1, tau2, q, out, ws[W_A], ws[W_B])
     lo, hi = q[Q_WLO], q[Q_WHI]
     for i in range(4):
-        s = math.sqrt(max(f[i], 0.0) / q[Q_KF])
+        s = math.sqrt(max(out[i], 0.0) / q[Q_KF])
         out[i] = min(max(s, lo), hi)
 
 
 @njit(cache=True)
 def _controller(x, thrust_T, phi_d, theta_d, q, out):
-    ths = x[X_ARM:X_ARM + 4]
-    zero = np.zeros(4)
-    M, c, J, Jd, h, hd, motors = _mass(ths, zero, zero, q)
+    _controller_into(x, thrust_T, phi_d, theta_d, q, out, _scratch())
+
+
+@njit(cache=True)
+def _controller_into(x, thrust_T, phi_d, theta_d, q, out, ws):
+    """:func:`controller` into ``out``, ``ws`` its scratch (:func:`_scratch`)."""
+    ths, zero = x[X_ARM:X_ARM + 4], ws[W_ZERO]
+    M = _mass_into(ths, zero, zero, q, ws)
+    J, motors = ws[W_J], ws[W_MOTORS]
     phi, theta, psi = _euler(x[X_QUAT], x[X_QUAT + 1], x[X_QUAT + 2], x[X_QUAT + 3])
     e_phi = (q[Q_GR] * phi_d - phi) / q[Q_TR]
     e_theta = (q[Q_GP] * theta_d - theta) / q[Q_TP]
     e_psi = -psi / q[Q_TY]
     sp, cp, st, ct = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
-    wd = np.array([e_phi - st * e_psi, cp * e_theta + sp * ct * e_psi,
-                   -sp * e_theta + cp * ct * e_psi])
-    w = x[X_RATE:X_RATE + 3].copy()
-    err = np.array([q[Q_KX] * (wd[0] - w[0]), q[Q_KY] * (wd[1] - w[1]),
-                    q[Q_KZ] * (wd[2] - w[2])])
-    tau = _mv(J, err) + _cross(w, _mv(J, w))
-    _allocate(M, J, motors, M * thrust_T, tau, q, out)
+    wd0 = e_phi - st * e_psi
+    wd1 = cp * e_theta + sp * ct * e_psi
+    wd2 = -sp * e_theta + cp * ct * e_psi
+    w0, w1, w2 = x[X_RATE], x[X_RATE + 1], x[X_RATE + 2]
+    e0, e1, e2 = q[Q_KX] * (wd0 - w0), q[Q_KY] * (wd1 - w1), q[Q_KZ] * (wd2 - w2)
+    # tau = J K_w (w_d - w) + w x J w
+    j0 = J[0, 0] * w0 + J[0, 1] * w1 + J[0, 2] * w2
+    j1 = J[1, 0] * w0 + J[1, 1] * w1 + J[1, 2] * w2
+    j2 = J[2, 0] * w0 + J[2, 1] * w1 + J[2, 2] * w2
+    tau0 = (J[0, 0] * e0 + J[0, 1] * e1 + J[0, 2] * e2) + (w1 * j2 - w2 * j1)
+    tau1 = (J[1, 0] * e0 + J[1, 1] * e1 + J[1, 2] * e2) + (w2 * j0 - w0 * j2)
+    tau2 = (J[2, 0] * e0 + J[2, 1] * e1 + J[2, 2] * e2) + (w0 * j1 - w1 * j0)
+    _allocate_into(motors, M * thrust_T, tau0, tau1, tau2, q, out, ws)
 
 
 @njit(cache=True)
@@ -466,24 +537,34 @@ def step_path(y, cmd, q, dt, substeps, path):
     and after every substep into ``path`` (``substeps + 1`` rows): the path the collision sweep
     follows."""
     h = dt / substeps
+    h2, h6 = 0.5 * h, h / 6.0
     rotor = np.empty(4)
     ths_cmd = cmd[3:7].copy()
     k1, k2, k3, k4 = np.empty(N_STATE), np.empty(N_STATE), np.empty(N_STATE), np.empty(N_STATE)
+    yk = np.empty(N_STATE)
+    ws = _scratch()
     qp = np.empty(q.shape[0])
     _plant_into(q, qp)
-    pose(y, qp, path[0])
+    _pose_into(y, qp, path[0], ws)
     for j in range(substeps):
-        _controller(y, cmd[0], cmd[1], cmd[2], q, rotor)
-        _derivative(y, rotor, ths_cmd, qp, k1)
-        _derivative(y + 0.5 * h * k1, rotor, ths_cmd, qp, k2)
-        _derivative(y + 0.5 * h * k2, rotor, ths_cmd, qp, k3)
-        _derivative(y + h * k3, rotor, ths_cmd, qp, k4)
-        y[:] = y + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        _controller_into(y, cmd[0], cmd[1], cmd[2], q, rotor, ws)
+        _derivative_into(y, rotor, ths_cmd, qp, k1, ws)
+        for k in range(N_STATE):
+            yk[k] = y[k] + h2 * k1[k]
+        _derivative_into(yk, rotor, ths_cmd, qp, k2, ws)
+        for k in range(N_STATE):
+            yk[k] = y[k] + h2 * k2[k]
+        _derivative_into(yk, rotor, ths_cmd, qp, k3, ws)
+        for k in range(N_STATE):
+            yk[k] = y[k] + h * k3[k]
+        _derivative_into(yk, rotor, ths_cmd, qp, k4, ws)
+        for k in range(N_STATE):
+            y[k] = y[k] + h6 * (k1[k] + 2.0 * k2[k] + 2.0 * k3[k] + k4[k])
         n = math.sqrt(y[X_QUAT] ** 2 + y[X_QUAT + 1] ** 2 + y[X_QUAT + 2] ** 2
                       + y[X_QUAT + 3] ** 2)
         for k in range(4):
             y[X_QUAT + k] /= n
-        pose(y, qp, path[j + 1])
+        _pose_into(y, qp, path[j + 1], ws)
 
 
 @njit(cache=True)
@@ -491,18 +572,34 @@ def pose(x, q, out):
     """The pose (:data:`morph_gym.layout.POSE`) of state ``x``: the body box's centre
     ``o = p - R c`` and its velocity ``v - (R w) x (R c) - R dc/dt``, the quaternion and the
     servo angles; ``q`` the vehicle's own parameters (a :func:`plant` row)."""
+    _pose_into(x, q, out, _scratch())
+
+
+@njit(cache=True)
+def _pose_into(x, q, out, ws):
+    """:func:`pose` into ``out``, ``ws`` its scratch (:func:`_scratch`)."""
     ths, ths_dot = x[X_ARM:X_ARM + 4], x[X_ARM_RATE:X_ARM_RATE + 4]
-    zero = np.zeros(4)
-    d, dp, r, rd, rdd = _arms(ths, ths_dot, zero, q)
-    c, cd, cdd = np.empty(3), np.empty(3), np.empty(3)
+    c, cd, cdd = ws[W_C], ws[W_CD], ws[W_CDD]
+    d, dp, r, rd, rdd = ws[W_D], ws[W_DP], ws[W_R], ws[W_RD], ws[W_RDD]
+    _arms_into(ths, ths_dot, ws[W_ZERO], q, d, dp, r, rd, rdd)
     _centre_of_mass(r, rd, rdd, q, c, cd, cdd)
-    R = _rot(x[X_QUAT], x[X_QUAT + 1], x[X_QUAT + 2], x[X_QUAT + 3])
-    rc = _mv(R, c)
-    wc = _cross(_mv(R, x[X_RATE:X_RATE + 3].copy()), rc)
-    rcd = _mv(R, cd)
-    for k in range(3):
-        out[PO_POS + k] = x[X_POS + k] - rc[k]
-        out[PO_VEL + k] = x[X_VEL + k] - wc[k] - rcd[k]
+    (r00, r01, r02, r10, r11, r12, r20, r21, r22) = quat_matrix(
+        x[X_QUAT], x[X_QUAT + 1], x[X_QUAT + 2], x[X_QUAT + 3])
+    w0, w1, w2 = x[X_RATE], x[X_RATE + 1], x[X_RATE + 2]
+    rc0 = r00 * c[0] + r01 * c[1] + r02 * c[2]           # R c
+    rc1 = r10 * c[0] + r11 * c[1] + r12 * c[2]
+    rc2 = r20 * c[0] + r21 * c[1] + r22 * c[2]
+    a0 = r00 * w0 + r01 * w1 + r02 * w2                  # R w
+    a1 = r10 * w0 + r11 * w1 + r12 * w2
+    a2 = r20 * w0 + r21 * w1 + r22 * w2
+    out[PO_POS] = x[X_POS] - rc0
+    out[PO_POS + 1] = x[X_POS + 1] - rc1
+    out[PO_POS + 2] = x[X_POS + 2] - rc2
+    out[PO_VEL] = x[X_VEL] - (a1 * rc2 - a2 * rc1) - (r00 * cd[0] + r01 * cd[1] + r02 * cd[2])
+    out[PO_VEL + 1] = (x[X_VEL + 1] - (a2 * rc0 - a0 * rc2)
+                       - (r10 * cd[0] + r11 * cd[1] + r12 * cd[2]))
+    out[PO_VEL + 2] = (x[X_VEL + 2] - (a0 * rc1 - a1 * rc0)
+                       - (r20 * cd[0] + r21 * cd[1] + r22 * cd[2]))
     for k in range(4):
         out[PO_QUAT + k] = x[X_QUAT + k]
         out[PO_ARMS + k] = ths[k]
