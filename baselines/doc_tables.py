@@ -228,6 +228,58 @@ def _ppo_tiers() -> str:
     return "\n".join(out) + "\n"
 
 
+# the RL runs whose validation curves the time-to-90 % table reads: (label, run directory)
+RL_RUNS = (
+    *((f"PPO, standard tier, seed {k}", f"docs/results/rl_runs/ppo_seed_{k}") for k in range(3)),
+    *((f"SAC, standard tier, seed {k}", f"docs/results/rl_runs/sac_seed_{k}") for k in range(3)),
+    *((f"TD3, standard tier, seed {k}", f"docs/results/rl_runs/td3_seed_{k}") for k in range(3)),
+    ("PPO, tier mix, seed 0", "checkpoints/ppo_tiers"),
+    ("PPO, tier mix, seed 1", "checkpoints/ppo_tiers_seed1"),
+    ("PPO, tier mix, seed 2", "checkpoints/ppo_tiers_seed2"),
+    ("PPO, irregular tier, seed 0", "checkpoints/ppo_irregular"),
+    ("SAC with the expert's data, tier mix, seed 0", "checkpoints/sac_prior"),
+    ("PPO from the DAgger student, standard tier", "docs/results/rl_runs/ppo_from_dagger"),
+    ("asymmetric PPO from the depth student, tier mix", "checkpoints/ppo_depth"))
+RL_TARGET = 0.9          # the validation passable success the table times
+
+
+def _steps(n: float) -> str:
+    """Env-steps as 42.0M, 750k or 1,024."""
+    return (f"{n / 1e6:.1f}M" if n >= 1e6 else f"{n / 1e3:.0f}k" if n >= 1e4 else f"{n:,.0f}")
+
+
+def _rl_time_to_target() -> str:
+    """Each RL run's first validation at >= :data:`RL_TARGET` passable success: its env-steps
+    and the wall-clock since the run started (SB3's ``time/time_elapsed``), from the run's
+    ``progress.csv``; with its best validation, its length and the machine of its
+    ``run.json``."""
+    import csv
+
+    out = ["| run | validations | first at >= 90 % passable: env-steps / wall-clock | best "
+           "validation passable % (at env-steps) | run: env-steps / wall-clock | machine |",
+           "|---|---:|---|---|---|---|"]
+    for label, rel in RL_RUNS:
+        d = ROOT / rel
+        with (d / "progress.csv").open() as f:
+            rows = [r for r in csv.DictReader(f) if r.get("eval/success_passable")]
+        if not rows:
+            raise ValueError(f"{rel}/progress.csv: no validation rows")
+        hit = next((r for r in rows if float(r["eval/success_passable"]) >= RL_TARGET), None)
+        best = max(rows, key=lambda r: float(r["eval/success_passable"]))
+        run = _json(f"{rel}/run.json") if (d / "run.json").is_file() else {}
+        first = ("never" if hit is None else
+                 f"{_steps(float(hit['eval/timesteps']))} / "
+                 f"{float(hit['time/time_elapsed']) / 60:.1f} min")
+        length = (f"{_steps(float(run['total_timesteps']))} / {run['seconds'] / 60:.1f} min"
+                  if run else f"stopped at {_steps(float(rows[-1]['eval/timesteps']))} / -")
+        machine = ", ".join(run["machine"].split(", ")[:2]) if run else "-"
+        top = float(best["eval/success_passable"])
+        at = "at every one" if top == 0.0 else f"at {_steps(float(best['eval/timesteps']))}"
+        out.append(f"| {label} | {len(rows)} | {first} | {_pct(top)} ({at}) | {length} | "
+                   f"{machine} |")
+    return "\n".join(out) + "\n"
+
+
 # the memory ablation's students: (label, checkpoint directory)
 DEPTH_MEMORY = (("frame stack", "checkpoints/dagger_depth"),
                 ("no frame history", "checkpoints/dagger_depth_nomemory"),
@@ -375,6 +427,7 @@ TABLES: dict[str, Callable[[], str]] = {
     "depth-memory": _depth_memory,
     "ppo-tiers": _ppo_tiers,
     "irregular-rl": _irregular_rl,
+    "rl-time-to-target": _rl_time_to_target,
     "reward-study": _reward_study,
     "rigid-latency": _rigid_latency,
     "rigid-adaptation": _rigid_adaptation,
