@@ -230,7 +230,8 @@ def test_sensor_ablation_students(kind, tmp_path):
             policy.predict({"state": obs["state"]})
 
 
-@pytest.mark.parametrize("name", ["dagger_depth", "dagger_depth_aux", "dagger_tof", "dagger_blind"])
+@pytest.mark.parametrize("name", ["dagger_depth", "dagger_depth_aux", "dagger_depth_ema",
+                                  "dagger_tof", "dagger_blind"])
 def test_shipped_sensor_student_configs_resolve(name):
     from morph_gym_baselines import load_training_config
 
