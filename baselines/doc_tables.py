@@ -128,6 +128,32 @@ def _depth_passable_outcomes() -> str:
     return "\n".join(out) + "\n"
 
 
+# the students whose episodes are binned by clearance ratio (depth-by-ratio)
+DEPTH_RATIO_STUDENTS = ("dagger_depth",)
+
+
+def _depth_by_ratio() -> str:
+    """The depth students' held-out episodes on every tier (clean condition) binned by the
+    clearance ratio of their tightest opening (the suite's ``RATIO_BINS``): per bin the
+    success (a safe stop below 1) and collision rates and the episode count."""
+    from morph_gym.rollout import EpisodeResult
+    from morph_gym_baselines.benchmark import RATIO_BINS, ratio_bins
+
+    results = _json("docs/results/depth/summary.json")["results"]["clean"]
+    bins = list(zip(RATIO_BINS[:-1], RATIO_BINS[1:]))
+    heads = [f"< {hi:g}" if lo == 0.0 else f">= {lo:g}" if hi == float("inf") else
+             f"{lo:g}-{hi:g}" for lo, hi in bins]
+    out = ["| controller | tier | " + " | ".join(heads) + " |",
+           "|---|---|" + "---|" * len(bins)]
+    for name in DEPTH_RATIO_STUDENTS:
+        for tier, row in results.get(name, {}).items():
+            eps = [EpisodeResult.from_json(e) for e in _json(row["file"])["episode_results"]]
+            cells = [f"{_pct(b['success_rate'])} / {_pct(b['collision_rate'])} ({b['episodes']})"
+                     if b["episodes"] else "-" for b in ratio_bins(eps)]
+            out.append(f"| {DEPTH_NAMES.get(name, name)} | {tier} | " + " | ".join(cells) + " |")
+    return "\n".join(out) + "\n"
+
+
 # the irregular tier's held-out evaluations (docs/results/irregular/): (label, file)
 IRREGULAR_CONTROLLERS = (
     ("NMPC expert", "nmpc.json"),
@@ -424,6 +450,7 @@ TABLES: dict[str, Callable[[], str]] = {
     "depth-heldout": _depth_heldout,
     "depth-ablations": _depth_ablations,
     "depth-passable-outcomes": _depth_passable_outcomes,
+    "depth-by-ratio": _depth_by_ratio,
     "depth-memory": _depth_memory,
     "ppo-tiers": _ppo_tiers,
     "irregular-rl": _irregular_rl,
