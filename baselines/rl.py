@@ -46,8 +46,8 @@ from morph_gym.files import atomic_path, verify_digest, write_digest, write_json
 from morph_gym_baselines.critics import POLICIES, policy_class
 from morph_gym_baselines.sb3_env import MorphSB3VecEnv, TierMixVecEnv, registered_kwargs
 
-__all__ = ["MorphSB3VecEnv", "CurriculumCallback", "ValidationCallback", "StudentFeatures",
-           "StudentRegularizer", "student_policy_kwargs", "load_student_weights",
+__all__ = ["MorphSB3VecEnv", "CurriculumCallback", "ValidationCallback", "PhaseTimes",
+           "StudentFeatures", "StudentRegularizer", "student_policy_kwargs", "load_student_weights",
            "validation_env_kwargs", "train", "load", "ALGOS", "make_train_env", "load_start_states",
            "curriculum_difficulty", "validate", "check_obs_batch"]
 
@@ -145,12 +145,19 @@ class ValidationCallback(BaseCallback):
         self.best = (-math.inf, -math.inf)
         self._next = 0
         self._t0 = time.time()
+        self.seconds = 0.0                # wall-clock spent validating so far
+
 
     def _on_training_start(self) -> None:
         self._t0 = time.time()
         self._next = self.num_timesteps
 
     def _evaluate(self) -> None:
+        started = time.perf_counter()
+        self._validate()
+        self.seconds += time.perf_counter() - started
+
+    def _validate(self) -> None:
         policy = as_policy(self.model, self.model.get_vec_normalize_env())
         s = validate(self.venvs, policy, self.seeds)
         success = s.pop("success")
@@ -181,6 +188,44 @@ class ValidationCallback(BaseCallback):
         self.logger.dump(self.num_timesteps)
         for v in self.venvs:
             v.close()
+
+
+class PhaseTimes(BaseCallback):
+    """Where a run's wall-clock goes: collecting rollouts (SB3's ``collect_rollouts``), the rest
+    between them (the updates) and validating (flown inside a rollout or at the end, counted
+    apart from both). Logs the running totals as ``time/collect_s``, ``time/update_s`` and
+    ``time/validation_s``; :attr:`seconds` holds them."""
+
+    def __init__(self, validation: ValidationCallback | None = None):
+        super().__init__()
+        self.validation = validation
+        self.seconds = {"collect": 0.0, "update": 0.0, "validation": 0.0}
+        self._mark = time.perf_counter()
+
+    def _lap(self, phase: str) -> None:
+        """The time since the last mark to ``phase``, less the validation flown in it."""
+        now = time.perf_counter()
+        val = self.validation.seconds if self.validation is not None else 0.0
+        self.seconds[phase] += now - self._mark - (val - self.seconds["validation"])
+        self.seconds["validation"] = val
+        self._mark = now
+
+    def _on_training_start(self) -> None:
+        self._mark = time.perf_counter()
+
+    def _on_rollout_start(self) -> None:
+        self._lap("update")
+
+    def _on_rollout_end(self) -> None:
+        self._lap("collect")
+        for key, value in self.seconds.items():
+            self.logger.record(f"time/{key}_s", value)
+
+    def _on_training_end(self) -> None:
+        self._lap("update")
+
+    def _on_step(self) -> bool:
+        return True
 
 
 class StudentFeatures(BaseFeaturesExtractor):
@@ -498,10 +543,12 @@ def train(algo: str, config: dict[str, Any], out_dir: Path, seed: int,
     if cur:
         callbacks.append(CurriculumCallback(float(cur["start"]), float(cur["end"]),
                                             float(cur["fraction"]), requested))
-    if eval_cfg.get("freq", 0):
-        callbacks.append(ValidationCallback(
-            int(eval_cfg["freq"]), int(eval_cfg.get("episodes", 200)),
-            int(eval_cfg.get("seed", 5_000)), eval_kwargs, out_dir / "best", tiers))
+    validation = (ValidationCallback(
+        int(eval_cfg["freq"]), int(eval_cfg.get("episodes", 200)),
+        int(eval_cfg.get("seed", 5_000)), eval_kwargs, out_dir / "best", tiers)
+        if eval_cfg.get("freq", 0) else None)
+    phases = PhaseTimes(validation)
+    callbacks += [c for c in (validation, phases) if c is not None]
     write_text(out_dir / "config.yaml", yaml.safe_dump({"algo": algo, "seed": seed, **cfg},
                                                        sort_keys=False))
     t0 = time.time()
@@ -524,7 +571,7 @@ def train(algo: str, config: dict[str, Any], out_dir: Path, seed: int,
     write_json(out_dir / "run.json", {
         "algo": algo, "seed": seed, "total_timesteps": total,
         "total_timesteps_requested": requested, "n_envs": n_envs, "seconds": elapsed,
-        "machine": machine_description(),
+        "phase_seconds": dict(phases.seconds), "machine": machine_description(),
         **({"interrupted_at_timesteps": int(model.num_timesteps)} if interrupted else {})},
         indent=2)
     venv.close()

@@ -241,6 +241,22 @@ def test_on_policy_runs_take_whole_rollouts_up_front(tmp_path):
     assert run["total_timesteps_requested"] == 150 and run["total_timesteps"] == 256
 
 
+def test_run_json_splits_the_wall_clock_into_its_phases(tiny_ppo):
+    """run.json (and progress.csv, as time/*_s) say where the run's time went: collecting
+    rollouts, updating and validating; the three are positive and add up to at most the run."""
+    import csv
+    import json
+
+    run = json.loads((tiny_ppo / "run.json").read_text())
+    phases = run["phase_seconds"]
+    assert set(phases) == {"collect", "update", "validation"}
+    assert all(v > 0.0 for v in phases.values())
+    assert 0.5 * run["seconds"] < sum(phases.values()) <= run["seconds"] + 1e-3
+    rows = list(csv.DictReader((tiny_ppo / "progress.csv").open()))
+    logged = [float(r["time/collect_s"]) for r in rows if r.get("time/collect_s")]
+    assert logged and logged == sorted(logged) and logged[-1] <= phases["collect"] + 1e-9
+
+
 def test_an_unreadable_vecnormalize_is_an_error_naming_it(tmp_path, tiny_ppo):
     import shutil
 
