@@ -163,14 +163,6 @@ def _solve_into(A, b, n, M, x):
         x[k] = s / M[k, k]
 
 
-@njit(cache=True)
-def _mv(A, x):
-    """``A x`` (3 x 3; numba's matmul needs SciPy's BLAS)."""
-    return np.array([A[0, 0] * x[0] + A[0, 1] * x[1] + A[0, 2] * x[2],
-                     A[1, 0] * x[0] + A[1, 1] * x[1] + A[1, 2] * x[2],
-                     A[2, 0] * x[0] + A[2, 1] * x[1] + A[2, 2] * x[2]])
-
-
 # the slots of a _scratch() tuple: the servo accelerations, zeros, the centre of mass and its
 # rates, the arms' momentum and its rate, the inertia and its rate, the rotors relative to
 # the centre of mass, _arms' outputs, and a linear solve's matrix and vector
@@ -187,12 +179,6 @@ def _scratch():
             np.empty(3), np.empty((3, 3)), np.empty((3, 3)), np.empty((4, 3)), np.empty((4, 3)),
             np.empty((4, 3)), np.empty((2, 4, 3)), np.empty((2, 4, 3)), np.empty((2, 4, 3)),
             np.empty((4, 4)), np.empty(4))
-
-
-@njit(cache=True)
-def _cross(a, b):
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
-                     a[0] * b[1] - a[1] * b[0]])
 
 
 @njit(cache=True)
