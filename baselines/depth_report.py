@@ -32,7 +32,7 @@ from morph_gym_baselines.benchmark import (CONTROLLER_OVERRIDES, DEFAULT_MODELS,
 __all__ = ["STUDENTS", "CONDITIONS", "OUT", "run", "summary", "main"]
 
 STUDENTS = ("dagger_depth", "ppo_depth", "dagger_depth_nomemory", "dagger_depth_clean",
-            "dagger_depth_aux",
+            "dagger_depth_aux", "dagger_depth_ema",
             "dagger_tof", "dagger_blind")
 BLIND = "dagger_blind"
 OUT = Path("docs/results/depth")

@@ -100,9 +100,10 @@ DEPTH_NAMES = {"dagger_depth": "depth student", "ppo_depth": "asymmetric PPO (de
                "dagger_depth_nomemory": "depth student, no frame history",
                "dagger_depth_clean": "depth student trained on clean frames",
                "dagger_depth_aux": "depth student with the auxiliary head",
+               "dagger_depth_ema": "depth student with averaged weights",
                "dagger_tof": "ToF student", "dagger_blind": "blind student (state only)"}
 # the students whose passable episodes' ends are broken down (depth-passable-outcomes)
-DEPTH_OUTCOME_STUDENTS = ("dagger_depth", "ppo_depth", "dagger_depth_aux")
+DEPTH_OUTCOME_STUDENTS = ("dagger_depth", "ppo_depth", "dagger_depth_aux", "dagger_depth_ema")
 
 
 def _depth_passable_outcomes() -> str:
@@ -129,7 +130,7 @@ def _depth_passable_outcomes() -> str:
 
 
 # the students whose episodes are binned by clearance ratio (depth-by-ratio)
-DEPTH_RATIO_STUDENTS = ("dagger_depth",)
+DEPTH_RATIO_STUDENTS = ("dagger_depth", "dagger_depth_ema")
 
 
 def _depth_by_ratio() -> str:
@@ -310,7 +311,8 @@ def _rl_time_to_target() -> str:
 DEPTH_MEMORY = (("frame stack", "checkpoints/dagger_depth"),
                 ("no frame history", "checkpoints/dagger_depth_nomemory"),
                 ("frame stack", "checkpoints/dagger_depth_clean"),
-                ("frame stack", "checkpoints/dagger_depth_aux"))
+                ("frame stack", "checkpoints/dagger_depth_aux"),
+                ("frame stack", "checkpoints/dagger_depth_ema"))
 
 
 def _depth_memory() -> str:
@@ -320,11 +322,11 @@ def _depth_memory() -> str:
     (every run chose it by ``imitation reselect``)."""
     from morph_gym_baselines.imitation import validation_score
 
-    out = ["| memory | frame lags | training frames | auxiliary head (loss weight) | iterations | "
-           "per-iteration validation score (10 episodes per "
+    out = ["| memory | frame lags | training frames | auxiliary head (loss weight) | weights kept "
+           "by each fit | iterations | per-iteration validation score (10 episodes per "
            "tier, pooled; at most 2): mean [min, max] | kept iterate | its score on 40 validation "
            "episodes per tier (summed over the tiers; at most 10) |",
-           "|---|---|---|---|---:|---|---:|---:|"]
+           "|---|---|---|---|---|---:|---|---:|---:|"]
     for label, path in DEPTH_MEMORY:
         meta = _json(f"{path}/dagger.json")
         r = meta["result"]
@@ -336,8 +338,11 @@ def _depth_memory() -> str:
                        .get("sensors", {}).get("depth", {}).get("noise", {}).get("enabled"))
         frames = "clean" if depth_noise is False else "noisy"
         aux = float(meta["config"]["network"]["depth"].get("aux_weight", 0.0))
+        ema = float(meta["config"]["training"].get("ema_decay", 0.0))
         out.append(f"| {label} | {', '.join(map(str, lags))} | {frames} | "
-                   f"{f'yes ({aux:g})' if aux > 0 else 'no'} | {len(rows)} | "
+                   f"{f'yes ({aux:g})' if aux > 0 else 'no'} | "
+                   f"{f'moving average (decay {ema:g})' if ema > 0 else 'the last step'} | "
+                   f"{len(rows)} | "
                    f"{sum(v) / len(v):.2f} [{min(v):.2f}, {max(v):.2f}] | {kept} | "
                    f"{r['candidates_validation'][str(kept)]:.2f} |")
     return "\n".join(out) + "\n"
