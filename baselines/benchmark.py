@@ -68,6 +68,7 @@ DEFAULT_MODELS: dict[str, tuple[str, str | None]] = {
     "ppo_irregular": ("ppo", "checkpoints/ppo_irregular"),       # (the irregular tier's vector)
     "sac": ("sac", "checkpoints/sac"),
     "sac_prior": ("sac", "checkpoints/sac_prior"),
+    "sac_prior_ln": ("sac", "checkpoints/sac_prior_ln"),
     "sac_seed1": ("sac", "checkpoints/sac_seed1"),
     "sac_seed2": ("sac", "checkpoints/sac_seed2"),
     "td3": ("td3", "checkpoints/td3"),
@@ -108,8 +109,8 @@ CONTROLLER_OVERRIDES: dict[str, dict[str, Any]] = {
 # the suite's default controllers: the tracked checkpoints (missing ones are listed as skipped)
 SUITE_CONTROLLERS = ("nmpc", "dagger", "dagger_tiers", "dagger_tiers_single", "bc", "bc_tiers",
                      "ppo", "ppo_from_dagger", "ppo_tiers", "ppo_tiers_seed1", "ppo_tiers_seed2",
-                     "sac", "sac_prior", "td3", "dagger_depth", "ppo_depth", "dagger_tof", "dagger_blind",
-                     "random")
+                     "sac", "sac_prior", "sac_prior_ln", "td3", "dagger_depth", "ppo_depth",
+                     "dagger_tof", "dagger_blind", "random")
 
 # a controller trained with several seeds: the published (chosen) seed's name -> the others'. The
 # suite evaluates each seed and shows the spread over all of them beside the chosen seed's row

@@ -265,6 +265,7 @@ RL_RUNS = (
     ("PPO, tier mix, seed 2", "checkpoints/ppo_tiers_seed2"),
     ("PPO, irregular tier, seed 0", "checkpoints/ppo_irregular"),
     ("SAC with the expert's data, tier mix, seed 0", "checkpoints/sac_prior"),
+    ("the same with LayerNorm critics, seed 0", "checkpoints/sac_prior_ln"),
     ("PPO from the DAgger student, standard tier", "docs/results/rl_runs/ppo_from_dagger"),
     ("asymmetric PPO from the depth student, tier mix", "checkpoints/ppo_depth"))
 RL_TARGET = 0.9          # the validation passable success the table times
@@ -297,13 +298,36 @@ def _rl_time_to_target() -> str:
         first = ("never" if hit is None else
                  f"{_steps(float(hit['eval/timesteps']))} / "
                  f"{float(hit['time/time_elapsed']) / 60:.1f} min")
-        length = (f"{_steps(float(run['total_timesteps']))} / {run['seconds'] / 60:.1f} min"
-                  if run else f"stopped at {_steps(float(rows[-1]['eval/timesteps']))} / -")
+        if not run:          # (a run stopped before it could write one)
+            length = f"stopped at {_steps(float(rows[-1]['eval/timesteps']))} / -"
+        else:
+            stopped = run.get("interrupted_at_timesteps")
+            length = (("" if stopped is None else "stopped at ")
+                      + f"{_steps(float(stopped or run['total_timesteps']))} / "
+                      f"{run['seconds'] / 60:.1f} min")
         machine = ", ".join(run["machine"].split(", ")[:2]) if run else "-"
         top = float(best["eval/success_passable"])
         at = "at every one" if top == 0.0 else f"at {_steps(float(best['eval/timesteps']))}"
         out.append(f"| {label} | {len(rows)} | {first} | {_pct(top)} ({at}) | {length} | "
                    f"{machine} |")
+    return "\n".join(out) + "\n"
+
+
+# the prior-data SAC runs of the suite, and their labels (sac-prior)
+SAC_PRIOR = (("sac_prior", "SAC with the expert's data"),
+             ("sac_prior_ln", "the same with LayerNorm critics"))
+
+
+def _sac_prior() -> str:
+    """The prior-data SAC runs held out on every tier of the suite (docs/results/suite.json):
+    passable success / safe stops / collisions, beside the expert."""
+    suite = _json("docs/results/suite.json")
+    out = ["| tier | NMPC expert | " + " | ".join(label for _, label in SAC_PRIOR) + " |",
+           "|---|---|" + "---|" * len(SAC_PRIOR)]
+    for tier, per in suite["results"].items():
+        out.append(f"| {tier} | {_rate_cell(per['nmpc'])} | "
+                   + " | ".join(_rate_cell(per[n]) if n in per else "-" for n, _ in SAC_PRIOR)
+                   + " |")
     return "\n".join(out) + "\n"
 
 
@@ -458,6 +482,7 @@ TABLES: dict[str, Callable[[], str]] = {
     "depth-by-ratio": _depth_by_ratio,
     "depth-memory": _depth_memory,
     "ppo-tiers": _ppo_tiers,
+    "sac-prior": _sac_prior,
     "irregular-rl": _irregular_rl,
     "rl-time-to-target": _rl_time_to_target,
     "reward-study": _reward_study,
