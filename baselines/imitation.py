@@ -78,6 +78,7 @@ from morph_gym.layout import (ACTION_DIM, OBS, OBS_WALL, Layout, mirror_action, 
 from morph_gym.rollout import rollout
 from morph_gym.files import atomic_path, read_json, verify_digest, write_digest, write_json
 from morph_gym.env import real_array
+from morph_gym.params import finite_number
 from morph_gym_baselines.features import (PLAN, WALL_FEATURES, PlanFeatures, expand_wall_row,
                                           wall_features)
 from morph_gym_baselines.inference import WEIGHT_FORMATS, Int8Weights, quantize_int8
@@ -208,11 +209,7 @@ def resolve_config(config: dict[str, Any] | None) -> dict[str, Any]:
     if not (float(t["near_entrance"]["gain"]) >= 0.0 and float(t["near_entrance"]["length"]) > 0.0):
         raise ValueError(f"training.near_entrance: gain must be >= 0 and length > 0, got "
                          f"{t['near_entrance']}")
-    try:
-        ema = float(t["ema_decay"])
-    except (TypeError, ValueError):
-        ema = math.nan
-    if not 0.0 <= ema < 1.0:
+    if not 0.0 <= finite_number("training.ema_decay", t["ema_decay"]) < 1.0:
         raise ValueError(f"training.ema_decay: expected a number in [0, 1), got "
                          f"{t['ema_decay']!r}")
     if not 0.0 <= t["val_fraction"] < 1.0:
@@ -260,11 +257,8 @@ def resolve_config(config: dict[str, Any] | None) -> dict[str, Any]:
         if bad:
             raise ValueError(f"network.type: {net['type']}: {', '.join(bad)} not available for "
                              f"the sensor students (their defaults only)")
-        try:
-            aux_weight = float(net["depth"]["aux_weight"])
-        except (TypeError, ValueError):
-            aux_weight = math.nan
-        if not (math.isfinite(aux_weight) and aux_weight >= 0.0):
+        aux_weight = finite_number("network.depth.aux_weight", net["depth"]["aux_weight"])
+        if aux_weight < 0.0:
             raise ValueError(f"network.depth.aux_weight: expected a finite weight >= 0, got "
                              f"{net['depth']['aux_weight']!r}")
         if aux_weight > 0.0 and SENSOR_STUDENTS[net["type"]][0] is None:
@@ -539,7 +533,8 @@ def fit_bc(policy: ImitationPolicy, obs: np.ndarray, act: np.ndarray, ep_ids: np
     ``training.loss`` (MSE or Huber) in standardised action units, each label weighted by
     ``training.near_entrance``, Adam, early stopping after ``patience`` epochs without a better
     validation loss (the best weights are restored; with ``training.ema_decay`` > 0 the weights
-    scored and restored are the moving average of the steps' weights). Appends one row per epoch to ``curve``.
+    scored and restored are the moving average of the steps' weights). Appends one row per epoch
+    to ``curve``.
     Returns ``{"train_loss", "val_loss", "epochs", "best_epoch"}`` (and for a sensor student with
     an auxiliary head that epoch's ``aux_*`` metrics, :func:`~morph_gym_baselines.depth.
     aux_metrics`, on the validation split). Keys ``training`` lacks take
