@@ -147,7 +147,6 @@ class ValidationCallback(BaseCallback):
         self._t0 = time.time()
         self.seconds = 0.0                # wall-clock spent validating so far
 
-
     def _on_training_start(self) -> None:
         self._t0 = time.time()
         self._next = self.num_timesteps
@@ -548,6 +547,7 @@ def train(algo: str, config: dict[str, Any], out_dir: Path, seed: int,
         int(eval_cfg.get("seed", 5_000)), eval_kwargs, out_dir / "best", tiers)
         if eval_cfg.get("freq", 0) else None)
     phases = PhaseTimes(validation)
+    # (PhaseTimes after the validation: its last lap must see the final validation's seconds)
     callbacks += [c for c in (validation, phases) if c is not None]
     write_text(out_dir / "config.yaml", yaml.safe_dump({"algo": algo, "seed": seed, **cfg},
                                                        sort_keys=False))
