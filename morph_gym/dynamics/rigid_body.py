@@ -165,9 +165,33 @@ def _solve_into(A, b, n, M, x):
 
 # the slots of a _scratch() tuple: the servo accelerations, zeros, the centre of mass and its
 # rates, the arms' momentum and its rate, the inertia and its rate, the rotors relative to
-# the centre of mass, _arms' outputs, and a linear solve's matrix and vector
+# the centre of mass, _arms' outputs, a linear solve's matrix and vector, and the attitude's
+# rotation matrix
 (W_THS_DD, W_ZERO, W_C, W_CD, W_CDD, W_H, W_HD, W_J, W_JD,
- W_MOTORS, W_D, W_DP, W_R, W_RD, W_RDD, W_A, W_B) = range(17)
+ W_MOTORS, W_D, W_DP, W_R, W_RD, W_RDD, W_A, W_B, W_ROT) = range(18)
+
+
+@njit(cache=True)
+def _mv3(A, x0, x1, x2):
+    """``A x`` of a 3 x 3 ``A`` and the vector ``(x0, x1, x2)``, as three numbers."""
+    return (A[0, 0] * x0 + A[0, 1] * x1 + A[0, 2] * x2,
+            A[1, 0] * x0 + A[1, 1] * x1 + A[1, 2] * x2,
+            A[2, 0] * x0 + A[2, 1] * x1 + A[2, 2] * x2)
+
+
+@njit(cache=True)
+def _mtv3(A, x0, x1, x2):
+    """``A^T x`` of a 3 x 3 ``A`` and the vector ``(x0, x1, x2)``, as three numbers."""
+    return (A[0, 0] * x0 + A[1, 0] * x1 + A[2, 0] * x2,
+            A[0, 1] * x0 + A[1, 1] * x1 + A[2, 1] * x2,
+            A[0, 2] * x0 + A[1, 2] * x1 + A[2, 2] * x2)
+
+
+@njit(cache=True)
+def _rot_into(qx, qy, qz, qw, R):
+    """The body-to-world rotation matrix of a unit quaternion (x, y, z, w) into ``R``."""
+    (R[0, 0], R[0, 1], R[0, 2], R[1, 0], R[1, 1], R[1, 2], R[2, 0], R[2, 1],
+     R[2, 2]) = quat_matrix(qx, qy, qz, qw)
 
 
 @njit(cache=True)
@@ -178,7 +202,7 @@ def _scratch():
     return (np.empty(4), np.zeros(4), np.empty(3), np.empty(3), np.empty(3), np.empty(3),
             np.empty(3), np.empty((3, 3)), np.empty((3, 3)), np.empty((4, 3)), np.empty((4, 3)),
             np.empty((4, 3)), np.empty((2, 4, 3)), np.empty((2, 4, 3)), np.empty((2, 4, 3)),
-            np.empty((4, 4)), np.empty(4))
+            np.empty((4, 4)), np.empty(4), np.empty((3, 3)))
 
 
 @njit(cache=True)
@@ -348,8 +372,7 @@ def _cross_into(a0, a1, a2, b0, b1, b2, m, out):
 def _rot(qx, qy, qz, qw):
     """Body-to-world rotation matrix of a unit quaternion (x, y, z, w)."""
     R = np.empty((3, 3))
-    (R[0, 0], R[0, 1], R[0, 2], R[1, 0], R[1, 1], R[1, 2], R[2, 0], R[2, 1],
-     R[2, 2]) = quat_matrix(qx, qy, qz, qw)
+    _rot_into(qx, qy, qz, qw, R)
     return R
 
 
@@ -379,7 +402,8 @@ def _derivative_into(x, rotor_cmd, ths_cmd, q, out, ws):
     M = _mass_into(ths, ths_dot, ths_dd, q, ws)
     h, hd, J, Jd, motors = ws[W_H], ws[W_HD], ws[W_J], ws[W_JD], ws[W_MOTORS]
     qx, qy, qz, qw = x[X_QUAT], x[X_QUAT + 1], x[X_QUAT + 2], x[X_QUAT + 3]
-    (r00, r01, r02, r10, r11, r12, r20, r21, r22) = quat_matrix(qx, qy, qz, qw)
+    R = ws[W_ROT]
+    _rot_into(qx, qy, qz, qw, R)
     w0, w1, w2 = x[X_RATE], x[X_RATE + 1], x[X_RATE + 2]
     v0, v1, v2 = x[X_VEL], x[X_VEL + 1], x[X_VEL + 2]
     thrust = 0.0
@@ -392,13 +416,12 @@ def _derivative_into(x, rotor_cmd, ths_cmd, q, out, ws):
         t1 -= motors[i, 0] * f
         t2 += SPIN[i] * q[Q_KM] * s2
     # the drag, in the body frame: R^T v scaled per axis, then back to the world frame
-    b0 = (r00 * v0 + r10 * v1 + r20 * v2) * q[Q_DX]
-    b1 = (r01 * v0 + r11 * v1 + r21 * v2) * q[Q_DY]
-    b2 = (r02 * v0 + r12 * v1 + r22 * v2) * q[Q_DZ]
+    b0, b1, b2 = _mtv3(R, v0, v1, v2)
+    d0, d1, d2 = _mv3(R, b0 * q[Q_DX], b1 * q[Q_DY], b2 * q[Q_DZ])
     out[X_POS], out[X_POS + 1], out[X_POS + 2] = v0, v1, v2
-    out[X_VEL] = r02 * thrust / M - (r00 * b0 + r01 * b1 + r02 * b2)
-    out[X_VEL + 1] = r12 * thrust / M - (r10 * b0 + r11 * b1 + r12 * b2)
-    out[X_VEL + 2] = r22 * thrust / M - (r20 * b0 + r21 * b1 + r22 * b2)
+    out[X_VEL] = R[0, 2] * thrust / M - d0
+    out[X_VEL + 1] = R[1, 2] * thrust / M - d1
+    out[X_VEL + 2] = R[2, 2] * thrust / M - d2
     out[X_VEL + 2] -= q[Q_G]
     # quaternion kinematics dq/dt = q (x) (w, 0) / 2, (x, y, z, w) order
     out[X_QUAT] = 0.5 * (qw * w0 + qy * w2 - qz * w1)
@@ -406,13 +429,13 @@ def _derivative_into(x, rotor_cmd, ths_cmd, q, out, ws):
     out[X_QUAT + 2] = 0.5 * (qw * w2 + qx * w1 - qy * w0)
     out[X_QUAT + 3] = -0.5 * (qx * w0 + qy * w1 + qz * w2)
     # J dw/dt = tau - w x (J w + h) - (dJ/dt) w - dh/dt
-    H0 = (J[0, 0] * w0 + J[0, 1] * w1 + J[0, 2] * w2) + h[0]
-    H1 = (J[1, 0] * w0 + J[1, 1] * w1 + J[1, 2] * w2) + h[1]
-    H2 = (J[2, 0] * w0 + J[2, 1] * w1 + J[2, 2] * w2) + h[2]
+    H0, H1, H2 = _mv3(J, w0, w1, w2)
+    H0, H1, H2 = H0 + h[0], H1 + h[1], H2 + h[2]
+    g0, g1, g2 = _mv3(Jd, w0, w1, w2)
     rhs = ws[W_B]
-    rhs[0] = t0 - (w1 * H2 - w2 * H1) - (Jd[0, 0] * w0 + Jd[0, 1] * w1 + Jd[0, 2] * w2) - hd[0]
-    rhs[1] = t1 - (w2 * H0 - w0 * H2) - (Jd[1, 0] * w0 + Jd[1, 1] * w1 + Jd[1, 2] * w2) - hd[1]
-    rhs[2] = t2 - (w0 * H1 - w1 * H0) - (Jd[2, 0] * w0 + Jd[2, 1] * w1 + Jd[2, 2] * w2) - hd[2]
+    rhs[0] = t0 - (w1 * H2 - w2 * H1) - g0 - hd[0]
+    rhs[1] = t1 - (w2 * H0 - w0 * H2) - g1 - hd[1]
+    rhs[2] = t2 - (w0 * H1 - w1 * H0) - g2 - hd[2]
     _solve_into(J, rhs, 3, ws[W_A], rhs)       # (in place: the copy reads rhs before the solve)
     for k in range(3):
         out[X_RATE + k] = rhs[k]
@@ -498,12 +521,11 @@ def _controller_into(x, thrust_T, phi_d, theta_d, q, out, ws):
     w0, w1, w2 = x[X_RATE], x[X_RATE + 1], x[X_RATE + 2]
     e0, e1, e2 = q[Q_KX] * (wd0 - w0), q[Q_KY] * (wd1 - w1), q[Q_KZ] * (wd2 - w2)
     # tau = J K_w (w_d - w) + w x J w
-    j0 = J[0, 0] * w0 + J[0, 1] * w1 + J[0, 2] * w2
-    j1 = J[1, 0] * w0 + J[1, 1] * w1 + J[1, 2] * w2
-    j2 = J[2, 0] * w0 + J[2, 1] * w1 + J[2, 2] * w2
-    tau0 = (J[0, 0] * e0 + J[0, 1] * e1 + J[0, 2] * e2) + (w1 * j2 - w2 * j1)
-    tau1 = (J[1, 0] * e0 + J[1, 1] * e1 + J[1, 2] * e2) + (w2 * j0 - w0 * j2)
-    tau2 = (J[2, 0] * e0 + J[2, 1] * e1 + J[2, 2] * e2) + (w0 * j1 - w1 * j0)
+    j0, j1, j2 = _mv3(J, w0, w1, w2)
+    k0, k1, k2 = _mv3(J, e0, e1, e2)
+    tau0 = k0 + (w1 * j2 - w2 * j1)
+    tau1 = k1 + (w2 * j0 - w0 * j2)
+    tau2 = k2 + (w0 * j1 - w1 * j0)
     _allocate_into(motors, M * thrust_T, tau0, tau1, tau2, q, out, ws)
 
 
@@ -569,23 +591,17 @@ def _pose_into(x, q, out, ws):
     d, dp, r, rd, rdd = ws[W_D], ws[W_DP], ws[W_R], ws[W_RD], ws[W_RDD]
     _arms_into(ths, ths_dot, ws[W_ZERO], q, d, dp, r, rd, rdd)
     _centre_of_mass(r, rd, rdd, q, c, cd, cdd)
-    (r00, r01, r02, r10, r11, r12, r20, r21, r22) = quat_matrix(
-        x[X_QUAT], x[X_QUAT + 1], x[X_QUAT + 2], x[X_QUAT + 3])
-    w0, w1, w2 = x[X_RATE], x[X_RATE + 1], x[X_RATE + 2]
-    rc0 = r00 * c[0] + r01 * c[1] + r02 * c[2]           # R c
-    rc1 = r10 * c[0] + r11 * c[1] + r12 * c[2]
-    rc2 = r20 * c[0] + r21 * c[1] + r22 * c[2]
-    a0 = r00 * w0 + r01 * w1 + r02 * w2                  # R w
-    a1 = r10 * w0 + r11 * w1 + r12 * w2
-    a2 = r20 * w0 + r21 * w1 + r22 * w2
+    R = ws[W_ROT]
+    _rot_into(x[X_QUAT], x[X_QUAT + 1], x[X_QUAT + 2], x[X_QUAT + 3], R)
+    rc0, rc1, rc2 = _mv3(R, c[0], c[1], c[2])
+    a0, a1, a2 = _mv3(R, x[X_RATE], x[X_RATE + 1], x[X_RATE + 2])
+    e0, e1, e2 = _mv3(R, cd[0], cd[1], cd[2])
     out[PO_POS] = x[X_POS] - rc0
     out[PO_POS + 1] = x[X_POS + 1] - rc1
     out[PO_POS + 2] = x[X_POS + 2] - rc2
-    out[PO_VEL] = x[X_VEL] - (a1 * rc2 - a2 * rc1) - (r00 * cd[0] + r01 * cd[1] + r02 * cd[2])
-    out[PO_VEL + 1] = (x[X_VEL + 1] - (a2 * rc0 - a0 * rc2)
-                       - (r10 * cd[0] + r11 * cd[1] + r12 * cd[2]))
-    out[PO_VEL + 2] = (x[X_VEL + 2] - (a0 * rc1 - a1 * rc0)
-                       - (r20 * cd[0] + r21 * cd[1] + r22 * cd[2]))
+    out[PO_VEL] = x[X_VEL] - (a1 * rc2 - a2 * rc1) - e0
+    out[PO_VEL + 1] = x[X_VEL + 1] - (a2 * rc0 - a0 * rc2) - e1
+    out[PO_VEL + 2] = x[X_VEL + 2] - (a0 * rc1 - a1 * rc0) - e2
     for k in range(4):
         out[PO_QUAT + k] = x[X_QUAT + k]
         out[PO_ARMS + k] = ths[k]
