@@ -482,7 +482,7 @@ def _thrusts_into(motors, total, tau0, tau1, tau2, q, out, A, b):
 
 
 @njit(cache=True)
-def _allocate(M, J, motors, total, tau, q, out):
+def _allocate(motors, total, tau, q, out):
     """Rotor speed commands (the mixer): the speeds of :func:`_thrusts`, clipped to the motors'
     range."""
     ws = _scratch()
@@ -626,7 +626,7 @@ def rest_state(position, velocity, ths, q, out):
     for i in range(4):
         out[X_ARM + i] = ths[i]
     speeds = np.empty(4)
-    _allocate(M, J, motors, M * q[Q_G], np.zeros(3), q, speeds)
+    _allocate(motors, M * q[Q_G], np.zeros(3), q, speeds)
     for i in range(4):
         out[X_ROTOR + i] = speeds[i]
 
@@ -716,9 +716,9 @@ def hover_state(ths, q: np.ndarray, position=(0.0, 0.0, 1.0)) -> np.ndarray:
     x[X_POS:X_POS + 3] = position
     x[X_QUAT + 3] = 1.0
     x[X_ARM:X_ARM + 4] = _f64(ths, 4, "ths")
-    M, _, J = mass_properties(ths, q)
+    M, _, _ = mass_properties(ths, q)
     speeds = np.empty(4)
-    _allocate(M, J, rotor_positions(ths, q), M * q[Q_G], np.zeros(3), plant(q), speeds)
+    _allocate(rotor_positions(ths, q), M * q[Q_G], np.zeros(3), plant(q), speeds)
     x[X_ROTOR:X_ROTOR + 4] = speeds
     return x
 
