@@ -283,7 +283,8 @@ def _rl_time_to_target() -> str:
     ``run.json``."""
     import csv
 
-    out = ["| run | validations | first at >= 90 % passable: env-steps / wall-clock | best "
+    out = [f"| run | validations | first at >= {100 * RL_TARGET:g} % passable: env-steps / "
+           "wall-clock | best "
            "validation passable % (at env-steps) | run: env-steps / wall-clock | machine |",
            "|---|---:|---|---|---|---|"]
     for label, rel in RL_RUNS:
