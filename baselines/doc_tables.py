@@ -215,6 +215,35 @@ def _reward_study() -> str:
     return "\n".join(out) + "\n"
 
 
+def _reward_shares() -> tuple[tuple[str, float], ...]:
+    """The impassable shares the reward-mix table weighs the behaviours' returns with, each at
+    full difficulty: the task's (configs/env/default.yaml) and the RL training configs' (the
+    reward study's env, :data:`morph_gym_baselines.reward_study.TASK`)."""
+    from morph_gym.params import load_config
+    from morph_gym_baselines.reward_study import TASK
+
+    return (("task", load_config().randomization.impassable_share),
+            ("training", TASK["randomization"]["impassable_share"]))
+
+
+def _reward_mix() -> str:
+    """The expected discounted return of each behaviour of the reward study over a mix of
+    passable and impassable openings, ``s * G_impassable + (1 - s) * G_passable`` at each
+    impassable share ``s`` of :func:`_reward_shares` (task weights)."""
+    d = _json("docs/results/reward_study.json")
+    shares = _reward_shares()
+    out = ["| behaviour | action noise | " + " | ".join(
+        f"E[G], impassable share {s:g} ({name})" for name, s in shares) + " |",
+           "|---|---|" + "---:|" * len(shares)]
+    for beh, rows in d["results"].items():
+        for sigma, r in rows.items():
+            g = {k: r["task"][k]["discounted_return"] for k in ("passable", "impassable")}
+            out.append(f"| {beh} | {sigma} | " + " | ".join(
+                f"{s * g['impassable'] + (1 - s) * g['passable']:.1f}"
+                for _, s in shares) + " |")
+    return "\n".join(out) + "\n"
+
+
 def _bench_rl() -> str:
     """End-to-end RL throughput (docs/results/bench_rl.json, ``python -m
     morph_gym_baselines.bench_rl``): the yardstick, every run of the shipped PPO config (each
@@ -276,23 +305,29 @@ def _steps(n: float) -> str:
     return (f"{n / 1e6:.1f}M" if n >= 1e6 else f"{n / 1e3:.0f}k" if n >= 1e4 else f"{n:,.0f}")
 
 
+def _validations(rel: str) -> list[dict[str, str]]:
+    """The validation rows of an RL run's ``progress.csv`` (``ValueError`` if it has none)."""
+    import csv
+
+    with (ROOT / rel / "progress.csv").open() as f:
+        rows = [r for r in csv.DictReader(f) if r.get("eval/success_passable")]
+    if not rows:
+        raise ValueError(f"{rel}/progress.csv: no validation rows")
+    return rows
+
+
 def _rl_time_to_target() -> str:
     """Each RL run's first validation at >= :data:`RL_TARGET` passable success: its env-steps
     and the wall-clock since the run started (SB3's ``time/time_elapsed``), from the run's
     ``progress.csv``; with its best validation, its length and the machine of its
     ``run.json``."""
-    import csv
-
     out = [f"| run | validations | first at >= {100 * RL_TARGET:g} % passable: env-steps / "
            "wall-clock | best "
            "validation passable % (at env-steps) | run: env-steps / wall-clock | machine |",
            "|---|---:|---|---|---|---|"]
     for label, rel in RL_RUNS:
         d = ROOT / rel
-        with (d / "progress.csv").open() as f:
-            rows = [r for r in csv.DictReader(f) if r.get("eval/success_passable")]
-        if not rows:
-            raise ValueError(f"{rel}/progress.csv: no validation rows")
+        rows = _validations(rel)
         hit = next((r for r in rows if float(r["eval/success_passable"]) >= RL_TARGET), None)
         best = max(rows, key=lambda r: float(r["eval/success_passable"]))
         run = _json(f"{rel}/run.json") if (d / "run.json").is_file() else {}
@@ -311,6 +346,49 @@ def _rl_time_to_target() -> str:
         at = "at every one" if top == 0.0 else f"at {_steps(float(best['eval/timesteps']))}"
         out.append(f"| {label} | {len(rows)} | {first} | {_pct(top)} ({at}) | {length} | "
                    f"{machine} |")
+    return "\n".join(out) + "\n"
+
+
+# SAC from scratch on the standard tier: (label, the change against sac.yaml, the seeds' run
+# directories)
+SAC_SCRATCH = (
+    ("SAC", "none (`configs/train/sac.yaml`)",
+     tuple(f"docs/results/rl_runs/sac_seed_{k}" for k in range(3))),
+    ("SAC, lower entropy target", "`target_entropy: -21` (`sac_low_entropy.yaml`)",
+     ("docs/results/rl_runs/sac_low_entropy_seed_0",)),
+    ("SAC, expert-state resets", "`start_states`, half the episodes "
+     "(`sac_expert_resets.yaml`)", ("docs/results/rl_runs/sac_expert_resets_seed_0",)))
+
+
+def _sac_from_scratch() -> str:
+    """Each SAC-from-scratch run's validation curve (passable success at every validation)
+    and its best validation (passable / safe stops / collisions), from its ``progress.csv``."""
+    out = ["| run | change against sac.yaml | seed | passable % at each validation (every "
+           "250k env-steps) | best validation: passable / safe stops / collisions % (at) |",
+           "|---|---|---:|---|---|"]
+    for label, change, runs in SAC_SCRATCH:
+        for seed, rel in enumerate(runs):
+            rows = _validations(rel)[1:]          # the first is the untrained policy's
+            best = max(rows, key=lambda r: (float(r["eval/success_passable"]),
+                                            float(r["eval/safe_stop"])))
+            curve = " · ".join(_pct(float(r["eval/success_passable"])) for r in rows)
+            out.append(f"| {label} | {change} | {seed} | {curve} | " + " / ".join(
+                _pct(float(best[f"eval/{k}"])) for k in ("success_passable", "safe_stop",
+                                                          "collision"))
+                + f" ({_steps(float(best['eval/timesteps']))}) |")
+    return "\n".join(out) + "\n"
+
+
+def _sac_noise() -> str:
+    """The trained SAC policies' own noise on the states they visit
+    (docs/results/policy_noise.json, ``python -m morph_gym_baselines.policy_noise``)."""
+    d = _json("docs/results/policy_noise.json")
+    out = ["| model | states | pre-tanh std: mean [quartiles] | std on the action: mean "
+           "[quartiles] |", "|---|---:|---|---|"]
+    for model, r in d["results"].items():
+        cells = [f"{r[k]['mean']:.3f} [" + ", ".join(f"{q:.3f}" for q in r[k]["quartiles"])
+                 + "]" for k in ("pre_tanh_std", "action_std")]
+        out.append(f"| `{model}` | {r['states']:,} | " + " | ".join(cells) + " |")
     return "\n".join(out) + "\n"
 
 
@@ -484,9 +562,12 @@ TABLES: dict[str, Callable[[], str]] = {
     "depth-memory": _depth_memory,
     "ppo-tiers": _ppo_tiers,
     "sac-prior": _sac_prior,
+    "sac-from-scratch": _sac_from_scratch,
+    "sac-noise": _sac_noise,
     "irregular-rl": _irregular_rl,
     "rl-time-to-target": _rl_time_to_target,
     "reward-study": _reward_study,
+    "reward-mix": _reward_mix,
     "rigid-latency": _rigid_latency,
     "rigid-adaptation": _rigid_adaptation,
     "model-gap": _model_gap,

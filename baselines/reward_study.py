@@ -7,7 +7,13 @@ validation seeds:
 
 - **pass**: the NMPC expert (it passes every passable opening and holds before the others);
 - **stop**: stop before every wall: :class:`~morph_gym_baselines.dataset.ScriptedExpert` told
-  that no opening is passable, so it flies to the hold point 0.7 m in front of every wall.
+  that no opening is passable, so it flies to the hold point 0.7 m in front of every wall;
+- **go**: go for every opening: the same scripted expert told that every opening is passable,
+  so it folds and flies into the impassable ones too.
+
+A policy that cannot yet tell the openings apart chooses between stop and go; the expected
+return of each at an impassable share ``s`` is ``s * G_impassable + (1 - s) * G_passable``
+(the ``reward-mix`` table of docs/rl.md).
 
 Each is also flown with Gaussian noise on its actions (``--noise``, normalised action units,
 clipped to [-1, 1]): an exploring policy is a noisy one. Every step's reward terms
@@ -21,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +41,7 @@ from morph_gym.rollout import rollout
 from morph_gym.system import machine_description
 from morph_gym_baselines.dataset import ScriptedExpert
 
-__all__ = ["TERMS", "StopEverywhere", "NoisyPolicy", "fly", "returns", "study", "main"]
+__all__ = ["TERMS", "StopEverywhere", "GoEverywhere", "NoisyPolicy", "fly", "returns", "study", "main"]
 
 # reward term (info key) -> the reward config's weight it scales
 TERMS = {"reward_progress": "progress", "reward_pass": "pass_bonus", "reward_goal": "goal_bonus",
@@ -48,6 +55,13 @@ class StopEverywhere(ScriptedExpert):
 
     def _passable(self, o: np.ndarray) -> bool:
         return False
+
+
+class GoEverywhere(ScriptedExpert):
+    """The scripted expert with every opening taken as passable: it goes for each one."""
+
+    def _passable(self, o: np.ndarray) -> bool:
+        return True
 
 
 class NoisyPolicy:
@@ -108,7 +122,7 @@ def study(episodes: int, seed: int, noise: list[float], alternatives: dict[str, 
     env = gym.make("MorphEntrance-v0", overrides=TASK)
     base = env.unwrapped.cfg.reward.to_dict()
     seeds = list(range(seed, seed + episodes))
-    behaviours = {"pass": NMPCPolicy(env), "stop": StopEverywhere(env)}
+    behaviours = {"pass": NMPCPolicy(env), "stop": StopEverywhere(env), "go": GoEverywhere(env)}
     table: dict[str, Any] = {}
     for name, policy in behaviours.items():
         for sigma in noise:
@@ -135,12 +149,13 @@ def main(argv: list[str] | None = None) -> int:
         "collision_2": {"collision": 2.0}},
         help='JSON {name: {weight: value}}, alternatives to the task\'s reward weights')
     ap.add_argument("--json", type=Path)
+    argv = sys.argv[1:] if argv is None else list(argv)
     a = ap.parse_args(argv)
     out = study(a.episodes, a.seed, a.noise, a.weights, a.gamma)
     print(json.dumps(out["results"], indent=1))
     if a.json:
         write_json(a.json, {**out, "command": "python -m morph_gym_baselines.reward_study "
-                            + " ".join(argv or [])}, indent=1)
+                            + " ".join(argv)}, indent=1)
     return 0
 
 
