@@ -357,25 +357,28 @@ SAC_SCRATCH = (
     ("SAC, lower entropy target", "`target_entropy: -21` (`sac_low_entropy.yaml`)",
      ("docs/results/rl_runs/sac_low_entropy_seed_0",)),
     ("SAC, expert-state resets", "`start_states`, half the episodes "
-     "(`sac_expert_resets.yaml`)", ("docs/results/rl_runs/sac_expert_resets_seed_0",)))
+     "(`sac_expert_resets.yaml`)", ("docs/results/rl_runs/sac_expert_resets_seed_0",)),
+    ("SAC, the task's impassable share", "`impassable_share: 0.2` (`sac_task_share.yaml`)",
+     tuple(f"docs/results/rl_runs/sac_task_share_seed_{k}" for k in range(2))),
+    ("SAC at TD3's learning rate", "`learning_rate: 0.001` (`sac_lr.yaml`)",
+     ("docs/results/rl_runs/sac_lr_seed_0",)),
+    ("SAC, 5-step returns", "`n_steps: 5` (`sac_nstep.yaml`)",
+     tuple(f"docs/results/rl_runs/sac_nstep_seed_{k}" for k in range(3))))
 
 
 def _sac_from_scratch() -> str:
-    """Each SAC-from-scratch run's validation curve (passable success at every validation)
-    and its best validation (passable / safe stops / collisions), from its ``progress.csv``."""
-    out = ["| run | change against sac.yaml | seed | passable % at each validation (every "
-           "250k env-steps) | best validation: passable / safe stops / collisions % (at) |",
-           "|---|---|---:|---|---|"]
+    """Each SAC-from-scratch run's validation curve (passable success, safe stops and
+    collisions at every validation) from its ``progress.csv``."""
+    keys = ("success_passable", "safe_stop", "collision")
+    cell = lambda r: "/".join(f"{100 * float(r[f'eval/{k}']):.0f}" for k in keys)  # noqa: E731
+    out = ["| run | change against sac.yaml | seed | passable / safe stops / collisions % at "
+           "each validation (every 250k env-steps) | last validation at |",
+           "|---|---|---:|---|---:|"]
     for label, change, runs in SAC_SCRATCH:
         for seed, rel in enumerate(runs):
             rows = _validations(rel)[1:]          # the first is the untrained policy's
-            best = max(rows, key=lambda r: (float(r["eval/success_passable"]),
-                                            float(r["eval/safe_stop"])))
-            curve = " · ".join(_pct(float(r["eval/success_passable"])) for r in rows)
-            out.append(f"| {label} | {change} | {seed} | {curve} | " + " / ".join(
-                _pct(float(best[f"eval/{k}"])) for k in ("success_passable", "safe_stop",
-                                                          "collision"))
-                + f" ({_steps(float(best['eval/timesteps']))}) |")
+            out.append(f"| {label} | {change} | {seed} | " + " · ".join(map(cell, rows))
+                       + f" | {_steps(float(rows[-1]['eval/timesteps']))} |")
     return "\n".join(out) + "\n"
 
 

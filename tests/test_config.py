@@ -148,6 +148,18 @@ def test_training_configs_state_only_their_differences():
     assert {k: v for k, v in resets.items() if k != "start_states"} == base
     assert load_training_config(root / "dagger_3x256.yaml")["network"]["hidden"] == [256] * 3
     assert "extends" in (root / "ppo_penalty50.yaml").read_text()
+    # the SAC-from-scratch variants: one change each against sac.yaml (docs/rl.md)
+    sac = load_training_config(root / "sac.yaml")
+    for name, section, change in (
+            ("sac_low_entropy", "hyperparams", {"target_entropy": -21.0}),
+            ("sac_lr", "hyperparams", {"learning_rate": 0.001}),
+            ("sac_nstep", "hyperparams", {"n_steps": 5}),
+            ("sac_task_share", "env", {"overrides": {"randomization": {"impassable_share": 0.2}}}),
+            ("sac_expert_resets", "start_states", {"dataset": "morph/nmpc-states-4000-v0",
+                                                   "root": "data/rl", "probability": 0.5})):
+        cfg = load_training_config(root / f"{name}.yaml")
+        want = {**sac, section: {**sac.get(section, {}), **change}}
+        assert cfg == want, name
 
 
 def test_imitation_child_config_may_set_a_default_its_base_leaves_out(tmp_path):

@@ -40,9 +40,10 @@ def test_sb3_adapter_seeding_is_reproducible():
     assert np.array_equal(roll(1), roll(1))
 
 
-@pytest.mark.parametrize("algo", ["ppo", "sac", "td3"])
-def test_tiny_training_run_saves_and_loads(algo, tmp_path):
-    cfg = load_training_config(ROOT / f"configs/train/{algo}.yaml")
+@pytest.mark.parametrize("name", ["ppo", "sac", "td3", "sac_nstep"])
+def test_tiny_training_run_saves_and_loads(name, tmp_path):
+    algo = name.split("_")[0]
+    cfg = load_training_config(ROOT / f"configs/train/{name}.yaml")
     cfg["total_timesteps"] = 400
     cfg["n_envs"] = min(cfg["n_envs"], 4)
     cfg["eval"] = {"freq": 300, "episodes": 1, "seed": 5000}
