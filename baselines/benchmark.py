@@ -35,7 +35,7 @@ from morph_gym.files import atomic_path, write_json, write_text
 
 __all__ = ["DEFAULT_MODELS", "SUITE_CONTROLLERS", "CONTROLLER_OVERRIDES", "controller_env_kwargs",
            "RATIO_BINS", "SAVED_RUNS", "run_benchmark", "run_suite", "run_key",
-           "saved_evaluation", "ControllerFailed", "write_report", "ratio_bins",
+           "saved_evaluation", "ControllerFailed", "compute_ratio", "write_report", "ratio_bins",
            "SEED_GROUPS", "seed_spread", "spread_cell",
            "write_suite_report", "main"]
 
@@ -71,6 +71,10 @@ DEFAULT_MODELS: dict[str, tuple[str, str | None]] = {
     "sac_prior_ln": ("sac", "checkpoints/sac_prior_ln"),
     "sac_seed1": ("sac", "checkpoints/sac_seed1"),
     "sac_seed2": ("sac", "checkpoints/sac_seed2"),
+    # SAC with 5-step returns (configs/train/sac_nstep.yaml), its three seeds
+    "sac_nstep": ("sac", "checkpoints/sac_nstep"),
+    "sac_nstep_seed1": ("sac", "checkpoints/sac_nstep_seed1"),
+    "sac_nstep_seed2": ("sac", "checkpoints/sac_nstep_seed2"),
     "td3": ("td3", "checkpoints/td3"),
     "td3_seed1": ("td3", "checkpoints/td3_seed1"),
     "td3_seed2": ("td3", "checkpoints/td3_seed2"),
@@ -109,13 +113,15 @@ CONTROLLER_OVERRIDES: dict[str, dict[str, Any]] = {
 # the suite's default controllers: the tracked checkpoints (missing ones are listed as skipped)
 SUITE_CONTROLLERS = ("nmpc", "dagger", "dagger_tiers", "dagger_tiers_single", "bc", "bc_tiers",
                      "ppo", "ppo_from_dagger", "ppo_tiers", "ppo_tiers_seed1", "ppo_tiers_seed2",
-                     "sac", "sac_prior", "sac_prior_ln", "td3", "dagger_depth", "ppo_depth",
+                     "sac", "sac_nstep", "sac_nstep_seed1", "sac_nstep_seed2", "sac_prior",
+                     "sac_prior_ln", "td3", "dagger_depth", "ppo_depth",
                      "dagger_tof", "dagger_blind", "random")
 
 # a controller trained with several seeds: the published (chosen) seed's name -> the others'. The
 # suite evaluates each seed and shows the spread over all of them beside the chosen seed's row
 # (the other seeds get no rows of their own).
-SEED_GROUPS: dict[str, tuple[str, ...]] = {"ppo_tiers": ("ppo_tiers_seed1", "ppo_tiers_seed2")}
+SEED_GROUPS: dict[str, tuple[str, ...]] = {"ppo_tiers": ("ppo_tiers_seed1", "ppo_tiers_seed2"),
+                                           "sac_nstep": ("sac_nstep_seed1", "sac_nstep_seed2")}
 
 # the folder (under --out) holding each controller's evaluation as it completes, per env id
 SAVED_RUNS = "benchmark_runs"
@@ -306,6 +312,20 @@ def _training_budget(model: str | None) -> str:
     return " / ".join(cells)
 
 
+def compute_ratio(results: dict[str, Any], name: str, here: str | None = None) -> str:
+    """How many times cheaper per action controller ``name`` is than the expert (``nmpc``) in
+    a benchmark's ``results`` (the DAgger target is >= 100x): ``"269x cheaper"``, ``""`` for the
+    expert itself, or ``"other machine"``, since only runs on one machine compare. ``here`` is
+    the machine of a result that names none (this one by default)."""
+    here = here or machine_description()
+    ref = results.get("nmpc", {}).get("compute_ms_mean")
+    s = results[name]
+    if (s.get("machine") or here) != (results.get("nmpc", {}).get("machine") or here):
+        return "other machine"
+    return (f"{ref / s['compute_ms_mean']:.0f}x cheaper"
+            if ref and name != "nmpc" and s["compute_ms_mean"] > 0 else "")
+
+
 def write_report(results: dict[str, Any], skipped: list[str], out_dir: Path, command: str,
                  episodes: int, seed: int, env_id: str = "MorphEntrance-v0") -> Path:
     """Markdown table + JSON + CSV + a bar plot of the benchmark."""
@@ -329,14 +349,8 @@ def write_report(results: dict[str, Any], skipped: list[str], out_dir: Path, com
         "(disjoint from every training seed). Machine: " + machine + ".", "",
         f"Command: `{command}`", "", header, "|" + "---|" * 10]
     rows = []
-    ref = results.get("nmpc", {}).get("compute_ms_mean")
-    ref_machine = results.get("nmpc", {}).get("machine") or here
     for name, s in results.items():
-        # how many times cheaper per action than the expert (the DAgger target is >= 100x),
-        # only between runs on the same machine
-        same = (s.get("machine") or here) == ref_machine
-        ratio = (f"{ref / s['compute_ms_mean']:.0f}x cheaper" if ref and name != "nmpc" and same
-                 and s["compute_ms_mean"] > 0 else "" if same else "other machine")
+        ratio = compute_ratio(results, name, here)
         ttg = "n/a" if math.isnan(s["time_to_goal_mean"]) else f"{s['time_to_goal_mean']:.2f}"
         lines.append(
             f"| {name} | {_rate(s, 'success_rate_passable')} | "

@@ -56,7 +56,58 @@ README_SUITE_COLUMNS = {
     "ppo": "PPO (`checkpoints/ppo`)",
     "ppo_from_dagger": "PPO from DAgger (`checkpoints/ppo_from_dagger`)",
     "td3": "TD3 (`checkpoints/td3`)",
+    "sac_nstep": "SAC, 5-step returns (`checkpoints/sac_nstep`, seed 0)",
 }
+
+
+# the README's headline table: (label, the benchmark's controllers of the row: the published
+# one first, then its other seeds)
+README_BENCHMARK = (
+    ("NMPC expert (exact, RTI)", ("nmpc",)),
+    ("DAgger (one 3x128 network, compiled forward pass; published seed 0)", ("dagger",)),
+    ("the same recipe, seeds 1 / 2", ("dagger_seed1", "dagger_seed2")),
+    ("DAgger (12-network 3x256 ensemble, `dagger_12net`)", ("dagger_12net",)),
+    ("BC", ("bc",)),
+    ("PPO from scratch (5e7 steps, 1024 envs; seed 0 published, chosen on validation / seeds 1, "
+     "2)", ("ppo", "ppo_seed1", "ppo_seed2")),
+    ("DAgger on every tier (`checkpoints/dagger_tiers`, four 3x128 networks averaged)",
+     ("dagger_tiers",)),
+    ("DAgger on every tier, one network (`checkpoints/dagger_tiers_single`, 3x128)",
+     ("dagger_tiers_single",)),
+    ("PPO from the single-network all-tier DAgger student (1e7 steps, "
+     "`checkpoints/ppo_from_dagger`)", ("ppo_from_dagger",)),
+    ("TD3 (3e6 steps, 64 envs; seed 0 published, chosen on validation / seeds 1, 2)",
+     ("td3", "td3_seed1", "td3_seed2")),
+    ("SAC (3e6 steps, 64 envs; seed 0 published / seeds 1, 2)", ("sac", "sac_seed1", "sac_seed2")),
+    ("SAC with 5-step returns (`checkpoints/sac_nstep`; seed 0 published, chosen on validation / "
+     "seeds 1, 2)", ("sac_nstep", "sac_nstep_seed1", "sac_nstep_seed2")))
+
+
+def _readme_benchmark() -> str:
+    """The README's headline rows of docs/results/benchmark.json: the rates of each row's
+    controllers (seeds joined by ``/``), their compute per action and where it was measured."""
+    from morph_gym_baselines.benchmark import compute_ratio
+
+    res = _json("docs/results/benchmark.json")["results"]
+    out = ["| controller | success passable | safe stop impassable | collisions | compute / "
+           "action | measured on |", "|---|---:|---:|---:|---:|---|"]
+    for label, names in README_BENCHMARK:
+        rows = [res[n] for n in names if n in res]
+        if not rows:
+            continue
+        rates = [" / ".join(_pct(r[k]) for r in rows) + " %" for k in RATES]
+        ms = [r["compute_ms_mean"] for r in rows]
+        if names == ("nmpc",):
+            compute = (f"{ms[0]:.2f} ms (p99 {rows[0]['compute_ms_p99']:.1f}, max "
+                       f"{rows[0]['compute_ms_max']:.1f})")
+        elif len(rows) == 1:
+            ratio = compute_ratio(res, names[0])
+            compute = f"{ms[0]:.3g} ms" + (f": {ratio}" if ratio.endswith("cheaper") else "")
+        else:
+            compute = f"{min(ms):.3g}-{max(ms):.3g} ms"
+        machines = sorted({", ".join(r["machine"].split(", ")[0:3:2]) for r in rows})
+        out.append(f"| {label} | " + " | ".join(rates) + f" | {compute} | {'; '.join(machines)} |")
+    return "\n".join(out) + "\n"
 
 
 def _suite_tiers() -> str:
@@ -295,6 +346,8 @@ RL_RUNS = (
     ("PPO, irregular tier, seed 0", "checkpoints/ppo_irregular"),
     ("SAC with the expert's data, tier mix, seed 0", "checkpoints/sac_prior"),
     ("the same with LayerNorm critics, seed 0", "checkpoints/sac_prior_ln"),
+    *((f"SAC with 5-step returns, standard tier, seed {k}", f"docs/results/rl_runs/sac_nstep_seed_{k}")
+      for k in range(3)),
     ("PPO from the DAgger student, standard tier", "docs/results/rl_runs/ppo_from_dagger"),
     ("asymmetric PPO from the depth student, tier mix", "checkpoints/ppo_depth"))
 RL_TARGET = 0.9          # the validation passable success the table times
@@ -555,6 +608,7 @@ def _bench_dynamics() -> str:
 TABLES: dict[str, Callable[[], str]] = {
     "sensors-bench": _sensors_bench,
     "suite-tiers": _suite_tiers,
+    "readme-benchmark": _readme_benchmark,
     "paper-random": _paper_random,
     "bench-sim": _bench_sim,
     "bench-rl": _bench_rl,

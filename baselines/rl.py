@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import json
+import warnings
 import math
 import re
 import signal
@@ -668,7 +669,12 @@ def load(algo: str, path: str | Path, env: gym.Env | None = None) -> SB3Policy:
     if not set(defining) & set(expected):
         found = defining[0] if defining else "?"
         raise ValueError(f"--model: {model_path} is not a {algo} model (its policy is {found})")
-    model = ALGOS[algo].load(model_path, device="cpu")
+    with warnings.catch_warnings():
+        # an n-step model stores SB3's NStepReplayBuffer as its buffer class, with its n-step
+        # kwargs; loading passes that class back and SB3 warns that n_steps is ignored, though
+        # the kwargs keep the n-step set-up (and a loaded policy never fills a buffer)
+        warnings.filterwarnings("ignore", message=r"`n_steps=\d+` is ignored because a custom")
+        model = ALGOS[algo].load(model_path, device="cpu")
     for name, p in model.policy.named_parameters():
         if not torch.isfinite(p).all():
             raise ValueError(f"--model: {model_path}: weight {name} holds NaN or inf")

@@ -3,6 +3,9 @@
 # Many envs for the batched simulator: 64 transitions per vector step, 8 gradient steps of 256
 # samples each (update-to-data 0.125; about 1,000 env-steps/s on one core here). Curriculum,
 # impassable share and validation as PPO's (configs/train/ppo.yaml).
+# With these one-step returns SAC stops before every wall on all three seeds (docs/rl.md, "SAC
+# from scratch: what changes it"); with 5-step returns (configs/train/sac_nstep.yaml) one seed of
+# three passes.
 algo: sac
 torch_threads: 1             # see baselines/rl.py
 n_envs: 64

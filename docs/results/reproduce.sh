@@ -82,7 +82,8 @@ if [[ "${1:-}" == suite ]]; then
 fi
 # the table's rows, in order
 listed=$(specs nmpc dagger dagger_seed1 dagger_seed2 dagger_12net dagger_3net dagger_tiers dagger_tiers_single bc ppo \
-  ppo_seed1 ppo_seed2 ppo_from_dagger sac td3 td3_seed1 td3_seed2 sac_seed1 sac_seed2 random)
+  ppo_seed1 ppo_seed2 ppo_from_dagger sac td3 td3_seed1 td3_seed2 sac_seed1 sac_seed2 sac_nstep \
+  sac_nstep_seed1 sac_nstep_seed2 random)
 mapfile -t SPECS <<< "$listed"
 want=" ${*:-} "
 results=()
