@@ -286,15 +286,24 @@ def _rate(s: dict[str, Any], key: str) -> str:
     return f"{100 * v:.1f} [{100 * lo:.1f}, {100 * hi:.1f}]"
 
 
-def _training_budget(model: str | None) -> str:
+# the tracked training records (progress.csv) of RL checkpoints that are rebuilt rather than
+# tracked, so the benchmark's training column survives without the checkpoint
+RUN_RECORDS: dict[str, str] = {
+    **{f"{algo}_seed{k}": f"docs/results/rl_runs/{algo}_seed_{k}"
+       for algo in ("ppo", "sac", "td3") for k in (1, 2)}}
+
+
+def _training_budget(name: str, model: str | None) -> str:
     """Env-steps and wall-clock at which an RL run's validation curve (the ``progress.csv`` next
-    to its checkpoint) first reached 50 % and 90 % passable success; empty without a curve,
-    "unreadable progress.csv" for one that cannot be parsed."""
+    to its checkpoint, else its :data:`RUN_RECORDS` entry) first reached 50 % and 90 % passable
+    success; empty without a curve, "unreadable progress.csv" for one that cannot be parsed."""
     if not model:
         return ""
     from morph_gym_baselines.plots import steps_to_reach, validation_curve
 
     run = Path(model) if Path(model).is_dir() else Path(model).parent
+    if not (run / "progress.csv").is_file() and name in RUN_RECORDS:
+        run = Path(RUN_RECORDS[name])
     if not (run / "progress.csv").is_file():
         return ""
     try:
@@ -357,7 +366,7 @@ def write_report(results: dict[str, Any], skipped: list[str], out_dir: Path, com
             f"{_rate(s, 'success_rate_impassable')} | {_rate(s, 'collision_rate')} | "
             f"{s['clearance_min']:.3f} / {s['clearance_mean']:.3f} | {ttg} | "
             f"{s['action_change_mean']:.3f} | {s['compute_ms_mean']:.3f} / "
-            f"{s['compute_ms_p95']:.3f} | {ratio} | {_training_budget(s.get('model'))} |")
+            f"{s['compute_ms_p95']:.3f} | {ratio} | {_training_budget(name, s.get('model'))} |")
         rows.append({"controller": name, **{k: v for k, v in s.items()
                                               if not isinstance(v, (dict, list))}})
     if len(machines) > 1:

@@ -108,10 +108,13 @@ def test_training_budget_column_reads_the_validation_curve(tmp_path):
     rows = ["eval/timesteps,eval/wall_s,eval/success_passable,eval/safe_stop,eval/collision",
             "1024,1,0.1,0,0.9", ",,,,", "2000000,120,0.6,1,0.3", "4000000,600,0.95,1,0.02"]
     (run / "progress.csv").write_text("\n".join(rows) + "\n")
-    assert _training_budget(str(run / "model.zip")) == "2.0M steps, 2 min / 4.0M steps, 10 min"
+    assert _training_budget("x", str(run / "model.zip")) == "2.0M steps, 2 min / 4.0M steps, 10 min"
     (run / "progress.csv").write_text("\n".join(rows[:4]) + "\n")
-    assert _training_budget(str(run)) == "2.0M steps, 2 min / not reached"
-    assert _training_budget(None) == "" and _training_budget(str(tmp_path)) == ""
+    assert _training_budget("x", str(run)) == "2.0M steps, 2 min / not reached"
+    assert _training_budget("x", None) == "" and _training_budget("x", str(tmp_path)) == ""
+    # a checkpoint rebuilt rather than tracked: its tracked training record answers
+    missing = str(tmp_path / "gone" / "model.zip")
+    assert _training_budget("ppo_seed1", missing) == "9.0M steps, 14 min / not reached"
 
 
 def test_a_broken_controller_is_reported_while_the_others_finish_and_saved_runs_resume(
@@ -228,7 +231,7 @@ def test_a_garbage_progress_csv_does_not_break_the_report(tmp_path):
     run.mkdir()
     (run / "ppo.zip").write_bytes(b"")
     (run / "progress.csv").write_bytes(b"\x00\xff garbage,,\n1,2\n\x01")
-    assert _training_budget(str(run / "ppo.zip")) in ("", "unreadable progress.csv")
+    assert _training_budget("x", str(run / "ppo.zip")) in ("", "unreadable progress.csv")
 
 
 def test_suite_shows_the_spread_over_a_controllers_seeds(tmp_path, monkeypatch):
