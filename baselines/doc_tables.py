@@ -347,7 +347,7 @@ RL_RUNS = (
     ("SAC with the expert's data, tier mix, seed 0", "checkpoints/sac_prior"),
     ("the same with LayerNorm critics, seed 0", "checkpoints/sac_prior_ln"),
     *((f"SAC with 5-step returns, standard tier, seed {k}", f"docs/results/rl_runs/sac_nstep_seed_{k}")
-      for k in range(3)),
+      for k in range(4)),
     ("PPO from the DAgger student, standard tier", "docs/results/rl_runs/ppo_from_dagger"),
     ("asymmetric PPO from the depth student, tier mix", "checkpoints/ppo_depth"))
 RL_TARGET = 0.9          # the validation passable success the table times
@@ -416,7 +416,7 @@ SAC_SCRATCH = (
     ("SAC at TD3's learning rate", "`learning_rate: 0.001` (`sac_lr.yaml`)",
      ("docs/results/rl_runs/sac_lr_seed_0",)),
     ("SAC, 5-step returns", "`n_steps: 5` (`sac_nstep.yaml`)",
-     tuple(f"docs/results/rl_runs/sac_nstep_seed_{k}" for k in range(3))))
+     tuple(f"docs/results/rl_runs/sac_nstep_seed_{k}" for k in range(4))))
 
 
 def _sac_from_scratch() -> str:
