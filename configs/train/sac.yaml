@@ -5,7 +5,7 @@
 # impassable share and validation as PPO's (configs/train/ppo.yaml).
 # With these one-step returns SAC stops before every wall on all three seeds (docs/rl.md, "SAC
 # from scratch: what changes it"); with 5-step returns (configs/train/sac_nstep.yaml) one seed of
-# three passes.
+# four passes.
 algo: sac
 torch_threads: 1             # see baselines/rl.py
 n_envs: 64
