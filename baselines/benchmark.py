@@ -288,9 +288,8 @@ def _rate(s: dict[str, Any], key: str) -> str:
 
 # the tracked training records (progress.csv) of RL checkpoints that are rebuilt rather than
 # tracked, so the benchmark's training column survives without the checkpoint
-RUN_RECORDS: dict[str, str] = {
-    **{f"{algo}_seed{k}": f"docs/results/rl_runs/{algo}_seed_{k}"
-       for algo in ("ppo", "sac", "td3") for k in (1, 2)}}
+RUN_RECORDS: dict[str, str] = {f"{algo}_seed{k}": f"docs/results/rl_runs/{algo}_seed_{k}"
+                                for algo in ("ppo", "sac", "td3") for k in (1, 2)}
 
 
 def _training_budget(name: str, model: str | None) -> str:

@@ -41,6 +41,13 @@ def _sensors_bench() -> str:
 RATES = ("success_rate_passable", "success_rate_impassable", "collision_rate")
 
 
+def _machine(description: str, *fields: str) -> str:
+    """The named ``fields`` (``cpu``, ``cores``, ``threads``) of a
+    :func:`morph_gym.system.machine_description` string, joined as it joins them."""
+    parts = dict(zip(("cpu", "cores", "threads"), description.split(", ")))
+    return ", ".join(parts[f] for f in fields)
+
+
 def _pct(x: float) -> str:
     """A rate in percent, one decimal; 0 and 100 without one."""
     v = f"{100.0 * x:.1f}"
@@ -105,7 +112,7 @@ def _readme_benchmark() -> str:
             compute = f"{ms[0]:.3g} ms" + (f": {ratio}" if ratio.endswith("cheaper") else "")
         else:
             compute = f"{min(ms):.3g}-{max(ms):.3g} ms"
-        machines = sorted({", ".join(r["machine"].split(", ")[0:3:2]) for r in rows})
+        machines = sorted({_machine(r["machine"], "cpu", "threads") for r in rows})
         out.append(f"| {label} | " + " | ".join(rates) + f" | {compute} | {'; '.join(machines)} |")
     return "\n".join(out) + "\n"
 
@@ -394,7 +401,7 @@ def _rl_time_to_target() -> str:
             length = (("" if stopped is None else "stopped at ")
                       + f"{_steps(float(stopped or run['total_timesteps']))} / "
                       f"{run['seconds'] / 60:.1f} min")
-        machine = ", ".join(run["machine"].split(", ")[:2]) if run else "-"
+        machine = _machine(run["machine"], "cpu", "cores") if run else "-"
         top = float(best["eval/success_passable"])
         at = "at every one" if top == 0.0 else f"at {_steps(float(best['eval/timesteps']))}"
         out.append(f"| {label} | {len(rows)} | {first} | {_pct(top)} ({at}) | {length} | "

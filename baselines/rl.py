@@ -15,12 +15,12 @@
 from __future__ import annotations
 
 import json
-import warnings
 import math
 import re
 import signal
 import threading
 import time
+import warnings
 from pathlib import Path
 from typing import Any
 
